@@ -1,0 +1,40 @@
+# mtaps: every target bootstraps .venv from nothing (venv, install, FMU build) first.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+MTAPS  := $(VENV)/bin/mtaps
+STAMP  := $(VENV)/.mtaps-installed
+FMU_DIR := build/fmus
+FMU_STAMP := $(FMU_DIR)/.built
+FMU_SOURCES := $(shell find fmus -name '*.c' -o -name '*.h' -o -name '*.toml' -o -name '*.py' | grep -v __pycache__)
+
+.PHONY: setup demo test test-fast test-slow lint bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test,dist]'
+	touch $@
+
+$(FMU_STAMP): $(STAMP) $(FMU_SOURCES)
+	$(MTAPS) build-fmus --out $(FMU_DIR)
+	touch $@
+
+setup: $(FMU_STAMP)
+
+demo: setup
+	$(PY) -m fmus.demo --fmus $(FMU_DIR)
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+
+# Fast suite, then the slow paper-reproduction suite (pytest exit 5 = no slow tests yet).
+test: setup lint
+	MTAPS_FMU_DIR=$(FMU_DIR) $(PY) -m pytest -m "not slow" -q
+	MTAPS_FMU_DIR=$(FMU_DIR) $(PY) -m pytest -m slow -q tests/paper || [ $$? -eq 5 ]
+
+bench: setup
+	$(PY) bench/fmu_step.py --fmus $(FMU_DIR)
+
+clean:
+	rm -rf build $(VENV) .pytest_cache .ruff_cache .hypothesis

@@ -1,0 +1,144 @@
+"""Build the mtaps FMUs from their C sources with fmpy.build.
+
+For each model folder (one with a ``variables.toml``): generate modelDescription.xml and
+``model_vars.h`` from the spec, stage the FMU layout with every source inside it (so any
+importer can rebuild it), compile the platform binary through fmpy's CMake template with
+warnings as errors and libm linked, and zip it reproducibly (sorted entries, fixed time
+stamps: the same sources give the same bytes, which the rig gateway's sha256 check needs).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from fmus.spec import compute_guid, load_spec, model_description_xml, vr_header
+
+FMUS_DIR = Path(__file__).resolve().parent
+COMMON_DIR = FMUS_DIR / "common"
+
+#: Warnings are errors; symbols are hidden unless FMI2_Export marks them (the fmi2* API).
+C_FLAGS = "-O2 -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion -Werror -fvisibility=hidden"
+
+
+class BuildError(RuntimeError):
+    """The FMU could not be built; the message says why and what to install."""
+
+
+@dataclass(frozen=True)
+class BuiltFmu:
+    name: str
+    path: Path
+    sha256: str
+    guid: str
+
+
+def model_dirs() -> list[Path]:
+    """Every FMU source folder, in a stable order."""
+    return sorted(p.parent for p in FMUS_DIR.glob("*/variables.toml"))
+
+
+def check_toolchain() -> tuple[str, str]:
+    """Return (cmake, C compiler) or raise BuildError saying what is missing."""
+    cmake = shutil.which("cmake")
+    if cmake is None:
+        raise BuildError(
+            "CMake not found on PATH: the FMUs are compiled with fmpy.build, which drives CMake. "
+            "Install it (Debian: apt-get install cmake; or pip install cmake) and retry."
+        )
+    candidates = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc", "clang"]
+    for cc in candidates:
+        found = shutil.which(cc)
+        if found:
+            return cmake, found
+    raise BuildError(
+        f"no C compiler found (tried {', '.join(candidates)}): install one "
+        "(Debian: apt-get install gcc) or point CC at it."
+    )
+
+
+def _source_files(model_dir: Path) -> list[Path]:
+    common = [COMMON_DIR / "fmi2_core.c", COMMON_DIR / "fmi2_core.h"]
+    headers = sorted((COMMON_DIR / "fmi2").glob("*.h"))
+    own = sorted([*model_dir.glob("*.c"), *model_dir.glob("*.h")])
+    return common + headers + own
+
+
+def _deterministic_zip(src_dir: Path, target: Path) -> None:
+    tmp = target.with_suffix(".fmu.part")
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for path in sorted(p for p in src_dir.rglob("*") if p.is_file()):
+            info = zipfile.ZipInfo(path.relative_to(src_dir).as_posix(), date_time=(1980, 1, 1, 0, 0, 0))
+            info.external_attr = 0o644 << 16
+            info.compress_type = zipfile.ZIP_DEFLATED
+            zf.writestr(info, path.read_bytes())
+    tmp.replace(target)
+
+
+def _run(cmd: list[str], what: str) -> None:
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"{what} failed ({' '.join(cmd)}):\n{proc.stdout}\n{proc.stderr}".strip())
+
+
+def build_fmu(model_dir: Path, out_dir: Path) -> BuiltFmu:
+    """Build one FMU from ``model_dir`` into ``out_dir/<name>.fmu``."""
+    from fmpy.build import create_cmake_settings  # fmpy's CMake template and cache writer
+
+    cmake, cc = check_toolchain()
+    model_dir = Path(model_dir)
+    spec_path = model_dir / "variables.toml"
+    spec = load_spec(spec_path)
+    sources = _source_files(model_dir)
+    guid = compute_guid(spec_path, sources)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    with tempfile.TemporaryDirectory(prefix=f"mtaps-{spec.name}-") as tmp:
+        unzip = Path(tmp) / "fmu"
+        src_dir = unzip / "sources"
+        src_dir.mkdir(parents=True)
+        for src in sources:
+            shutil.copy2(src, src_dir / src.name)
+        shutil.copy2(spec_path, src_dir / "variables.toml")
+        (src_dir / "model_vars.h").write_text(vr_header(spec, guid))
+        (unzip / "modelDescription.xml").write_text(model_description_xml(spec, guid))
+
+        build_dir = Path(tmp) / "cmake"
+        build_dir.mkdir()
+        create_cmake_settings(
+            unzip,
+            build_dir,
+            cmake_options={
+                "CMAKE_C_COMPILER:FILEPATH": cc,
+                "CMAKE_C_STANDARD:STRING": "99",
+                "CMAKE_C_EXTENSIONS:BOOL": "OFF",
+                "CMAKE_C_FLAGS:STRING": C_FLAGS,
+                # fmpy's template does not link libm; without it sin/cos stay unresolved.
+                "CMAKE_C_STANDARD_LIBRARIES:STRING": "-lm",
+            },
+        )
+        import fmpy
+
+        template = Path(fmpy.__file__).parent / "c-code"
+        _run([cmake, "-S", str(template), "-B", str(build_dir)], f"CMake configure of {spec.name}")
+        _run(
+            [cmake, "--build", str(build_dir), "--target", "install", "--config", "Release"],
+            f"compiling {spec.name}",
+        )
+        target = out_dir / f"{spec.name}.fmu"
+        _deterministic_zip(unzip, target)
+
+    sha = hashlib.sha256(target.read_bytes()).hexdigest()
+    return BuiltFmu(name=spec.name, path=target.resolve(), sha256=sha, guid=guid)
+
+
+def build_all(out_dir: Path) -> list[BuiltFmu]:
+    """Build every FMU under fmus/ into ``out_dir``."""
+    return [build_fmu(d, out_dir) for d in model_dirs()]
