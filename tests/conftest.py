@@ -1,0 +1,130 @@
+"""Shared fixtures: the built FMUs and a small name-based FMPy handle for tests."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from collections.abc import Iterator, Mapping
+from ctypes import byref
+from pathlib import Path
+
+import pytest
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+from fmpy.logging import addLoggerProxy
+
+from fmus.build import build_all
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """FMUs built from the current sources (reuses `make`'s build when it is up to date)."""
+    prebuilt = os.environ.get("MTAPS_FMU_DIR")
+    if prebuilt:
+        path = (REPO / prebuilt).resolve() if not Path(prebuilt).is_absolute() else Path(prebuilt)
+        if all((path / f"{n}.fmu").is_file() for n in ("MtapsController", "ShipMotion")):
+            return path
+    out = tmp_path_factory.mktemp("fmus")
+    build_all(out)
+    return out
+
+
+@pytest.fixture(scope="session")
+def controller_fmu(fmu_dir: Path) -> Path:
+    return fmu_dir / "MtapsController.fmu"
+
+
+@pytest.fixture(scope="session")
+def ship_fmu(fmu_dir: Path) -> Path:
+    return fmu_dir / "ShipMotion.fmu"
+
+
+class Fmu:
+    """An FMU2Slave addressed by variable name, with its log messages captured."""
+
+    def __init__(self, path: Path, instance: str = "test", guid: str | None = None) -> None:
+        self.md = read_model_description(str(path))
+        self.unzip = extract(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.types = {v.name: v.type for v in self.md.modelVariables}
+        self.log: list[tuple[int, str]] = []
+        self.closed = False
+        self.slave = FMU2Slave(
+            guid=guid or self.md.guid,
+            unzipDirectory=self.unzip,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=instance,
+        )
+        if not hasattr(self.slave, "component"):
+            self.slave.component = None
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(self._callbacks))  # formats the printf-style message
+
+    def _logger(self, env, name, status, category, message) -> None:
+        self.log.append((status, message.decode()))
+
+    def instantiate(self) -> Fmu:
+        self.slave.instantiate(callbacks=self._callbacks)
+        return self
+
+    def initialize(self, params: Mapping[str, float] | None = None, t0: float = 0.0) -> Fmu:
+        self.instantiate()
+        self.slave.setupExperiment(startTime=t0)
+        if params:
+            self.set(**params)
+        self.slave.enterInitializationMode()
+        self.slave.exitInitializationMode()
+        return self
+
+    def set(self, **values: float) -> None:
+        reals = [(self.vr[k], float(v)) for k, v in values.items() if self.types[k] == "Real"]
+        ints = [(self.vr[k], int(v)) for k, v in values.items() if self.types[k] == "Integer"]
+        if reals:
+            self.slave.setReal([r for r, _ in reals], [v for _, v in reals])
+        if ints:
+            self.slave.setInteger([r for r, _ in ints], [v for _, v in ints])
+
+    def get(self, *names: str) -> list[float]:
+        out = []
+        for n in names:
+            if self.types[n] == "Integer":
+                out.append(self.slave.getInteger([self.vr[n]])[0])
+            else:
+                out.append(self.slave.getReal([self.vr[n]])[0])
+        return out
+
+    def messages(self) -> str:
+        return "\n".join(m for _, m in self.log)
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        self.slave.freeInstance()  # also frees the library; NULL components are ignored
+        shutil.rmtree(self.unzip, ignore_errors=True)
+
+
+@pytest.fixture
+def open_fmu() -> Iterator:
+    """Factory: open_fmu(path, instance=...) -> Fmu; every handle is freed after the test."""
+    handles: list[Fmu] = []
+
+    def factory(path: Path, instance: str = "test", guid: str | None = None) -> Fmu:
+        h = Fmu(path, instance, guid)
+        handles.append(h)
+        return h
+
+    yield factory
+    for h in handles:
+        h.close()
