@@ -24,7 +24,10 @@ FMUS_DIR = Path(__file__).resolve().parent
 COMMON_DIR = FMUS_DIR / "common"
 
 #: Warnings are errors; symbols are hidden unless FMI2_Export marks them (the fmi2* API).
-C_FLAGS = "-O2 -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion -Werror -fvisibility=hidden"
+C_FLAGS = (
+    "-O2 -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion -Werror "
+    "-fvisibility=hidden"
+)
 
 
 class BuildError(RuntimeError):
@@ -74,7 +77,9 @@ def _deterministic_zip(src_dir: Path, target: Path) -> None:
     tmp = target.with_suffix(".fmu.part")
     with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
         for path in sorted(p for p in src_dir.rglob("*") if p.is_file()):
-            info = zipfile.ZipInfo(path.relative_to(src_dir).as_posix(), date_time=(1980, 1, 1, 0, 0, 0))
+            info = zipfile.ZipInfo(
+                path.relative_to(src_dir).as_posix(), date_time=(1980, 1, 1, 0, 0, 0)
+            )
             info.external_attr = 0o644 << 16
             info.compress_type = zipfile.ZIP_DEFLATED
             zf.writestr(info, path.read_bytes())

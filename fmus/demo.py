@@ -44,7 +44,12 @@ def _close(fmu: FMU2Slave) -> None:
 def run(fmu_dir: Path, stop: float = 6.0, step: float = 0.01) -> None:
     ship, sv = _open(fmu_dir / "ShipMotion.fmu", "ship")
     ctrl, cv = _open(fmu_dir / "MtapsController.fmu", "controller")
-    links = [("roll", "theta1"), ("roll_dot", "theta1_dot"), ("pitch", "psi1"), ("pitch_dot", "psi1_dot")]
+    links = [
+        ("roll", "theta1"),
+        ("roll_dot", "theta1_dot"),
+        ("pitch", "psi1"),
+        ("pitch_dot", "psi1_dot"),
+    ]
     cmd = [cv[f"tension_cmd_{j}"] for j in range(1, 5)]
     print("ShipMotion (sea state 4 defaults) -> MtapsController (mode 1, rig defaults)")
     print("   t/s  roll/deg pitch/deg    T1/N    T2/N    T3/N    T4/N  fault")
@@ -61,14 +66,20 @@ def run(fmu_dir: Path, stop: float = 6.0, step: float = 0.01) -> None:
             fault = ctrl.getInteger([cv["fault"]])[0]
             roll, pitch = ship.getReal([sv["roll"], sv["pitch"]])
             note = "  <- NaN injected into theta1" if k == nan_step else ""
-            print(f"{t:6.2f} {math.degrees(roll):9.3f} {math.degrees(pitch):9.3f} "
-                  + " ".join(f"{x:7.2f}" for x in tens) + f"  {fault:5d}{note}")
+            print(
+                f"{t:6.2f} {math.degrees(roll):9.3f} {math.degrees(pitch):9.3f} "
+                + " ".join(f"{x:7.2f}" for x in tens)
+                + f"  {fault:5d}{note}"
+            )
         if k < n_steps:
             ship.doStep(t, step)
             ctrl.doStep(t, step)
     _close(ship)
     _close(ctrl)
-    print("Every commanded tension stays inside its Eq. 52 band; the fault clears with the next valid sample.")
+    print(
+        "Every commanded tension stays inside its Eq. 52 band; "
+        "the fault clears with the next valid sample."
+    )
 
 
 def main() -> None:

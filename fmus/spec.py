@@ -310,7 +310,11 @@ def vr_header(spec: FmuSpec, guid: str) -> str:
     for vr, var in enumerate(spec.variables):
         unit = f" [{var.unit}]" if var.unit else ""
         lines.append(f"#define VR_{var.name} {vr} /* {var.type} {var.causality}{unit} */")
-    lines += ["", "#ifdef CORE_VARIABLE_TABLE", "static const CoreVariable core_variables[N_VARIABLES] = {"]
+    lines += [
+        "",
+        "#ifdef CORE_VARIABLE_TABLE",
+        "static const CoreVariable core_variables[N_VARIABLES] = {",
+    ]
     for var in spec.variables:
         ctype = "CORE_REAL" if var.type == "Real" else "CORE_INTEGER"
         cvar = f"CORE_{var.variability.upper()}"

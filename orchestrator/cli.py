@@ -55,8 +55,12 @@ def build_parser() -> argparse.ArgumentParser:
             "FMI 2.0 tool can load or rebuild it. The same sources give byte-identical FMUs."
         ),
     )
-    p.add_argument("--out", default="build/fmus", metavar="DIR",
-                   help="directory for the .fmu files (default: build/fmus)")
+    p.add_argument(
+        "--out",
+        default="build/fmus",
+        metavar="DIR",
+        help="directory for the .fmu files (default: build/fmus)",
+    )
     p.set_defaults(func=_cmd_build_fmus)
     return parser
 

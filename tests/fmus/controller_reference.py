@@ -14,16 +14,42 @@ import numpy as np
 # easy: horizontal main jib (luff 0), D = (3, 0, 0), hook 4 m below D, anchors 3 m away
 # horizontally -> every tagline direction cosine along its axis is 0.6, vertical part 0.8.
 EASY_GEOMETRY = {
-    "luff": 0.0, "L_O2D": 3.0, "L_O2E": 3.0, "L_EF": 3.0, "beta1": 0.0, "L_O2H": 3.0,
-    "L_HM": 0.0, "L_MN": 3.0, "beta2": 0.0, "L_O2K": 0.0,
+    "luff": 0.0,
+    "L_O2D": 3.0,
+    "L_O2E": 3.0,
+    "L_EF": 3.0,
+    "beta1": 0.0,
+    "L_O2H": 3.0,
+    "L_HM": 0.0,
+    "L_MN": 3.0,
+    "beta2": 0.0,
+    "L_O2K": 0.0,
 }
 RIG_DEFAULTS = {
-    "luff": math.radians(60), "L_O2D": 1.9, "L_O2E": 2.1, "L_EF": 2.1, "beta1": 0.0,
-    "L_O2H": 1.8, "L_HM": 0.0, "L_MN": 1.0, "beta2": 0.0, "L_O2K": 1.4,
-    "F_s": (30.0, 25.0, 25.0, 30.0), "delta": (15.0, 12.0, 12.0, 15.0),
-    "m1": 6.0, "m2": 10.0, "L2": 0.5, "g": 9.81, "K": 10.0, "B": 20.0,
-    "nftsmc_alpha": 2.0, "nftsmc_beta": 5.0 / 3.0, "nftsmc_k1": 0.2, "nftsmc_k2": 0.5,
-    "nftsmc_k": 20.0, "nftsmc_eta": 4.0,
+    "luff": math.radians(60),
+    "L_O2D": 1.9,
+    "L_O2E": 2.1,
+    "L_EF": 2.1,
+    "beta1": 0.0,
+    "L_O2H": 1.8,
+    "L_HM": 0.0,
+    "L_MN": 1.0,
+    "beta2": 0.0,
+    "L_O2K": 1.4,
+    "F_s": (30.0, 25.0, 25.0, 30.0),
+    "delta": (15.0, 12.0, 12.0, 15.0),
+    "m1": 6.0,
+    "m2": 10.0,
+    "L2": 0.5,
+    "g": 9.81,
+    "K": 10.0,
+    "B": 20.0,
+    "nftsmc_alpha": 2.0,
+    "nftsmc_beta": 5.0 / 3.0,
+    "nftsmc_k1": 0.2,
+    "nftsmc_k2": 0.5,
+    "nftsmc_k": 20.0,
+    "nftsmc_eta": 4.0,
 }
 C_MIN = 1e-3
 
@@ -34,26 +60,33 @@ def anchors(p: dict) -> tuple[np.ndarray, np.ndarray]:
     d = np.array([p["L_O2D"] * cl, 0.0, p["L_O2D"] * sl])
     lat_x = p["L_O2H"] + p["L_MN"] * math.sin(p["beta2"])
     lat_y = p["L_HM"] + p["L_MN"] * math.cos(p["beta2"])
-    a = np.array([
-        [p["L_O2E"] * cl + p["L_EF"] * math.cos(p["beta1"]), 0.0,
-         p["L_O2E"] * sl - p["L_EF"] * math.sin(p["beta1"])],
-        [lat_x * cl, lat_y, lat_x * sl],
-        [lat_x * cl, -lat_y, lat_x * sl],
-        [p["L_O2K"] * cl, 0.0, p["L_O2K"] * sl],
-    ])
+    a = np.array(
+        [
+            [
+                p["L_O2E"] * cl + p["L_EF"] * math.cos(p["beta1"]),
+                0.0,
+                p["L_O2E"] * sl - p["L_EF"] * math.sin(p["beta1"]),
+            ],
+            [lat_x * cl, lat_y, lat_x * sl],
+            [lat_x * cl, -lat_y, lat_x * sl],
+            [p["L_O2K"] * cl, 0.0, p["L_O2K"] * sl],
+        ]
+    )
     return d, a
 
 
 def directions(p: dict, theta1: float, psi1: float, hoist: float) -> np.ndarray:
     d, a = anchors(p)
-    p1 = d + hoist * np.array([math.cos(psi1) * math.sin(theta1), -math.sin(psi1),
-                               -math.cos(psi1) * math.cos(theta1)])
+    p1 = d + hoist * np.array(
+        [math.cos(psi1) * math.sin(theta1), -math.sin(psi1), -math.cos(psi1) * math.cos(theta1)]
+    )
     r = a - p1
     return r / np.linalg.norm(r, axis=1)[:, None]
 
 
-def allocate(fs, dF: float, c_pos: float, c_neg: float, pos_active: bool, pos: int, neg: int,
-             t: list[float]) -> None:
+def allocate(
+    fs, dF: float, c_pos: float, c_neg: float, pos_active: bool, pos: int, neg: int, t: list[float]
+) -> None:
     t[pos], t[neg] = fs[pos], fs[neg]
     if pos_active and c_pos > C_MIN:
         t[pos] = fs[pos] + dF / c_pos
@@ -97,8 +130,11 @@ def nftsmc(p: dict, s: dict) -> list[float]:
     e_th = np.array([math.cos(th), 0.0, math.sin(th)])
     e_ps = np.array([-math.sin(ps) * math.sin(th), -math.cos(ps), math.sin(ps) * math.cos(th)])
     n2 = np.array([math.cos(ps2) * math.sin(th2), -math.sin(ps2), -math.cos(ps2) * math.cos(th2)])
-    fe = p["m2"] * (g * math.cos(th2) * math.cos(ps2)
-                    + p["L2"] * (math.cos(ps2) ** 2 * th2d**2 + ps2d**2)) * n2
+    fe = (
+        p["m2"]
+        * (g * math.cos(th2) * math.cos(ps2) + p["L2"] * (math.cos(ps2) ** 2 * th2d**2 + ps2d**2))
+        * n2
+    )
     gravity = np.array([0.0, 0.0, -m1 * g])
     # Everything except the controlled component, projected on the tangent basis.
     ext_th = np.array([0.0, 0.0, f_meas[2]]) + fe + gravity

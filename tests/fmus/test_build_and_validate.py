@@ -50,7 +50,9 @@ def test_fmutool_check_passes(fmu_dir, name):
     fmutool = Path(sys.executable).parent / "fmutool"
     proc = subprocess.run(
         [str(fmutool), "-input", str(fmu_dir / f"{name}.fmu"), "-check"],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out
@@ -62,8 +64,9 @@ def test_fmutool_check_passes(fmu_dir, name):
 @pytest.mark.parametrize("name", NAMES)
 def test_exports_every_fmi2_function_and_nothing_else(fmu_dir, tmp_path, name):
     so = _binary(fmu_dir / f"{name}.fmu", tmp_path)
-    out = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True,
-                         check=True).stdout
+    out = subprocess.run(
+        ["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True, check=True
+    ).stdout
     exported = {line.split()[-1] for line in out.splitlines() if " T " in line}
     assert exported == {f"fmi2{f}" for f in FMI2_FUNCTIONS}
     assert len(FMI2_FUNCTIONS) == 44
@@ -72,12 +75,14 @@ def test_exports_every_fmi2_function_and_nothing_else(fmu_dir, tmp_path, name):
 @pytest.mark.parametrize("name", NAMES)
 def test_depends_on_libc_and_libm_only(fmu_dir, tmp_path, name):
     so = _binary(fmu_dir / f"{name}.fmu", tmp_path)
-    dyn = subprocess.run(["readelf", "-d", str(so)], capture_output=True, text=True,
-                         check=True).stdout
+    dyn = subprocess.run(
+        ["readelf", "-d", str(so)], capture_output=True, text=True, check=True
+    ).stdout
     needed = set(re.findall(r"NEEDED.*\[(.+)\]", dyn))
     assert needed <= LIBC_LIBM, needed
-    undefined = subprocess.run(["nm", "-D", "--undefined-only", str(so)], capture_output=True,
-                               text=True, check=True).stdout
+    undefined = subprocess.run(
+        ["nm", "-D", "--undefined-only", str(so)], capture_output=True, text=True, check=True
+    ).stdout
     for line in undefined.splitlines():
         kind, symbol = line.split()[-2:]
         if kind == "w":  # weak toolchain hooks (__gmon_start__, TM clone tables, __cxa_finalize)
@@ -96,8 +101,14 @@ def test_sources_travel_inside_the_fmu(fmu_dir, name):
     listed = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
     for src in listed:
         assert f"sources/{src}" in files
-    for header in ("fmi2_core.h", "model_vars.h", "fmi2Functions.h", "fmi2FunctionTypes.h",
-                   "fmi2TypesPlatform.h", "variables.toml"):
+    for header in (
+        "fmi2_core.h",
+        "model_vars.h",
+        "fmi2Functions.h",
+        "fmi2FunctionTypes.h",
+        "fmi2TypesPlatform.h",
+        "variables.toml",
+    ):
         assert f"sources/{header}" in files
 
 

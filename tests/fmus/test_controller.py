@@ -11,12 +11,22 @@ from __future__ import annotations
 import math
 
 import pytest
+from fmpy.fmi1 import FMICallException
 
 from tests.fmus import controller_reference as ref
 
 CMD = [f"tension_cmd_{j}" for j in range(1, 5)]
-STATE0 = {"theta1": 0.0, "psi1": 0.0, "theta1_dot": 0.0, "psi1_dot": 0.0, "theta2": 0.0,
-          "psi2": 0.0, "theta2_dot": 0.0, "psi2_dot": 0.0, "hoist_length": 4.0}
+STATE0 = {
+    "theta1": 0.0,
+    "psi1": 0.0,
+    "theta1_dot": 0.0,
+    "psi1_dot": 0.0,
+    "theta2": 0.0,
+    "psi2": 0.0,
+    "theta2_dot": 0.0,
+    "psi2_dot": 0.0,
+    "hoist_length": 4.0,
+}
 
 
 @pytest.fixture
@@ -104,16 +114,24 @@ def test_active_tagline_inside_band_with_angle(ctrl):
 
 def test_general_state_matches_reference(ctrl):
     fmu = ctrl(K=40.0, B=30.0)
-    state = {**STATE0, "theta1": 0.12, "theta1_dot": -0.07, "psi1": -0.05, "psi1_dot": 0.04,
-             "hoist_length": 3.7}
+    state = {
+        **STATE0,
+        "theta1": 0.12,
+        "theta1_dot": -0.07,
+        "psi1": -0.05,
+        "psi1_dot": 0.04,
+        "hoist_length": 3.7,
+    }
     p = {**ref.RIG_DEFAULTS, **ref.EASY_GEOMETRY, "K": 40.0, "B": 30.0}
     assert command(fmu, **state) == pytest.approx(ref.tension_law(p, state), abs=1e-11)
 
 
 def test_rig_defaults_match_reference(controller_fmu, open_fmu):
     fmu = open_fmu(controller_fmu).initialize()
-    for state in ({"theta1": 0.05, "theta1_dot": 0.2, "psi1": 0.03, "psi1_dot": -0.1},
-                  {"theta1": -0.2, "theta1_dot": -0.3, "psi1": -0.1, "psi1_dot": 0.25}):
+    for state in (
+        {"theta1": 0.05, "theta1_dot": 0.2, "psi1": 0.03, "psi1_dot": -0.1},
+        {"theta1": -0.2, "theta1_dot": -0.3, "psi1": -0.1, "psi1_dot": 0.25},
+    ):
         s = {**STATE0, "hoist_length": 1.2, **state}
         assert command(fmu, **s) == pytest.approx(ref.tension_law(ref.RIG_DEFAULTS, s), abs=1e-11)
 
@@ -153,12 +171,36 @@ def test_nftsmc_hand_computed(ctrl):
 @pytest.mark.parametrize(
     "state",
     [
-        {"theta1": 0.1, "theta1_dot": 0.2, "psi1": -0.05, "psi1_dot": 0.1, "theta2": 0.15,
-         "psi2": -0.02, "theta2_dot": 0.1, "psi2_dot": -0.05},
-        {"theta1": -0.02, "theta1_dot": -0.01, "psi1": 0.03, "psi1_dot": -0.02, "theta2": 0.0,
-         "psi2": 0.05, "theta2_dot": 0.0, "psi2_dot": 0.3},
-        {"theta1": 0.0, "theta1_dot": 0.0, "psi1": 0.0, "psi1_dot": 0.0, "theta2": 0.0,
-         "psi2": 0.0, "theta2_dot": 0.0, "psi2_dot": 0.0},
+        {
+            "theta1": 0.1,
+            "theta1_dot": 0.2,
+            "psi1": -0.05,
+            "psi1_dot": 0.1,
+            "theta2": 0.15,
+            "psi2": -0.02,
+            "theta2_dot": 0.1,
+            "psi2_dot": -0.05,
+        },
+        {
+            "theta1": -0.02,
+            "theta1_dot": -0.01,
+            "psi1": 0.03,
+            "psi1_dot": -0.02,
+            "theta2": 0.0,
+            "psi2": 0.05,
+            "theta2_dot": 0.0,
+            "psi2_dot": 0.3,
+        },
+        {
+            "theta1": 0.0,
+            "theta1_dot": 0.0,
+            "psi1": 0.0,
+            "psi1_dot": 0.0,
+            "theta2": 0.0,
+            "psi2": 0.0,
+            "theta2_dot": 0.0,
+            "psi2_dot": 0.0,
+        },
     ],
 )
 @pytest.mark.parametrize("m1", [0.02, 6.0])
@@ -194,19 +236,31 @@ def test_nftsmc_opposes_the_swing(ctrl):
 @pytest.mark.parametrize(
     "bad",
     [
-        {"theta1": math.nan}, {"psi1": math.inf}, {"theta1_dot": -math.inf}, {"psi2_dot": math.nan},
+        {"theta1": math.nan},
+        {"psi1": math.inf},
+        {"theta1_dot": -math.inf},
+        {"psi2_dot": math.nan},
         {"theta2": 1.2},  # beyond angle_max (60 deg)
         {"psi1_dot": 11.0},  # beyond rate_max
-        {"hoist_length": 0.01}, {"hoist_length": 1e300}, {"hoist_length": math.nan},
-        {"tension_meas_3": -50.0}, {"tension_meas_1": 2e6}, {"tension_meas_4": math.nan},
+        {"hoist_length": 0.01},
+        {"hoist_length": 1e300},
+        {"hoist_length": math.nan},
+        {"tension_meas_3": -50.0},
+        {"tension_meas_1": 2e6},
+        {"tension_meas_4": math.nan},
     ],
 )
 @pytest.mark.parametrize("mode", [0, 1, 2])
-def test_bad_input_sets_fault_and_commands_pretension_then_clears(controller_fmu, open_fmu, bad,
-                                                                   mode):
+def test_bad_input_sets_fault_and_commands_pretension_then_clears(
+    controller_fmu, open_fmu, bad, mode
+):
     fmu = open_fmu(controller_fmu).initialize({"mode": mode})
-    good = {**STATE0, "hoist_length": 1.2, "theta1_dot": 0.3,
-            **{f"tension_meas_{j}": 28.0 for j in range(1, 5)}}
+    good = {
+        **STATE0,
+        "hoist_length": 1.2,
+        "theta1_dot": 0.3,
+        **{f"tension_meas_{j}": 28.0 for j in range(1, 5)},
+    }
     command(fmu, **good)
     assert fmu.get("fault") == [0]
     fmu.slave.doStep(0.0, 0.01)
@@ -237,7 +291,7 @@ def test_band_reaching_below_zero_is_refused_at_initialization(controller_fmu, o
     fmu.slave.setupExperiment(startTime=0.0)
     fmu.set(delta_2=40.0)  # F_s_2 = 25
     fmu.slave.enterInitializationMode()
-    with pytest.raises(Exception, match="fmi2ExitInitializationMode"):
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
         fmu.slave.exitInitializationMode()
     assert "delta_2 > F_s_2" in fmu.messages()
 
@@ -245,7 +299,7 @@ def test_band_reaching_below_zero_is_refused_at_initialization(controller_fmu, o
 @pytest.mark.parametrize("name,value", [("K", -1.0), ("B", math.nan), ("mode", 3)])
 def test_out_of_range_parameter_is_refused_and_named(controller_fmu, open_fmu, name, value):
     fmu = open_fmu(controller_fmu).initialize()
-    with pytest.raises(Exception):
+    with pytest.raises(FMICallException):
         fmu.set(**{name: value})
     assert f"'{name}'" in fmu.messages()
     assert fmu.get("fault") == [0]  # the old, valid value stays in force

@@ -12,8 +12,11 @@ OUT = ["roll", "roll_dot", "roll_ddot", "pitch", "pitch_dot", "pitch_ddot"]
 
 def analytic(t: float, a: float, period: float, phase: float) -> tuple[float, float, float]:
     w = 2.0 * math.pi / period
-    return (a * math.sin(w * t + phase), a * w * math.cos(w * t + phase),
-            -a * w * w * math.sin(w * t + phase))
+    return (
+        a * math.sin(w * t + phase),
+        a * w * math.cos(w * t + phase),
+        -a * w * w * math.sin(w * t + phase),
+    )
 
 
 @pytest.mark.parametrize(
@@ -21,16 +24,32 @@ def analytic(t: float, a: float, period: float, phase: float) -> tuple[float, fl
     [
         {},  # defaults: sea state 4
         # rig condition 1: roll 4 sin(pi t / 3) deg, pitch 3 sin(pi t / 5) deg
-        {"roll_amplitude": math.radians(4), "roll_period": 6.0,
-         "pitch_amplitude": math.radians(3), "pitch_period": 10.0},
-        {"roll_amplitude": 0.2, "roll_period": 7.5, "roll_phase": 1.1,
-         "pitch_amplitude": 0.05, "pitch_period": 3.3, "pitch_phase": -0.4},
+        {
+            "roll_amplitude": math.radians(4),
+            "roll_period": 6.0,
+            "pitch_amplitude": math.radians(3),
+            "pitch_period": 10.0,
+        },
+        {
+            "roll_amplitude": 0.2,
+            "roll_period": 7.5,
+            "roll_phase": 1.1,
+            "pitch_amplitude": 0.05,
+            "pitch_period": 3.3,
+            "pitch_phase": -0.4,
+        },
     ],
 )
 def test_outputs_equal_closed_form(ship_fmu, open_fmu, params):
     fmu = open_fmu(ship_fmu).initialize(params, t0=0.0)
-    p = {"roll_amplitude": math.radians(6), "roll_period": 13.0, "roll_phase": 0.0,
-         "pitch_amplitude": math.radians(1.5), "pitch_period": 6.0, "pitch_phase": 0.0} | params
+    p = {
+        "roll_amplitude": math.radians(6),
+        "roll_period": 13.0,
+        "roll_phase": 0.0,
+        "pitch_amplitude": math.radians(1.5),
+        "pitch_period": 6.0,
+        "pitch_phase": 0.0,
+    } | params
     h = 0.01
     worst = 0.0
     for k in range(3001):
@@ -38,8 +57,10 @@ def test_outputs_equal_closed_form(ship_fmu, open_fmu, params):
         if k:
             fmu.slave.doStep(currentCommunicationPoint=(k - 1) * h, communicationStepSize=h)
         got = fmu.get(*OUT)
-        want = (*analytic(t, p["roll_amplitude"], p["roll_period"], p["roll_phase"]),
-                *analytic(t, p["pitch_amplitude"], p["pitch_period"], p["pitch_phase"]))
+        want = (
+            *analytic(t, p["roll_amplitude"], p["roll_period"], p["roll_phase"]),
+            *analytic(t, p["pitch_amplitude"], p["pitch_period"], p["pitch_phase"]),
+        )
         worst = max(worst, float(np.max(np.abs(np.subtract(got, want)))))
     assert worst <= 1e-12
 
