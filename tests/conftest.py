@@ -67,9 +67,14 @@ class Fmu:
             self.slave.component = None
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self.allocations = 0
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(self._allocate)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(byref(self._callbacks))  # formats the printf-style message
+
+    def _allocate(self, n, size):
+        self.allocations += 1
+        return calloc(n, size)
 
     def _logger(self, env, name, status, category, message) -> None:
         self.log.append((status, message.decode()))

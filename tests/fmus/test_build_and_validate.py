@@ -142,3 +142,14 @@ def test_model_structure_lists_every_output(fmu_dir):
     inputs = {v.name for v in md.modelVariables if v.causality == "input"}
     for unknown in md.outputs:  # the controller is direct feedthrough from every input
         assert {d.name for d in unknown.dependencies} == inputs
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_binary_never_calls_the_libc_allocator(fmu_dir, tmp_path, name):
+    """All memory comes from the importer's allocateMemory callback, and only outside DoStep."""
+    so = _binary(fmu_dir / f"{name}.fmu", tmp_path)
+    undefined = subprocess.run(
+        ["nm", "-D", "--undefined-only", str(so)], capture_output=True, text=True, check=True
+    ).stdout
+    for fn in ("malloc", "calloc", "realloc", "free"):
+        assert not re.search(rf"\b{fn}@", undefined), f"{name} calls {fn}"

@@ -126,3 +126,13 @@ def test_negative_step_is_refused(fmu_dir, open_fmu):
     with pytest.raises(FMICallException):
         fmu.slave.doStep(0.0, -0.01)
     assert "invalid step" in fmu.messages()
+
+
+def test_do_step_allocates_nothing(any_fmu, open_fmu):
+    fmu = open_fmu(any_fmu).initialize()
+    before = fmu.allocations
+    assert before >= 1  # the instance itself came from allocateMemory
+    for k in range(1000):
+        fmu.slave.doStep(k * 0.01, 0.01)
+        fmu.slave.getReal([0])
+    assert fmu.allocations == before
