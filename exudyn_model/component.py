@@ -1,0 +1,284 @@
+"""ExudynCrane: the crane model as a co-simulation Component over one persistent solver.
+
+One `MainSolverImplicitSecondOrder` is initialised in `setup`; each `do_step(t, h)` sets the
+step's ship motion, the winch tensions, `it.startTime/endTime`, and calls `SolveSteps`,
+whose False return becomes a StepError with Exudyn's message (design.md section 2).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import exudyn as exu
+import numpy as np
+
+from exudyn_model.crane import CraneHandles, ShipDrive, build_crane
+from exudyn_model.params import CraneParams
+from orchestrator.component import Port, StepError
+
+OV = exu.OutputVariableType
+SHIP_INPUTS = ("roll", "roll_dot", "roll_ddot", "pitch", "pitch_dot", "pitch_ddot")
+ANGLES = ("theta1", "psi1", "theta2", "psi2")
+
+
+def _inputs() -> dict[str, Port]:
+    ports = [
+        Port(n, "rad" if "dot" not in n else ("rad/s" if "ddot" not in n else "rad/s2"), 0.0)
+        for n in SHIP_INPUTS
+    ]
+    ports += [
+        Port(f"tension_cmd_{j}", "N", 0.0, f"winch command of tagline {j}") for j in range(1, 5)
+    ]
+    return {p.name: p for p in ports}
+
+
+def _outputs() -> dict[str, Port]:
+    ports = [Port(a, "rad") for a in ANGLES] + [Port(f"{a}_dot", "rad/s") for a in ANGLES]
+    ports += [Port(f"tension_meas_{j}", "N") for j in range(1, 5)]
+    ports += [Port("hoist_length", "m")]
+    ports += [
+        Port(f"hook_{c}", "m", description="hook/ASPD hoist point in the crane frame")
+        for c in "xyz"
+    ]
+    ports += [
+        Port(f"beam_{c}", "m", description="beam centre of mass in the crane frame") for c in "xyz"
+    ]
+    return {p.name: p for p in ports}
+
+
+def angles_and_rates(rel: np.ndarray, rel_dot: np.ndarray) -> tuple[float, float, float, float]:
+    """theta, psi (Eq. 10 convention) of a crane-frame vector and their rates."""
+    x, y, z = rel
+    xd, yd, zd = rel_dot
+    r = math.sqrt(x * x + y * y + z * z)
+    h2 = x * x + z * z
+    theta = math.atan2(x, -z)
+    psi = math.asin(max(-1.0, min(1.0, -y / r)))
+    theta_dot = (-xd * z + x * zd) / h2
+    r_dot = (x * xd + y * yd + z * zd) / r
+    psi_dot = (-yd * r + y * r_dot) / (r * math.sqrt(h2))
+    return theta, psi, theta_dot, psi_dot
+
+
+class ExudynCrane:
+    """The crane as a Component. Parameters for `setup`: initial swing angles `theta1_0`,
+    `psi1_0`, `theta2_0`, `psi2_0` (rad, crane frame), `taglines` (1 attached, 0 none),
+    `tension_0` (initial winch tension of every tagline, N) and `sea_fastened` (1: the hook is
+    held rigidly to the jib, as for transport)."""
+
+    def __init__(self, params: CraneParams, name: str = "crane") -> None:
+        self.name = name
+        self.params = params
+        self.inputs = _inputs()
+        self.outputs = _outputs()
+        self._u = {k: p.start for k, p in self.inputs.items()}
+        self._handles: CraneHandles | None = None
+        self._tension = np.zeros(4)
+        self._taglines = True
+        self._out: dict[str, float] = {}
+        self._d_local = [float(x) for x in params.geometry.points()["D"]]
+        self._hoist_local: list[float] = [0.0, 0.0, 0.0]
+
+    # ---- Component protocol ----------------------------------------------------------
+
+    def setup(self, t0: float, params: Mapping[str, float]) -> None:
+        known = {
+            "theta1_0",
+            "psi1_0",
+            "theta2_0",
+            "psi2_0",
+            "taglines",
+            "tension_0",
+            "sea_fastened",
+        }
+        unknown = set(params) - known
+        if unknown:
+            raise ValueError(f"{self.name}: unknown setup parameters {sorted(unknown)}")
+        angles = tuple(float(params.get(f"{a}_0", 0.0)) for a in ANGLES)
+        self._taglines = bool(params.get("taglines", 1))
+        self._tension[:] = float(params.get("tension_0", 0.0)) if self._taglines else 0.0
+        u = self._u
+        roll = (u["roll"], u["roll_dot"], u["roll_ddot"])
+        pitch = (u["pitch"], u["pitch_dot"], u["pitch_ddot"])
+        self._sc = exu.SystemContainer()
+        self.mbs = self._sc.AddSystem()
+        drive = ShipDrive()
+        drive.set(t0, roll, pitch)
+        self._handles = build_crane(
+            self.mbs,
+            self.params,
+            drive,
+            angles,
+            roll,
+            pitch,
+            sea_fastened=bool(params.get("sea_fastened", 0)),
+        )
+        self._hoist_local = [float(x) for x in self._handles.hoist_marker_local]
+        self._apply_tensions(self._tension)
+        self.mbs.Assemble()
+        self._ss = self._settings()
+        self._solver = exu.MainSolverImplicitSecondOrder()
+        self._ss.timeIntegration.startTime = t0
+        self._ss.timeIntegration.endTime = t0 + self.params.solver.max_inner_step
+        self._ss.timeIntegration.numberOfSteps = 1
+        self._solver.InitializeSolver(self.mbs, self._ss)
+        self._update_outputs()
+
+    def set_inputs(self, values: Mapping[str, float]) -> None:
+        for key, value in values.items():
+            if key not in self._u:
+                raise KeyError(f"{self.name} has no input '{key}'")
+            self._u[key] = float(value)
+
+    def do_step(self, t: float, h: float) -> None:
+        hd = self._handles
+        if hd is None:
+            raise StepError(self.name, t, "do_step before setup")
+        for key, value in self._u.items():
+            if not math.isfinite(value):
+                raise StepError(self.name, t, f"input '{key}' is {value}")
+        u = self._u
+        hd.drive.set(
+            t,
+            (u["roll"], u["roll_dot"], u["roll_ddot"]),
+            (u["pitch"], u["pitch_dot"], u["pitch_ddot"]),
+        )
+        before = self._tension.copy()
+        self._advance_winches(h)
+        self._apply_tensions(0.5 * (before + self._tension))  # mean tension over the step
+        it = self._solver.it
+        it.startTime = t
+        it.endTime = t + h
+        it.numberOfSteps = max(1, math.ceil(h / self.params.solver.max_inner_step - 1e-9))
+        if not self._solver.SolveSteps(self.mbs, self._ss):
+            raise StepError(self.name, t, f"Exudyn: {self._solver.GetErrorString().strip()}")
+        self._update_outputs()
+
+    def get_outputs(self) -> dict[str, float]:
+        return dict(self._out)
+
+    def terminate(self) -> None:
+        if self._handles is not None:
+            self._solver.FinalizeSolver(self.mbs, self._ss)
+            self._handles = None
+
+    # ---- internals ----------------------------------------------------------------------
+
+    def _settings(self) -> exu.SimulationSettings:
+        s = self.params.solver
+        ss = exu.SimulationSettings()
+        ss.solution.file.write = False
+        ss.solution.sensors.writePeriod = 1e30
+        ss.solution.file.writeInitialValues = False
+        ss.timeIntegration.verboseMode = 0
+        ss.timeIntegration.newton.useModifiedNewton = True
+        ss.timeIntegration.newton.relativeTolerance = s.newton_relative_tolerance
+        ss.timeIntegration.generalizedAlpha.spectralRadius = s.spectral_radius
+        ss.linearSolver.solverType = exu.LinearSolverType.EigenDense
+        ss.show.statistics = False
+        ss.show.computationTime = False
+        return ss
+
+    def _advance_winches(self, h: float) -> None:
+        """First-order lag toward the command, rate-limited; a winch never pushes."""
+        if not self._taglines:
+            self._tension[:] = 0.0
+            return
+        w = self.params.winch
+        cmd = np.array([max(0.0, self._u[f"tension_cmd_{j}"]) for j in range(1, 5)])
+        step = (cmd - self._tension) * (1.0 - math.exp(-h / w.time_constant))
+        limit = w.rate_limit * h
+        self._tension = np.maximum(0.0, self._tension + np.clip(step, -limit, limit))
+
+    def _apply_tensions(self, tensions: np.ndarray) -> None:
+        for o, value in zip(self._handles.taglines, tensions, strict=True):
+            self.mbs.SetObjectParameter(o, "force", float(value))
+
+    def _update_outputs(self) -> None:
+        # Plain-float arithmetic: numpy's per-call overhead on 3-vectors dominated the step.
+        hd, mbs = self._handles, self.mbs
+        node_out = mbs.GetNodeOutput
+        ns = hd.structure_node
+        pos = node_out(ns, OV.Position).tolist()
+        vel = node_out(ns, OV.Velocity).tolist()
+        att = _mat3(node_out(ns, OV.RotationMatrix))  # crane -> world
+        omega = node_out(ns, OV.AngularVelocity).tolist()
+        d = _add(pos, _mat_vec(att, self._d_local))
+
+        def crane_frame(x: list[float], v: list[float]) -> tuple[list[float], list[float]]:
+            """Position relative to D and its rate of change as seen in the crane frame."""
+            rel_w = _sub(x, d)
+            v_rel = _sub(_sub(v, vel), _cross(omega, _sub(x, pos)))
+            return _mat_t_vec(att, rel_w), _mat_t_vec(att, v_rel)
+
+        nh = hd.hook_node
+        hp = node_out(nh, OV.Position).tolist()
+        hv = node_out(nh, OV.Velocity).tolist()
+        if self.params.suspension == "aspd":
+            a_h = _mat3(node_out(nh, OV.RotationMatrix))
+            w_h = node_out(nh, OV.AngularVelocity).tolist()
+            arm = _mat_vec(a_h, self._hoist_local)
+            hp, hv = _add(hp, arm), _add(hv, _cross(w_h, arm))
+        rel1, rel1_dot = crane_frame(hp, hv)
+        out = self._out
+        out["theta1"], out["psi1"], out["theta1_dot"], out["psi1_dot"] = angles_and_rates(
+            rel1, rel1_dot
+        )
+        out["hoist_length"] = math.sqrt(rel1[0] ** 2 + rel1[1] ** 2 + rel1[2] ** 2)
+        out["hook_x"], out["hook_y"], out["hook_z"] = _mat_t_vec(att, _sub(hp, pos))
+        if hd.beam_node is not None:
+            bp = node_out(hd.beam_node, OV.Position).tolist()
+            b_att = _mat3(node_out(hd.beam_node, OV.RotationMatrix))
+            b_w = node_out(hd.beam_node, OV.AngularVelocity).tolist()
+            axis_w = [-b_att[0][2], -b_att[1][2], -b_att[2][2]]  # local -z: top -> CoM
+            axis_c = _mat_t_vec(att, axis_w)
+            axis_c_dot = _mat_t_vec(att, _sub(_cross(b_w, axis_w), _cross(omega, axis_w)))
+            (out["theta2"], out["psi2"], out["theta2_dot"], out["psi2_dot"]) = angles_and_rates(
+                axis_c, axis_c_dot
+            )
+            out["beam_x"], out["beam_y"], out["beam_z"] = _mat_t_vec(att, _sub(bp, pos))
+        else:
+            for a in ("theta2", "psi2", "theta2_dot", "psi2_dot"):
+                out[a] = 0.0
+            out["beam_x"], out["beam_y"], out["beam_z"] = (
+                out["hook_x"],
+                out["hook_y"],
+                out["hook_z"],
+            )
+        for j in range(4):
+            out[f"tension_meas_{j + 1}"] = float(self._tension[j])
+
+
+def _mat3(flat: np.ndarray) -> list[list[float]]:
+    """Exudyn's 9 row-major entries as a nested list."""
+    r = flat.tolist()
+    return [r[0:3], r[3:6], r[6:9]]
+
+
+def _add(a: list[float], b: list[float]) -> list[float]:
+    return [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+
+
+def _sub(a: list[float], b: list[float]) -> list[float]:
+    return [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+
+
+def _cross(a: list[float], b: list[float]) -> list[float]:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _mat_vec(m: list[list[float]], v: list[float]) -> list[float]:
+    return [
+        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
+        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
+        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
+    ]
+
+
+def _mat_t_vec(m: list[list[float]], v: list[float]) -> list[float]:
+    return [
+        m[0][0] * v[0] + m[1][0] * v[1] + m[2][0] * v[2],
+        m[0][1] * v[0] + m[1][1] * v[1] + m[2][1] * v[2],
+        m[0][2] * v[0] + m[1][2] * v[1] + m[2][2] * v[2],
+    ]

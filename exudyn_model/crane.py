@@ -1,0 +1,438 @@
+"""Build the ship-mounted crane with its MTAPS as an Exudyn multibody system.
+
+Bodies (inertial frame x0y0z0, z up):
+- ship + crane structure: one rigid body (the jibs are rigid and rigidly joined), node
+  coordinates [x, y, z, roll, pitch, slew] of an Rxyz node, so its attitude is
+  Rx(roll) Ry(pitch) Rz(slew) (design.md section 4). Each coordinate is prescribed by a
+  coordinate constraint whose offset is a *symbolic* (C++-evaluated) user function of time:
+  within a communication step roll(t) = r + r' dt + r'' dt^2 / 2 from the ship inputs at the
+  step start, so position, velocity and acceleration stay consistent, with no Python call in
+  the solver loop. The jib foot O2 = Rx(roll) Ry(pitch) [Lx, Ly, Lz]: the ship rotates about O1.
+- hook (MTAS, or a regular payload lumped with it): a point mass at P1;
+  ASPD (MTAPS): a rigid body, hoist at its top, taglines at its platform's edge midpoints;
+- slender beam: a uniform rigid rod of length 2 L2 hanging from its top end, on a spherical
+  joint below the hook (MTAS) or in the ASPD gripper (a stiff rotational spring whose torque
+  the component caps at the slip torque between steps, see component.py).
+- hoist rope D-P1: tension-only axial spring-damper (max(0, k dL + d dL')), symbolic force law.
+- taglines F, S, N, K -> P1: force elements whose tension the winch model sets each step;
+  a winch tension is never negative, so a tagline never pushes.
+
+Nothing here writes files, and Exudyn item indices stay inside this package (CraneHandles).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import exudyn as exu
+import numpy as np
+from exudyn.advancedUtilities import CreateSymbolicUserFunction
+from exudyn.itemInterface import (
+    CoordinateConstraint,
+    Force,
+    MarkerBodyPosition,
+    MarkerBodyRigid,
+    MarkerNodeCoordinate,
+    MassPoint,
+    NodePoint,
+    NodePointGround,
+    NodeRigidBodyRxyz,
+    ObjectConnectorRigidBodySpringDamper,
+    ObjectConnectorSpringDamper,
+    ObjectGround,
+    ObjectJointSpherical,
+    ObjectRigidBody,
+)
+
+from exudyn_model.params import CraneParams
+
+esym = exu.symbolic
+
+
+def rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def crane_attitude(roll: float, pitch: float, slew: float) -> np.ndarray:
+    """Crane frame -> inertial: Rx(roll) Ry(pitch) Rz(slew)."""
+    return rot_x(roll) @ rot_y(pitch) @ rot_z(slew)
+
+
+def swing_vector(theta: float, psi: float) -> np.ndarray:
+    """Unit vector of Eq. 10/11 in the crane frame.
+
+    [cos psi sin theta, -sin psi, -cos psi cos theta]
+    """
+    return np.array(
+        [math.cos(psi) * math.sin(theta), -math.sin(psi), -math.cos(psi) * math.cos(theta)]
+    )
+
+
+class ShipDrive:
+    """Symbolic variables of the prescribed ship motion over the current step."""
+
+    NAMES = ("t0", "roll", "roll_dot", "roll_ddot", "pitch", "pitch_dot", "pitch_ddot")
+
+    def __init__(self) -> None:
+        self.vars = {n: esym.Real(f"ship_{n}", 0.0) for n in self.NAMES}
+
+    def set(
+        self, t0: float, roll: tuple[float, float, float], pitch: tuple[float, float, float]
+    ) -> None:
+        v = self.vars
+        v["t0"].SetValue(t0)
+        v["roll"].SetValue(roll[0])
+        v["roll_dot"].SetValue(roll[1])
+        v["roll_ddot"].SetValue(roll[2])
+        v["pitch"].SetValue(pitch[0])
+        v["pitch_dot"].SetValue(pitch[1])
+        v["pitch_ddot"].SetValue(pitch[2])
+
+
+def _structure_offset(drive: ShipDrive, index: int, base: tuple[float, float, float], slew: float):
+    """Offset user function for structure coordinate `index` (x, y, z, roll, pitch, slew)."""
+    v = drive.vars
+    lx, ly, lz = base
+
+    def offset(mbs, t, itemNumber, lOffset):  # noqa: ANN001 (Exudyn's signature, symbolic)
+        dt = t - v["t0"]
+        r = v["roll"] + v["roll_dot"] * dt + 0.5 * v["roll_ddot"] * dt * dt
+        p = v["pitch"] + v["pitch_dot"] * dt + 0.5 * v["pitch_ddot"] * dt * dt
+        if index == 3:
+            return r
+        if index == 4:
+            return p
+        if index == 5:
+            return 0.0 * r + slew
+        # O2 = Rx(r) Ry(p) [lx, ly, lz]
+        a0 = lx * esym.cos(p) + lz * esym.sin(p)
+        a2 = -lx * esym.sin(p) + lz * esym.cos(p)
+        if index == 0:
+            return a0
+        if index == 1:
+            return ly * esym.cos(r) - a2 * esym.sin(r)
+        return ly * esym.sin(r) + a2 * esym.cos(r)
+
+    return offset
+
+
+def _tension_only(mbs, t, itemNumber, deltaL, deltaL_t, stiffness, damping, force):  # noqa: ANN001
+    return esym.max(stiffness * deltaL + damping * deltaL_t, 0.0)
+
+
+def add_rope(
+    mbs: exu.MainSystem,
+    markers: tuple[int, int],
+    length: float,
+    stiffness: float,
+    damping: float,
+    keep: list,
+) -> int:
+    """A massless rope between two position markers: axial spring-damper that never pushes.
+
+    The force law max(0, k (l - length) + d l') is a symbolic user function, evaluated in C++.
+    """
+    o = mbs.AddObject(
+        ObjectConnectorSpringDamper(
+            markerNumbers=list(markers),
+            referenceLength=length,
+            stiffness=stiffness,
+            damping=damping,
+        )
+    )
+    uf = CreateSymbolicUserFunction(mbs, _tension_only, "springForceUserFunction", o)
+    mbs.SetObjectParameter(o, "springForceUserFunction", uf)
+    keep.append(uf)
+    return o
+
+
+@dataclass
+class CraneHandles:
+    """Exudyn indices of the built crane (only exudyn_model uses them)."""
+
+    params: CraneParams
+    drive: ShipDrive
+    structure_node: int
+    hook_node: int  # point-mass node (hook) or rigid-body node (ASPD)
+    hoist: int
+    taglines: list[int]
+    hoist_marker_local: np.ndarray  # where the hoist meets the hook body, body frame
+    beam_node: int | None = None
+    gripper: int | None = None
+    keep_alive: list = field(default_factory=list)  # symbolic user functions
+
+
+def initial_state(
+    params: CraneParams,
+    theta1: float,
+    psi1: float,
+    theta2: float,
+    psi2: float,
+    roll: tuple[float, float, float],
+    pitch: tuple[float, float, float],
+) -> dict:
+    """World positions of the hook and beam for the given crane-frame angles at t0."""
+    g = params.geometry
+    att = crane_attitude(roll[0], pitch[0], g.slew)
+    o2 = rot_x(roll[0]) @ rot_y(pitch[0]) @ np.array(g.base_offset)
+    d = o2 + att @ g.points()["D"]
+    top = d + att @ (params.hoist.length * swing_vector(theta1, psi1))
+    # Rigid motion of the crane frame at t0: angular velocity and the velocity of O2.
+    omega = np.array([roll[1], 0.0, 0.0]) + rot_x(roll[0]) @ np.array([0.0, pitch[1], 0.0])
+    eps = 1e-6
+    o2_dot = (
+        (
+            rot_x(roll[0] + eps * roll[1]) @ rot_y(pitch[0] + eps * pitch[1])
+            - rot_x(roll[0] - eps * roll[1]) @ rot_y(pitch[0] - eps * pitch[1])
+        )
+        @ np.array(g.base_offset)
+        / (2 * eps)
+    )
+    return {
+        "attitude": att,
+        "O2": o2,
+        "D": d,
+        "hoist_end": top,
+        "omega": omega,
+        "O2_dot": o2_dot,
+        "beam_dir": att @ swing_vector(theta2, psi2),
+    }
+
+
+def _carried_velocity(st: dict, x: np.ndarray) -> np.ndarray:
+    """Velocity of the crane-fixed point at world position x at t0 (rest in the crane frame)."""
+    return st["O2_dot"] + np.cross(st["omega"], x - st["O2"])
+
+
+def build_crane(
+    mbs: exu.MainSystem,
+    params: CraneParams,
+    drive: ShipDrive,
+    angles: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
+    roll: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    pitch: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    sea_fastened: bool = False,
+) -> CraneHandles:
+    """Add the crane to `mbs` (not yet assembled), swinging at `angles` (crane frame).
+
+    `sea_fastened` holds the hook rigidly to the jib (a payload secured for transport)."""
+    p, g = params, params.geometry
+    grav = p.gravity
+    keep: list = []
+    st = initial_state(p, *angles, roll, pitch)
+
+    # ---- ship + crane structure, kinematically driven -------------------------------
+    mbs.AddObject(ObjectGround())
+    n_ground = mbs.AddNode(NodePointGround())
+    m_ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=n_ground, coordinate=0))
+    q0 = [*st["O2"], roll[0], pitch[0], g.slew]
+    v0 = [*st["O2_dot"], roll[1], pitch[1], 0.0]
+    n_struct = mbs.AddNode(
+        NodeRigidBodyRxyz(
+            referenceCoordinates=[0.0] * 6, initialCoordinates=q0, initialVelocities=v0
+        )
+    )
+    o_struct = mbs.AddObject(
+        ObjectRigidBody(nodeNumber=n_struct, mass=1.0, inertia=[1, 1, 1, 0, 0, 0])
+    )
+    for i in range(6):
+        m_c = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=n_struct, coordinate=i))
+        o_c = mbs.AddObject(CoordinateConstraint(markerNumbers=[m_ground, m_c]))
+        uf = CreateSymbolicUserFunction(
+            mbs, _structure_offset(drive, i, g.base_offset, g.slew), "offsetUserFunction", o_c
+        )
+        mbs.SetObjectParameter(o_c, "offsetUserFunction", uf)
+        keep.append(uf)
+    pts = g.points()
+    m_d = mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_struct, localPosition=list(pts["D"])))
+    m_anchor = [
+        mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_struct, localPosition=list(a)))
+        for a in g.anchors()
+    ]
+
+    # ---- hook or ASPD ------------------------------------------------------------------
+    lumped = p.payload.mass if p.payload.kind == "regular" else 0.0
+    att = st["attitude"]
+    if p.suspension == "hook":
+        n_hook = mbs.AddNode(
+            NodePoint(
+                referenceCoordinates=list(st["hoist_end"]),
+                initialVelocities=list(_carried_velocity(st, st["hoist_end"])),
+            )
+        )
+        o_hook = mbs.AddObject(MassPoint(nodeNumber=n_hook, mass=p.hook.mass + lumped))
+        m_hook = mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_hook, localPosition=[0.0, 0.0, 0.0]))
+        mbs.AddLoad(
+            Force(markerNumber=m_hook, loadVector=[0.0, 0.0, -(p.hook.mass + lumped) * grav])
+        )
+        m_hoist_end = m_hook
+        m_tagline_ends = [m_hook] * 4
+        hoist_local = np.zeros(3)
+        m_beam_seat = m_hook
+    else:
+        w = p.hook.platform_half_width
+        hoist_local = np.array([0.0, 0.0, w])  # hoist at the top of the ASPD
+        # ASPD body aligned with the crane frame; CoM P1 sits w below the hoist end.
+        centre = st["hoist_end"] - att @ hoist_local
+        angles_rxyz = _rxyz_angles(att)
+        n_hook = mbs.AddNode(
+            NodeRigidBodyRxyz(
+                referenceCoordinates=[0.0] * 6,
+                initialCoordinates=[*centre, *angles_rxyz],
+                initialVelocities=[
+                    *_carried_velocity(st, centre),
+                    *_rxyz_rates(angles_rxyz, st["omega"]),
+                ],
+            )
+        )
+        mass = p.hook.mass + lumped
+        i0 = mass * p.hook.radius_of_gyration**2
+        o_hook = mbs.AddObject(
+            ObjectRigidBody(nodeNumber=n_hook, mass=mass, inertia=[i0, i0, i0, 0, 0, 0])
+        )
+        m_com = mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_hook, localPosition=[0.0, 0.0, 0.0]))
+        mbs.AddLoad(Force(markerNumber=m_com, loadVector=[0.0, 0.0, -mass * grav]))
+        m_hoist_end = mbs.AddMarker(
+            MarkerBodyPosition(bodyNumber=o_hook, localPosition=list(hoist_local))
+        )
+        corners = [(w, 0.0), (0.0, w), (0.0, -w), (-w, 0.0)]  # toward F, S, N, K
+        m_tagline_ends = [
+            mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_hook, localPosition=[cx, cy, w]))
+            for cx, cy in corners
+        ]
+        m_beam_seat = mbs.AddMarker(
+            MarkerBodyRigid(bodyNumber=o_hook, localPosition=[0.0, 0.0, -w])
+        )
+
+    # ---- hoist rope: tension-only spring-damper -----------------------------------------
+    hanging = p.hook.mass + (p.payload.mass if p.payload.kind != "none" else 0.0)
+    k_rope = p.hoist.EA / p.hoist.length
+    d_rope = 2.0 * p.hoist.damping_ratio * math.sqrt(k_rope * hanging)
+    static_stretch = hanging * grav / k_rope
+    o_hoist = add_rope(
+        mbs, (m_d, m_hoist_end), p.hoist.length - static_stretch, k_rope, d_rope, keep
+    )
+    if sea_fastened:  # hook held rigidly to the jib where it starts (transport state, tests)
+        local = att.T @ (st["hoist_end"] - st["O2"])
+        m_fix = mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_struct, localPosition=list(local)))
+        mbs.AddObject(ObjectJointSpherical(markerNumbers=[m_fix, m_hoist_end]))
+
+    # ---- taglines: winch-controlled tension ----------------------------------------------
+    taglines = [
+        mbs.AddObject(
+            ObjectConnectorSpringDamper(
+                markerNumbers=[m_anchor[j], m_tagline_ends[j]],
+                stiffness=0.0,
+                damping=0.0,
+                force=0.0,
+                referenceLength=0.0,
+            )
+        )
+        for j in range(4)
+    ]
+
+    # ---- slender beam --------------------------------------------------------------------
+    n_beam = o_grip = None
+    if p.payload.kind == "sbp":
+        L2, m2, r = p.payload.half_length, p.payload.mass, p.payload.radius
+        seat = (
+            st["hoist_end"]
+            if p.suspension == "hook"
+            else (
+                st["hoist_end"]
+                - att @ hoist_local
+                - att @ np.array([0.0, 0.0, p.hook.platform_half_width])
+            )
+        )
+        com = seat + L2 * st["beam_dir"]
+        beam_att = _beam_attitude(st["beam_dir"], att)
+        beam_angles = _rxyz_angles(beam_att)
+        n_beam = mbs.AddNode(
+            NodeRigidBodyRxyz(
+                referenceCoordinates=[0.0] * 6,
+                initialCoordinates=[*com, *beam_angles],
+                initialVelocities=[
+                    *_carried_velocity(st, com),
+                    *_rxyz_rates(beam_angles, st["omega"]),
+                ],
+            )
+        )
+        i_t = m2 * (2 * L2) ** 2 / 12.0 + m2 * r * r / 4.0
+        i_a = m2 * r * r / 2.0
+        o_beam = mbs.AddObject(
+            ObjectRigidBody(nodeNumber=n_beam, mass=m2, inertia=[i_t, i_t, i_a, 0, 0, 0])
+        )
+        m_bcom = mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_beam, localPosition=[0.0, 0.0, 0.0]))
+        mbs.AddLoad(Force(markerNumber=m_bcom, loadVector=[0.0, 0.0, -m2 * grav]))
+        if p.suspension == "hook":
+            m_top = mbs.AddMarker(
+                MarkerBodyPosition(bodyNumber=o_beam, localPosition=[0.0, 0.0, L2])
+            )
+            mbs.AddObject(ObjectJointSpherical(markerNumbers=[m_beam_seat, m_top]))
+        else:
+            m_top = mbs.AddMarker(MarkerBodyRigid(bodyNumber=o_beam, localPosition=[0.0, 0.0, L2]))
+            mbs.AddObject(ObjectJointSpherical(markerNumbers=[m_beam_seat, m_top]))
+            kg, dg = p.gripper.stiffness, p.gripper.damping
+            stiff = np.zeros((6, 6))
+            damp = np.zeros((6, 6))
+            stiff[3, 3] = stiff[4, 4] = stiff[5, 5] = kg
+            damp[3, 3] = damp[4, 4] = damp[5, 5] = dg
+            rel = att.T @ beam_att  # beam relative to ASPD at t0: the clamp holds this pose
+            o_grip = mbs.AddObject(
+                ObjectConnectorRigidBodySpringDamper(
+                    markerNumbers=[m_beam_seat, m_top],
+                    stiffness=stiff.tolist(),
+                    damping=damp.tolist(),
+                    rotationMarker0=np.eye(3).tolist(),
+                    rotationMarker1=rel.T.tolist(),
+                )
+            )
+
+    return CraneHandles(
+        params=p,
+        drive=drive,
+        structure_node=n_struct,
+        hook_node=n_hook,
+        hoist=o_hoist,
+        taglines=taglines,
+        hoist_marker_local=hoist_local,
+        beam_node=n_beam,
+        gripper=o_grip,
+        keep_alive=keep,
+    )
+
+
+def _beam_attitude(direction: np.ndarray, crane_att: np.ndarray) -> np.ndarray:
+    """Rotation whose local -z axis points along `direction` (top -> CoM), x near crane x."""
+    z = -direction / np.linalg.norm(direction)
+    x = crane_att[:, 0] - (crane_att[:, 0] @ z) * z
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return np.column_stack([x, y, z])
+
+
+def _rxyz_rates(angles: list[float], omega: np.ndarray) -> list[float]:
+    """Rxyz angle rates giving the world angular velocity `omega`."""
+    a0, a1, _ = angles
+    g = np.column_stack([[1.0, 0.0, 0.0], rot_x(a0)[:, 1], (rot_x(a0) @ rot_y(a1))[:, 2]])
+    return list(np.linalg.solve(g, omega))
+
+
+def _rxyz_angles(a: np.ndarray) -> list[float]:
+    """Tait-Bryan x-y-z angles with A = Rx(a0) Ry(a1) Rz(a2)."""
+    a1 = math.asin(max(-1.0, min(1.0, a[0, 2])))
+    a0 = math.atan2(-a[1, 2], a[2, 2])
+    a2 = math.atan2(-a[0, 1], a[0, 0])
+    return [a0, a1, a2]
