@@ -79,6 +79,8 @@ class ExudynCrane:
         self._out: dict[str, float] = {}
         self._d_local = [float(x) for x in params.geometry.points()["D"]]
         self._hoist_local: list[float] = [0.0, 0.0, 0.0]
+        self._slip = 0.0  # accumulated gripper slip, rad
+        self._slipping = False
 
     # ---- Component protocol ----------------------------------------------------------
 
@@ -153,6 +155,8 @@ class ExudynCrane:
         it.numberOfSteps = max(1, math.ceil(h / self.params.solver.max_inner_step - 1e-9))
         if not self._solver.SolveSteps(self.mbs, self._ss):
             raise StepError(self.name, t, f"Exudyn: {self._solver.GetErrorString().strip()}")
+        if hd.gripper is not None:
+            self._gripper_slip()
         self._update_outputs()
 
     def get_outputs(self) -> dict[str, float]:
@@ -179,6 +183,31 @@ class ExudynCrane:
         ss.show.statistics = False
         ss.show.computationTime = False
         return ss
+
+    def _gripper_slip(self) -> None:
+        """Cap the clamp's torque at the slip torque (a Jenkins friction element, explicit
+        between steps): where k |phi - phi0| exceeds it, the clamp's rest pose phi0 slides."""
+        g = self.params.gripper
+        o = self._handles.gripper
+        rot = self.mbs.GetObjectOutput(o, OV.Rotation).tolist()
+        off = list(self.mbs.GetObjectParameter(o, "offset"))
+        elastic = [rot[i] - off[3 + i] for i in range(3)]
+        size = math.sqrt(sum(e * e for e in elastic))
+        slipping = g.stiffness * size > g.slip_torque
+        if slipping:
+            keep = g.slip_torque / (g.stiffness * size)
+            for i in range(3):
+                new = rot[i] - elastic[i] * keep
+                self._slip += abs(new - off[3 + i])
+                off[3 + i] = new
+            self.mbs.SetObjectParameter(o, "offset", off)
+        if slipping != self._slipping:
+            # A sliding clamp transmits only its friction torque: no viscous part while it slips.
+            damping = np.zeros((6, 6))
+            if not slipping:
+                damping[3, 3] = damping[4, 4] = damping[5, 5] = g.damping
+            self.mbs.SetObjectParameter(o, "damping", damping.tolist())
+            self._slipping = slipping
 
     def _advance_winches(self, h: float) -> None:
         """First-order lag toward the command, rate-limited; a winch never pushes."""
@@ -248,6 +277,7 @@ class ExudynCrane:
             )
         for j in range(4):
             out[f"tension_meas_{j + 1}"] = float(self._tension[j])
+        out["gripper_slip"] = self._slip
 
 
 def _mat3(flat: np.ndarray) -> list[list[float]]:

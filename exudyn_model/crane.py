@@ -208,6 +208,7 @@ def initial_state(
         "omega": omega,
         "O2_dot": o2_dot,
         "beam_dir": att @ swing_vector(theta2, psi2),
+        "rope_dir": att @ swing_vector(theta1, psi1),
     }
 
 
@@ -284,9 +285,10 @@ def build_crane(
     else:
         w = p.hook.platform_half_width
         hoist_local = np.array([0.0, 0.0, w])  # hoist at the top of the ASPD
-        # ASPD body aligned with the crane frame; CoM P1 sits w below the hoist end.
-        centre = st["hoist_end"] - att @ hoist_local
-        angles_rxyz = _rxyz_angles(att)
+        # ASPD body hanging in line with the rope; its CoM P1 sits w below the hoist end.
+        body_att = _beam_attitude(st["rope_dir"], att)
+        centre = st["hoist_end"] - body_att @ hoist_local
+        angles_rxyz = _rxyz_angles(body_att)
         n_hook = mbs.AddNode(
             NodeRigidBodyRxyz(
                 referenceCoordinates=[0.0] * 6,
@@ -350,11 +352,8 @@ def build_crane(
         seat = (
             st["hoist_end"]
             if p.suspension == "hook"
-            else (
-                st["hoist_end"]
-                - att @ hoist_local
-                - att @ np.array([0.0, 0.0, p.hook.platform_half_width])
-            )
+            else st["hoist_end"]
+            - body_att @ (hoist_local + np.array([0.0, 0.0, p.hook.platform_half_width]))
         )
         com = seat + L2 * st["beam_dir"]
         beam_att = _beam_attitude(st["beam_dir"], att)
@@ -382,21 +381,23 @@ def build_crane(
             )
             mbs.AddObject(ObjectJointSpherical(markerNumbers=[m_beam_seat, m_top]))
         else:
-            m_top = mbs.AddMarker(MarkerBodyRigid(bodyNumber=o_beam, localPosition=[0.0, 0.0, L2]))
+            # The clamp holds the beam's pose relative to the ASPD at t0: the beam-side marker
+            # frame is rotated so that both marker frames coincide then.
+            rel = body_att.T @ beam_att
+            m_top = mbs.AddMarker(
+                MarkerBodyRigid(bodyNumber=o_beam, localHT=exu.HT(rel.T, [0.0, 0.0, L2]))
+            )
             mbs.AddObject(ObjectJointSpherical(markerNumbers=[m_beam_seat, m_top]))
             kg, dg = p.gripper.stiffness, p.gripper.damping
             stiff = np.zeros((6, 6))
             damp = np.zeros((6, 6))
             stiff[3, 3] = stiff[4, 4] = stiff[5, 5] = kg
             damp[3, 3] = damp[4, 4] = damp[5, 5] = dg
-            rel = att.T @ beam_att  # beam relative to ASPD at t0: the clamp holds this pose
             o_grip = mbs.AddObject(
                 ObjectConnectorRigidBodySpringDamper(
                     markerNumbers=[m_beam_seat, m_top],
                     stiffness=stiff.tolist(),
                     damping=damp.tolist(),
-                    rotationMarker0=np.eye(3).tolist(),
-                    rotationMarker1=rel.T.tolist(),
                 )
             )
 

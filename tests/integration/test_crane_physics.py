@@ -248,3 +248,39 @@ def test_nan_input_raises_step_error_naming_it():
     with pytest.raises(StepError, match="input 'roll_dot' is nan") as err:
         crane.do_step(0.0, 0.01)
     assert err.value.component == "crane" and err.value.t == 0.0
+
+
+@pytest.mark.parametrize("clamping_force,slips", [(115.0, False), (0.05, True)])
+def test_gripper_holds_below_slip_torque_and_slips_above(clamping_force, slips):
+    """ASPD and beam start in line with the rope at 10 deg. Swinging, the double pendulum
+    loads the clamp with about 0.7 N m: the rig's 115 N clamp (slip torque 3.45 N m from
+    the Eq. 9 force) holds it with a clamp rotation of ~0.35 mrad; a 0.05 N clamp
+    (1.5 mN m) lets the beam slip, and the torque it carries stays near its slip torque."""
+    p = override(rig("aspd", "sbp"), {"clamping_force": clamping_force})
+    crane = ExudynCrane(p)
+    crane.setup(0.0, {"theta1_0": math.radians(10), "theta2_0": math.radians(10), "taglines": 0})
+    rotation = torque = 0.0
+    for k in range(500):
+        crane.do_step(k * 0.01, 0.01)
+        grip = crane._handles.gripper
+        rot = crane.mbs.GetObjectOutput(grip, exu.OutputVariableType.Rotation)
+        tq = crane.mbs.GetObjectOutput(grip, exu.OutputVariableType.TorqueLocal)
+        rotation = max(rotation, float(np.linalg.norm(rot)))
+        torque = max(torque, float(np.linalg.norm(tq)))
+    slip = crane.get_outputs()["gripper_slip"]
+    if slips:
+        assert slip > 0.03 and rotation > 0.005
+        assert torque < 5 * p.gripper.slip_torque  # capped (explicitly, once per step)
+    else:
+        assert slip == 0.0 and rotation < 0.002
+        assert torque < p.gripper.slip_torque
+
+
+def test_model_writes_no_files(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    crane = ExudynCrane(rig("aspd", "sbp"))
+    crane.setup(0.0, {"theta1_0": 0.05})
+    for k in range(50):
+        crane.do_step(k * 0.01, 0.01)
+    crane.terminate()
+    assert list(tmp_path.iterdir()) == []
