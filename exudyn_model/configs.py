@@ -52,7 +52,9 @@ def full_scale(suspension: str = "aspd", payload: str = "sbp") -> CraneParams:
             kind=payload, mass=m_payload, length=2 * L2 if payload == "sbp" else 0.0, radius=0.3
         ),
         # 10 m of 40 mm wire rope: EA ~ 1e8 N (metallic area ~ 1e-3 m2, E ~ 1e11 Pa).
-        hoist=Rope(length=10.0, EA=1.0e8, damping_ratio=0.05, mass_per_length=6.0),
+        hoist=Rope(
+            length=10.0, EA=1.0e8, damping_ratio=0.05, mass_per_length=6.0, bending_stiffness=1.0e3
+        ),  # ~10 % of a solid 40 mm bar (strands slip)
         # Offshore tagline winch: tension loop ~0.2 s, 50 kN/s slew (default).
         winch=Winch(time_constant=0.2, rate_limit=5.0e4),
         # Clamp scaled from the rig's 115 N by the payload mass ratio (500x), 1 m jaw lever.
@@ -101,7 +103,9 @@ def rig(suspension: str = "aspd", payload: str = "sbp") -> CraneParams:
             kind=payload, mass=payload_mass, length=1.0 if payload == "sbp" else 0.0, radius=0.02
         ),
         # paper: hoist 1.2 m. 3 mm steel wire: EA ~ 5e5 N (default).
-        hoist=Rope(length=1.2, EA=5.0e5, damping_ratio=0.05, mass_per_length=0.04),
+        hoist=Rope(
+            length=1.2, EA=5.0e5, damping_ratio=0.05, mass_per_length=0.04, bending_stiffness=0.05
+        ),  # ~10 % of a solid 3 mm bar
         # Small servo winches: 50 ms tension loop, 500 N/s (default).
         winch=Winch(time_constant=0.05, rate_limit=500.0),
         # paper: clamping force about 115 N (Eq. 9); friction 0.3 and 0.1 m jaw lever (default).

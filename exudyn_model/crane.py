@@ -29,6 +29,11 @@ import exudyn as exu
 import numpy as np
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
 from exudyn.itemInterface import (
+    LoadMassProportional,
+    MarkerBodyMass,
+    MarkerNodePosition,
+    NodePointSlope1,
+    ObjectANCFCable,
     CoordinateConstraint,
     Force,
     MarkerBodyPosition,
@@ -323,9 +328,12 @@ def build_crane(
     k_rope = p.hoist.EA / p.hoist.length
     d_rope = 2.0 * p.hoist.damping_ratio * math.sqrt(k_rope * hanging)
     static_stretch = hanging * grav / k_rope
-    o_hoist = add_rope(
-        mbs, (m_d, m_hoist_end), p.hoist.length - static_stretch, k_rope, d_rope, keep
-    )
+    if p.hoist.model == "spring":
+        o_hoist = add_rope(
+            mbs, (m_d, m_hoist_end), p.hoist.length - static_stretch, k_rope, d_rope, keep
+        )
+    else:
+        o_hoist = _add_ancf_rope(mbs, p, st, m_d, m_hoist_end, static_stretch)
     if sea_fastened:  # hook held rigidly to the jib where it starts (transport state, tests)
         local = att.T @ (st["hoist_end"] - st["O2"])
         m_fix = mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_struct, localPosition=list(local)))
@@ -413,6 +421,58 @@ def build_crane(
         gripper=o_grip,
         keep_alive=keep,
     )
+
+
+def _add_ancf_rope(
+    mbs: exu.MainSystem, p: CraneParams, st: dict, m_d: int, m_end: int, stretch: float
+) -> int:
+    """Hoist rope of ObjectANCFCable elements with mass, pinned to D and to the hook.
+
+    Built in its statically loaded state: nodes span the loaded length L while each element's
+    reference length is (L - stretch) / n, so the cable starts with its static strain.
+    Returns the first element (for outputs)."""
+    n = p.hoist.ancf_elements
+    start, end = st["D"], st["hoist_end"]
+    length = float(np.linalg.norm(end - start))
+    unstretched = p.hoist.length - stretch
+    slope = (end - start) / length * (length / unstretched)
+    nodes = []
+    for i in range(n + 1):
+        x = start + (end - start) * i / n
+        v = _carried_velocity(st, x)
+        nodes.append(
+            mbs.AddNode(
+                NodePointSlope1(
+                    referenceCoordinates=[*x, *slope], initialVelocities=[*v, 0.0, 0.0, 0.0]
+                )
+            )
+        )
+    ea = p.hoist.EA
+    # Same damping ratio as the spring rope: c = 2 zeta sqrt(k m), axial damping = c L (N per strain rate)
+    k = ea / p.hoist.length
+    hanging = p.hook.mass + (p.payload.mass if p.payload.kind != "none" else 0.0)
+    axial_damping = 2.0 * p.hoist.damping_ratio * math.sqrt(k * hanging) * p.hoist.length
+    elements = []
+    for i in range(n):
+        o = mbs.AddObject(
+            ObjectANCFCable(
+                nodeNumbers=[nodes[i], nodes[i + 1]],
+                length=unstretched / n,
+                massPerLength=p.hoist.mass_per_length,
+                axialStiffness=ea,
+                bendingStiffness=p.hoist.bending_stiffness,
+                axialDamping=axial_damping,
+                bendingDamping=0.0,
+            )
+        )
+        m_mass = mbs.AddMarker(MarkerBodyMass(bodyNumber=o))
+        mbs.AddLoad(LoadMassProportional(markerNumber=m_mass, loadVector=[0.0, 0.0, -p.gravity]))
+        elements.append(o)
+    m_first = mbs.AddMarker(MarkerNodePosition(nodeNumber=nodes[0]))
+    m_last = mbs.AddMarker(MarkerNodePosition(nodeNumber=nodes[-1]))
+    mbs.AddObject(ObjectJointSpherical(markerNumbers=[m_d, m_first]))
+    mbs.AddObject(ObjectJointSpherical(markerNumbers=[m_last, m_end]))
+    return elements[0]
 
 
 def _beam_attitude(direction: np.ndarray, crane_att: np.ndarray) -> np.ndarray:

@@ -101,6 +101,8 @@ class Rope:
     model: str = "spring"
     mass_per_length: float = 0.0
     ancf_elements: int = 8
+    #: effective bending stiffness of the wire rope, N m^2 (ANCF option only)
+    bending_stiffness: float = 0.0
 
 
 @dataclass(frozen=True)

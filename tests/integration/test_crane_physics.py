@@ -284,3 +284,14 @@ def test_model_writes_no_files(tmp_path, monkeypatch):
         crane.do_step(k * 0.01, 0.01)
     crane.terminate()
     assert list(tmp_path.iterdir()) == []
+
+
+def test_ancf_rope_and_spring_rope_agree_on_the_period():
+    periods = {}
+    for model in ("spring", "ancf"):
+        p = override(rig("hook", "regular"), {"hoist.model": model})
+        crane = ExudynCrane(p)
+        crane.setup(0.0, {"theta1_0": math.radians(2.0), "taglines": 0})
+        out = run(crane, 12.0)
+        periods[model] = period(out["theta1"], 0.01)
+    assert abs(periods["ancf"] / periods["spring"] - 1) < 0.02, periods
