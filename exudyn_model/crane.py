@@ -29,20 +29,20 @@ import exudyn as exu
 import numpy as np
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
 from exudyn.itemInterface import (
-    LoadMassProportional,
-    MarkerBodyMass,
-    MarkerNodePosition,
-    NodePointSlope1,
-    ObjectANCFCable,
     CoordinateConstraint,
     Force,
+    LoadMassProportional,
+    MarkerBodyMass,
     MarkerBodyPosition,
     MarkerBodyRigid,
     MarkerNodeCoordinate,
+    MarkerNodePosition,
     MassPoint,
     NodePoint,
     NodePointGround,
+    NodePointSlope1,
     NodeRigidBodyRxyz,
+    ObjectANCFCable,
     ObjectConnectorRigidBodySpringDamper,
     ObjectConnectorSpringDamper,
     ObjectGround,
@@ -448,7 +448,7 @@ def _add_ancf_rope(
             )
         )
     ea = p.hoist.EA
-    # Same damping ratio as the spring rope: c = 2 zeta sqrt(k m), axial damping = c L (N per strain rate)
+    # Same damping ratio as the spring rope: c = 2 zeta sqrt(k m); per strain rate: c L
     k = ea / p.hoist.length
     hanging = p.hook.mass + (p.payload.mass if p.payload.kind != "none" else 0.0)
     axial_damping = 2.0 * p.hoist.damping_ratio * math.sqrt(k * hanging) * p.hoist.length
