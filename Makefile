@@ -35,6 +35,7 @@ test: setup lint
 
 bench: setup
 	$(PY) bench/fmu_step.py --fmus $(FMU_DIR)
+	$(PY) bench/plant_step.py
 
 clean:
 	rm -rf build $(VENV) .pytest_cache .ruff_cache .hypothesis
