@@ -89,9 +89,8 @@ def main() -> None:
                 rtf, solve, io = measure(
                     config, suspension, h, args.seconds if h == 0.01 else args.seconds / 4
                 )
-                print(
-                    f"{config:11s} {suspension:10s} {h * 1000:7.0f}ms {rtf:8.1f} {solve:10.1f} {io:8.1f}"
-                )
+                row = f"{config:11s} {suspension:10s} {h * 1000:7.0f}ms {rtf:8.1f}"
+                print(f"{row} {solve:10.1f} {io:8.1f}")
     print(
         "target: >= 100x real time at 10 ms for full_scale aspd; inner step <= 5 ms, "
         "modified Newton, relative tolerance 1e-8, spectral radius 0.95"
