@@ -19,6 +19,8 @@ from orchestrator.component import Port, StepError
 
 OV = exu.OutputVariableType
 SHIP_INPUTS = ("roll", "roll_dot", "roll_ddot", "pitch", "pitch_dot", "pitch_ddot")
+_CMD = tuple(f"tension_cmd_{j}" for j in range(1, 5))
+_MEAS = tuple(f"tension_meas_{j}" for j in range(1, 5))
 ANGLES = ("theta1", "psi1", "theta2", "psi2")
 
 
@@ -74,7 +76,9 @@ class ExudynCrane:
         self.outputs = _outputs()
         self._u = {k: p.start for k, p in self.inputs.items()}
         self._handles: CraneHandles | None = None
-        self._tension = np.zeros(4)
+        self._tension = [0.0] * 4
+        self._applied = [math.nan] * 4  # last force written to each tagline connector
+        self._offset: list[float] | None = None  # gripper rest pose (cached, we own it)
         self._taglines = True
         self._out: dict[str, float] = {}
         self._d_local = [float(x) for x in params.geometry.points()["D"]]
@@ -99,7 +103,7 @@ class ExudynCrane:
             raise ValueError(f"{self.name}: unknown setup parameters {sorted(unknown)}")
         angles = tuple(float(params.get(f"{a}_0", 0.0)) for a in ANGLES)
         self._taglines = bool(params.get("taglines", 1))
-        self._tension[:] = float(params.get("tension_0", 0.0)) if self._taglines else 0.0
+        self._tension = [float(params.get("tension_0", 0.0)) if self._taglines else 0.0] * 4
         u = self._u
         roll = (u["roll"], u["roll_dot"], u["roll_ddot"])
         pitch = (u["pitch"], u["pitch_dot"], u["pitch_ddot"])
@@ -146,9 +150,9 @@ class ExudynCrane:
             (u["roll"], u["roll_dot"], u["roll_ddot"]),
             (u["pitch"], u["pitch_dot"], u["pitch_ddot"]),
         )
-        before = self._tension.copy()
+        before = self._tension
         self._advance_winches(h)
-        self._apply_tensions(0.5 * (before + self._tension))  # mean tension over the step
+        self._apply_tensions([0.5 * (a + b) for a, b in zip(before, self._tension, strict=True)])
         it = self._solver.it
         it.startTime = t
         it.endTime = t + h
@@ -190,7 +194,9 @@ class ExudynCrane:
         g = self.params.gripper
         o = self._handles.gripper
         rot = self.mbs.GetObjectOutput(o, OV.Rotation).tolist()
-        off = list(self.mbs.GetObjectParameter(o, "offset"))
+        if self._offset is None:
+            self._offset = [float(x) for x in self.mbs.GetObjectParameter(o, "offset")]
+        off = self._offset
         elastic = [rot[i] - off[3 + i] for i in range(3)]
         size = math.sqrt(sum(e * e for e in elastic))
         slipping = g.stiffness * size > g.slip_torque
@@ -212,17 +218,25 @@ class ExudynCrane:
     def _advance_winches(self, h: float) -> None:
         """First-order lag toward the command, rate-limited; a winch never pushes."""
         if not self._taglines:
-            self._tension[:] = 0.0
+            self._tension = [0.0] * 4
             return
         w = self.params.winch
-        cmd = np.array([max(0.0, self._u[f"tension_cmd_{j}"]) for j in range(1, 5)])
-        step = (cmd - self._tension) * (1.0 - math.exp(-h / w.time_constant))
+        gain = 1.0 - math.exp(-h / w.time_constant)
         limit = w.rate_limit * h
-        self._tension = np.maximum(0.0, self._tension + np.clip(step, -limit, limit))
+        u = self._u
+        new = []
+        for j, tension in enumerate(self._tension):
+            cmd = max(0.0, u[_CMD[j]])
+            step = min(limit, max(-limit, (cmd - tension) * gain))
+            new.append(max(0.0, tension + step))
+        self._tension = new
 
-    def _apply_tensions(self, tensions: np.ndarray) -> None:
-        for o, value in zip(self._handles.taglines, tensions, strict=True):
-            self.mbs.SetObjectParameter(o, "force", float(value))
+    def _apply_tensions(self, tensions: list[float]) -> None:
+        """Write tagline forces, skipping connectors whose force did not change."""
+        for j, (o, value) in enumerate(zip(self._handles.taglines, tensions, strict=True)):
+            if value != self._applied[j]:
+                self.mbs.SetObjectParameter(o, "force", value)
+                self._applied[j] = value
 
     def _update_outputs(self) -> None:
         # Plain-float arithmetic: numpy's per-call overhead on 3-vectors dominated the step.
@@ -276,7 +290,7 @@ class ExudynCrane:
                 out["hook_z"],
             )
         for j in range(4):
-            out[f"tension_meas_{j + 1}"] = float(self._tension[j])
+            out[_MEAS[j]] = self._tension[j]
         out["gripper_slip"] = self._slip
 
 

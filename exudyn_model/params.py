@@ -131,11 +131,14 @@ class Gripper:
 
 @dataclass(frozen=True)
 class SolverSettings:
-    #: largest inner time step of the implicit solver (the comm step is split to meet it)
-    max_inner_step: float = 0.005
+    #: largest inner time step of the implicit solver (the comm step is split to meet it).
+    #: 10 ms (one inner step per 10 ms communication step) vs 5 ms, measured on the rig:
+    #: pendulum period error 6.9e-5 vs 1.7e-5, double-pendulum frequencies 9.4e-4 vs 5.2e-4,
+    #: 100 s energy drift 6.6e-5 vs 4.0e-5 of the swing energy; 1.4x faster.
+    max_inner_step: float = 0.01
     #: generalized-alpha spectral radius. 1.0 (no numerical dissipation) let the undamped
     #: constraint/rope modes grow until Newton failed after ~90 s in the 3D energy test; 0.95
-    #: stays stable and loses 3e-5 of the swing energy in 100 s (tests/integration).
+    #: stays stable and loses < 1e-4 of the swing energy in 100 s (tests/integration).
     spectral_radius: float = 0.95
     newton_relative_tolerance: float = 1e-8
 
