@@ -66,7 +66,7 @@ def angles_and_rates(rel: np.ndarray, rel_dot: np.ndarray) -> tuple[float, float
 class ExudynCrane:
     """The crane as a Component. Parameters for `setup`: initial swing angles `theta1_0`,
     `psi1_0`, `theta2_0`, `psi2_0` (rad, crane frame), `taglines` (1 attached, 0 none),
-    `tension_0` (initial winch tension of every tagline, N) and `sea_fastened` (1: the hook is
+    `tension_0` or `tension_0_1..4` (initial winch tensions, N) and `sea_fastened` (1: the hook is
     held rigidly to the jib, as for transport)."""
 
     def __init__(self, params: CraneParams, name: str = "crane") -> None:
@@ -97,13 +97,17 @@ class ExudynCrane:
             "taglines",
             "tension_0",
             "sea_fastened",
-        }
+        } | {f"tension_0_{j}" for j in range(1, 5)}
         unknown = set(params) - known
         if unknown:
             raise ValueError(f"{self.name}: unknown setup parameters {sorted(unknown)}")
         angles = tuple(float(params.get(f"{a}_0", 0.0)) for a in ANGLES)
         self._taglines = bool(params.get("taglines", 1))
-        self._tension = [float(params.get("tension_0", 0.0)) if self._taglines else 0.0] * 4
+        common = float(params.get("tension_0", 0.0))
+        self._tension = [
+            float(params.get(f"tension_0_{j}", common)) if self._taglines else 0.0
+            for j in range(1, 5)
+        ]
         u = self._u
         roll = (u["roll"], u["roll_dot"], u["roll_ddot"])
         pitch = (u["pitch"], u["pitch_dot"], u["pitch_ddot"])

@@ -31,6 +31,67 @@ def _cmd_build_fmus(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _summary(name: str, metrics: dict) -> str:
+    a = metrics["angles_deg"]
+    amps = " ".join(f"{k}={a[k]['amplitude']:.2f}" for k in ("theta1", "psi1", "theta2", "psi2"))
+    area = metrics["projected_area_m2"]
+    st = metrics["stability_time_s"]
+    st_text = "never" if st != st else f"{st:.1f} s"
+    return (
+        f"{name}: amplitude/deg {amps}; area/m2 hook={area['hook']:.3g} "
+        f"beam={area['beam']:.3g}; stable after {st_text}"
+    )
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from orchestrator.run import run_scenario
+    from orchestrator.scenario import ScenarioError, load_scenario
+
+    scenarios = []
+    problems = []
+    for path in args.scenario:
+        try:
+            scenarios.append(load_scenario(path, args.fmus))
+        except ScenarioError as exc:
+            problems.extend(str(exc).splitlines())
+    if problems:
+        raise UsageError("invalid scenario:\n  " + "\n  ".join(problems))
+    if args.stop is not None and not args.stop > 0:
+        raise UsageError(f"--stop must be > 0, got {args.stop}")
+    out = Path(args.out)
+    status = EXIT_OK
+    results = {}
+    for sc in scenarios:
+        target = out if len(scenarios) == 1 else out / sc.name
+        res = run_scenario(
+            sc,
+            target,
+            stop=args.stop,
+            plot=args.plot,
+            progress=not args.quiet and sys.stderr.isatty(),
+        )
+        if res.error is not None:
+            print(
+                f"mtaps run: {sc.path}: {res.error}; {res.steps_done} steps written to "
+                f"{target / 'timeseries.csv'}",
+                file=sys.stderr,
+            )
+            status = max(status, EXIT_CHECK_FAILED)
+            continue
+        print(_summary(sc.name, res.metrics))
+        for failure in res.failed_checks:
+            print(f"  check failed: {failure}")
+        if res.failed_checks:
+            status = max(status, EXIT_CHECK_FAILED)
+        results[sc.name] = target
+    if args.plot and len(results) > 1:
+        from orchestrator.plots import plot_compare
+
+        plot_compare(results, out)
+    print(f"results in {out.resolve()}")
+    return status
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mtaps",
@@ -62,6 +123,32 @@ def build_parser() -> argparse.ArgumentParser:
         help="directory for the .fmu files (default: build/fmus)",
     )
     p.set_defaults(func=_cmd_build_fmus)
+
+    p = sub.add_parser(
+        "run",
+        help="run co-simulation scenarios (ship FMU + Exudyn crane + controller FMU)",
+        description=(
+            "Step ShipMotion.fmu, the Exudyn crane and MtapsController.fmu together as the "
+            "scenario file says, and write DIR/timeseries.csv (every signal), "
+            "DIR/metrics.json (swing amplitudes, projected areas, tensions, stability time) and "
+            "DIR/manifest.json (scenario hash, git commit, FMU sha256, versions). Several "
+            "scenarios go to DIR/<name>/ each and, with --plot, are drawn together (e.g. "
+            "without and with control). Exit 1 if a [[checks]] entry fails or a step fails "
+            "(results so far are still written); exit 2 for an invalid scenario."
+        ),
+    )
+    p.add_argument("scenario", nargs="+", help="scenario TOML file(s), e.g. scenarios/rig/...")
+    p.add_argument("--out", required=True, metavar="DIR", help="results directory")
+    p.add_argument("--plot", action="store_true", help="also write PNG figures")
+    p.add_argument("--stop", type=float, metavar="S", help="stop after S simulated seconds")
+    p.add_argument(
+        "--fmus",
+        default="build/fmus",
+        metavar="DIR",
+        help="where the built FMUs are (default: build/fmus)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_run)
     return parser
 
 

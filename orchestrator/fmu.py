@@ -1,0 +1,259 @@
+"""FmuComponent: an FMI 2.0 Co-Simulation FMU as a Component, over fmpy.
+
+Two layers, as in FMPy: fmpy's FMU2Slave does the life cycle (instantiate, initialise,
+terminate), while the hot path (set inputs, doStep, get outputs) calls the FMU's own
+functions through cached ctypes pointers with preallocated arrays, about 3-6x cheaper per
+step than FMU2Slave's methods (bench/fmu_step.py). An FMI status worse than fmi2Warning
+becomes a StepError carrying the FMU's own log lines.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import shutil
+from collections import deque
+from collections.abc import Mapping
+from ctypes import byref
+from pathlib import Path
+
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+from fmpy.logging import addLoggerProxy
+
+from orchestrator.component import Port, StepError
+
+FMI2_WARNING = 1
+_STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+
+
+class FmuError(RuntimeError):
+    """An FMU that cannot be loaded or initialised (bad file, parameter, GUID...)."""
+
+
+class FmuComponent:
+    """One FMU instance. Ports are the FMU's inputs and outputs (Real and Integer)."""
+
+    def __init__(self, path: Path, name: str) -> None:
+        path = Path(path)
+        if not path.is_file():
+            raise FmuError(f"{name}: FMU file {path} does not exist (run `mtaps build-fmus`)")
+        self.name = name
+        self.path = path
+        try:
+            self.md = read_model_description(str(path))
+        except Exception as exc:  # fmpy raises several kinds for a broken archive
+            raise FmuError(f"{name}: {path} is not a valid FMU: {exc}") from exc
+        if self.md.coSimulation is None:
+            raise FmuError(f"{name}: {path} has no Co-Simulation interface")
+        self._vars = {v.name: v for v in self.md.modelVariables}
+        self.inputs = {
+            v.name: Port(v.name, v.unit or "", _start(v), v.description or "")
+            for v in self.md.modelVariables
+            if v.causality == "input"
+        }
+        self.outputs = {
+            v.name: Port(v.name, v.unit or "", None, v.description or "")
+            for v in self.md.modelVariables
+            if v.causality == "output"
+        }
+        self.parameters = {
+            v.name: _start(v) for v in self.md.modelVariables if v.causality == "parameter"
+        }
+        self.log: deque[str] = deque(maxlen=50)
+        self._slave: FMU2Slave | None = None
+        self._unzip: str | None = None
+        self._pending: dict[str, float] = {}  # inputs set before setup
+
+    # ---- Component protocol ----------------------------------------------------------
+
+    def setup(self, t0: float, params: Mapping[str, float]) -> None:
+        unknown = [k for k in params if k not in self.parameters]
+        if unknown:
+            raise FmuError(
+                f"{self.name}: no parameter {unknown[0]!r} in {self.path.name} "
+                f"(parameters: {', '.join(sorted(self.parameters))})"
+            )
+        self._unzip = extract(str(self.path))
+        self._slave = FMU2Slave(
+            guid=self.md.guid,
+            unzipDirectory=self._unzip,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=self.name,
+        )
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(self._callbacks))
+        try:
+            self._slave.instantiate(callbacks=self._callbacks)
+            self._slave.setupExperiment(startTime=t0)
+            for key, value in params.items():
+                self._set_variable(key, value)
+            self._slave.enterInitializationMode()
+            self._slave.exitInitializationMode()
+        except Exception as exc:
+            raise FmuError(
+                f"{self.name}: initialisation failed: {exc}; FMU log: {self._log_text()}"
+            ) from exc
+        self._bind_hot_path()
+
+    def set_inputs(self, values: Mapping[str, float]) -> None:
+        if self._slave is None:  # before setup: remember, apply once the arrays exist
+            for key, value in values.items():
+                if key not in self.inputs:
+                    raise KeyError(f"{self.name} has no input '{key}'")
+                self._pending[key] = value
+            return
+        index = self._in_index
+        for key, value in values.items():
+            if key in index:
+                kind, k = index[key]
+                if kind == "r":
+                    self._in_real[k] = value
+                else:
+                    self._in_int[k] = int(value)
+            else:
+                raise KeyError(f"{self.name} has no input '{key}'")
+
+    def do_step(self, t: float, h: float) -> None:
+        c = self._c
+        if self._n_in_real:
+            self._check(
+                self._set_real(c, self._vr_in_real, self._n_in_real, self._in_real),
+                "fmi2SetReal",
+                t,
+            )
+        if self._n_in_int:
+            self._check(
+                self._set_int(c, self._vr_in_int, self._n_in_int, self._in_int), "fmi2SetInteger", t
+            )
+        self._check(self._do_step(c, t, h, 1), "fmi2DoStep", t)
+        self._check(
+            self._get_real(c, self._vr_out_real, self._n_out_real, self._out_real), "fmi2GetReal", t
+        )
+        if self._n_out_int:
+            self._check(
+                self._get_int(c, self._vr_out_int, self._n_out_int, self._out_int),
+                "fmi2GetInteger",
+                t,
+            )
+
+    def get_outputs(self) -> dict[str, float]:
+        real, ints = self._out_real, self._out_int
+        out = {name: real[k] for k, name in enumerate(self._out_real_names)}
+        for k, name in enumerate(self._out_int_names):
+            out[name] = float(ints[k])
+        return out
+
+    def terminate(self) -> None:
+        if self._slave is not None:
+            try:
+                self._slave.terminate()
+            finally:
+                self._slave.freeInstance()
+                self._slave = None
+                shutil.rmtree(self._unzip, ignore_errors=True)
+
+    # ---- events and parameters ----------------------------------------------------------
+
+    def set_parameter(self, name: str, value: float) -> None:
+        """Change a tunable parameter between steps (a scenario event)."""
+        if name not in self.parameters:
+            raise FmuError(f"{self.name}: no parameter {name!r}")
+        try:
+            self._set_variable(name, value)
+        except Exception as exc:
+            raise FmuError(f"{self.name}: cannot set {name} = {value}: {self._log_text()}") from exc
+
+    # ---- internals -----------------------------------------------------------------------
+
+    def _logger(self, env, instance, status, category, message) -> None:  # noqa: ANN001
+        self.log.append(f"[{_STATUS[status] if 0 <= status < 6 else status}] {message.decode()}")
+
+    def _log_text(self) -> str:
+        return " | ".join(self.log) or "(no messages)"
+
+    def _set_variable(self, name: str, value: float) -> None:
+        var = self._vars[name]
+        if var.type == "Integer":
+            if float(value) != int(value):
+                raise FmuError(f"{self.name}: {name} is an Integer, not {value}")
+            self._slave.setInteger([var.valueReference], [int(value)])
+        else:
+            self._slave.setReal([var.valueReference], [float(value)])
+
+    def _bind_hot_path(self) -> None:
+        dll = self._slave.dll
+        self._c = ctypes.c_void_p(self._slave.component)
+        # Fresh function objects (fmpy's carry argtypes conversion we do not want here).
+        lib = ctypes.CDLL(dll._name)
+        self._lib = lib
+        self._set_real, self._set_int = lib.fmi2SetReal, lib.fmi2SetInteger
+        self._get_real, self._get_int = lib.fmi2GetReal, lib.fmi2GetInteger
+        self._do_step = lib.fmi2DoStep
+        self._do_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+        for f in (self._set_real, self._set_int, self._get_real, self._get_int, self._do_step):
+            f.restype = ctypes.c_int
+        ins = [v for v in self.md.modelVariables if v.causality == "input"]
+        outs = [v for v in self.md.modelVariables if v.causality == "output"]
+        in_r = [v for v in ins if v.type == "Real"]
+        in_i = [v for v in ins if v.type == "Integer"]
+        out_r = [v for v in outs if v.type == "Real"]
+        out_i = [v for v in outs if v.type == "Integer"]
+        self._vr_in_real = (ctypes.c_uint * max(1, len(in_r)))(*[v.valueReference for v in in_r])
+        self._vr_in_int = (ctypes.c_uint * max(1, len(in_i)))(*[v.valueReference for v in in_i])
+        self._vr_out_real = (ctypes.c_uint * max(1, len(out_r)))(*[v.valueReference for v in out_r])
+        self._vr_out_int = (ctypes.c_uint * max(1, len(out_i)))(*[v.valueReference for v in out_i])
+        self._in_real = (ctypes.c_double * max(1, len(in_r)))(*[_start(v) or 0.0 for v in in_r])
+        self._in_int = (ctypes.c_int * max(1, len(in_i)))(*[int(_start(v) or 0) for v in in_i])
+        self._out_real = (ctypes.c_double * max(1, len(out_r)))()
+        self._out_int = (ctypes.c_int * max(1, len(out_i)))()
+        self._n_in_real, self._n_in_int = ctypes.c_size_t(len(in_r)), ctypes.c_size_t(len(in_i))
+        self._n_out_real, self._n_out_int = ctypes.c_size_t(len(out_r)), ctypes.c_size_t(len(out_i))
+        self._in_index = {v.name: ("r", k) for k, v in enumerate(in_r)}
+        self._in_index.update({v.name: ("i", k) for k, v in enumerate(in_i)})
+        self._out_real_names = [v.name for v in out_r]
+        self._out_int_names = [v.name for v in out_i]
+        if not in_r:
+            self._n_in_real = 0
+        if not in_i:
+            self._n_in_int = 0
+        if not out_i:
+            self._n_out_int = 0
+        self.set_inputs(self._pending)
+        self._pending = {}
+        # Outputs at t0, so the master can propagate initial values before the first step.
+        self._check(
+            self._get_real(self._c, self._vr_out_real, self._n_out_real, self._out_real),
+            "fmi2GetReal",
+            math.nan,
+        )
+        if out_i:
+            self._check(
+                self._get_int(self._c, self._vr_out_int, self._n_out_int, self._out_int),
+                "fmi2GetInteger",
+                math.nan,
+            )
+
+    def _check(self, status: int, call: str, t: float) -> None:
+        if status > FMI2_WARNING:
+            raise StepError(
+                self.name,
+                t,
+                f"{call} returned {_STATUS[status] if status < 6 else status}; "
+                f"FMU log: {self._log_text()}",
+            )
+
+
+def _start(var) -> float | None:  # noqa: ANN001 (fmpy ScalarVariable)
+    if var.start is None:
+        return None
+    return float(var.start)

@@ -1,0 +1,169 @@
+"""Fixed-step co-simulation master (design.md section 2).
+
+Time is t0 + k h with an integer step counter k, never an accumulated float. Jacobi by
+default: every component steps from the values its sources had at the start of the step,
+like a sampled controller on the rig; Gauss-Seidel (in a given order) passes each
+component's fresh outputs on within the step. Scenario events (manipulators) act before a
+step, observers after it. Signals are named "component.port".
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+from orchestrator.component import Component
+from orchestrator.sensors import SensorChannel
+
+ALGORITHMS = ("jacobi", "gauss-seidel")
+
+
+def split(signal: str) -> tuple[str, str]:
+    """'component.port' -> (component, port)."""
+    comp, sep, port = signal.partition(".")
+    if not sep or not comp or not port:
+        raise ValueError(f"signal {signal!r} is not of the form component.port")
+    return comp, port
+
+
+@dataclass(frozen=True)
+class Connection:
+    source: str  # "component.output"
+    target: str  # "component.input"
+
+
+@dataclass(frozen=True)
+class Event:
+    """At `time`, set a parameter (kind "parameter") or override an input (kind "input";
+    value None releases the override). `target` is "component.name"."""
+
+    time: float
+    target: str
+    value: float | None
+    kind: str = "parameter"
+
+
+class Observer(Protocol):
+    def observe(self, k: int, t: float, signals: Mapping[str, float]) -> None: ...
+
+
+class Master:
+    def __init__(
+        self,
+        components: Sequence[Component],
+        connections: Sequence[Connection],
+        step: float,
+        t0: float = 0.0,
+        algorithm: str = "jacobi",
+        events: Sequence[Event] = (),
+        observers: Sequence[Observer] = (),
+        sensors: Sequence[SensorChannel] = (),
+    ) -> None:
+        if algorithm not in ALGORITHMS:
+            raise ValueError(f"algorithm must be one of {ALGORITHMS}, not {algorithm!r}")
+        if not step > 0:
+            raise ValueError(f"communication step must be > 0, not {step}")
+        self.components = {c.name: c for c in components}
+        self.order = [c.name for c in components]  # setup and Gauss-Seidel order
+        self.h = float(step)
+        self.t0 = float(t0)
+        self.algorithm = algorithm
+        self.observers = list(observers)
+        self.k = 0
+        self.signals: dict[str, float] = {}
+        self.measured: dict[str, float] = {}  # sensor readings of the sensed signals
+        self._sensors = {ch.signal: ch for ch in sensors}
+        self._overrides: dict[str, float] = {}
+        # inputs of each component: list of (input port, source signal)
+        self._feeds: dict[str, list[tuple[str, str]]] = {n: [] for n in self.order}
+        for conn in connections:
+            comp, port = split(conn.target)
+            self._feeds[comp].append((port, conn.source))
+        # events by the step index before which they act
+        self._events: dict[int, list[Event]] = {}
+        for ev in events:
+            k = max(0, math.ceil((ev.time - self.t0) / self.h - 1e-9))
+            self._events.setdefault(k, []).append(ev)
+
+    @property
+    def time(self) -> float:
+        return self.t0 + self.k * self.h
+
+    def initialize(self, params: Mapping[str, Mapping[str, float]]) -> None:
+        """Set up every component in order, feeding each the outputs of those set up before
+        it (initial values propagate), then observe the initial state."""
+        for name in self.order:
+            self._feed(name)
+            self.components[name].setup(self.t0, params.get(name, {}))
+            self._collect(name)
+        for name in self.order:
+            self._feed(name)
+        self._notify()
+
+    def step(self) -> None:
+        t = self.time
+        for ev in self._events.pop(self.k, ()):
+            self._apply(ev)
+        if self.algorithm == "jacobi":
+            for name in self.order:
+                self._feed(name)
+            for name in self.order:
+                self.components[name].do_step(t, self.h)
+            for name in self.order:
+                self._collect(name)
+        else:
+            for name in self.order:
+                self._feed(name)
+                self.components[name].do_step(t, self.h)
+                self._collect(name)
+        self.k += 1
+        self._notify()
+
+    def run(self, n_steps: int) -> None:
+        for _ in range(n_steps):
+            self.step()
+
+    def terminate(self) -> None:
+        for name in self.order:
+            self.components[name].terminate()
+
+    # ---- internals ----------------------------------------------------------------------
+
+    def _feed(self, name: str) -> None:
+        values = {}
+        for port, source in self._feeds[name]:
+            if source in self.measured:
+                values[port] = self.measured[source]
+            elif source in self.signals:
+                values[port] = self.signals[source]
+        for signal, value in self._overrides.items():
+            comp, port = split(signal)
+            if comp == name:
+                values[port] = value
+        if values:
+            self.components[name].set_inputs(values)
+
+    def _collect(self, name: str) -> None:
+        for port, value in self.components[name].get_outputs().items():
+            signal = f"{name}.{port}"
+            self.signals[signal] = value
+            channel = self._sensors.get(signal)
+            if channel is not None:
+                self.measured[signal] = channel.measure(value)
+
+    def _apply(self, ev: Event) -> None:
+        comp, port = split(ev.target)
+        if ev.kind == "input":
+            if ev.value is None:
+                self._overrides.pop(ev.target, None)
+            else:
+                self._overrides[ev.target] = float(ev.value)
+        else:
+            self.components[comp].set_parameter(port, float(ev.value))
+
+    def _notify(self) -> None:
+        t = self.time
+        for obs in self.observers:
+            obs.observe(self.k, t, self.signals)

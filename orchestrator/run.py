@@ -1,0 +1,276 @@
+"""Run one scenario: build the components, step them, write the results.
+
+Results (design.md section 7): timeseries.csv (time plus every signal), metrics.json,
+manifest.json (scenario hash, git commit, FMU sha256, package versions), PNG plots on
+request. A step error stops the run cleanly: everything computed so far is written first.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import platform
+import subprocess
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from exudyn_model.component import ExudynCrane
+from exudyn_model.configs import CONFIGS
+from exudyn_model.params import CraneParams, override
+from orchestrator.component import StepError
+from orchestrator.fmu import FmuComponent
+from orchestrator.master import Master
+from orchestrator.metrics import compute_metrics
+from orchestrator.scenario import CONTROLLER_MODES, Check, Scenario
+from orchestrator.sensors import SensorChannel
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def plant_params(sc: Scenario) -> CraneParams:
+    return override(CONFIGS[sc.plant_config](sc.suspension, sc.payload), sc.plant_overrides)
+
+
+def default_controller_params(p: CraneParams) -> dict[str, float]:
+    """Controller parameters that follow from the plant: geometry, masses, and default
+    tension bands and gains scaled from the paper's rig to the hanging weight.
+
+    The rig's bands (F_s 30/25/25/30 N, delta 15/12/12/15 N, section 5) are about 0.19 and
+    0.16 of its 157 N hanging weight; other configurations keep those ratios until a scenario
+    sets its own (the paper gives none at full scale). Gains scale the same way, with B also
+    scaled by the pendulum time sqrt(L/g)."""
+    g = p.geometry
+    payload = p.payload.mass if p.payload.kind != "none" else 0.0
+    weight = (p.hook.mass + payload) * p.gravity
+    rig_weight = 16.0 * 9.81
+    ratio = weight / rig_weight
+    time_ratio = math.sqrt(p.hoist.length / 1.2)
+    out = {
+        "L_O2D": g.L_O2D,
+        "L_O2E": g.L_O2E,
+        "L_EF": g.L_EF,
+        "beta1": g.beta1,
+        "L_O2H": g.L_O2H,
+        "L_HM": g.L_HM,
+        "L_MN": g.L_MN,
+        "beta2": g.beta2,
+        "L_O2K": g.L_O2K,
+        "luff": g.luff,
+        "g": p.gravity,
+        "m1": p.hook.mass + (payload if p.payload.kind == "regular" else 0.0),
+        "m2": payload if p.payload.kind == "sbp" else 0.0,
+        "L2": p.payload.half_length if p.payload.kind == "sbp" else 0.0,
+        "K": 10.0 * ratio,
+        "B": 20.0 * ratio * time_ratio,
+        "hoist_length_max": max(500.0, 2 * p.hoist.length),
+    }
+    for j, (fs, dl) in enumerate(((30.0, 15.0), (25.0, 12.0), (25.0, 12.0), (30.0, 15.0)), 1):
+        out[f"F_s_{j}"] = fs * ratio
+        out[f"delta_{j}"] = dl * ratio
+    out["tension_meas_max"] = max(1e6, 10 * out["F_s_1"])
+    out["tension_meas_min"] = -10.0 * ratio
+    return out
+
+
+class Recorder:
+    """Observer: every signal at every communication point, in a preallocated array."""
+
+    def __init__(self, n_steps: int) -> None:
+        self.n_rows = n_steps + 1
+        self.columns: list[str] | None = None
+        self.data: np.ndarray | None = None
+        self.rows = 0
+
+    def observe(self, k: int, t: float, signals: Mapping[str, float]) -> None:
+        if self.columns is None:
+            self.columns = sorted(signals)
+            self.data = np.full((self.n_rows, len(self.columns) + 1), np.nan)
+        row = self.data[self.rows]
+        row[0] = t
+        for i, name in enumerate(self.columns, 1):
+            row[i] = signals[name]
+        self.rows += 1
+
+    def series(self) -> dict[str, np.ndarray]:
+        data = self.data[: self.rows]
+        out = {"time": data[:, 0]}
+        out.update({name: data[:, i] for i, name in enumerate(self.columns, 1)})
+        return out
+
+    def write_csv(self, path: Path) -> None:
+        import pandas as pd
+
+        if self.data is None:
+            pd.DataFrame({"time": []}).to_csv(path, index=False)
+            return
+        frame = pd.DataFrame(self.data[: self.rows], columns=["time", *self.columns])
+        frame.to_csv(path, index=False, float_format="%.17g")
+
+
+class Progress:
+    """Observer: a tqdm progress bar in simulated seconds."""
+
+    def __init__(self, stop: float, label: str, enabled: bool) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(
+            total=round(stop, 6),
+            unit="s",
+            desc=label,
+            disable=not enabled,
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s "
+            "[{elapsed}<{remaining}, {rate_fmt}]",
+            leave=False,
+        )
+        self.last = 0.0
+
+    def observe(self, k: int, t: float, signals: Mapping[str, float]) -> None:
+        if t - self.last >= 0.1 or k == 0:
+            self.bar.update(t - self.last)
+            self.last = t
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+@dataclass
+class RunResult:
+    out_dir: Path
+    metrics: dict | None
+    failed_checks: list[str] = field(default_factory=list)
+    error: StepError | None = None
+    steps_done: int = 0
+
+
+def build_master(sc: Scenario, observers: list) -> tuple[Master, dict[str, dict[str, float]]]:
+    p = plant_params(sc)
+    ship = FmuComponent(sc.fmu_dir / "ShipMotion.fmu", "ship")
+    controller = FmuComponent(sc.fmu_dir / "MtapsController.fmu", "controller")
+    crane = ExudynCrane(p, "crane")
+    cparams = default_controller_params(p)
+    cparams.update(sc.controller_params)
+    cparams["mode"] = CONTROLLER_MODES[sc.controller_mode]
+    pretension = [cparams[f"F_s_{j}"] for j in range(1, 5)]
+    crane_setup = {"taglines": 1 if sc.taglines else 0, **sc.initial}
+    crane_setup.update({f"tension_0_{j}": pretension[j - 1] for j in range(1, 5)})
+    sensors = [SensorChannel(f"crane.{name}", spec, sc.seed) for name, spec in sc.sensors.items()]
+    master = Master(
+        [ship, crane, controller],
+        sc.connections,
+        sc.step,
+        algorithm=sc.algorithm,
+        events=sc.events,
+        observers=observers,
+        sensors=sensors,
+    )
+    params = {"ship": sc.ship, "crane": crane_setup, "controller": cparams}
+    return master, params
+
+
+def evaluate_checks(metrics: dict, checks: list[Check]) -> list[str]:
+    failed = []
+    for c in checks:
+        value = metrics
+        for part in c.metric.split("."):
+            value = value.get(part) if isinstance(value, dict) else None
+        if not isinstance(value, int | float):
+            failed.append(f"{c.metric}: no such metric")
+            continue
+        if c.min is not None and not value >= c.min:
+            failed.append(f"{c.metric} = {value:.4g} < min {c.min}")
+        if c.max is not None and not value <= c.max:
+            failed.append(f"{c.metric} = {value:.4g} > max {c.max}")
+    return failed
+
+
+def run_scenario(
+    sc: Scenario,
+    out_dir: Path,
+    stop: float | None = None,
+    plot: bool = False,
+    progress: bool = True,
+) -> RunResult:
+    """Run `sc` (optionally only to `stop` s) and write its results into `out_dir`."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stop = sc.stop if stop is None else min(stop, sc.stop)
+    n_steps = round(stop / sc.step)
+    recorder = Recorder(n_steps)
+    bar = Progress(stop, sc.name, progress)
+    master, params = build_master(sc, [recorder, bar])
+    result = RunResult(out_dir=out_dir, metrics=None)
+    try:
+        master.initialize(params)
+        for _ in range(n_steps):
+            master.step()
+    except StepError as exc:
+        result.error = exc
+    finally:
+        bar.close()
+        result.steps_done = master.k
+        recorder.write_csv(out_dir / "timeseries.csv")
+        try:
+            master.terminate()
+        except Exception:
+            pass
+    _write_manifest(sc, out_dir, result)
+    if result.error is None and recorder.rows > 1:
+        series = recorder.series()
+        result.metrics = compute_metrics(series, sc.window_s, sc.band_deg)
+        (out_dir / "metrics.json").write_text(json.dumps(result.metrics, indent=2, allow_nan=True))
+        result.failed_checks = evaluate_checks(result.metrics, sc.checks)
+        if plot:
+            from orchestrator.plots import plot_run
+
+            plot_run(series, out_dir, sc.name, sc.window_s)
+    return result
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _git_commit() -> str:
+    try:
+        return (
+            subprocess.run(
+                ["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=REPO, timeout=10
+            ).stdout.strip()
+            or "unknown"
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _write_manifest(sc: Scenario, out_dir: Path, result: RunResult) -> None:
+    versions = {}
+    for pkg in ("mtaps", "fmpy", "exudyn", "numpy", "pandas", "matplotlib"):
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            versions[pkg] = "not installed"
+    manifest = {
+        "scenario": str(sc.path),
+        "scenario_name": sc.name,
+        "scenario_sha256": sc.digest(),
+        "paper_ref": sc.paper_ref,
+        "git_commit": _git_commit(),
+        "fmus": {
+            f.name: _sha256(f)
+            for f in (sc.fmu_dir / "ShipMotion.fmu", sc.fmu_dir / "MtapsController.fmu")
+        },
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "packages": versions,
+        "step_s": sc.step,
+        "steps_done": result.steps_done,
+        "completed": result.error is None,
+        "error": str(result.error) if result.error else None,
+    }
+    (out_dir / "manifest.json").write_text(json.dumps(manifest, indent=2))

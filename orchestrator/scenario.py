@@ -1,0 +1,560 @@
+"""Scenario files (TOML, design.md section 6): load and validate into a Scenario.
+
+Validation collects every problem at once, each naming the file and the key, so a user fixes
+a scenario in one pass. The common wiring (ship -> crane -> controller -> crane) is the
+default; a scenario only states what differs. Angles are given in degrees in fields named
+`*_deg` and converted to SI here; everything inside is SI.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from exudyn_model.params import HOIST_MODELS, PAYLOADS, SUSPENSIONS  # noqa: F401 (re-export)
+from orchestrator.master import ALGORITHMS, Connection, Event
+from orchestrator.sensors import SensorSpec
+
+DEG = math.pi / 180.0
+
+#: Regular ship motion presets (paper section 4 and 5.2), SI. Roll is about x1 (theta_1x).
+SHIP_PRESETS: dict[str, dict[str, float]] = {
+    "calm": {
+        "roll_amplitude": 0.0,
+        "roll_period": 10.0,
+        "pitch_amplitude": 0.0,
+        "pitch_period": 10.0,
+    },
+    "sea_state_4": {
+        "roll_amplitude": 6.0 * DEG,
+        "roll_period": 13.0,
+        "pitch_amplitude": 1.5 * DEG,
+        "pitch_period": 6.0,
+    },
+    "sea_state_5": {
+        "roll_amplitude": 9.0 * DEG,
+        "roll_period": 14.0,
+        "pitch_amplitude": 2.5 * DEG,
+        "pitch_period": 6.0,
+    },
+    # theta_1x = 4 sin(pi t / 3) deg, theta_1y = 3 sin(pi t / 5) deg
+    "rig_condition_1": {
+        "roll_amplitude": 4.0 * DEG,
+        "roll_period": 6.0,
+        "pitch_amplitude": 3.0 * DEG,
+        "pitch_period": 10.0,
+    },
+    # theta_1x = 6 sin(pi t / 4) deg, theta_1y = 4 sin(pi t / 6) deg
+    "rig_condition_2": {
+        "roll_amplitude": 6.0 * DEG,
+        "roll_period": 8.0,
+        "pitch_amplitude": 4.0 * DEG,
+        "pitch_period": 12.0,
+    },
+}
+CONTROLLER_MODES = {"off": 0, "tension_law": 1, "nftsmc": 2}
+CRANE_ANGLES = ("theta1", "psi1", "theta2", "psi2")
+
+# ---- the default wiring ----------------------------------------------------------------
+SHIP_TO_CRANE = [
+    (f"ship.{s}", f"crane.{s}")
+    for s in ("roll", "roll_dot", "roll_ddot", "pitch", "pitch_dot", "pitch_ddot")
+]
+CRANE_TO_CONTROLLER = (
+    [(f"crane.{a}", f"controller.{a}") for a in CRANE_ANGLES]
+    + [(f"crane.{a}_dot", f"controller.{a}_dot") for a in CRANE_ANGLES]
+    + [(f"crane.tension_meas_{j}", f"controller.tension_meas_{j}") for j in range(1, 5)]
+    + [("crane.hoist_length", "controller.hoist_length")]
+)
+CONTROLLER_TO_CRANE = [
+    (f"controller.tension_cmd_{j}", f"crane.tension_cmd_{j}") for j in range(1, 5)
+]
+DEFAULT_WIRING = SHIP_TO_CRANE + CRANE_TO_CONTROLLER + CONTROLLER_TO_CRANE
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot run; `problems` lists every issue found, each self-contained."""
+
+    def __init__(self, path: Path, problems: list[str]) -> None:
+        self.path = Path(path)
+        self.problems = problems
+        super().__init__("\n".join(f"{path}: {p}" for p in problems))
+
+
+@dataclass(frozen=True)
+class Check:
+    """A pass/fail criterion on a metric (dotted path into metrics.json)."""
+
+    metric: str
+    min: float | None = None
+    max: float | None = None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    path: Path
+    name: str
+    paper_ref: str
+    description: str
+    stop: float
+    step: float
+    window_s: float
+    band_deg: float
+    algorithm: str
+    plant_config: str
+    payload: str
+    suspension: str
+    plant_overrides: dict[str, Any]
+    initial: dict[str, float]  # rad
+    taglines: bool
+    ship: dict[str, float]  # ShipMotion FMU parameters, SI
+    controller_mode: str
+    controller_params: dict[str, float]
+    fmu_dir: Path
+    sensors: dict[str, SensorSpec] = field(default_factory=dict)
+    seed: int = 0
+    events: list[Event] = field(default_factory=list)
+    checks: list[Check] = field(default_factory=list)
+    connections: list[Connection] = field(default_factory=list)
+
+    @property
+    def n_steps(self) -> int:
+        return round(self.stop / self.step)
+
+    def digest(self) -> str:
+        return hashlib.sha256(self.path.read_bytes()).hexdigest()
+
+
+# ---- validation helpers ---------------------------------------------------------------------
+
+
+class _Reader:
+    """Reads typed values out of nested tables, recording problems instead of raising."""
+
+    def __init__(self, problems: list[str]) -> None:
+        self.problems = problems
+
+    def table(self, raw: dict, key: str, where: str) -> dict:
+        value = raw.get(key, {})
+        if not isinstance(value, dict):
+            self.problems.append(f"{where}{key}: must be a table, got {type(value).__name__}")
+            return {}
+        return value
+
+    def keys(self, table: dict, allowed: set[str], where: str) -> None:
+        for key in table:
+            if key not in allowed:
+                hint = _closest(key, allowed)
+                self.problems.append(f"{where}{key}: unknown key{hint}")
+
+    def number(
+        self,
+        table: dict,
+        key: str,
+        where: str,
+        default: float | None = None,
+        positive: bool = False,
+        minimum: float | None = None,
+    ) -> float | None:
+        if key not in table:
+            if default is None:
+                self.problems.append(f"{where}{key}: required")
+            return default
+        value = table[key]
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            self.problems.append(f"{where}{key}: must be a number, got {value!r}")
+            return default
+        value = float(value)
+        if not math.isfinite(value):
+            self.problems.append(f"{where}{key}: must be finite, got {value}")
+            return default
+        if positive and not value > 0:
+            self.problems.append(f"{where}{key}: must be > 0, got {value}")
+            return default
+        if minimum is not None and value < minimum:
+            self.problems.append(f"{where}{key}: must be >= {minimum}, got {value}")
+            return default
+        return value
+
+    def choice(self, table: dict, key: str, where: str, options: tuple | list, default: str) -> str:
+        value = table.get(key, default)
+        if value not in options:
+            self.problems.append(f"{where}{key}: must be one of {list(options)}, got {value!r}")
+            return default
+        return value
+
+    def string(self, table: dict, key: str, where: str, default: str = "") -> str:
+        value = table.get(key, default)
+        if not isinstance(value, str):
+            self.problems.append(f"{where}{key}: must be a string, got {value!r}")
+            return default
+        return value
+
+
+def _closest(key: str, allowed: set[str]) -> str:
+    import difflib
+
+    match = difflib.get_close_matches(key, sorted(allowed), n=1)
+    return f" (did you mean '{match[0]}'?)" if match else f" (known: {', '.join(sorted(allowed))})"
+
+
+# ---- loading ---------------------------------------------------------------------------------
+
+TOP_KEYS = {
+    "name",
+    "paper_ref",
+    "description",
+    "time",
+    "evaluation",
+    "master",
+    "plant",
+    "ship",
+    "controller",
+    "sensors",
+    "events",
+    "checks",
+    "connections",
+}
+
+
+def load_scenario(path: Path | str, fmu_dir: Path | str = "build/fmus") -> Scenario:
+    """Parse and validate; raises ScenarioError listing every problem."""
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(path, ["file not found"])
+    try:
+        raw = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(path, [f"not valid TOML: {exc}"]) from exc
+    problems: list[str] = []
+    r = _Reader(problems)
+    r.keys(raw, TOP_KEYS, "")
+    name = r.string(raw, "name", "", path.stem) or path.stem
+
+    time = r.table(raw, "time", "")
+    r.keys(time, {"stop", "step"}, "[time].")
+    stop = r.number(time, "stop", "[time].", positive=True)
+    step = r.number(time, "step", "[time].", default=0.01, positive=True)
+    if stop and step and abs(stop / step - round(stop / step)) > 1e-6:
+        problems.append(f"[time].stop: {stop} s is not a whole number of {step} s steps")
+
+    ev = r.table(raw, "evaluation", "")
+    r.keys(ev, {"window_s", "band_deg"}, "[evaluation].")
+    window = r.number(ev, "window_s", "[evaluation].", default=stop or 0.0, positive=True)
+    band = r.number(ev, "band_deg", "[evaluation].", default=0.5, positive=True)
+
+    master = r.table(raw, "master", "")
+    r.keys(master, {"algorithm"}, "[master].")
+    algorithm = r.choice(master, "algorithm", "[master].", ALGORITHMS, "jacobi")
+
+    plant = r.table(raw, "plant", "")
+    r.keys(plant, {"config", "payload", "suspension", "params", "initial", "taglines"}, "[plant].")
+    config = r.choice(plant, "config", "[plant].", ["full_scale", "rig"], "full_scale")
+    payload = r.choice(plant, "payload", "[plant].", PAYLOADS, "sbp")
+    suspension = r.choice(plant, "suspension", "[plant].", SUSPENSIONS, "aspd")
+    overrides = r.table(plant, "params", "[plant].")
+    initial_raw = r.table(plant, "initial", "[plant].")
+    allowed_initial = {f"{a}_deg" for a in CRANE_ANGLES}
+    r.keys(initial_raw, allowed_initial, "[plant.initial].")
+    initial = {
+        f"{k[:-4]}_0": r.number(initial_raw, k, "[plant.initial].", 0.0) * DEG
+        for k in initial_raw
+        if k in allowed_initial
+    }
+    taglines_flag = plant.get("taglines", True)
+    if not isinstance(taglines_flag, bool):
+        problems.append(f"[plant].taglines: must be true or false, got {taglines_flag!r}")
+        taglines_flag = True
+    _check_plant_overrides(config, suspension, payload, overrides, problems)
+
+    ship = _ship(r, r.table(raw, "ship", ""), problems)
+
+    ctrl = r.table(raw, "controller", "")
+    r.keys(ctrl, {"mode", "params"}, "[controller].")
+    mode = r.choice(ctrl, "mode", "[controller].", list(CONTROLLER_MODES), "tension_law")
+    cparams = r.table(ctrl, "params", "[controller].")
+    for k, v in cparams.items():
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(float(v)):
+            problems.append(f"[controller.params].{k}: must be a finite number, got {v!r}")
+
+    fmu_dir = Path(fmu_dir)
+    known_ports = _known_ports(fmu_dir, problems)
+    if known_ports is not None:
+        ctrl_params = known_ports["controller.parameters"]
+        for k in cparams:
+            if k not in ctrl_params:
+                problems.append(
+                    f"[controller.params].{k}: MtapsController has no such parameter"
+                    f"{_closest(k, ctrl_params)}"
+                )
+
+    sensors, seed = _sensors(r, r.table(raw, "sensors", ""), problems, step or 0.01)
+    events = _events(raw.get("events", []), problems, stop)
+    checks = _checks(raw.get("checks", []), problems)
+    connections = _connections(raw.get("connections", []), problems, known_ports, taglines_flag)
+
+    if problems:
+        raise ScenarioError(path, problems)
+    return Scenario(
+        path=path,
+        name=name,
+        paper_ref=r.string(raw, "paper_ref", ""),
+        description=r.string(raw, "description", ""),
+        stop=stop,
+        step=step,
+        window_s=window,
+        band_deg=band,
+        algorithm=algorithm,
+        plant_config=config,
+        payload=payload,
+        suspension=suspension,
+        plant_overrides=dict(overrides),
+        initial=initial,
+        taglines=bool(taglines_flag) and mode != "off",
+        ship=ship,
+        controller_mode=mode,
+        controller_params={k: float(v) for k, v in cparams.items()},
+        fmu_dir=fmu_dir,
+        sensors=sensors,
+        seed=seed,
+        events=events,
+        checks=checks,
+        connections=connections,
+    )
+
+
+def _check_plant_overrides(
+    config: str, suspension: str, payload: str, overrides: dict, problems: list[str]
+) -> None:
+    from exudyn_model.configs import CONFIGS
+    from exudyn_model.params import override
+
+    try:
+        override(CONFIGS[config](suspension, payload), overrides)
+    except (KeyError, ValueError, TypeError) as exc:
+        problems.append(f"[plant.params]: {exc}")
+
+
+SHIP_KEYS = {
+    "preset",
+    "roll_amplitude_deg",
+    "roll_period",
+    "roll_phase_deg",
+    "pitch_amplitude_deg",
+    "pitch_period",
+    "pitch_phase_deg",
+}
+
+
+def _ship(r: _Reader, ship: dict, problems: list[str]) -> dict[str, float]:
+    r.keys(ship, SHIP_KEYS, "[ship].")
+    preset = r.choice(ship, "preset", "[ship].", list(SHIP_PRESETS), "calm")
+    out = dict(SHIP_PRESETS[preset])
+    for key in SHIP_KEYS - {"preset"}:
+        if key in ship:
+            value = r.number(ship, key, "[ship].", positive=key.endswith("period"))
+            if value is not None:
+                out[key.removesuffix("_deg")] = value * DEG if key.endswith("_deg") else value
+    return out
+
+
+SENSOR_KEYS = {
+    "noise_std",
+    "bias",
+    "quantization",
+    "noise_std_deg",
+    "bias_deg",
+    "quantization_deg",
+    "delay_s",
+}
+
+
+def _sensors(
+    r: _Reader, table: dict, problems: list[str], step: float
+) -> tuple[dict[str, SensorSpec], int]:
+    seed = 0
+    specs = {}
+    for key, value in table.items():
+        if key == "seed":
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                problems.append(f"[sensors].seed: must be a non-negative integer, got {value!r}")
+            else:
+                seed = value
+            continue
+        where = f"[sensors.{key}]."
+        if not isinstance(value, dict):
+            problems.append(f"[sensors].{key}: must be a table of sensor properties")
+            continue
+        r.keys(value, SENSOR_KEYS, where)
+        is_angle = key.startswith(CRANE_ANGLES)
+        for k in value:
+            if k.endswith("_deg") and not is_angle:
+                problems.append(f"{where}{k}: '{key}' is not an angle; give it in SI without _deg")
+        f = {}
+        for prop in ("noise_std", "bias", "quantization"):
+            scale = DEG if f"{prop}_deg" in value else 1.0
+            raw_key = f"{prop}_deg" if f"{prop}_deg" in value else prop
+            f[prop] = (r.number(value, raw_key, where, 0.0) or 0.0) * scale
+        delay = r.number(value, "delay_s", where, 0.0, minimum=0.0) or 0.0
+        steps = round(delay / step)
+        if abs(steps * step - delay) > 1e-9:
+            problems.append(f"{where}delay_s: {delay} s is not a whole number of {step} s steps")
+        specs[key] = SensorSpec(
+            noise_std=f["noise_std"],
+            bias=f["bias"],
+            quantization=f["quantization"],
+            delay_steps=steps,
+        )
+    return specs, seed
+
+
+EVENT_KEYS = {"time", "target", "value", "kind", "until"}
+
+
+def _events(items: Any, problems: list[str], stop: float | None) -> list[Event]:
+    out: list[Event] = []
+    if not isinstance(items, list):
+        problems.append("events: must be an array of tables ([[events]])")
+        return out
+    for n, item in enumerate(items):
+        where = f"[[events]] #{n + 1}: "
+        if not isinstance(item, dict):
+            problems.append(f"{where}must be a table")
+            continue
+        for key in item:
+            if key not in EVENT_KEYS:
+                problems.append(f"{where}{key}: unknown key{_closest(key, EVENT_KEYS)}")
+        t = item.get("time")
+        if isinstance(t, bool) or not isinstance(t, int | float) or not t >= 0:
+            problems.append(f"{where}time: must be a number >= 0, got {t!r}")
+            continue
+        if stop is not None and t > stop:
+            problems.append(f"{where}time: {t} s is after the end of the run ({stop} s)")
+        target = item.get("target")
+        kind = item.get("kind", "parameter")
+        if kind not in ("parameter", "input"):
+            problems.append(f"{where}kind: must be 'parameter' or 'input', got {kind!r}")
+            continue
+        if not isinstance(target, str) or target.count(".") != 1:
+            problems.append(f"{where}target: must be 'component.name', got {target!r}")
+            continue
+        value = item.get("value")
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            problems.append(
+                f"{where}value: must be a number (nan allowed for a sensor fault), got {value!r}"
+            )
+            continue
+        out.append(Event(time=float(t), target=target, value=float(value), kind=kind))
+        until = item.get("until")
+        if until is not None:
+            if kind != "input" or not isinstance(until, int | float) or until <= t:
+                problems.append(f"{where}until: only for kind = 'input', and after time")
+            else:
+                out.append(Event(time=float(until), target=target, value=None, kind="input"))
+    return out
+
+
+def _checks(items: Any, problems: list[str]) -> list[Check]:
+    out = []
+    if not isinstance(items, list):
+        problems.append("checks: must be an array of tables ([[checks]])")
+        return out
+    for n, item in enumerate(items):
+        where = f"[[checks]] #{n + 1}: "
+        if not isinstance(item, dict) or not isinstance(item.get("metric"), str):
+            problems.append(f"{where}needs a 'metric' (a dotted path into metrics.json)")
+            continue
+        lo, hi = item.get("min"), item.get("max")
+        if lo is None and hi is None:
+            problems.append(f"{where}needs 'min' or 'max'")
+            continue
+        bad = [k for k in item if k not in {"metric", "min", "max"}]
+        if bad:
+            problems.append(f"{where}{bad[0]}: unknown key")
+        out.append(Check(metric=item["metric"], min=lo, max=hi))
+    return out
+
+
+def _known_ports(fmu_dir: Path, problems: list[str]) -> dict[str, set[str]] | None:
+    """Ports of every component, read from the FMUs' model descriptions."""
+    from fmpy import read_model_description
+
+    from exudyn_model.component import _inputs, _outputs
+
+    ports: dict[str, set[str]] = {"crane.inputs": set(_inputs()), "crane.outputs": set(_outputs())}
+    ok = True
+    for comp, fname in (("ship", "ShipMotion.fmu"), ("controller", "MtapsController.fmu")):
+        f = fmu_dir / fname
+        if not f.is_file():
+            problems.append(
+                f"{comp}: FMU file {f} not found (run `mtaps build-fmus --out {fmu_dir}`)"
+            )
+            ok = False
+            continue
+        md = read_model_description(str(f))
+        ports[f"{comp}.inputs"] = {v.name for v in md.modelVariables if v.causality == "input"}
+        ports[f"{comp}.outputs"] = {v.name for v in md.modelVariables if v.causality == "output"}
+        ports[f"{comp}.parameters"] = {
+            v.name for v in md.modelVariables if v.causality == "parameter"
+        }
+    return ports if ok else None
+
+
+def _connections(
+    items: Any, problems: list[str], ports: dict[str, set[str]] | None, taglines: bool
+) -> list[Connection]:
+    """Default wiring with the scenario's [[connections]] applied (source "" disconnects)."""
+    wiring = {target: source for source, target in DEFAULT_WIRING}
+    if not isinstance(items, list):
+        problems.append("connections: must be an array of tables ([[connections]])")
+        items = []
+    seen: dict[str, int] = {}
+    for n, item in enumerate(items):
+        where = f"[[connections]] #{n + 1}: "
+        if not isinstance(item, dict) or set(item) - {"source", "target"}:
+            problems.append(f"{where}must have exactly 'source' and 'target'")
+            continue
+        target, source = item.get("target"), item.get("source", "")
+        if not isinstance(target, str) or not isinstance(source, str):
+            problems.append(f"{where}source and target must be strings 'component.port'")
+            continue
+        if target in seen:
+            problems.append(
+                f"{where}input '{target}' already has a driver (connection #{seen[target]})"
+            )
+            continue
+        seen[target] = n + 1
+        if source:
+            wiring[target] = source
+        else:
+            wiring.pop(target, None)
+    if ports is not None:
+        for target, source in wiring.items():
+            _check_port(target, "inputs", ports, problems, "connection target")
+            _check_port(source, "outputs", ports, problems, "connection source")
+        # Every input of the crane that matters must be driven or have a start value.
+        for j in range(1, 5):
+            target = f"crane.tension_cmd_{j}"
+            if taglines and target not in wiring:
+                problems.append(
+                    f"{target}: not connected and has no start value "
+                    "(connect it, or set [plant] taglines = false)"
+                )
+    return [Connection(source=s, target=t) for t, s in wiring.items()]
+
+
+def _check_port(
+    signal: str, kind: str, ports: dict[str, set[str]], problems: list[str], what: str
+) -> None:
+    comp, _, port = signal.partition(".")
+    key = f"{comp}.{kind}"
+    if key not in ports:
+        problems.append(f"{what} '{signal}': unknown component '{comp}' (ship, crane, controller)")
+    elif port not in ports[key]:
+        problems.append(
+            f"{what} '{signal}': {comp} has no {kind[:-1]} '{port}'{_closest(port, ports[key])}"
+        )
