@@ -22,8 +22,10 @@ $(FMU_STAMP): $(STAMP) $(FMU_SOURCES)
 
 setup: $(FMU_STAMP)
 
+# The paper's Table 4, condition 1 (rig, regular payload): without and with the tension law.
 demo: setup
-	$(PY) -m fmus.demo --fmus $(FMU_DIR)
+	$(MTAPS) run scenarios/rig/condition_1_regular_off.toml scenarios/rig/condition_1_regular_mtas.toml \
+		--out results/demo --plot --fmus $(FMU_DIR)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -166,6 +166,14 @@ class ExudynCrane:
         if hd.gripper is not None:
             self._gripper_slip()
         self._update_outputs()
+        length = self._out["hoist_length"]
+        if not (math.isfinite(length) and length < 2.0 * self.params.hoist.length):
+            raise StepError(
+                self.name,
+                t,
+                f"solution diverged: the {self.params.hoist.length} m "
+                f"hoist rope now spans {length:.6g} m",
+            )
 
     def get_outputs(self) -> dict[str, float]:
         return dict(self._out)

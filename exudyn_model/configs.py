@@ -87,7 +87,7 @@ def rig(suspension: str = "aspd", payload: str = "sbp") -> CraneParams:
         slew=0.0,  # default
         base_offset=(0.0, 0.0, 0.7),  # L_OA = 0.7 m (paper) read as the jib foot's height
     )
-    payload_mass = 10.0 if payload == "sbp" else (4.0 if payload == "regular" else 0.0)
+    payload_mass = 10.0 if payload == "sbp" else (15.0 if payload == "regular" else 0.0)
     return CraneParams(
         name="rig",
         geometry=geometry,
@@ -98,7 +98,8 @@ def rig(suspension: str = "aspd", payload: str = "sbp") -> CraneParams:
             platform_half_width=0.06,
             radius_of_gyration=0.06,
         ),
-        # paper: SBP 1 m, 10 kg. Regular payload: 4 kg default (the paper gives no mass).
+        # paper: SBP 1 m, 10 kg. Regular payload: 15 kg default (the paper gives no mass): with
+        # the 1 kg hook the rig then carries the 16 kg its tension bands were calibrated for.
         payload=Payload(
             kind=payload, mass=payload_mass, length=1.0 if payload == "sbp" else 0.0, radius=0.02
         ),

@@ -41,16 +41,16 @@ def default_controller_params(p: CraneParams) -> dict[str, float]:
     """Controller parameters that follow from the plant: geometry, masses, and default
     tension bands and gains scaled from the paper's rig to the hanging weight.
 
-    The rig's bands (F_s 30/25/25/30 N, delta 15/12/12/15 N, section 5) are about 0.19 and
-    0.16 of its 157 N hanging weight; other configurations keep those ratios until a scenario
-    sets its own (the paper gives none at full scale). Gains scale the same way, with B also
-    scaled by the pendulum time sqrt(L/g)."""
+    The rig uses the paper's calibrated bands (F_s 30/25/25/30 N, delta 15/12/12/15 N,
+    section 5) whatever it carries. They are about 0.19 and 0.16 of the rig's 157 N hanging
+    weight (ASPD + beam); the full-scale crane keeps those ratios until a scenario sets its
+    own (the paper gives none). Gains scale the same way, B also by the pendulum time."""
     g = p.geometry
     payload = p.payload.mass if p.payload.kind != "none" else 0.0
     weight = (p.hook.mass + payload) * p.gravity
     rig_weight = 16.0 * 9.81
-    ratio = weight / rig_weight
-    time_ratio = math.sqrt(p.hoist.length / 1.2)
+    ratio = 1.0 if p.name == "rig" else weight / rig_weight
+    time_ratio = 1.0 if p.name == "rig" else math.sqrt(p.hoist.length / 1.2)
     out = {
         "L_O2D": g.L_O2D,
         "L_O2E": g.L_O2E,
@@ -109,7 +109,9 @@ class Recorder:
         if self.data is None:
             pd.DataFrame({"time": []}).to_csv(path, index=False)
             return
-        frame = pd.DataFrame(self.data[: self.rows], columns=["time", *self.columns])
+        data = self.data[: self.rows].copy()
+        data[:, 0] = np.round(data[:, 0], 9)  # t0 + k h, printed as the decimal it stands for
+        frame = pd.DataFrame(data, columns=["time", *self.columns])
         frame.to_csv(path, index=False, float_format="%.17g")
 
 
@@ -150,8 +152,8 @@ class RunResult:
 
 def build_master(sc: Scenario, observers: list) -> tuple[Master, dict[str, dict[str, float]]]:
     p = plant_params(sc)
-    ship = FmuComponent(sc.fmu_dir / "ShipMotion.fmu", "ship")
-    controller = FmuComponent(sc.fmu_dir / "MtapsController.fmu", "controller")
+    ship = FmuComponent(sc.ship_fmu, "ship")
+    controller = FmuComponent(sc.controller_fmu, "controller")
     crane = ExudynCrane(p, "crane")
     cparams = default_controller_params(p)
     cparams.update(sc.controller_params)
@@ -261,10 +263,7 @@ def _write_manifest(sc: Scenario, out_dir: Path, result: RunResult) -> None:
         "scenario_sha256": sc.digest(),
         "paper_ref": sc.paper_ref,
         "git_commit": _git_commit(),
-        "fmus": {
-            f.name: _sha256(f)
-            for f in (sc.fmu_dir / "ShipMotion.fmu", sc.fmu_dir / "MtapsController.fmu")
-        },
+        "fmus": {f.name: _sha256(f) for f in (sc.ship_fmu, sc.controller_fmu)},
         "python": sys.version.split()[0],
         "platform": platform.platform(),
         "packages": versions,

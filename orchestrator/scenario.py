@@ -114,7 +114,8 @@ class Scenario:
     ship: dict[str, float]  # ShipMotion FMU parameters, SI
     controller_mode: str
     controller_params: dict[str, float]
-    fmu_dir: Path
+    ship_fmu: Path
+    controller_fmu: Path
     sensors: dict[str, SensorSpec] = field(default_factory=dict)
     seed: int = 0
     events: list[Event] = field(default_factory=list)
@@ -274,7 +275,7 @@ def load_scenario(path: Path | str, fmu_dir: Path | str = "build/fmus") -> Scena
     ship = _ship(r, r.table(raw, "ship", ""), problems)
 
     ctrl = r.table(raw, "controller", "")
-    r.keys(ctrl, {"mode", "params"}, "[controller].")
+    r.keys(ctrl, {"mode", "params", "fmu"}, "[controller].")
     mode = r.choice(ctrl, "mode", "[controller].", list(CONTROLLER_MODES), "tension_law")
     cparams = r.table(ctrl, "params", "[controller].")
     for k, v in cparams.items():
@@ -282,7 +283,12 @@ def load_scenario(path: Path | str, fmu_dir: Path | str = "build/fmus") -> Scena
             problems.append(f"[controller.params].{k}: must be a finite number, got {v!r}")
 
     fmu_dir = Path(fmu_dir)
-    known_ports = _known_ports(fmu_dir, problems)
+    ship_table = raw.get("ship", {}) if isinstance(raw.get("ship", {}), dict) else {}
+    fmus = {
+        "ship": _fmu_path(r, ship_table, "[ship].", path, fmu_dir / "ShipMotion.fmu"),
+        "controller": _fmu_path(r, ctrl, "[controller].", path, fmu_dir / "MtapsController.fmu"),
+    }
+    known_ports = _known_ports(fmus, problems)
     if known_ports is not None:
         ctrl_params = known_ports["controller.parameters"]
         for k in cparams:
@@ -318,7 +324,8 @@ def load_scenario(path: Path | str, fmu_dir: Path | str = "build/fmus") -> Scena
         ship=ship,
         controller_mode=mode,
         controller_params={k: float(v) for k, v in cparams.items()},
-        fmu_dir=fmu_dir,
+        ship_fmu=fmus["ship"],
+        controller_fmu=fmus["controller"],
         sensors=sensors,
         seed=seed,
         events=events,
@@ -339,8 +346,17 @@ def _check_plant_overrides(
         problems.append(f"[plant.params]: {exc}")
 
 
+def _fmu_path(r: _Reader, table: dict, where: str, scenario: Path, default: Path) -> Path:
+    """An FMU named by the scenario (relative to the scenario file), or the built default."""
+    if "fmu" not in table:
+        return default
+    name = r.string(table, "fmu", where, "")
+    return (scenario.parent / name) if name else default
+
+
 SHIP_KEYS = {
     "preset",
+    "fmu",
     "roll_amplitude_deg",
     "roll_period",
     "roll_phase_deg",
@@ -354,7 +370,7 @@ def _ship(r: _Reader, ship: dict, problems: list[str]) -> dict[str, float]:
     r.keys(ship, SHIP_KEYS, "[ship].")
     preset = r.choice(ship, "preset", "[ship].", list(SHIP_PRESETS), "calm")
     out = dict(SHIP_PRESETS[preset])
-    for key in SHIP_KEYS - {"preset"}:
+    for key in SHIP_KEYS - {"preset", "fmu"}:
         if key in ship:
             value = r.number(ship, key, "[ship].", positive=key.endswith("period"))
             if value is not None:
@@ -479,7 +495,7 @@ def _checks(items: Any, problems: list[str]) -> list[Check]:
     return out
 
 
-def _known_ports(fmu_dir: Path, problems: list[str]) -> dict[str, set[str]] | None:
+def _known_ports(fmus: dict[str, Path], problems: list[str]) -> dict[str, set[str]] | None:
     """Ports of every component, read from the FMUs' model descriptions."""
     from fmpy import read_model_description
 
@@ -487,15 +503,23 @@ def _known_ports(fmu_dir: Path, problems: list[str]) -> dict[str, set[str]] | No
 
     ports: dict[str, set[str]] = {"crane.inputs": set(_inputs()), "crane.outputs": set(_outputs())}
     ok = True
-    for comp, fname in (("ship", "ShipMotion.fmu"), ("controller", "MtapsController.fmu")):
-        f = fmu_dir / fname
+    for comp, f in fmus.items():
+        where = "[ship].fmu" if comp == "ship" else "[controller].fmu"
         if not f.is_file():
-            problems.append(
-                f"{comp}: FMU file {f} not found (run `mtaps build-fmus --out {fmu_dir}`)"
+            hint = (
+                "build the FMUs: `mtaps build-fmus --out DIR`, then pass --fmus DIR"
+                if f.name in ("ShipMotion.fmu", "MtapsController.fmu")
+                else "check the path"
             )
+            problems.append(f"{where}: FMU file {f} not found ({hint})")
             ok = False
             continue
-        md = read_model_description(str(f))
+        try:
+            md = read_model_description(str(f))
+        except Exception as exc:  # any unreadable archive is the same problem to the user
+            problems.append(f"{where}: {f} is not a valid FMU ({exc})")
+            ok = False
+            continue
         ports[f"{comp}.inputs"] = {v.name for v in md.modelVariables if v.causality == "input"}
         ports[f"{comp}.outputs"] = {v.name for v in md.modelVariables if v.causality == "output"}
         ports[f"{comp}.parameters"] = {

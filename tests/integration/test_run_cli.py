@@ -1,0 +1,263 @@
+"""`mtaps run` end to end: results, reproducibility, algorithms, failures, bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+BAD = REPO / "tests" / "data" / "bad_scenarios"
+
+SCENARIO = """
+name = "{name}"
+[time]
+stop = {stop}
+step = 0.01
+[evaluation]
+window_s = {window}
+[master]
+algorithm = "{algorithm}"
+[plant]
+config = "rig"
+payload = "regular"
+suspension = "hook"
+[ship]
+preset = "rig_condition_1"
+[controller]
+mode = "{mode}"
+[sensors]
+seed = 3
+[sensors.theta1]
+noise_std_deg = 0.05
+quantization_deg = 0.01
+{extra}
+"""
+
+
+@pytest.fixture(scope="module")
+def fmus(fmu_dir):
+    return fmu_dir
+
+
+def write(
+    tmp_path: Path,
+    name: str = "short",
+    stop: float = 10.0,
+    window: float = 5.0,
+    algorithm: str = "jacobi",
+    mode: str = "tension_law",
+    extra: str = "",
+) -> Path:
+    path = tmp_path / f"{name}.toml"
+    path.write_text(
+        SCENARIO.format(
+            name=name, stop=stop, window=window, algorithm=algorithm, mode=mode, extra=extra
+        )
+    )
+    return path
+
+
+def mtaps(*args, cwd=REPO):
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    return subprocess.run(
+        [sys.executable, "-m", "orchestrator.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env=env,
+        timeout=600,
+    )
+
+
+def test_closed_loop_run_writes_results(tmp_path, fmus):
+    out = tmp_path / "out"
+    proc = mtaps("run", write(tmp_path), "--out", out, "--fmus", fmus, "--plot", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert "short: amplitude/deg theta1=" in proc.stdout
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(metrics) == {"angles_deg", "projected_area_m2", "tension_N", "stability_time_s"}
+    assert set(metrics["angles_deg"]) == {"theta1", "psi1", "theta2", "psi2"}
+    assert set(metrics["angles_deg"]["theta1"]) == {"amplitude", "max_abs", "rms"}
+    assert set(metrics["projected_area_m2"]) == {"hook", "beam"}
+    assert len(metrics["tension_N"]["min"]) == len(metrics["tension_N"]["max"]) == 4
+    manifest = json.loads((out / "manifest.json").read_text())
+    for key in ("scenario_sha256", "git_commit", "fmus", "packages", "completed"):
+        assert key in manifest
+    assert manifest["completed"] is True
+    assert set(manifest["fmus"]) == {"ShipMotion.fmu", "MtapsController.fmu"}
+    ts = pd.read_csv(out / "timeseries.csv")
+    assert len(ts) == 1001 and ts["time"].iloc[-1] == 10.0
+    assert {"crane.theta1", "controller.tension_cmd_1", "ship.roll"} <= set(ts.columns)
+    for png in ("angles.png", "trajectories.png"):
+        assert (out / png).stat().st_size > 10_000
+    # the controller's commands stay in the rig's bands
+    assert ts["controller.tension_cmd_1"].between(15.0, 45.0).all()
+    assert ts["controller.tension_cmd_2"].between(13.0, 37.0).all()
+
+
+def test_controlled_swings_less_than_uncontrolled(tmp_path, fmus):
+    amp = {}
+    for mode in ("off", "tension_law"):
+        out = tmp_path / mode
+        proc = mtaps(
+            "run",
+            write(tmp_path, mode, stop=40.0, window=20.0, mode=mode),
+            "--out",
+            out,
+            "--fmus",
+            fmus,
+            "--quiet",
+        )
+        assert proc.returncode == 0, proc.stderr
+        a = json.loads((out / "metrics.json").read_text())["angles_deg"]
+        amp[mode] = (a["theta1"]["amplitude"], a["psi1"]["amplitude"])
+    assert amp["tension_law"][0] < amp["off"][0]
+    assert amp["tension_law"][1] < amp["off"][1]
+
+
+def test_two_runs_are_bit_identical(tmp_path, fmus):
+    path = write(tmp_path)
+    for run in ("a", "b"):
+        assert (
+            mtaps("run", path, "--out", tmp_path / run, "--fmus", fmus, "--quiet").returncode == 0
+        )
+    assert (tmp_path / "a/timeseries.csv").read_bytes() == (
+        tmp_path / "b/timeseries.csv"
+    ).read_bytes()
+
+
+def test_jacobi_and_gauss_seidel_agree_within_bound(tmp_path, fmus):
+    series = {}
+    for algorithm in ("jacobi", "gauss-seidel"):
+        out = tmp_path / algorithm
+        proc = mtaps(
+            "run",
+            write(tmp_path, algorithm, algorithm=algorithm),
+            "--out",
+            out,
+            "--fmus",
+            fmus,
+            "--quiet",
+        )
+        assert proc.returncode == 0, proc.stderr
+        series[algorithm] = pd.read_csv(out / "timeseries.csv")
+    diff = (series["jacobi"]["crane.theta1"] - series["gauss-seidel"]["crane.theta1"]).abs().max()
+    # Gauss-Seidel removes one 10 ms sample of delay in the loop: a small but real difference.
+    assert 0.0 < math.degrees(diff) < 0.5
+
+
+def test_step_failure_leaves_partial_results_and_exits_nonzero(tmp_path, fmus):
+    extra = """
+[[events]]
+time = 1.0
+target = "crane.roll_ddot"
+kind = "input"
+value = 1e9
+"""
+    out = tmp_path / "out"
+    proc = mtaps("run", write(tmp_path, extra=extra), "--out", out, "--fmus", fmus, "--quiet")
+    assert proc.returncode == 1
+    assert "crane: step at t = 1 s failed" in proc.stderr and "Traceback" not in proc.stderr
+    ts = pd.read_csv(out / "timeseries.csv")
+    assert ts["time"].iloc[-1] == pytest.approx(1.0)
+    assert ts.notna().all().all()
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["completed"] is False and "diverged" in manifest["error"]
+
+
+def test_sensor_fault_event_makes_the_controller_fault_then_recover(tmp_path, fmus):
+    extra = """
+[[events]]
+time = 2.0
+target = "controller.theta1"
+kind = "input"
+value = nan
+until = 2.5
+[[events]]
+time = 3.0
+target = "controller.B"
+value = 40.0
+"""
+    out = tmp_path / "out"
+    assert (
+        mtaps(
+            "run", write(tmp_path, extra=extra), "--out", out, "--fmus", fmus, "--quiet"
+        ).returncode
+        == 0
+    )
+    ts = pd.read_csv(out / "timeseries.csv")
+    fault = ts.set_index(ts["time"].round(6))["controller.fault"]
+    assert fault.loc[1.9] == 0 and fault.loc[2.2] == 1 and fault.loc[2.7] == 0
+    during = ts[(ts["time"] > 2.05) & (ts["time"] < 2.45)]
+    assert (during["controller.tension_cmd_1"] == 30.0).all()  # safe pretension
+
+
+def test_failed_check_exits_1(tmp_path, fmus):
+    extra = """
+[[checks]]
+metric = "angles_deg.psi1.amplitude"
+max = 0.001
+"""
+    proc = mtaps(
+        "run",
+        write(tmp_path, extra=extra),
+        "--out",
+        tmp_path / "o",
+        "--fmus",
+        fmus,
+        "--quiet",
+        "--stop",
+        "2",
+    )
+    assert proc.returncode == 1
+    assert "check failed: angles_deg.psi1.amplitude" in proc.stdout
+
+
+EXPECTED = {
+    "01_unknown_top_key.toml": "colour: unknown key",
+    "02_unknown_time_key.toml": "[time].stpe: unknown key (did you mean 'stop'?)",
+    "03_wrong_type_stop.toml": "[time].stop: must be a number",
+    "04_negative_step.toml": "[time].step: must be > 0",
+    "05_stop_not_multiple_of_step.toml": "not a whole number of 0.01 s steps",
+    "06_unknown_config.toml": "[plant].config: must be one of",
+    "07_unknown_suspension.toml": "[plant].suspension: must be one of",
+    "08_unknown_plant_param.toml": "'hoist.colour': unknown parameter",
+    "09_unknown_ship_preset.toml": "[ship].preset: must be one of",
+    "10_unknown_controller_mode.toml": "[controller].mode: must be one of",
+    "11_unknown_controller_param.toml": "[controller.params].Kp: MtapsController has no such",
+    "12_wrong_type_controller_param.toml": "[controller.params].K: must be a finite number",
+    "13_unknown_port.toml": "crane has no output 'theta9'",
+    "14_input_with_two_drivers.toml": "input 'controller.theta1' already has a driver",
+    "15_unconnected_input_without_start.toml": "crane.tension_cmd_2: not connected and has no start",
+    "16_event_after_end.toml": "after the end of the run",
+    "17_event_bad_target.toml": "target: must be 'component.name'",
+    "18_deg_on_non_angle_sensor.toml": "'tension_meas_1' is not an angle",
+    "19_invalid_toml.toml": "not valid TOML",
+    "20_missing_controller_fmu.toml": "[controller].fmu: FMU file",
+    "21_ship_period_zero.toml": "[ship].roll_period: must be > 0",
+}
+
+
+def test_every_bad_scenario_file_is_covered():
+    assert sorted(p.name for p in BAD.glob("*.toml")) == sorted(EXPECTED)
+    assert len(EXPECTED) >= 15
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_bad_scenario_exits_2_naming_the_problem(tmp_path, fmus, name):
+    local = tmp_path / name
+    shutil.copy(BAD / name, local)
+    proc = mtaps("run", local, "--out", tmp_path / "out", "--fmus", fmus)
+    assert proc.returncode == 2
+    assert EXPECTED[name] in proc.stderr, proc.stderr
+    assert str(local) in proc.stderr  # names the file
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "out" / "timeseries.csv").exists()
