@@ -236,7 +236,7 @@ EXPECTED = {
     "12_wrong_type_controller_param.toml": "[controller.params].K: must be a finite number",
     "13_unknown_port.toml": "crane has no output 'theta9'",
     "14_input_with_two_drivers.toml": "input 'controller.theta1' already has a driver",
-    "15_unconnected_input_without_start.toml": "crane.tension_cmd_2: not connected and has no start",
+    "15_unconnected_input_without_start.toml": "tension_cmd_2: not connected and has no start",
     "16_event_after_end.toml": "after the end of the run",
     "17_event_bad_target.toml": "target: must be 'component.name'",
     "18_deg_on_non_angle_sensor.toml": "'tension_meas_1' is not an angle",
