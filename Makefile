@@ -38,6 +38,7 @@ test: setup lint
 bench: setup
 	$(PY) bench/fmu_step.py --fmus $(FMU_DIR)
 	$(PY) bench/plant_step.py
+	$(PY) bench/cosim_step.py --fmus $(FMU_DIR)
 
 clean:
 	rm -rf build $(VENV) .pytest_cache .ruff_cache .hypothesis

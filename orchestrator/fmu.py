@@ -125,32 +125,27 @@ class FmuComponent:
 
     def do_step(self, t: float, h: float) -> None:
         c = self._c
+        # status > fmi2Warning on any call is an error; checked once, named precisely below
+        st = 0
         if self._n_in_real:
-            self._check(
-                self._set_real(c, self._vr_in_real, self._n_in_real, self._in_real),
-                "fmi2SetReal",
-                t,
-            )
+            st |= self._set_real(c, self._vr_in_real, self._n_in_real, self._in_real) > FMI2_WARNING
         if self._n_in_int:
-            self._check(
-                self._set_int(c, self._vr_in_int, self._n_in_int, self._in_int), "fmi2SetInteger", t
-            )
+            st |= self._set_int(c, self._vr_in_int, self._n_in_int, self._in_int) > FMI2_WARNING
+        if st:
+            raise StepError(self.name, t, f"setting inputs failed; FMU log: {self._log_text()}")
         self._check(self._do_step(c, t, h, 1), "fmi2DoStep", t)
-        self._check(
-            self._get_real(c, self._vr_out_real, self._n_out_real, self._out_real), "fmi2GetReal", t
-        )
+        st = self._get_real(c, self._vr_out_real, self._n_out_real, self._out_real) > FMI2_WARNING
         if self._n_out_int:
-            self._check(
-                self._get_int(c, self._vr_out_int, self._n_out_int, self._out_int),
-                "fmi2GetInteger",
-                t,
-            )
+            st |= self._get_int(c, self._vr_out_int, self._n_out_int, self._out_int) > FMI2_WARNING
+        if st:
+            raise StepError(self.name, t, f"reading outputs failed; FMU log: {self._log_text()}")
 
     def get_outputs(self) -> dict[str, float]:
-        real, ints = self._out_real, self._out_int
-        out = {name: real[k] for k, name in enumerate(self._out_real_names)}
-        for k, name in enumerate(self._out_int_names):
-            out[name] = float(ints[k])
+        out = dict(zip(self._out_real_names, self._out_real[: self._n_real], strict=True))
+        if self._n_int:
+            out.update(
+                zip(self._out_int_names, map(float, self._out_int[: self._n_int]), strict=True)
+            )
         return out
 
     def terminate(self) -> None:
@@ -222,6 +217,7 @@ class FmuComponent:
         self._in_index.update({v.name: ("i", k) for k, v in enumerate(in_i)})
         self._out_real_names = [v.name for v in out_r]
         self._out_int_names = [v.name for v in out_i]
+        self._n_real, self._n_int = len(out_r), len(out_i)
         if not in_r:
             self._n_in_real = 0
         if not in_i:

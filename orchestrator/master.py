@@ -74,7 +74,10 @@ class Master:
         self.k = 0
         self.signals: dict[str, float] = {}
         self.measured: dict[str, float] = {}  # sensor readings of the sensed signals
-        self._sensors = {ch.signal: ch for ch in sensors}
+        self._sensed: dict[str, list[SensorChannel]] = {}
+        for ch in sensors:
+            self._sensed.setdefault(split(ch.signal)[0], []).append(ch)
+        self._signal_names: dict[str, dict[str, str]] = {}
         self._overrides: dict[str, float] = {}
         # inputs of each component: list of (input port, source signal)
         self._feeds: dict[str, list[tuple[str, str]]] = {n: [] for n in self.order}
@@ -138,20 +141,24 @@ class Master:
                 values[port] = self.measured[source]
             elif source in self.signals:
                 values[port] = self.signals[source]
-        for signal, value in self._overrides.items():
-            comp, port = split(signal)
-            if comp == name:
-                values[port] = value
+        if self._overrides:
+            for signal, value in self._overrides.items():
+                comp, port = split(signal)
+                if comp == name:
+                    values[port] = value
         if values:
             self.components[name].set_inputs(values)
 
     def _collect(self, name: str) -> None:
-        for port, value in self.components[name].get_outputs().items():
-            signal = f"{name}.{port}"
-            self.signals[signal] = value
-            channel = self._sensors.get(signal)
-            if channel is not None:
-                self.measured[signal] = channel.measure(value)
+        outputs = self.components[name].get_outputs()
+        names = self._signal_names.get(name)
+        if names is None or len(names) != len(outputs):
+            names = self._signal_names[name] = {p: f"{name}.{p}" for p in outputs}
+        signals = self.signals
+        for port, value in outputs.items():
+            signals[names[port]] = value
+        for channel in self._sensed.get(name, ()):
+            self.measured[channel.signal] = channel.measure(signals[channel.signal])
 
     def _apply(self, ev: Event) -> None:
         comp, port = split(ev.target)
