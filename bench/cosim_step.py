@@ -126,12 +126,10 @@ def main() -> None:
     lib_py = libcosim_two_fmus(fmus, 0.01, args.steps, per_call=True)
     lib_c = libcosim_two_fmus(fmus, 0.01, args.steps, per_call=False)
     print(f"    mtaps Master                       {ours:8.2f} us")
-    print(
-        f"    libcosim, step(1) from Python      {lib_py:8.2f} us   ratio ours/libcosim {ours / lib_py:5.2f}"
-    )
-    print(
-        f"    libcosim, step(n) in one C++ call  {lib_c:8.2f} us   ratio ours/libcosim {ours / lib_c:5.2f}"
-    )
+    for label, value in (("step(1) from Python", lib_py), ("step(n) in one C++ call", lib_c)):
+        print(
+            f"    libcosim, {label:24s} {value:8.2f} us   ratio ours/libcosim {ours / value:5.2f}"
+        )
     print("    target: ours <= libcosim's (ratio <= 1)")
 
 
