@@ -40,5 +40,6 @@ class SensorChannel:
         if s.noise_std > 0.0:
             value += s.noise_std * float(self._rng.standard_normal())
         if s.quantization > 0.0 and math.isfinite(value):
-            value = round(value / s.quantization) * s.quantization
+            # round half up, as an encoder's count would (not Python's half-to-even)
+            value = math.floor(value / s.quantization + 0.5) * s.quantization
         return value
