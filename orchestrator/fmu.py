@@ -148,6 +148,22 @@ class FmuComponent:
             )
         return out
 
+    def input_buffers(self) -> dict[str, tuple[object, int]]:
+        """Each input's (ctypes array, index): the master copies values straight in."""
+        bufs = {
+            name: (self._in_real, k) for name, (kind, k) in self._in_index.items() if kind == "r"
+        }
+        bufs.update(
+            {name: (self._in_int, k) for name, (kind, k) in self._in_index.items() if kind == "i"}
+        )
+        return bufs
+
+    def output_buffers(self) -> dict[str, tuple[object, int]]:
+        """Each output's (ctypes array, index), valid after every do_step."""
+        bufs = {name: (self._out_real, k) for k, name in enumerate(self._out_real_names)}
+        bufs.update({name: (self._out_int, k) for k, name in enumerate(self._out_int_names)})
+        return bufs
+
     def terminate(self) -> None:
         if self._slave is not None:
             try:

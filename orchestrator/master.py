@@ -78,6 +78,9 @@ class Master:
         for ch in sensors:
             self._sensed.setdefault(split(ch.signal)[0], []).append(ch)
         self._signal_names: dict[str, dict[str, str]] = {}
+        self._links: dict[str, list] = {}
+        self._named: dict[str, list[tuple[str, str]]] = {}
+        self._need_signals = True  # until _compile knows better
         self._overrides: dict[str, float] = {}
         # inputs of each component: list of (input port, source signal)
         self._feeds: dict[str, list[tuple[str, str]]] = {n: [] for n in self.order}
@@ -103,6 +106,7 @@ class Master:
             self._collect(name)
         for name in self.order:
             self._feed(name)
+        self._compile()
         self._notify()
 
     def step(self) -> None:
@@ -134,9 +138,35 @@ class Master:
 
     # ---- internals ----------------------------------------------------------------------
 
+    def _compile(self) -> None:
+        """Resolve connections between components that expose their value buffers (FMUs)
+        into direct buffer-to-buffer copies, as libcosim resolves connections to variable
+        transfers; everything else (the crane, sensed signals) keeps the named path."""
+        links: dict[str, list] = {n: [] for n in self.order}
+        named: dict[str, list[tuple[str, str]]] = {n: [] for n in self.order}
+        sensed = {ch.signal for chans in self._sensed.values() for ch in chans}
+        for name in self.order:
+            dst = getattr(self.components[name], "input_buffers", None)
+            for port, source in self._feeds[name]:
+                comp, out_port = split(source)
+                src = getattr(self.components.get(comp), "output_buffers", None)
+                if dst is not None and src is not None and source not in sensed:
+                    ins, outs = dst(), src()
+                    if port in ins and out_port in outs:
+                        links[name].append((*ins[port], *outs[out_port]))
+                        continue
+                named[name].append((port, source))
+        self._links = links
+        self._named = named
+        self._need_signals = bool(self.observers) or bool(sensed) or any(named.values())
+
     def _feed(self, name: str) -> None:
+        links = self._links.get(name)
+        if links:
+            for dst, i, src, j in links:
+                dst[i] = src[j]
         values = {}
-        for port, source in self._feeds[name]:
+        for port, source in self._named.get(name, self._feeds[name]):
             if source in self.measured:
                 values[port] = self.measured[source]
             elif source in self.signals:
@@ -150,6 +180,8 @@ class Master:
             self.components[name].set_inputs(values)
 
     def _collect(self, name: str) -> None:
+        if not self._need_signals:
+            return  # nobody reads named signals: the buffers carry the values
         outputs = self.components[name].get_outputs()
         names = self._signal_names.get(name)
         if names is None or len(names) != len(outputs):
