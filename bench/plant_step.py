@@ -91,10 +91,12 @@ def main() -> None:
                 )
                 row = f"{config:11s} {suspension:10s} {h * 1000:7.0f}ms {rtf:8.1f}"
                 print(f"{row} {solve:10.1f} {io:8.1f}")
-    print(
-        "target: >= 100x real time at 10 ms for full_scale aspd; inner step <= 5 ms, "
-        "modified Newton, relative tolerance 1e-8, spectral radius 0.95"
-    )
+    from exudyn_model.params import SolverSettings
+
+    st = SolverSettings()
+    print(f"target: >= 100x real time at 10 ms for full_scale aspd. Solver: inner step <= "
+          f"{st.max_inner_step * 1000:g} ms, modified Newton, relative tolerance "
+          f"{st.newton_relative_tolerance:g}, spectral radius {st.spectral_radius:g}")
 
 
 if __name__ == "__main__":
