@@ -50,6 +50,10 @@ class Observer(Protocol):
 
 
 class Master:
+    """Steps components together. `signals` holds every output by "component.port" after
+    each step while anyone needs names (observers, sensors, named connections); between
+    FMUs alone, values travel buffer to buffer and `signals` is not refreshed."""
+
     def __init__(
         self,
         components: Sequence[Component],

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from exudyn_model.params import HOIST_MODELS, PAYLOADS, SUSPENSIONS  # noqa: F401 (re-export)
+from exudyn_model.params import PAYLOADS, SUSPENSIONS
 from orchestrator.master import ALGORITHMS, Connection, Event
 from orchestrator.sensors import SensorSpec
 
