@@ -22,10 +22,12 @@ $(FMU_STAMP): $(STAMP) $(FMU_SOURCES)
 
 setup: $(FMU_STAMP)
 
-# The paper's Table 4, condition 1 (rig, regular payload): without and with the tension law.
+# The paper's Table 4, condition 1 (rig, regular payload), without and with the tension law,
+# then every paper scenario so far side by side with the paper's tables.
 demo: setup
 	$(MTAPS) run scenarios/rig/condition_1_regular_off.toml scenarios/rig/condition_1_regular_mtas.toml \
 		--out results/demo --plot --fmus $(FMU_DIR)
+	$(MTAPS) tables --out results/tables --fmus $(FMU_DIR)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -94,9 +94,11 @@ def main() -> None:
     from exudyn_model.params import SolverSettings
 
     st = SolverSettings()
-    print(f"target: >= 100x real time at 10 ms for full_scale aspd. Solver: inner step <= "
-          f"{st.max_inner_step * 1000:g} ms, modified Newton, relative tolerance "
-          f"{st.newton_relative_tolerance:g}, spectral radius {st.spectral_radius:g}")
+    print(
+        f"target: >= 100x real time at 10 ms for full_scale aspd. Solver: inner step <= "
+        f"{st.max_inner_step * 1000:g} ms, modified Newton, relative tolerance "
+        f"{st.newton_relative_tolerance:g}, spectral radius {st.spectral_radius:g}"
+    )
 
 
 if __name__ == "__main__":

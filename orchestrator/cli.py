@@ -92,6 +92,44 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return status
 
 
+def _cmd_tables(args: argparse.Namespace) -> int:
+    from orchestrator import tables
+    from orchestrator.plots import plot_compare
+    from orchestrator.scenario import ScenarioError
+
+    if args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    try:
+        scenarios = tables.paper_scenarios(Path(args.scenarios), Path(args.fmus))
+    except ScenarioError as exc:
+        raise UsageError(f"invalid paper scenario:\n  {exc}") from exc
+    if not scenarios:
+        raise UsageError(f"no paper scenarios (with a [paper] table) in {args.scenarios}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results = tables.run_all(scenarios, out / "runs", args.workers, progress=sys.stderr.isatty())
+    table = tables.compare(scenarios, results, tables.load_paper())
+    text = {
+        "md": lambda: tables.format_md(table, results),
+        "csv": lambda: tables.format_csv(table),
+        "json": lambda: tables.format_json(table),
+    }[args.format]()
+    print(text)
+    (out / f"tables.{args.format}").write_text(text + "\n")
+    by_case: dict[tuple, dict[str, Path]] = {}
+    for sc in scenarios:
+        if isinstance(results.get(sc.name), dict):
+            key = (sc.paper["table"], sc.paper["case"])
+            by_case.setdefault(key, {})[sc.paper["column"]] = out / "runs" / sc.name
+    for (number, case), dirs in sorted(by_case.items()):
+        if len(dirs) > 1:
+            target = out / f"table{number}_{case}"
+            target.mkdir(exist_ok=True)
+            plot_compare(dirs, target)
+    failed = [n for n, r in results.items() if isinstance(r, str)]
+    return EXIT_CHECK_FAILED if failed else EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mtaps",
@@ -149,6 +187,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser(
+        "tables",
+        help="run the paper scenarios and print our tables beside the paper's",
+        description=(
+            "Run every scenario under scenarios/paper/ (in parallel worker processes), then "
+            "print per table cell the paper's swing amplitude, ours and the difference, and "
+            "per case the pendulum reduction ratios, their average and the projected-area "
+            "reduction, the paper's beside ours. Writes DIR/tables.FORMAT, each run under "
+            "DIR/runs/, and without-vs-with figures per case."
+        ),
+    )
+    p.add_argument("--format", choices=("md", "csv", "json"), default="md")
+    p.add_argument("--out", default="results/tables", metavar="DIR")
+    p.add_argument("--workers", type=int, default=2, metavar="N", help="worker processes")
+    p.add_argument("--scenarios", default="scenarios/paper", metavar="DIR")
+    p.add_argument("--fmus", default="build/fmus", metavar="DIR")
+    p.set_defaults(func=_cmd_tables)
     return parser
 
 
@@ -163,6 +219,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"mtaps {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into `head` and the like
+        sys.stderr.close()
+        return EXIT_OK
 
 
 if __name__ == "__main__":

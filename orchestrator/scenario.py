@@ -121,6 +121,8 @@ class Scenario:
     events: list[Event] = field(default_factory=list)
     checks: list[Check] = field(default_factory=list)
     connections: list[Connection] = field(default_factory=list)
+    #: where the paper reports this run: {"table": 4, "case": "...", "column": "mtaps"}
+    paper: dict[str, Any] | None = None
 
     @property
     def n_steps(self) -> int:
@@ -208,6 +210,7 @@ def _closest(key: str, allowed: set[str]) -> str:
 TOP_KEYS = {
     "name",
     "paper_ref",
+    "paper",
     "description",
     "time",
     "evaluation",
@@ -298,6 +301,7 @@ def load_scenario(path: Path | str, fmu_dir: Path | str = "build/fmus") -> Scena
                     f"{_closest(k, ctrl_params)}"
                 )
 
+    paper = _paper(r, raw.get("paper"), problems)
     sensors, seed = _sensors(r, r.table(raw, "sensors", ""), problems, step or 0.01)
     events = _events(raw.get("events", []), problems, stop)
     checks = _checks(raw.get("checks", []), problems)
@@ -331,7 +335,29 @@ def load_scenario(path: Path | str, fmu_dir: Path | str = "build/fmus") -> Scena
         events=events,
         checks=checks,
         connections=connections,
+        paper=paper,
     )
+
+
+PAPER_COLUMNS = ("without", "mtas", "mtaps", "nftsmc")
+
+
+def _paper(r: _Reader, table: Any, problems: list[str]) -> dict[str, Any] | None:
+    """The [paper] link of a paper-reproduction scenario to its table cells."""
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        problems.append("paper: must be a table")
+        return None
+    r.keys(table, {"table", "case", "column"}, "[paper].")
+    number = table.get("table")
+    if number not in (2, 3, 4, 5):
+        problems.append(f"[paper].table: must be 2, 3, 4 or 5, got {number!r}")
+    case = r.string(table, "case", "[paper].")
+    if not case:
+        problems.append("[paper].case: required (a case of paper-tables.csv)")
+    column = r.choice(table, "column", "[paper].", PAPER_COLUMNS, "without")
+    return {"table": number, "case": case, "column": column}
 
 
 def _check_plant_overrides(
