@@ -56,6 +56,9 @@ SHIP_PRESETS: dict[str, dict[str, float]] = {
         "pitch_period": 12.0,
     },
 }
+MAX_STOP_S = 1.0e6  # about 11.6 days of simulated time
+MIN_STEP_S = 1.0e-6
+MAX_STEPS = 2.0e7  # every step is recorded: ~200 MB per 10 signals at this size
 CONTROLLER_MODES = {"off": 0, "tension_law": 1, "nftsmc": 2}
 CRANE_ANGLES = ("theta1", "psi1", "theta2", "psi2")
 
@@ -243,7 +246,18 @@ def load_scenario(path: Path | str, fmu_dir: Path | str = "build/fmus") -> Scena
     r.keys(time, {"stop", "step"}, "[time].")
     stop = r.number(time, "stop", "[time].", positive=True)
     step = r.number(time, "step", "[time].", default=0.01, positive=True)
-    if stop and step and abs(stop / step - round(stop / step)) > 1e-6:
+    if stop is not None and stop > MAX_STOP_S:
+        problems.append(f"[time].stop: {stop} s is longer than the {MAX_STOP_S:g} s a run may last")
+        stop = None
+    if step is not None and step < MIN_STEP_S:
+        problems.append(f"[time].step: {step} s is shorter than the {MIN_STEP_S:g} s minimum")
+        step = None
+    if stop and step and stop / step > MAX_STEPS:
+        problems.append(
+            f"[time]: {stop / step:.3g} steps is more than the {MAX_STEPS:g} a run "
+            "may record; use a longer step or a shorter run"
+        )
+    elif stop and step and abs(stop / step - round(stop / step)) > 1e-6:
         problems.append(f"[time].stop: {stop} s is not a whole number of {step} s steps")
 
     ev = r.table(raw, "evaluation", "")
