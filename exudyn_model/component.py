@@ -8,7 +8,7 @@ whose False return becomes a StepError with Exudyn's message (design.md section 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import exudyn as exu
 import numpy as np
@@ -49,7 +49,9 @@ def _outputs() -> dict[str, Port]:
     return {p.name: p for p in ports}
 
 
-def angles_and_rates(rel: np.ndarray, rel_dot: np.ndarray) -> tuple[float, float, float, float]:
+def angles_and_rates(
+    rel: Sequence[float], rel_dot: Sequence[float]
+) -> tuple[float, float, float, float]:
     """theta, psi (Eq. 10 convention) of a crane-frame vector and their rates."""
     x, y, z = rel
     xd, yd, zd = rel_dot
