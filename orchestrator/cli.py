@@ -130,6 +130,38 @@ def _cmd_tables(args: argparse.Namespace) -> int:
     return EXIT_CHECK_FAILED if failed else EXIT_OK
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from orchestrator.sweep import SweepError, load_sweep, run_sweep
+
+    if args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    try:
+        sweep = load_sweep(args.sweep)
+    except SweepError as exc:
+        raise UsageError(f"invalid sweep:\n  {exc}") from exc
+    rows = run_sweep(
+        sweep,
+        Path(args.out),
+        Path(args.fmus),
+        args.workers,
+        args.scheduler,
+        show_progress=sys.stderr.isatty(),
+    )
+    failed = [r for r in rows if r["error"]]
+    for r in failed:
+        params = ", ".join(
+            f"{k}={v}"
+            for k, v in r.items()
+            if k not in ("point", "error") and "." in k and k in sweep.points[0]
+        )
+        print(f"point {r['point']} ({params}) failed: {r['error']}", file=sys.stderr)
+    print(
+        f"{len(rows) - len(failed)} of {len(rows)} points ran; table in "
+        f"{Path(args.out).resolve() / 'sweep.csv'}"
+    )
+    return EXIT_CHECK_FAILED if failed else EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mtaps",
@@ -192,7 +224,8 @@ def build_parser() -> argparse.ArgumentParser:
         "tables",
         help="run the paper scenarios and print our tables beside the paper's",
         description=(
-            "Run every scenario under scenarios/paper/ (in parallel worker processes), then "
+            "Run every scenario under scenarios/paper/ (in parallel on Dask, through the sweep "
+            "engine), then "
             "print per table cell the paper's swing amplitude, ours and the difference, and "
             "per case the pendulum reduction ratios, their average and the projected-area "
             "reduction, the paper's beside ours. Writes DIR/tables.FORMAT, each run under "
@@ -201,10 +234,41 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--format", choices=("md", "csv", "json"), default="md")
     p.add_argument("--out", default="results/tables", metavar="DIR")
-    p.add_argument("--workers", type=int, default=2, metavar="N", help="worker processes")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        metavar="N",
+        help="LocalCluster worker processes (ignored with --scheduler)",
+    )
+    p.add_argument("--scheduler", metavar="ADDR", help="an existing Dask scheduler")
     p.add_argument("--scenarios", default="scenarios/paper", metavar="DIR")
     p.add_argument("--fmus", default="build/fmus", metavar="DIR")
     p.set_defaults(func=_cmd_tables)
+
+    p = sub.add_parser(
+        "sweep",
+        help="run a parameter sweep of a scenario on Dask",
+        description=(
+            "Vary a base scenario's parameters (a grid and/or a list of points, dotted paths "
+            "such as plant.params.hoist.length or controller.mode) and run every point on a "
+            "Dask cluster: a LocalCluster of worker processes by default, or an existing one "
+            "with --scheduler tcp://host:port. Writes DIR/sweep.csv (parameters and metrics per "
+            "point, or the error of a failed point) and DIR/sweep.png; exit 1 if a point failed."
+        ),
+    )
+    p.add_argument("sweep", help="sweep TOML file, e.g. scenarios/sweeps/fig11_ss4.toml")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        metavar="N",
+        help="LocalCluster worker processes (ignored with --scheduler)",
+    )
+    p.add_argument("--scheduler", metavar="ADDR", help="an existing Dask scheduler")
+    p.add_argument("--fmus", default="build/fmus", metavar="DIR")
+    p.set_defaults(func=_cmd_sweep)
     return parser
 
 

@@ -9,6 +9,7 @@ default; a scenario only states what differs. Angles are given in degrees in fie
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -126,13 +127,15 @@ class Scenario:
     connections: list[Connection] = field(default_factory=list)
     #: where the paper reports this run: {"table": 4, "case": "...", "column": "mtaps"}
     paper: dict[str, Any] | None = None
+    sha256: str = ""
 
     @property
     def n_steps(self) -> int:
         return round(self.stop / self.step)
 
     def digest(self) -> str:
-        return hashlib.sha256(self.path.read_bytes()).hexdigest()
+        """sha256 of the scenario's content (canonical JSON of its tables)."""
+        return self.sha256
 
 
 # ---- validation helpers ---------------------------------------------------------------------
@@ -229,7 +232,7 @@ TOP_KEYS = {
 
 
 def load_scenario(path: Path | str, fmu_dir: Path | str = "build/fmus") -> Scenario:
-    """Parse and validate; raises ScenarioError listing every problem."""
+    """Read, parse and validate a scenario file; raises ScenarioError listing every problem."""
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(path, ["file not found"])
@@ -237,6 +240,13 @@ def load_scenario(path: Path | str, fmu_dir: Path | str = "build/fmus") -> Scena
         raw = tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ScenarioError(path, [f"not valid TOML: {exc}"]) from exc
+    return parse_scenario(raw, path, fmu_dir)
+
+
+def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmus") -> Scenario:
+    """Validate an already-read scenario table (a sweep point is one); `path` names it in
+    messages and anchors relative FMU paths."""
+    path = Path(path)
     problems: list[str] = []
     r = _Reader(problems)
     r.keys(raw, TOP_KEYS, "")
@@ -350,6 +360,7 @@ def load_scenario(path: Path | str, fmu_dir: Path | str = "build/fmus") -> Scena
         checks=checks,
         connections=connections,
         paper=paper,
+        sha256=hashlib.sha256(json.dumps(raw, sort_keys=True, default=str).encode()).hexdigest(),
     )
 
 

@@ -13,9 +13,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-import multiprocessing
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -88,25 +86,26 @@ def _run_one(path: str, fmu_dir: str, out_dir: str) -> tuple[str, dict | None, s
 
 
 def run_all(
-    scenarios: Sequence[Scenario], out_dir: Path, workers: int, progress: bool = True
+    scenarios: Sequence[Scenario],
+    out_dir: Path,
+    workers: int,
+    progress: bool = True,
+    scheduler: str | None = None,
 ) -> dict[str, dict | str]:
-    """Metrics per scenario name (or the error text of a failed run), `workers` processes."""
+    """Metrics per scenario name (or the error text of a failed run), run on Dask through
+    the sweep engine: a LocalCluster of `workers` processes, or an existing scheduler."""
     from tqdm import tqdm
 
-    results: dict[str, dict | str] = {}
+    from orchestrator.sweep import map_on_dask
+
     bar = tqdm(total=len(scenarios), desc="paper scenarios", unit="run", disable=not progress)
-    ctx = multiprocessing.get_context("spawn")  # fresh interpreters: no forked Exudyn state
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = [
-            pool.submit(_run_one, str(s.path), str(s.controller_fmu.parent), str(out_dir))
-            for s in scenarios
-        ]
-        for fut in as_completed(futures):
-            name, metrics, error = fut.result()
-            results[name] = metrics if error is None else error
-            bar.update(1)
+    args = [
+        (str(s.path), str(s.controller_fmu.parent.resolve()), str(Path(out_dir).resolve()))
+        for s in scenarios
+    ]
+    outcomes = map_on_dask(_run_one, args, workers, scheduler, progress=lambda: bar.update(1))
     bar.close()
-    return results
+    return {name: (metrics if error is None else error) for name, metrics, error in outcomes}
 
 
 def _area(metrics: dict, body: str) -> float:
