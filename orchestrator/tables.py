@@ -117,9 +117,17 @@ def compare(
 ) -> dict:
     """Cells and per-case reductions, paper beside ours."""
     by_cell = {(s.paper["table"], s.paper["case"], s.paper["column"]): s.name for s in scenarios}
+    uncontrolled = {(r.case, r.angle): r.values.get("without") for r in paper if r.table == 2}
     cells, cases = [], []
     for row in paper:
         for column, value in row.values.items():
+            note = ""
+            if (
+                row.table == 3
+                and column == "mtas"
+                and value == uncontrolled.get((row.case, row.angle))
+            ):
+                note = "paper prints Table 2's uncontrolled value here"
             name = by_cell.get((row.table, row.case, column))
             ours = math.nan
             if name and isinstance(results.get(name), dict):
@@ -134,6 +142,7 @@ def compare(
                     "ours_deg": ours,
                     "diff_deg": ours - value,
                     "scenario": name,
+                    "note": note,
                 }
             )
     seen = set()
@@ -191,13 +200,13 @@ def format_md(table: dict, results: dict[str, dict | str]) -> str:
         lines += [
             f"### Table {number}: swing amplitude / deg (paper | ours | ours - paper)",
             "",
-            "| case | angle | column | paper | ours | diff |",
-            "| --- | --- | --- | ---: | ---: | ---: |",
+            "| case | angle | column | paper | ours | diff | note |",
+            "| --- | --- | --- | ---: | ---: | ---: | --- |",
         ]
         for c in (c for c in table["cells"] if c["table"] == number):
             lines.append(
                 f"| {c['case']} | {c['angle']} | {c['column']} | {_f(c['paper_deg'])} | "
-                f"{_f(c['ours_deg'])} | {_f(c['diff_deg'])} |"
+                f"{_f(c['ours_deg'])} | {_f(c['diff_deg'])} | {c.get('note', '')} |"
             )
         lines += [
             "",

@@ -1,6 +1,7 @@
-"""`mtaps tables` on the paper scenarios present so far (Tables 4 and 5, the rig).
+"""`mtaps tables` on the paper scenarios present so far: Tables 4 and 5 (the rig). Tables 2
+and 3 (full scale) wait for the plant calibration of issue 5.
 
-Slow: runs every paper scenario for 120 s of simulated time on 2 worker processes.
+Slow: runs each paper scenario for 120 s of simulated time on a 2-worker Dask LocalCluster.
 """
 
 from __future__ import annotations
@@ -48,8 +49,9 @@ def tables(tmp_path_factory, fmu_dir):
     return out, json.loads((out / "tables.json").read_text())
 
 
-def test_every_rig_cell_has_a_result(tables):
+def test_every_rig_cell_has_a_scenario_that_produces_it(tables):
     _, table = tables
+    assert len(table["cells"]) == 52  # every value of paper-tables.csv is listed
     rig = [c for c in table["cells"] if c["table"] in (4, 5)]
     assert len(rig) == 16
     for cell in rig:
@@ -65,7 +67,7 @@ def test_control_reduces_every_angle(tables):
 
 def test_no_tension_leaves_its_band(tables):
     out, _ = tables
-    for ts_path in (out / "runs").glob("*/timeseries.csv"):
+    for ts_path in (out / "runs").glob("table[45]*/timeseries.csv"):
         ts = pd.read_csv(ts_path)
         for j, (lo, hi) in enumerate(BANDS, 1):
             cmd = ts[f"controller.tension_cmd_{j}"]

@@ -58,6 +58,7 @@ def test_reductions_and_cells():
     assert case["area"]["ours_pct"] == 75.0 and case["area"]["body"] == "hook"
     md = format_md(t, results)
     assert "| c | mtaps | **average** | 70.0 | 37.5 |" in md
+    assert "| c | theta1 | mtaps | 1.00 | 2.00 | 1.00 |  |" in md
     assert "4,c,theta1,mtaps,1.0,2,1" in format_csv(t)
 
 
