@@ -13,7 +13,7 @@ from collections.abc import Mapping, Sequence
 import exudyn as exu
 import numpy as np
 
-from exudyn_model.crane import CraneHandles, ShipDrive, build_crane
+from exudyn_model.crane import CraneHandles, build_crane
 from exudyn_model.params import CraneParams
 from orchestrator.component import Port, StepError
 
@@ -85,6 +85,11 @@ class ExudynCrane:
         self._out: dict[str, float] = {}
         self._d_local = [float(x) for x in params.geometry.points()["D"]]
         self._hoist_local: list[float] = [0.0, 0.0, 0.0]
+        g = params.geometry
+        self._base = [float(x) for x in g.base_offset]
+        self._slew_cs = (math.cos(g.slew), math.sin(g.slew))
+        self._struct: tuple = ()
+        self._hoist_end: list[float] = [0.0, 0.0, 0.0]  # world position, last known
         self._slip = 0.0  # accumulated gripper slip, rad
         self._slipping = False
 
@@ -115,12 +120,9 @@ class ExudynCrane:
         pitch = (u["pitch"], u["pitch_dot"], u["pitch_ddot"])
         self._sc = exu.SystemContainer()
         self.mbs = self._sc.AddSystem()
-        drive = ShipDrive()
-        drive.set(t0, roll, pitch)
         self._handles = build_crane(
             self.mbs,
             self.params,
-            drive,
             angles,
             roll,
             pitch,
@@ -129,12 +131,19 @@ class ExudynCrane:
         self._hoist_local = [float(x) for x in self._handles.hoist_marker_local]
         self._apply_tensions(self._tension)
         self.mbs.Assemble()
+        hd = self._handles
+        self._ode2_hook = self.mbs.GetNodeODE2Index(hd.hook_node)
+        self._ode2_beam = -1 if hd.beam_node is None else self.mbs.GetNodeODE2Index(hd.beam_node)
+        ref = self.mbs.GetNodeParameter(hd.hook_node, "referenceCoordinates")
+        point = self.params.suspension == "hook"  # a NodePoint: position = reference + q
+        self._hook_ref = [float(x) for x in ref[:3]] if point else [0.0, 0.0, 0.0]
         self._ss = self._settings()
         self._solver = exu.MainSolverImplicitSecondOrder()
         self._ss.timeIntegration.startTime = t0
         self._ss.timeIntegration.endTime = t0 + self.params.solver.max_inner_step
         self._ss.timeIntegration.numberOfSteps = 1
         self._solver.InitializeSolver(self.mbs, self._ss)
+        self._place_structure(0.0)
         self._update_outputs()
 
     def set_inputs(self, values: Mapping[str, float]) -> None:
@@ -150,21 +159,19 @@ class ExudynCrane:
         for key, value in self._u.items():
             if not math.isfinite(value):
                 raise StepError(self.name, t, f"input '{key}' is {value}")
-        u = self._u
-        hd.drive.set(
-            t,
-            (u["roll"], u["roll_dot"], u["roll_ddot"]),
-            (u["pitch"], u["pitch_dot"], u["pitch_ddot"]),
-        )
         before = self._tension
         self._advance_winches(h)
         self._apply_tensions([0.5 * (a + b) for a, b in zip(before, self._tension, strict=True)])
         it = self._solver.it
-        it.startTime = t
-        it.endTime = t + h
-        it.numberOfSteps = max(1, math.ceil(h / self.params.solver.max_inner_step - 1e-9))
-        if not self._solver.SolveSteps(self.mbs, self._ss):
-            raise StepError(self.name, t, f"Exudyn: {self._solver.GetErrorString().strip()}")
+        n = max(1, math.ceil(h / self.params.solver.max_inner_step - 1e-9))
+        hi = h / n
+        it.numberOfSteps = 1
+        for i in range(n):  # one solver step per call: the structure moves to each step's end
+            self._place_structure((i + 1) * hi)
+            it.startTime = t + i * hi
+            it.endTime = t + (i + 1) * hi
+            if not self._solver.SolveSteps(self.mbs, self._ss):
+                raise StepError(self.name, t, f"Exudyn: {self._solver.GetErrorString().strip()}")
         if hd.gripper is not None:
             self._gripper_slip()
         self._update_outputs()
@@ -201,6 +208,34 @@ class ExudynCrane:
         ss.show.statistics = False
         ss.show.computationTime = False
         return ss
+
+    def _place_structure(self, dt: float) -> None:
+        """Move the ship + crane structure to its pose `dt` after the step's start (the
+        ship inputs are that start's roll, pitch, rates, accelerations) and give the hoist
+        rope the jib head's velocity along the rope (ground markers carry none)."""
+        u = self._u
+        r = u["roll"] + u["roll_dot"] * dt + 0.5 * u["roll_ddot"] * dt * dt
+        p = u["pitch"] + u["pitch_dot"] * dt + 0.5 * u["pitch_ddot"] * dt * dt
+        rd = u["roll_dot"] + u["roll_ddot"] * dt
+        pd = u["pitch_dot"] + u["pitch_ddot"] * dt
+        cr, sr, cp, sp = math.cos(r), math.sin(r), math.cos(p), math.sin(p)
+        ship = [[cp, 0.0, sp], [sr * sp, cr, -sr * cp], [-cr * sp, sr, cr * cp]]  # Rx(r) Ry(p)
+        cz, sz = self._slew_cs
+        att = [[row[0] * cz + row[1] * sz, -row[0] * sz + row[1] * cz, row[2]] for row in ship]
+        o2 = _mat_vec(ship, self._base)
+        omega = [rd, cr * pd, sr * pd]  # world angular velocity of Rx(r) Ry(p)
+        self._struct = (o2, att, omega)
+        mbs, hd = self.mbs, self._handles
+        mbs.SetObjectParameter(hd.structure, "referencePosition", o2)
+        mbs.SetObjectParameter(hd.structure, "referenceRotation", att)
+        if hd.hoist_is_spring:
+            d = _add(o2, _mat_vec(att, self._d_local))
+            end = self._hoist_end
+            e = _sub(end, d)
+            norm = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+            v_d = _cross(omega, d)  # rotation about O1, the origin
+            offset = (v_d[0] * e[0] + v_d[1] * e[1] + v_d[2] * e[2]) / norm
+            mbs.SetObjectParameter(hd.hoist, "velocityOffset", offset)
 
     def _gripper_slip(self) -> None:
         """Cap the clamp's torque at the slip torque (a Jenkins friction element, explicit
@@ -255,28 +290,28 @@ class ExudynCrane:
     def _update_outputs(self) -> None:
         # Plain-float arithmetic: numpy's per-call overhead on 3-vectors dominated the step.
         hd, mbs = self._handles, self.mbs
-        node_out = mbs.GetNodeOutput
-        ns = hd.structure_node
-        pos = node_out(ns, OV.Position).tolist()
-        vel = node_out(ns, OV.Velocity).tolist()
-        att = _mat3(node_out(ns, OV.RotationMatrix))  # crane -> world
-        omega = node_out(ns, OV.AngularVelocity).tolist()
+        # All coordinates in two calls (instead of ~7 GetNodeOutput calls); the bodies'
+        # positions, rotations and angular velocities follow from them in plain floats.
+        q = mbs.systemData.GetODE2Coordinates().tolist()
+        qt = mbs.systemData.GetODE2Coordinates_t().tolist()
+        pos, att, omega = self._struct  # crane frame: O2, attitude (crane -> world), omega
         d = _add(pos, _mat_vec(att, self._d_local))
 
         def crane_frame(x: list[float], v: list[float]) -> tuple[list[float], list[float]]:
-            """Position relative to D and its rate of change as seen in the crane frame."""
+            """Position relative to D and its rate of change as seen in the crane frame
+            (the frame rotates about O1, the origin: a crane-fixed point moves at omega x x)."""
             rel_w = _sub(x, d)
-            v_rel = _sub(_sub(v, vel), _cross(omega, _sub(x, pos)))
+            v_rel = _sub(v, _cross(omega, x))
             return _mat_t_vec(att, rel_w), _mat_t_vec(att, v_rel)
 
-        nh = hd.hook_node
-        hp = node_out(nh, OV.Position).tolist()
-        hv = node_out(nh, OV.Velocity).tolist()
+        i = self._ode2_hook
+        hp = _add(self._hook_ref, q[i : i + 3])
+        hv = qt[i : i + 3]
         if self.params.suspension == "aspd":
-            a_h = _mat3(node_out(nh, OV.RotationMatrix))
-            w_h = node_out(nh, OV.AngularVelocity).tolist()
+            a_h, w_h = _rxyz(q[i + 3 : i + 6], qt[i + 3 : i + 6])
             arm = _mat_vec(a_h, self._hoist_local)
             hp, hv = _add(hp, arm), _add(hv, _cross(w_h, arm))
+        self._hoist_end = hp
         rel1, rel1_dot = crane_frame(hp, hv)
         out = self._out
         out["theta1"], out["psi1"], out["theta1_dot"], out["psi1_dot"] = angles_and_rates(
@@ -285,9 +320,9 @@ class ExudynCrane:
         out["hoist_length"] = math.sqrt(rel1[0] ** 2 + rel1[1] ** 2 + rel1[2] ** 2)
         out["hook_x"], out["hook_y"], out["hook_z"] = _mat_t_vec(att, _sub(hp, pos))
         if hd.beam_node is not None:
-            bp = node_out(hd.beam_node, OV.Position).tolist()
-            b_att = _mat3(node_out(hd.beam_node, OV.RotationMatrix))
-            b_w = node_out(hd.beam_node, OV.AngularVelocity).tolist()
+            i = self._ode2_beam
+            bp = q[i : i + 3]  # Rxyz nodes have zero reference coordinates
+            b_att, b_w = _rxyz(q[i + 3 : i + 6], qt[i + 3 : i + 6])
             axis_w = [-b_att[0][2], -b_att[1][2], -b_att[2][2]]  # local -z: top -> CoM
             axis_c = _mat_t_vec(att, axis_w)
             axis_c_dot = _mat_t_vec(att, _sub(_cross(b_w, axis_w), _cross(omega, axis_w)))
@@ -306,6 +341,19 @@ class ExudynCrane:
         for j in range(4):
             out[_MEAS[j]] = self._tension[j]
         out["gripper_slip"] = self._slip
+
+
+def _rxyz(a: list[float], a_t: list[float]) -> tuple[list[list[float]], list[float]]:
+    """Rotation Rx(a0) Ry(a1) Rz(a2) of an Rxyz node and its world angular velocity."""
+    c0, s0, c1, s1 = math.cos(a[0]), math.sin(a[0]), math.cos(a[1]), math.sin(a[1])
+    c2, s2 = math.cos(a[2]), math.sin(a[2])
+    rot = [
+        [c1 * c2, -c1 * s2, s1],
+        [s0 * s1 * c2 + c0 * s2, -s0 * s1 * s2 + c0 * c2, -s0 * c1],
+        [-c0 * s1 * c2 + s0 * s2, c0 * s1 * s2 + s0 * c2, c0 * c1],
+    ]
+    omega = [a_t[0] + s1 * a_t[2], c0 * a_t[1] - s0 * c1 * a_t[2], s0 * a_t[1] + c0 * c1 * a_t[2]]
+    return rot, omega
 
 
 def _mat3(flat: np.ndarray) -> list[list[float]]:

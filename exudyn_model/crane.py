@@ -1,13 +1,15 @@
 """Build the ship-mounted crane with its MTAPS as an Exudyn multibody system.
 
 Bodies (inertial frame x0y0z0, z up):
-- ship + crane structure: one rigid body (the jibs are rigid and rigidly joined), node
-  coordinates [x, y, z, roll, pitch, slew] of an Rxyz node, so its attitude is
-  Rx(roll) Ry(pitch) Rz(slew) (design.md section 4). Each coordinate is prescribed by a
-  coordinate constraint whose offset is a *symbolic* (C++-evaluated) user function of time:
-  within a communication step roll(t) = r + r' dt + r'' dt^2 / 2 from the ship inputs at the
-  step start, so position, velocity and acceleration stay consistent, with no Python call in
-  the solver loop. The jib foot O2 = Rx(roll) Ry(pitch) [Lx, Ly, Lz]: the ship rotates about O1.
+- ship + crane structure: rigid (the jibs are rigid and rigidly joined), kinematically driven:
+  one moving ground object carrying the jib points, with attitude Rx(roll) Ry(pitch) Rz(slew)
+  and the jib foot at O2 = Rx(roll) Ry(pitch) [Lx, Ly, Lz] (the ship rotates about O1;
+  design.md section 4). Before each solver step the component moves it to its pose at the
+  step's end, from the ship's roll, pitch, rates and accelerations (a second-order Taylor step,
+  so position, velocity and acceleration agree), and gives the hoist rope the jib head's
+  velocity. With one inner step per solver call this is the same as prescribing the structure
+  through index-3 constraints, which only act at the step's end, but the system loses six
+  coordinates and six constraints (1.5x faster; measured in bench/plant_step.py).
 - hook (MTAS, or a regular payload lumped with it): a point mass at P1;
   ASPD (MTAPS): a rigid body, hoist at its top, taglines at its platform's edge midpoints;
 - slender beam: a uniform rigid rod of length 2 L2 hanging from its top end, on a spherical
@@ -29,17 +31,14 @@ import exudyn as exu
 import numpy as np
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
 from exudyn.itemInterface import (
-    CoordinateConstraint,
     Force,
     LoadMassProportional,
     MarkerBodyMass,
     MarkerBodyPosition,
     MarkerBodyRigid,
-    MarkerNodeCoordinate,
     MarkerNodePosition,
     MassPoint,
     NodePoint,
-    NodePointGround,
     NodePointSlope1,
     NodeRigidBodyRxyz,
     ObjectANCFCable,
@@ -85,54 +84,6 @@ def swing_vector(theta: float, psi: float) -> np.ndarray:
     )
 
 
-class ShipDrive:
-    """Symbolic variables of the prescribed ship motion over the current step."""
-
-    NAMES = ("t0", "roll", "roll_dot", "roll_ddot", "pitch", "pitch_dot", "pitch_ddot")
-
-    def __init__(self) -> None:
-        self.vars = {n: esym.Real(f"ship_{n}", 0.0) for n in self.NAMES}
-
-    def set(
-        self, t0: float, roll: tuple[float, float, float], pitch: tuple[float, float, float]
-    ) -> None:
-        v = self.vars
-        v["t0"].SetValue(t0)
-        v["roll"].SetValue(roll[0])
-        v["roll_dot"].SetValue(roll[1])
-        v["roll_ddot"].SetValue(roll[2])
-        v["pitch"].SetValue(pitch[0])
-        v["pitch_dot"].SetValue(pitch[1])
-        v["pitch_ddot"].SetValue(pitch[2])
-
-
-def _structure_offset(drive: ShipDrive, index: int, base: tuple[float, float, float], slew: float):
-    """Offset user function for structure coordinate `index` (x, y, z, roll, pitch, slew)."""
-    v = drive.vars
-    lx, ly, lz = base
-
-    def offset(mbs, t, itemNumber, lOffset):  # noqa: ANN001 (Exudyn's signature, symbolic)
-        dt = t - v["t0"]
-        r = v["roll"] + v["roll_dot"] * dt + 0.5 * v["roll_ddot"] * dt * dt
-        p = v["pitch"] + v["pitch_dot"] * dt + 0.5 * v["pitch_ddot"] * dt * dt
-        if index == 3:
-            return r
-        if index == 4:
-            return p
-        if index == 5:
-            return 0.0 * r + slew
-        # O2 = Rx(r) Ry(p) [lx, ly, lz]
-        a0 = lx * esym.cos(p) + lz * esym.sin(p)
-        a2 = -lx * esym.sin(p) + lz * esym.cos(p)
-        if index == 0:
-            return a0
-        if index == 1:
-            return ly * esym.cos(r) - a2 * esym.sin(r)
-        return ly * esym.sin(r) + a2 * esym.cos(r)
-
-    return offset
-
-
 def _tension_only(mbs, t, itemNumber, deltaL, deltaL_t, stiffness, damping, force):  # noqa: ANN001
     return esym.max(stiffness * deltaL + damping * deltaL_t, 0.0)
 
@@ -168,12 +119,12 @@ class CraneHandles:
     """Exudyn indices of the built crane (only exudyn_model uses them)."""
 
     params: CraneParams
-    drive: ShipDrive
-    structure_node: int
+    structure: int  # the moving ground object carrying the jib points
     hook_node: int  # point-mass node (hook) or rigid-body node (ASPD)
     hoist: int
     taglines: list[int]
     hoist_marker_local: np.ndarray  # where the hoist meets the hook body, body frame
+    hoist_is_spring: bool = True  # False for the ANCF rope (pinned to D by a joint)
     beam_node: int | None = None
     gripper: int | None = None
     keep_alive: list = field(default_factory=list)  # symbolic user functions
@@ -225,7 +176,6 @@ def _carried_velocity(st: dict, x: np.ndarray) -> np.ndarray:
 def build_crane(
     mbs: exu.MainSystem,
     params: CraneParams,
-    drive: ShipDrive,
     angles: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
     roll: tuple[float, float, float] = (0.0, 0.0, 0.0),
     pitch: tuple[float, float, float] = (0.0, 0.0, 0.0),
@@ -239,28 +189,10 @@ def build_crane(
     keep: list = []
     st = initial_state(p, *angles, roll, pitch)
 
-    # ---- ship + crane structure, kinematically driven -------------------------------
-    mbs.AddObject(ObjectGround())
-    n_ground = mbs.AddNode(NodePointGround())
-    m_ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=n_ground, coordinate=0))
-    q0 = [*st["O2"], roll[0], pitch[0], g.slew]
-    v0 = [*st["O2_dot"], roll[1], pitch[1], 0.0]
-    n_struct = mbs.AddNode(
-        NodeRigidBodyRxyz(
-            referenceCoordinates=[0.0] * 6, initialCoordinates=q0, initialVelocities=v0
-        )
-    )
+    # ---- ship + crane structure: a ground object whose pose the component moves ---------
     o_struct = mbs.AddObject(
-        ObjectRigidBody(nodeNumber=n_struct, mass=1.0, inertia=[1, 1, 1, 0, 0, 0])
+        ObjectGround(referencePosition=list(st["O2"]), referenceRotation=st["attitude"].tolist())
     )
-    for i in range(6):
-        m_c = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=n_struct, coordinate=i))
-        o_c = mbs.AddObject(CoordinateConstraint(markerNumbers=[m_ground, m_c]))
-        uf = CreateSymbolicUserFunction(
-            mbs, _structure_offset(drive, i, g.base_offset, g.slew), "offsetUserFunction", o_c
-        )
-        mbs.SetObjectParameter(o_c, "offsetUserFunction", uf)
-        keep.append(uf)
     pts = g.points()
     m_d = mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_struct, localPosition=list(pts["D"])))
     m_anchor = [
@@ -411,8 +343,8 @@ def build_crane(
 
     return CraneHandles(
         params=p,
-        drive=drive,
-        structure_node=n_struct,
+        structure=o_struct,
+        hoist_is_spring=p.hoist.model == "spring",
         hook_node=n_hook,
         hoist=o_hoist,
         taglines=taglines,

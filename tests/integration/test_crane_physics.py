@@ -168,13 +168,9 @@ def test_frames_payload_held_to_the_jib_reads_zero_angles():
     for a in ("theta1", "psi1"):
         assert np.max(np.abs(out[a])) < 1e-6, a
         assert np.max(np.abs(out[f"{a}_dot"])) < 1e-5, a
-    # ... and the structure really moved: the jib head swept through space.
-    assert (
-        crane.mbs.GetNodeOutput(crane._handles.structure_node, exu.OutputVariableType.Coordinates)[
-            3
-        ]
-        != 0.0
-    )
+    # ... and the structure really moved: the ship + crane structure is tilted now.
+    att = crane.mbs.GetObjectParameter(crane._handles.structure, "referenceRotation")
+    assert abs(float(np.asarray(att)[2][1])) > 0.01
 
 
 def test_free_hook_swings_when_the_ship_rolls():
