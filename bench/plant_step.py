@@ -43,27 +43,16 @@ def measure(config: str, suspension: str, h: float, seconds: float) -> tuple[flo
     tension = 0.5 * params.hook.mass * params.gravity / 10.0
     crane.set_inputs({f"tension_cmd_{j}": tension for j in range(1, 5)})
     crane.setup(0.0, {"tension_0": tension})
-    solver = crane._solver
     solve_time = 0.0
-    original = solver.SolveSteps
+    original = crane._solve_step
 
-    def timed(mbs, ss) -> bool:
+    def timed(t0: float, t1: float, t_comm: float) -> None:
         nonlocal solve_time
-        t0 = time.perf_counter()
-        ok = original(mbs, ss)
-        solve_time += time.perf_counter() - t0
-        return ok
+        start = time.perf_counter()
+        original(t0, t1, t_comm)
+        solve_time += time.perf_counter() - start
 
-    crane._solver = type(
-        "Timed",
-        (),
-        {
-            "SolveSteps": staticmethod(timed),
-            "it": solver.it,
-            "GetErrorString": solver.GetErrorString,
-            "FinalizeSolver": solver.FinalizeSolver,
-        },
-    )()
+    crane._solve_step = timed  # time the solver step apart from the Python around it
     n = round(seconds / h)
     t0 = time.perf_counter()
     for k in range(n):
