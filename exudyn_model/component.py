@@ -1,8 +1,10 @@
 """ExudynCrane: the crane model as a co-simulation Component over one persistent solver.
 
-One `MainSolverImplicitSecondOrder` is initialised in `setup`; each `do_step(t, h)` sets the
-step's ship motion, the winch tensions, `it.startTime/endTime`, and calls `SolveSteps`,
-whose False return becomes a StepError with Exudyn's message (design.md section 2).
+One `MainSolverImplicitSecondOrder` is initialised in `setup` and never restarted; each
+`do_step(t, h)` advances the winches, moves the ship + crane structure to each solver step's
+end pose and takes the solver steps (see `_solve_step`). A step Exudyn cannot take becomes a
+StepError with Exudyn's message (design.md section 2), as do non-finite inputs and a
+diverged solution.
 """
 
 from __future__ import annotations
