@@ -129,6 +129,8 @@ def compare(
             ):
                 note = "paper prints Table 2's uncontrolled value here"
             name = by_cell.get((row.table, row.case, column))
+            if name is None:
+                note = "; ".join(filter(None, ("no scenario yet", note)))
             ours = math.nan
             if name and isinstance(results.get(name), dict):
                 ours = results[name]["angles_deg"][row.angle]["amplitude"]
