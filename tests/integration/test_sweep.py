@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -84,3 +85,45 @@ def test_bad_sweep_file_names_the_problems(tmp_path):
     text = str(err.value)
     assert "colour: unknown key" in text and "base: required" in text
     assert "grid: must be a table of non-empty lists" in text
+
+
+def test_sweep_cli_on_an_existing_scheduler(tmp_path, fmu_dir):
+    """--scheduler sends the runs to a cluster someone else started (here: this test)."""
+    import os
+    import subprocess
+    import sys
+
+    from distributed import LocalCluster
+
+    (tmp_path / "base.toml").write_text(BASE)
+    (tmp_path / "two.toml").write_text(
+        'name = "two"\nbase = "base.toml"\n[grid]\n"controller.params.B" = [0.0, 60.0]\n'
+    )
+    repo = Path(__file__).resolve().parents[2]
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "orchestrator.cli",
+                "sweep",
+                str(tmp_path / "two.toml"),
+                "--out",
+                str(tmp_path / "out"),
+                "--scheduler",
+                cluster.scheduler_address,
+                "--fmus",
+                str(fmu_dir),
+            ],
+            capture_output=True,
+            text=True,
+            cwd=repo,
+            timeout=300,
+            env={**os.environ, "PYTHONPATH": str(repo)},
+        )
+    assert proc.returncode == 0, proc.stderr
+    assert "2 of 2 points ran" in proc.stdout
+    table = pd.read_csv(tmp_path / "out" / "sweep.csv")
+    assert len(table) == 2 and table["angles_deg.psi1.amplitude"].notna().all()
