@@ -162,6 +162,20 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_CHECK_FAILED if failed else EXIT_OK
 
 
+def _add_cluster_options(p: argparse.ArgumentParser) -> None:
+    """--workers and --scheduler: where the runs go (sweep engine, Dask)."""
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        metavar="N",
+        help="LocalCluster worker processes (ignored with --scheduler)",
+    )
+    p.add_argument(
+        "--scheduler", metavar="ADDR", help="an existing Dask scheduler, e.g. tcp://127.0.0.1:8786"
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mtaps",
@@ -232,18 +246,31 @@ def build_parser() -> argparse.ArgumentParser:
             "DIR/runs/, and without-vs-with figures per case."
         ),
     )
-    p.add_argument("--format", choices=("md", "csv", "json"), default="md")
-    p.add_argument("--out", default="results/tables", metavar="DIR")
     p.add_argument(
-        "--workers",
-        type=int,
-        default=2,
-        metavar="N",
-        help="LocalCluster worker processes (ignored with --scheduler)",
+        "--format",
+        choices=("md", "csv", "json"),
+        default="md",
+        help="printed and written format (default: md, Markdown tables)",
     )
-    p.add_argument("--scheduler", metavar="ADDR", help="an existing Dask scheduler")
-    p.add_argument("--scenarios", default="scenarios/paper", metavar="DIR")
-    p.add_argument("--fmus", default="build/fmus", metavar="DIR")
+    p.add_argument(
+        "--out",
+        default="results/tables",
+        metavar="DIR",
+        help="results directory (default: results/tables)",
+    )
+    _add_cluster_options(p)
+    p.add_argument(
+        "--scenarios",
+        default="scenarios/paper",
+        metavar="DIR",
+        help="where the paper scenarios are (default: scenarios/paper)",
+    )
+    p.add_argument(
+        "--fmus",
+        default="build/fmus",
+        metavar="DIR",
+        help="where the built FMUs are (default: build/fmus)",
+    )
     p.set_defaults(func=_cmd_tables)
 
     p = sub.add_parser(
@@ -257,17 +284,15 @@ def build_parser() -> argparse.ArgumentParser:
             "point, or the error of a failed point) and DIR/sweep.png; exit 1 if a point failed."
         ),
     )
-    p.add_argument("sweep", help="sweep TOML file, e.g. scenarios/sweeps/fig11_ss4.toml")
-    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("sweep", help="sweep TOML file, e.g. scenarios/sweeps/rig_hoist_length.toml")
+    p.add_argument("--out", required=True, metavar="DIR", help="results directory")
+    _add_cluster_options(p)
     p.add_argument(
-        "--workers",
-        type=int,
-        default=2,
-        metavar="N",
-        help="LocalCluster worker processes (ignored with --scheduler)",
+        "--fmus",
+        default="build/fmus",
+        metavar="DIR",
+        help="where the built FMUs are (default: build/fmus)",
     )
-    p.add_argument("--scheduler", metavar="ADDR", help="an existing Dask scheduler")
-    p.add_argument("--fmus", default="build/fmus", metavar="DIR")
     p.set_defaults(func=_cmd_sweep)
     return parser
 
