@@ -192,6 +192,14 @@ class ExudynCrane:
     def get_outputs(self) -> dict[str, float]:
         return dict(self._out)
 
+    def input_buffers(self) -> dict[str, tuple[dict, str]]:
+        """Each input as (store, key): the master writes connected values straight in."""
+        return {name: (self._u, name) for name in self.inputs}
+
+    def output_buffers(self) -> dict[str, tuple[dict, str]]:
+        """Each output as (store, key), current after every do_step."""
+        return {name: (self._out, name) for name in self.outputs}
+
     def terminate(self) -> None:
         if self._handles is not None:
             self._solver.FinalizeSolver(self.mbs, self._ss)
