@@ -93,6 +93,8 @@ class ExudynCrane:
         self._struct: tuple = ()
         self._hoist_end: list[float] = [0.0, 0.0, 0.0]  # world position, last known
         self._steps = 0  # solver steps taken (for the Jacobian refresh)
+        self._max_inner = params.solver.max_inner_step
+        self._rope_limit = 2.0 * params.hoist.length  # spanning more: the solution diverged
         # A stale Jacobian let Newton stop early on the stiff ANCF rope (pendulum period 12 %
         # off in tests/integration): that rope rebuilds it every step.
         self._jacobian_refresh = (
@@ -164,16 +166,14 @@ class ExudynCrane:
         hd = self._handles
         if hd is None:
             raise StepError(self.name, t, "do_step before setup")
-        for key, value in self._u.items():
-            if not math.isfinite(value):
-                raise StepError(self.name, t, f"input '{key}' is {value}")
+        if not all(map(math.isfinite, self._u.values())):
+            key = next(k for k, v in self._u.items() if not math.isfinite(v))
+            raise StepError(self.name, t, f"input '{key}' is {self._u[key]}")
         before = self._tension
         self._advance_winches(h)
         self._apply_tensions([0.5 * (a + b) for a, b in zip(before, self._tension, strict=True)])
-        it = self._solver.it
-        n = max(1, math.ceil(h / self.params.solver.max_inner_step - 1e-9))
+        n = max(1, math.ceil(h / self._max_inner - 1e-9))
         hi = h / n
-        it.numberOfSteps = 1
         for i in range(n):  # one solver step each: the structure moves to each step's end
             self._place_structure((i + 1) * hi)
             self._solve_step(t + i * hi, t + (i + 1) * hi, t)
@@ -181,7 +181,7 @@ class ExudynCrane:
             self._gripper_slip()
         self._update_outputs()
         length = self._out["hoist_length"]
-        if not (math.isfinite(length) and length < 2.0 * self.params.hoist.length):
+        if not (math.isfinite(length) and length < self._rope_limit):
             raise StepError(
                 self.name,
                 t,
