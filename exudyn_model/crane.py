@@ -145,32 +145,37 @@ def initial_state(
     o2 = rot_x(roll[0]) @ rot_y(pitch[0]) @ np.array(g.base_offset)
     d = o2 + att @ g.points()["D"]
     top = d + att @ (params.hoist.length * swing_vector(theta1, psi1))
-    # Rigid motion of the crane frame at t0: angular velocity and the velocity of O2.
+    # Angular velocity of the crane frame at t0 (it rotates about O1, the origin).
     omega = np.array([roll[1], 0.0, 0.0]) + rot_x(roll[0]) @ np.array([0.0, pitch[1], 0.0])
-    eps = 1e-6
-    o2_dot = (
-        (
-            rot_x(roll[0] + eps * roll[1]) @ rot_y(pitch[0] + eps * pitch[1])
-            - rot_x(roll[0] - eps * roll[1]) @ rot_y(pitch[0] - eps * pitch[1])
-        )
-        @ np.array(g.base_offset)
-        / (2 * eps)
-    )
     return {
         "attitude": att,
         "O2": o2,
         "D": d,
         "hoist_end": top,
         "omega": omega,
-        "O2_dot": o2_dot,
         "beam_dir": att @ swing_vector(theta2, psi2),
         "rope_dir": att @ swing_vector(theta1, psi1),
     }
 
 
 def _carried_velocity(st: dict, x: np.ndarray) -> np.ndarray:
-    """Velocity of the crane-fixed point at world position x at t0 (rest in the crane frame)."""
-    return st["O2_dot"] + np.cross(st["omega"], x - st["O2"])
+    """Velocity of the crane-fixed point at world position x at t0 (rest in the crane frame):
+    the frame turns about O1, the origin, so it is omega x x."""
+    return np.cross(st["omega"], x)
+
+
+def _add_rigid_node(
+    mbs: exu.MainSystem, st: dict, position: np.ndarray, attitude: np.ndarray
+) -> int:
+    """An Rxyz rigid-body node at rest in the crane frame at t0."""
+    angles = _rxyz_angles(attitude)
+    return mbs.AddNode(
+        NodeRigidBodyRxyz(
+            referenceCoordinates=[0.0] * 6,
+            initialCoordinates=[*position, *angles],
+            initialVelocities=[*_carried_velocity(st, position), *_rxyz_rates(angles, st["omega"])],
+        )
+    )
 
 
 def build_crane(
@@ -225,17 +230,7 @@ def build_crane(
         # ASPD body hanging in line with the rope; its CoM P1 sits w below the hoist end.
         body_att = _beam_attitude(st["rope_dir"], att)
         centre = st["hoist_end"] - body_att @ hoist_local
-        angles_rxyz = _rxyz_angles(body_att)
-        n_hook = mbs.AddNode(
-            NodeRigidBodyRxyz(
-                referenceCoordinates=[0.0] * 6,
-                initialCoordinates=[*centre, *angles_rxyz],
-                initialVelocities=[
-                    *_carried_velocity(st, centre),
-                    *_rxyz_rates(angles_rxyz, st["omega"]),
-                ],
-            )
-        )
+        n_hook = _add_rigid_node(mbs, st, centre, body_att)
         mass = p.hook.mass + lumped
         i0 = mass * p.hook.radius_of_gyration**2
         o_hook = mbs.AddObject(
@@ -297,17 +292,7 @@ def build_crane(
         )
         com = seat + L2 * st["beam_dir"]
         beam_att = _beam_attitude(st["beam_dir"], att)
-        beam_angles = _rxyz_angles(beam_att)
-        n_beam = mbs.AddNode(
-            NodeRigidBodyRxyz(
-                referenceCoordinates=[0.0] * 6,
-                initialCoordinates=[*com, *beam_angles],
-                initialVelocities=[
-                    *_carried_velocity(st, com),
-                    *_rxyz_rates(beam_angles, st["omega"]),
-                ],
-            )
-        )
+        n_beam = _add_rigid_node(mbs, st, com, beam_att)
         i_t = m2 * (2 * L2) ** 2 / 12.0 + m2 * r * r / 4.0
         i_a = m2 * r * r / 2.0
         o_beam = mbs.AddObject(
