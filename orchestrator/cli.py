@@ -162,6 +162,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_CHECK_FAILED if failed else EXIT_OK
 
 
+def _add_fmus_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--fmus",
+        default="build/fmus",
+        metavar="DIR",
+        help="where the built FMUs are (default: build/fmus)",
+    )
+
+
 def _add_cluster_options(p: argparse.ArgumentParser) -> None:
     """--workers and --scheduler: where the runs go (sweep engine, Dask)."""
     p.add_argument(
@@ -225,12 +234,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="results directory")
     p.add_argument("--plot", action="store_true", help="also write PNG figures")
     p.add_argument("--stop", type=float, metavar="S", help="stop after S simulated seconds")
-    p.add_argument(
-        "--fmus",
-        default="build/fmus",
-        metavar="DIR",
-        help="where the built FMUs are (default: build/fmus)",
-    )
+    _add_fmus_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_run)
 
@@ -265,12 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DIR",
         help="where the paper scenarios are (default: scenarios/paper)",
     )
-    p.add_argument(
-        "--fmus",
-        default="build/fmus",
-        metavar="DIR",
-        help="where the built FMUs are (default: build/fmus)",
-    )
+    _add_fmus_option(p)
     p.set_defaults(func=_cmd_tables)
 
     p = sub.add_parser(
@@ -287,12 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("sweep", help="sweep TOML file, e.g. scenarios/sweeps/rig_hoist_length.toml")
     p.add_argument("--out", required=True, metavar="DIR", help="results directory")
     _add_cluster_options(p)
-    p.add_argument(
-        "--fmus",
-        default="build/fmus",
-        metavar="DIR",
-        help="where the built FMUs are (default: build/fmus)",
-    )
+    _add_fmus_option(p)
     p.set_defaults(func=_cmd_sweep)
     return parser
 
