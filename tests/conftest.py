@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import shutil
+import subprocess
+import sys
 from collections.abc import Iterator, Mapping
 from ctypes import byref
 from pathlib import Path
@@ -22,6 +24,19 @@ from fmpy.logging import addLoggerProxy
 from fmus.build import build_all
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+def run_mtaps(*args: object, timeout: float = 600) -> subprocess.CompletedProcess:
+    """The `mtaps` CLI in a fresh interpreter, from the repository root."""
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    return subprocess.run(
+        [sys.executable, "-m", "orchestrator.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env=env,
+        timeout=timeout,
+    )
 
 
 @pytest.fixture(scope="session")

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
+
+from tests.conftest import run_mtaps
 
 REPO = Path(__file__).resolve().parents[2]
 BAD = REPO / "tests" / "data" / "bad_scenarios"
@@ -65,21 +64,9 @@ def write(
     return path
 
 
-def mtaps(*args, cwd=REPO):
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    return subprocess.run(
-        [sys.executable, "-m", "orchestrator.cli", *map(str, args)],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        env=env,
-        timeout=600,
-    )
-
-
 def test_closed_loop_run_writes_results(tmp_path, fmus):
     out = tmp_path / "out"
-    proc = mtaps("run", write(tmp_path), "--out", out, "--fmus", fmus, "--plot", "--quiet")
+    proc = run_mtaps("run", write(tmp_path), "--out", out, "--fmus", fmus, "--plot", "--quiet")
     assert proc.returncode == 0, proc.stderr
     assert "short: amplitude/deg theta1=" in proc.stdout
     metrics = json.loads((out / "metrics.json").read_text())
@@ -107,7 +94,7 @@ def test_controlled_swings_less_than_uncontrolled(tmp_path, fmus):
     amp = {}
     for mode in ("off", "tension_law"):
         out = tmp_path / mode
-        proc = mtaps(
+        proc = run_mtaps(
             "run",
             write(tmp_path, mode, stop=40.0, window=20.0, mode=mode),
             "--out",
@@ -127,7 +114,8 @@ def test_two_runs_are_bit_identical(tmp_path, fmus):
     path = write(tmp_path)
     for run in ("a", "b"):
         assert (
-            mtaps("run", path, "--out", tmp_path / run, "--fmus", fmus, "--quiet").returncode == 0
+            run_mtaps("run", path, "--out", tmp_path / run, "--fmus", fmus, "--quiet").returncode
+            == 0
         )
     assert (tmp_path / "a/timeseries.csv").read_bytes() == (
         tmp_path / "b/timeseries.csv"
@@ -138,7 +126,7 @@ def test_jacobi_and_gauss_seidel_agree_within_bound(tmp_path, fmus):
     series = {}
     for algorithm in ("jacobi", "gauss-seidel"):
         out = tmp_path / algorithm
-        proc = mtaps(
+        proc = run_mtaps(
             "run",
             write(tmp_path, algorithm, algorithm=algorithm),
             "--out",
@@ -163,7 +151,7 @@ kind = "input"
 value = 1e9
 """
     out = tmp_path / "out"
-    proc = mtaps("run", write(tmp_path, extra=extra), "--out", out, "--fmus", fmus, "--quiet")
+    proc = run_mtaps("run", write(tmp_path, extra=extra), "--out", out, "--fmus", fmus, "--quiet")
     assert proc.returncode == 1
     assert "crane: step at t = 1 s failed" in proc.stderr and "Traceback" not in proc.stderr
     ts = pd.read_csv(out / "timeseries.csv")
@@ -188,7 +176,7 @@ value = 40.0
 """
     out = tmp_path / "out"
     assert (
-        mtaps(
+        run_mtaps(
             "run", write(tmp_path, extra=extra), "--out", out, "--fmus", fmus, "--quiet"
         ).returncode
         == 0
@@ -206,7 +194,7 @@ def test_failed_check_exits_1(tmp_path, fmus):
 metric = "angles_deg.psi1.amplitude"
 max = 0.001
 """
-    proc = mtaps(
+    proc = run_mtaps(
         "run",
         write(tmp_path, extra=extra),
         "--out",
@@ -255,7 +243,7 @@ def test_every_bad_scenario_file_is_covered():
 def test_bad_scenario_exits_2_naming_the_problem(tmp_path, fmus, name):
     local = tmp_path / name
     shutil.copy(BAD / name, local)
-    proc = mtaps("run", local, "--out", tmp_path / "out", "--fmus", fmus)
+    proc = run_mtaps("run", local, "--out", tmp_path / "out", "--fmus", fmus)
     assert proc.returncode == 2
     assert EXPECTED[name] in proc.stderr, proc.stderr
     assert str(local) in proc.stderr  # names the file

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -89,39 +88,27 @@ def test_bad_sweep_file_names_the_problems(tmp_path):
 
 def test_sweep_cli_on_an_existing_scheduler(tmp_path, fmu_dir):
     """--scheduler sends the runs to a cluster someone else started (here: this test)."""
-    import os
-    import subprocess
-    import sys
-
     from distributed import LocalCluster
+
+    from tests.conftest import run_mtaps
 
     (tmp_path / "base.toml").write_text(BASE)
     (tmp_path / "two.toml").write_text(
         'name = "two"\nbase = "base.toml"\n[grid]\n"controller.params.B" = [0.0, 60.0]\n'
     )
-    repo = Path(__file__).resolve().parents[2]
     with LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
     ) as cluster:
-        proc = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "orchestrator.cli",
-                "sweep",
-                str(tmp_path / "two.toml"),
-                "--out",
-                str(tmp_path / "out"),
-                "--scheduler",
-                cluster.scheduler_address,
-                "--fmus",
-                str(fmu_dir),
-            ],
-            capture_output=True,
-            text=True,
-            cwd=repo,
+        proc = run_mtaps(
+            "sweep",
+            tmp_path / "two.toml",
+            "--out",
+            tmp_path / "out",
+            "--scheduler",
+            cluster.scheduler_address,
+            "--fmus",
+            fmu_dir,
             timeout=300,
-            env={**os.environ, "PYTHONPATH": str(repo)},
         )
     assert proc.returncode == 0, proc.stderr
     assert "2 of 2 points ran" in proc.stdout

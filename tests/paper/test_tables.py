@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
+
+from tests.conftest import run_mtaps
 
 REPO = Path(__file__).resolve().parents[2]
 BANDS = [(15.0, 45.0), (13.0, 37.0), (13.0, 37.0), (15.0, 45.0)]  # rig, Eq. 52
@@ -23,26 +22,16 @@ BANDS = [(15.0, 45.0), (13.0, 37.0), (13.0, 37.0), (15.0, 45.0)]  # rig, Eq. 52
 @pytest.fixture(scope="module")
 def tables(tmp_path_factory, fmu_dir):
     out = tmp_path_factory.mktemp("tables")
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "orchestrator.cli",
-            "tables",
-            "--format",
-            "json",
-            "--out",
-            str(out),
-            "--workers",
-            "2",
-            "--fmus",
-            str(fmu_dir),
-        ],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        env=env,
+    proc = run_mtaps(
+        "tables",
+        "--format",
+        "json",
+        "--out",
+        out,
+        "--workers",
+        "2",
+        "--fmus",
+        fmu_dir,
         timeout=1200,
     )
     assert proc.returncode == 0, proc.stderr
