@@ -288,6 +288,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_cluster_options(p)
     _add_fmus_option(p)
     p.set_defaults(func=_cmd_sweep)
+
+    from gateway.commands import add_commands  # validate, gateway, rig-sim (the rig side)
+
+    add_commands(sub)
     return parser
 
 
