@@ -1,0 +1,43 @@
+"""Deliberately altered controller FMUs, compiled in the test from the real sources.
+
+A test that must see a bad controller rejected (wrong sign, missing clamp, an FMU that returns
+an error) builds one here: the real ``fmus/controller`` folder is copied, exact text edits are
+applied to its C source (each edit must match, so a refactor of model.c cannot silently turn
+the variant into the good controller), and the copy is built with the same build code.
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Mapping
+from pathlib import Path
+
+from fmus.build import FMUS_DIR, build_fmu
+
+# Named variants. Each maps an exact snippet of fmus/controller/model.c to its replacement.
+_DFX = "const double dFx = -(K * R(VR_theta1) + B * R(VR_theta1_dot));"
+_DFY = "const double dFy = K * R(VR_psi1) + B * R(VR_psi1_dot);"
+_CLAMP = "R(CMD[j]) = clamp(isfinite(t[j]) ? t[j] : R(FS[j]), lo, hi);"
+
+WRONG_SIGN = {  # the printed Eq. 51 sign: pumps energy into the swing
+    _DFX: _DFX.replace("= -(", "= +("),
+    _DFY: _DFY.replace("= K", "= -K").replace("+ B", "- B"),
+}
+NO_CLAMP = {  # Eq. 52 missing: commands leave the tension bands
+    _CLAMP: "R(CMD[j]) = isfinite(t[j]) ? t[j] : R(FS[j]); (void)lo; (void)hi; (void)clamp;",
+}
+
+
+def build_controller_variant(out_dir: Path, edits: Mapping[str, str], extra_c: str = "") -> Path:
+    """Build MtapsController.fmu from the real sources with ``edits`` applied to model.c
+    (and ``extra_c`` appended) into ``out_dir``; return the FMU path."""
+    src = Path(out_dir) / "src" / "controller"
+    shutil.copytree(FMUS_DIR / "controller", src, dirs_exist_ok=True)
+    model = src / "model.c"
+    text = model.read_text()
+    for old, new in edits.items():
+        if text.count(old) != 1:
+            raise AssertionError(f"variant edit does not match model.c exactly once: {old!r}")
+        text = text.replace(old, new)
+    model.write_text(text + extra_c)
+    return build_fmu(src, Path(out_dir)).path
