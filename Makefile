@@ -41,6 +41,7 @@ bench: setup
 	$(PY) bench/fmu_step.py --fmus $(FMU_DIR)
 	$(PY) bench/plant_step.py
 	$(PY) bench/cosim_step.py --fmus $(FMU_DIR)
+	$(PY) bench/tables_workers.py --fmus $(FMU_DIR)
 
 clean:
 	rm -rf build $(VENV) .pytest_cache .ruff_cache .hypothesis

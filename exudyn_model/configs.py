@@ -22,6 +22,16 @@ from exudyn_model.params import (
 
 DEG = math.pi / 180.0
 
+#: The full-scale calibration result (scenarios/calibrate.py writes it; rerun that to refit).
+#: Copied here rather than read from the repository so the installed package is complete;
+#: tests/unit/test_calibration.py keeps the two equal.
+CALIBRATED = {
+    "slew_deg": 90.0,
+    "foot_height_m": -24.251,
+    "hoist_length_m": 1.0,
+    "beam_length_m": 5.938,
+}
+
 
 def full_scale(suspension: str = "aspd", payload: str = "sbp") -> CraneParams:
     """The COSCO marine crane of Table 1 (geometry from the paper, the rest defaults)."""
@@ -36,12 +46,17 @@ def full_scale(suspension: str = "aspd", payload: str = "sbp") -> CraneParams:
         beta2=30.0 * DEG,  # paper, Table 1
         L_O2K=15.0,
         luff=60.0 * DEG,  # paper, Table 1
-        slew=0.0,  # default: the paper gives none; jib over the bow, in the ship's x-z plane
-        base_offset=(0.0, 0.0, 1.5),  # paper: Lx, Ly, Lz; ship rotates about O1 (default)
+        # Calibrated (scenarios/calibrate.py -> scenarios/calibration.json, against Table 2's
+        # uncontrolled column only): the slew, the jib foot's height above the point the ship
+        # rotates about (O1), the hoist length and the beam length. The jib over the side
+        # (slew 90 deg) puts the sea states' roll in the jib plane; a rotation centre 24 m
+        # above the jib foot, about level with the jib head D, means D hardly translates.
+        slew=CALIBRATED["slew_deg"] * DEG,
+        base_offset=(0.0, 0.0, CALIBRATED["foot_height_m"]),
     )
-    # Masses and lengths: not in the paper. Defaults keep the rig's ratios
-    # (R = m1/m2 = 0.6, L = L1/L2 = 2.4) at offshore size: a 5 t, 8.3 m slender beam.
-    m2, L2 = 5000.0, 4.1667
+    # Masses: not in the paper and not calibrated (the fit keeps to 4 geometric unknowns for its
+    # 8 cells): the rig's ratio R = m1/m2 = 0.6 at offshore size, a 5 t beam under a 3 t ASPD.
+    m2, L2 = 5000.0, 0.5 * CALIBRATED["beam_length_m"]
     m_payload = m2 if payload == "sbp" else (m2 if payload == "regular" else 0.0)
     return CraneParams(
         name="full_scale",
@@ -51,9 +66,13 @@ def full_scale(suspension: str = "aspd", payload: str = "sbp") -> CraneParams:
         payload=Payload(
             kind=payload, mass=m_payload, length=2 * L2 if payload == "sbp" else 0.0, radius=0.3
         ),
-        # 10 m of 40 mm wire rope: EA ~ 1e8 N (metallic area ~ 1e-3 m2, E ~ 1e11 Pa).
+        # 40 mm wire rope: EA ~ 1e8 N (metallic area ~ 1e-3 m2, E ~ 1e11 Pa).
         hoist=Rope(
-            length=10.0, EA=1.0e8, damping_ratio=0.05, mass_per_length=6.0, bending_stiffness=1.0e3
+            length=CALIBRATED["hoist_length_m"],
+            EA=1.0e8,
+            damping_ratio=0.05,
+            mass_per_length=6.0,
+            bending_stiffness=1.0e3,
         ),  # ~10 % of a solid 40 mm bar (strands slip)
         # Offshore tagline winch: tension loop ~0.2 s, 50 kN/s slew (default).
         winch=Winch(time_constant=0.2, rate_limit=5.0e4),

@@ -1,9 +1,342 @@
-"""`mtaps gateway` and `mtaps rig-sim` (being written; see issue 6)."""
+"""`mtaps gateway` (the controller FMU against the rig's PLC) and `mtaps rig-sim` (the virtual
+rig served as a Modbus TCP PLC). Parsers and handlers only; the work is in gateway.loop,
+gateway.plc and gateway.virtual_rig."""
 
 from __future__ import annotations
 
 import argparse
+import signal
+import sys
+from pathlib import Path
+
+from gateway.plc import DEFAULT_MAP
+
+DEFAULT_PLC = "127.0.0.1:5020"
+DEFAULT_RECORD = "results/validate/validation-record.json"
+
+_GATEWAY_HELP = """\
+Load a controller FMU and close the loop with the rig's PLC over Modbus TCP.
+
+Every cycle (fixed rate, absolute deadlines on the monotonic clock) reads all input registers
+in one request, steps the FMU and writes all output registers in one request. A watchdog
+commands the safe pretensions F_s and raises the fault register when the PLC heartbeat is
+stale, a read or write fails, an input is non-finite or outside the map's range, or the FMU
+errs; it keeps reconnecting and resumes after a few healthy cycles. Commanded tensions are
+clamped to [F_s - delta, F_s + delta] (the FMU's parameters) and to the map's min/max.
+
+The FMU must match (sha256) a passing validation record written by `mtaps validate`, unless
+--allow-unvalidated is given (for bench work only; logged loudly). It connects to loopback
+unless --plc names another address. SIGINT/SIGTERM stop it cleanly: the safe state is written
+a last time, then the per-cycle CSV log and its summary (.summary.json).
+Exit status: 0 stopped normally, 2 bad input (map, FMU, record, options)."""
+
+_RIG_HELP = """\
+Serve the Exudyn rig model as a Modbus TCP PLC for hardware-in-the-loop tests.
+
+The ShipMotion FMU (the rig condition's roll/pitch) drives the crane model in its rig
+configuration (payload sbp: slender beam in the ASPD; regular: compact payload on the hook),
+advanced in real time (plant step --step on absolute deadlines). The register map's input
+registers carry the sensors (swing angles and rates, tension measurements, hoist length) and a
+heartbeat counter incremented every plant step; its output registers take the tension
+commands and the gateway's fault register. Every plant step is logged (time, commands
+received and applied, fault register, angles, tensions) to --log.
+
+While no gateway has written the command block within --command-timeout, the winches hold
+their pretensions F_s (a run without a gateway is the uncontrolled baseline; --no-taglines
+detaches them instead). --inject replaces a sensor's value or freezes the heartbeat for a
+time window, e.g. --inject theta1=nan@5+1 --inject heartbeat=freeze@8+0.5 (VALUE in the
+register's unit, START and DURATION in seconds of plant time). The Modbus server runs in a
+child process. Stop with SIGINT/SIGTERM or --duration."""
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     """Register `mtaps gateway` and `mtaps rig-sim`."""
+    fmt = argparse.RawDescriptionHelpFormatter
+    p = sub.add_parser(
+        "gateway",
+        help="run a validated controller FMU against the rig's PLC (Modbus TCP)",
+        description=_GATEWAY_HELP,
+        formatter_class=fmt,
+    )
+    p.add_argument("--fmu", required=True, help="controller FMU (the exact validated file)")
+    p.add_argument(
+        "--map",
+        required=True,
+        metavar="MAP.toml",
+        help=f"register map (the paper's rig: {DEFAULT_MAP})",
+    )
+    p.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="loop rate (100)")
+    p.add_argument(
+        "--plc", default=DEFAULT_PLC, metavar="HOST:PORT", help=f"PLC address ({DEFAULT_PLC})"
+    )
+    p.add_argument(
+        "--record",
+        default=DEFAULT_RECORD,
+        metavar="FILE",
+        help=f"validation record of the FMU ({DEFAULT_RECORD})",
+    )
+    p.add_argument(
+        "--allow-unvalidated",
+        action="store_true",
+        help="run an FMU without a matching passing record (bench work only)",
+    )
+    p.add_argument(
+        "--log",
+        default="results/gateway/cycles.csv",
+        metavar="CSV",
+        help="per-cycle log (results/gateway/cycles.csv); summary beside it",
+    )
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument(
+        "--timeout",
+        type=float,
+        metavar="S",
+        help="Modbus request timeout (default: half a period, 1 ms..50 ms)",
+    )
+    p.add_argument(
+        "--spin-us",
+        type=float,
+        default=200.0,
+        metavar="US",
+        help="busy-wait the last US microseconds before each deadline (200)",
+    )
+    p.add_argument(
+        "--rt-priority",
+        type=int,
+        metavar="N",
+        help="run under SCHED_FIFO priority N (1..99; needs root or CAP_SYS_NICE)",
+    )
+    p.set_defaults(func=_cmd_gateway)
+
+    p = sub.add_parser(
+        "rig-sim",
+        help="serve the Exudyn rig model as a Modbus TCP PLC (virtual rig for HIL tests)",
+        description=_RIG_HELP,
+        formatter_class=fmt,
+    )
+    p.add_argument(
+        "--listen", default=DEFAULT_PLC, metavar="HOST:PORT", help=f"address ({DEFAULT_PLC})"
+    )
+    p.add_argument("--condition", type=int, choices=(1, 2), default=1, help="rig condition (1)")
+    p.add_argument(
+        "--payload",
+        choices=("sbp", "regular"),
+        default="sbp",
+        help="sbp: beam in the ASPD (MTAPS); regular: payload on the hook (sbp)",
+    )
+    p.add_argument(
+        "--map", default=str(DEFAULT_MAP), metavar="MAP.toml", help="register map (paper rig)"
+    )
+    p.add_argument(
+        "--log",
+        default="results/rig-sim/steps.csv",
+        metavar="CSV",
+        help="per-step log of commands and sensors (results/rig-sim/steps.csv)",
+    )
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("--step", type=float, default=0.01, metavar="S", help="plant step (0.01)")
+    p.add_argument(
+        "--command-timeout",
+        type=float,
+        default=0.1,
+        metavar="S",
+        help="no write for S seconds: winches hold their pretensions (0.1)",
+    )
+    p.add_argument("--no-taglines", action="store_true", help="taglines detached")
+    p.add_argument(
+        "--inject",
+        action="append",
+        default=[],
+        metavar="SIGNAL=VALUE@START+DURATION",
+        help="fault injection (repeatable), e.g. theta1=nan@5+1, heartbeat=freeze@8+0.5",
+    )
+    p.add_argument(
+        "--fmus", default="build/fmus", metavar="DIR", help="where ShipMotion.fmu is (build/fmus)"
+    )
+    p.add_argument(
+        "--rt-priority",
+        type=int,
+        metavar="N",
+        help="run under SCHED_FIFO priority N (1..99; needs root or CAP_SYS_NICE)",
+    )
+    p.set_defaults(func=_cmd_rig_sim)
+
+
+def _realtime(priority: int | None, usage_error: type[Exception]) -> None:
+    from gateway.loop import set_realtime
+
+    if priority is None:
+        return
+    if not 1 <= priority <= 99:
+        raise usage_error(f"--rt-priority must be 1..99, got {priority}")
+    try:
+        set_realtime(priority)
+    except (OSError, AttributeError) as exc:
+        raise usage_error(f"--rt-priority {priority}: cannot use SCHED_FIFO here: {exc}") from None
+
+
+def _positive(value: float | None, option: str, usage_error: type[Exception]) -> None:
+    if value is not None and not (value > 0 and value < float("inf")):
+        raise usage_error(f"{option} must be a positive number, got {value}")
+
+
+def _cmd_gateway(args: argparse.Namespace) -> int:
+    from gateway.loop import Controller, Gateway, LoopConfig, bind_map, format_summary
+    from gateway.plc import MapError, PlcClient, load_map, parse_address
+    from gateway.record import RecordError, require_valid
+    from orchestrator.cli import UsageError
+    from orchestrator.fmu import FmuError
+
+    _positive(args.rate, "--rate", UsageError)
+    if args.rate > 10_000:
+        raise UsageError(f"--rate {args.rate} Hz is beyond what a Modbus TCP loop can do")
+    _positive(args.duration, "--duration", UsageError)
+    _positive(args.timeout, "--timeout", UsageError)
+    if not args.spin_us >= 0:
+        raise UsageError(f"--spin-us must be >= 0, got {args.spin_us}")
+    try:
+        host, port = parse_address(args.plc, 502)
+    except ValueError as exc:
+        raise UsageError(f"--plc: {exc}") from None
+    fmu_path = Path(args.fmu)
+    if not fmu_path.is_file():
+        raise UsageError(f"--fmu: {fmu_path} does not exist")
+    try:
+        regmap = load_map(args.map)
+    except MapError as exc:
+        raise UsageError(_indent("invalid register map:", exc)) from None
+    if args.allow_unvalidated:
+        print(
+            "\n" + "!" * 78 + f"\n!! UNVALIDATED FMU: {fmu_path} is run without checking its "
+            "validation record\n!! (--allow-unvalidated). Never do this on the rig with people "
+            "or a real load.\n" + "!" * 78 + "\n",
+            file=sys.stderr,
+            flush=True,
+        )
+    else:
+        try:
+            record = require_valid(fmu_path, args.record)
+        except RecordError as exc:
+            raise UsageError(
+                f"refusing to load the FMU: {exc} (validate it with `mtaps validate`, or "
+                "--allow-unvalidated for bench work)"
+            ) from None
+        print(
+            f"validated: {fmu_path} sha256 {record.fmu_sha256[:16]}… ({args.record}, "
+            f"{record.created_utc})",
+            flush=True,
+        )
+    try:
+        controller = Controller(fmu_path)
+    except FmuError as exc:
+        raise UsageError(str(exc)) from None
+    fmu = controller.fmu
+    specs, problems, warnings = bind_map(
+        regmap,
+        {n: p.unit for n, p in fmu.inputs.items()},
+        {n: p.unit for n, p in fmu.outputs.items()},
+        fmu.parameters,
+    )
+    if problems:
+        raise UsageError("register map does not fit the FMU:\n  " + "\n  ".join(problems))
+    for w in warnings:
+        print(f"mtaps gateway: warning: {w}", file=sys.stderr)
+    try:
+        controller.start(0.0)
+    except FmuError as exc:
+        raise UsageError(str(exc)) from None
+    period = 1.0 / args.rate
+    timeout = args.timeout or min(0.05, max(0.001, 0.5 * period))
+    plc = PlcClient(regmap, host, port, timeout=timeout)
+    cfg = LoopConfig(
+        rate=args.rate,
+        duration=args.duration,
+        log=Path(args.log) if args.log else None,
+        spin_s=args.spin_us * 1e-6,
+    )
+    gateway = Gateway(controller, plc, specs, cfg)
+    _realtime(args.rt_priority, UsageError)
+    _on_stop_signals(gateway.stop)
+    bands = ", ".join(f"{s.register.name} [{s.lo:g}, {s.hi:g}] N" for s in specs)
+    print(
+        f"gateway: {fmu_path.name} at {args.rate:g} Hz against {host}:{port}; bands {bands}",
+        flush=True,
+    )
+    summary = gateway.run()
+    print(f"gateway: {format_summary(summary)}", flush=True)
+    if cfg.log:
+        print(f"gateway: log {cfg.log}, summary {cfg.log.with_suffix('.summary.json')}")
+    return 0
+
+
+def _cmd_rig_sim(args: argparse.Namespace) -> int:
+    from gateway.plc import MapError, load_map, parse_address
+    from gateway.virtual_rig import RigConfig, VirtualRig, parse_injection
+    from orchestrator.cli import UsageError
+    from orchestrator.fmu import FmuError
+
+    _positive(args.duration, "--duration", UsageError)
+    _positive(args.step, "--step", UsageError)
+    _positive(args.command_timeout, "--command-timeout", UsageError)
+    try:
+        host, port = parse_address(args.listen, 5020)
+        injections = tuple(parse_injection(text) for text in args.inject)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    try:
+        regmap = load_map(args.map)
+    except MapError as exc:
+        raise UsageError(_indent("invalid register map:", exc)) from None
+    ship_fmu = Path(args.fmus) / "ShipMotion.fmu"
+    if not ship_fmu.is_file():
+        raise UsageError(f"{ship_fmu} does not exist (run `mtaps build-fmus`)")
+    cfg = RigConfig(
+        regmap=regmap,
+        ship_fmu=ship_fmu,
+        host=host,
+        port=port,
+        condition=args.condition,
+        payload=args.payload,
+        taglines=not args.no_taglines,
+        step=args.step,
+        duration=args.duration,
+        command_timeout=args.command_timeout,
+        log=Path(args.log) if args.log else None,
+        injections=injections,
+    )
+    try:
+        rig = VirtualRig(cfg)
+    except (ValueError, FmuError) as exc:
+        raise UsageError(str(exc)) from None
+    _on_stop_signals(rig.stop)
+    _realtime(args.rt_priority, UsageError)
+    what = f"condition {args.condition}, {args.payload}, step {args.step * 1e3:g} ms"
+
+    def ready() -> None:
+        print(f"rig-sim: serving {regmap.path} on {host}:{port} ({what})", flush=True)
+
+    try:
+        summary = rig.run(on_ready=ready)
+    except OSError as exc:
+        raise UsageError(str(exc)) from None
+    print(
+        f"rig-sim: {summary['steps']} steps ({summary['plant_time_s']:.2f} s), "
+        f"{summary['gateway_steps']} under gateway command, {summary['overruns']} overruns; "
+        f"log {cfg.log}",
+        flush=True,
+    )
+    return 0
+
+
+def _indent(title: str, exc: Exception) -> str:
+    return title + "\n  " + str(exc).replace("\n", "\n  ")
+
+
+def _on_stop_signals(stop: object) -> None:
+    """SIGINT and SIGTERM call `stop()` (the loop finishes its cycle and cleans up)."""
+
+    def handler(signum: int, frame: object) -> None:
+        stop()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)

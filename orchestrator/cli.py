@@ -107,10 +107,17 @@ def _cmd_tables(args: argparse.Namespace) -> int:
         raise UsageError(f"no paper scenarios (with a [paper] table) in {args.scenarios}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    results = tables.run_all(scenarios, out / "runs", args.workers, progress=sys.stderr.isatty())
+    results = tables.run_all(
+        scenarios,
+        out / "runs",
+        args.workers,
+        progress=sys.stderr.isatty(),
+        scheduler=args.scheduler,
+    )
     table = tables.compare(scenarios, results, tables.load_paper())
+    deviations = tables.load_deviations(Path(args.scenarios).parent / "known_deviations.toml")
     text = {
-        "md": lambda: tables.format_md(table, results),
+        "md": lambda: tables.format_md(table, results, deviations),
         "csv": lambda: tables.format_csv(table),
         "json": lambda: tables.format_json(table),
     }[args.format]()
@@ -121,6 +128,9 @@ def _cmd_tables(args: argparse.Namespace) -> int:
         if isinstance(results.get(sc.name), dict):
             key = (sc.paper["table"], sc.paper["case"])
             by_case.setdefault(key, {})[sc.paper["column"]] = out / "runs" / sc.name
+    for (_number, case), dirs in by_case.items():  # Table 3 is drawn against Table 2's baseline
+        if "without" not in dirs and "without" in by_case.get((2, case), {}):
+            dirs["without"] = by_case[(2, case)]["without"]
     for (number, case), dirs in sorted(by_case.items()):
         if len(dirs) > 1:
             target = out / f"table{number}_{case}"
@@ -312,4 +322,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # `python -m orchestrator.cli` runs this file as __main__; the gateway commands import
+    # orchestrator.cli again, so take main (and UsageError) from that one module.
+    from orchestrator.cli import main as _main
+
+    sys.exit(_main())

@@ -37,20 +37,37 @@ def plant_params(sc: Scenario) -> CraneParams:
     return override(CONFIGS[sc.plant_config](sc.suspension, sc.payload), sc.plant_overrides)
 
 
+#: Gain design rule (issue 5): the swing angle below which the tension law stops saturating.
+LINEAR_SWING_RAD = math.radians(0.5)
+
+
+def design_gains(delta_min: float, hoist_length: float, gravity: float) -> tuple[float, float]:
+    """K and B of Eq. 51 by one stated rule, never fitted to the paper's controlled rows:
+    the most damping the Eq. 52 bands allow.
+
+    A tagline can add at most delta (its band's half width) to its pretension, so the largest
+    power the law can draw out of the swing is delta times the swing speed: a pure damper that
+    is saturated at every swing larger than LINEAR_SWING_RAD (0.5 deg) at the hoist pendulum's
+    frequency omega_n = sqrt(g / L1). Hence B = delta_min / (omega_n * 0.5 deg) and K = 0: a
+    stiffness term spends band authority on the tagline geometry's static offset and on the
+    quasi-static forced angle instead of dissipating energy (exploratory runs on the rig,
+    scenarios/README.md: K > 0 raised theta1 at every B tried)."""
+    omega_n = math.sqrt(gravity / hoist_length)
+    return 0.0, delta_min / (omega_n * LINEAR_SWING_RAD)
+
+
 def default_controller_params(p: CraneParams) -> dict[str, float]:
-    """Controller parameters that follow from the plant: geometry, masses, and default
-    tension bands and gains scaled from the paper's rig to the hanging weight.
+    """Controller parameters that follow from the plant: geometry, masses, tension bands,
+    and gains by `design_gains`.
 
     The rig uses the paper's calibrated bands (F_s 30/25/25/30 N, delta 15/12/12/15 N,
     section 5) whatever it carries. They are about 0.19 and 0.16 of the rig's 157 N hanging
-    weight (ASPD + beam); the full-scale crane keeps those ratios until a scenario sets its
-    own (the paper gives none). Gains scale the same way, B also by the pendulum time."""
+    weight (ASPD + beam); the full-scale crane keeps those ratios (the paper gives none)."""
     g = p.geometry
     payload = p.payload.mass if p.payload.kind != "none" else 0.0
     weight = (p.hook.mass + payload) * p.gravity
     rig_weight = 16.0 * 9.81
     ratio = 1.0 if p.name == "rig" else weight / rig_weight
-    time_ratio = 1.0 if p.name == "rig" else math.sqrt(p.hoist.length / 1.2)
     out = {
         "L_O2D": g.L_O2D,
         "L_O2E": g.L_O2E,
@@ -66,13 +83,12 @@ def default_controller_params(p: CraneParams) -> dict[str, float]:
         "m1": p.hook.mass + (payload if p.payload.kind == "regular" else 0.0),
         "m2": payload if p.payload.kind == "sbp" else 0.0,
         "L2": p.payload.half_length if p.payload.kind == "sbp" else 0.0,
-        "K": 10.0 * ratio,
-        "B": 20.0 * ratio * time_ratio,
         "hoist_length_max": max(500.0, 2 * p.hoist.length),
     }
     for j, (fs, dl) in enumerate(((30.0, 15.0), (25.0, 12.0), (25.0, 12.0), (30.0, 15.0)), 1):
         out[f"F_s_{j}"] = fs * ratio
         out[f"delta_{j}"] = dl * ratio
+    out["K"], out["B"] = design_gains(12.0 * ratio, p.hoist.length, p.gravity)
     out["tension_meas_max"] = max(1e6, 10 * out["F_s_1"])
     out["tension_meas_min"] = -10.0 * ratio
     return out

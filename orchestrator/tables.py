@@ -13,9 +13,11 @@ from __future__ import annotations
 import csv
 import json
 import math
+import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from orchestrator.metrics import reduction_ratio
 from orchestrator.scenario import Scenario, load_scenario
@@ -154,7 +156,10 @@ def compare(
             continue
         seen.add(key)
         rows = [r for r in paper if (r.table, r.case) == key]
-        base = by_cell.get((row.table, row.case, "without"))
+        # Table 3 has no uncontrolled column: its ratios are against Table 2's, same case.
+        base = by_cell.get((row.table, row.case, "without")) or by_cell.get(
+            (2, row.case, "without")
+        )
         base_m = results.get(base) if base else None
         for column in CONTROLLED:
             name = by_cell.get((row.table, row.case, column))
@@ -196,7 +201,16 @@ def _f(x: float, digits: int = 2) -> str:
     return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
 
 
-def format_md(table: dict, results: dict[str, dict | str]) -> str:
+def load_deviations(path: Path) -> list[dict[str, Any]]:
+    """The known deviations from the paper's claims (scenarios/known_deviations.toml), if any."""
+    if not Path(path).is_file():
+        return []
+    return list(tomllib.loads(Path(path).read_text()).get("deviation", []))
+
+
+def format_md(
+    table: dict, results: dict[str, dict | str], deviations: Sequence[dict[str, Any]] = ()
+) -> str:
     lines = []
     for number in sorted({c["table"] for c in table["cells"]}):
         lines += [
@@ -232,6 +246,14 @@ def format_md(table: dict, results: dict[str, dict | str]) -> str:
                 f"{_f(e['area']['paper_pct'], 1)} | {_f(e['area']['ours_pct'], 1)} |"
             )
         lines.append("")
+        known = [d for d in deviations if d.get("table") == number]
+        if known:
+            lines.append(f"Known deviations in Table {number} (scenarios/known_deviations.toml):")
+            for d in known:
+                what = d.get("angle") or d.get("column", "")
+                reason = " ".join(str(d.get("reason", "")).split())
+                lines.append(f"- {d['case']} {what}, {d['test']}: {d['measured']}. {reason}")
+            lines.append("")
     failed = {k: v for k, v in results.items() if isinstance(v, str)}
     for name, err in failed.items():
         lines.append(f"run {name} failed: {err}")

@@ -41,3 +41,15 @@ def build_controller_variant(out_dir: Path, edits: Mapping[str, str], extra_c: s
         text = text.replace(old, new)
     model.write_text(text + extra_c)
     return build_fmu(src, Path(out_dir)).path
+
+
+# fmi2DoStep returns fmi2Error while the measured hoist length exceeds 3 m (inside the rig map's
+# credible range 0.1..5 m, outside anything the rig's 1.2 m rope reaches): the gateway test
+# injects hoist_length = 3.25 m for a while and expects the safe state, then recovery.
+ERROR_TRIGGER_HOIST_LENGTH_M = 3.0
+STEP_ERROR_ON_TRIGGER = {
+    "(void)m, (void)t, (void)h; /* memoryless: outputs follow the inputs */\n    return 0;": (
+        "(void)t, (void)h; /* test variant: fail on a trigger */\n"
+        f"    return R(VR_hoist_length) > {ERROR_TRIGGER_HOIST_LENGTH_M!r} ? 1 : 0;"
+    ),
+}

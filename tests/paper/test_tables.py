@@ -1,72 +1,160 @@
-"""`mtaps tables` on the paper scenarios present so far: Tables 4 and 5 (the rig). Tables 2
-and 3 (full scale) wait for the plant calibration of issue 5.
+"""`mtaps tables` on every paper scenario (Tables 2-5), and the paper's claims checked on our runs.
 
 Slow: runs each paper scenario for 120 s of simulated time on a 2-worker Dask LocalCluster.
+
+Where our physics disagrees with a paper claim, the case is listed in
+scenarios/known_deviations.toml with the measured numbers and the reason; the test for it is
+then an expected failure (strict: if it starts to pass, the entry must go).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import tomllib
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
+from orchestrator.run import default_controller_params, plant_params
+from orchestrator.scenario import load_scenario
+from orchestrator.tables import load_paper
 from tests.conftest import run_mtaps
 
 REPO = Path(__file__).resolve().parents[2]
-BANDS = [(15.0, 45.0), (13.0, 37.0), (13.0, 37.0), (15.0, 45.0)]  # rig, Eq. 52
+PAPER = load_paper()
+DEVIATIONS = tomllib.loads((REPO / "scenarios" / "known_deviations.toml").read_text())
+BEAM = ("theta2", "psi2")
+
+
+def known(test: str, **key: object) -> list[pytest.MarkDecorator]:
+    """An xfail mark if scenarios/known_deviations.toml lists this case for this test."""
+    for d in DEVIATIONS.get("deviation", []):
+        if d["test"] == test and all(d.get(k) == v for k, v in key.items()):
+            return [pytest.mark.xfail(strict=True, reason=f"known deviation: {d['reason']}")]
+    return []
+
+
+def case_params(test: str, pairs: list[tuple]) -> list:
+    names = ("table", "case", "column")
+    return [
+        pytest.param(
+            *p, id="-".join(map(str, p)), marks=known(test, **dict(zip(names, p, strict=True)))
+        )
+        for p in pairs
+    ]
+
+
+CONTROLLED_CASES = sorted(
+    {(r.table, r.case, c) for r in PAPER for c in r.values if c != "without" and r.pendulum}
+)
+UNCONTROLLED_RIG = sorted(
+    {(r.table, r.case, r.angle) for r in PAPER if r.table in (4, 5) and "without" in r.values}
+)
 
 
 @pytest.fixture(scope="module")
 def tables(tmp_path_factory, fmu_dir):
     out = tmp_path_factory.mktemp("tables")
     proc = run_mtaps(
-        "tables",
-        "--format",
-        "json",
-        "--out",
-        out,
-        "--workers",
-        "2",
-        "--fmus",
-        fmu_dir,
-        timeout=1200,
-    )
-    assert proc.returncode == 0, proc.stderr
+        "tables", "--format", "json", "--out", out, "--workers", "2", "--fmus", fmu_dir,
+        timeout=1500,
+    )  # fmt: skip
+    assert proc.returncode in (0, 1), proc.stderr
     return out, json.loads((out / "tables.json").read_text())
 
 
-def test_every_rig_cell_has_a_scenario_that_produces_it(tables):
+def _case(table: dict, number: int, case: str, column: str) -> dict:
+    return next(
+        e for e in table["cases"]
+        if (e["table"], e["case"], e["column"]) == (number, case, column)
+    )  # fmt: skip
+
+
+def test_every_cell_has_a_scenario_that_produces_it(tables):
     _, table = tables
-    assert len(table["cells"]) == 52  # every value of paper-tables.csv is listed
-    rig = [c for c in table["cells"] if c["table"] in (4, 5)]
-    assert len(rig) == 16
-    for cell in rig:
-        assert cell["scenario"] and math.isfinite(cell["ours_deg"]), cell
+    n_values = sum(len(r.values) for r in PAPER)
+    assert len(table["cells"]) == n_values == 52
+    for cell in table["cells"]:
+        assert cell["scenario"], cell
+        assert math.isfinite(cell["ours_deg"]), cell  # the run finished
 
 
-def test_control_reduces_every_angle(tables):
-    _, table = tables
-    for case in (c for c in table["cases"] if c["table"] in (4, 5)):
-        for angle, v in case["angles"].items():
-            assert v["ours_pct"] > 0, (case["case"], angle, v)
+@pytest.mark.parametrize(("number", "case", "column"), case_params("reduces", CONTROLLED_CASES))
+def test_control_reduces_every_angle(tables, number, case, column):
+    e = _case(tables[1], number, case, column)
+    ratios = {a: round(v["ours_pct"], 1) for a, v in e["angles"].items()}
+    assert all(v > 0 for v in ratios.values()), ratios
 
 
-def test_no_tension_leaves_its_band(tables):
+@pytest.mark.parametrize(
+    ("number", "case", "column"),
+    case_params("mtaps_beats_mtas", [(2, "sea_state_4", "mtaps"), (2, "sea_state_5", "mtaps")]),
+)
+def test_mtaps_reduces_the_beam_angles_more_than_mtas(tables, number, case, column):
+    mtaps = _case(tables[1], number, case, "mtaps")["angles"]
+    mtas = _case(tables[1], number, case, "mtas")["angles"]
+    got = {a: (round(mtas[a]["ours_pct"], 1), round(mtaps[a]["ours_pct"], 1)) for a in BEAM}
+    assert all(b > a for a, b in got.values()), f"(MTAS %, MTAPS %) per angle: {got}"
+
+
+@pytest.mark.parametrize(
+    ("number", "case", "column"),
+    case_params("nftsmc_at_least_mtaps", [(3, "sea_state_5", "nftsmc")]),
+)
+def test_nftsmc_reduces_the_beam_angles_at_least_as_much_as_mtaps(tables, number, case, column):
+    nft = _case(tables[1], number, case, "nftsmc")["angles"]
+    mtaps = _case(tables[1], number, case, "mtaps")["angles"]
+    got = {a: (round(mtaps[a]["ours_pct"], 1), round(nft[a]["ours_pct"], 1)) for a in BEAM}
+    assert all(b >= a for a, b in got.values()), f"(MTAPS %, NFTSMC %) per angle: {got}"
+
+
+@pytest.mark.parametrize(
+    ("number", "case", "angle"),
+    [
+        pytest.param(
+            *k, id="-".join(map(str, k)),
+            marks=known("uncontrolled_within_25pct", table=k[0], case=k[1], angle=k[2]),
+        )
+        for k in UNCONTROLLED_RIG
+    ],
+)  # fmt: skip
+def test_uncontrolled_rig_amplitude_within_25_percent_of_the_paper(tables, number, case, angle):
+    """The rig's geometry and masses are the paper's, so its uncontrolled swing is a test of
+    the plant model (no calibration involved)."""
+    cell = next(
+        c for c in tables[1]["cells"]
+        if (c["table"], c["case"], c["angle"], c["column"]) == (number, case, angle, "without")
+    )  # fmt: skip
+    error = cell["ours_deg"] / cell["paper_deg"] - 1
+    assert abs(error) <= 0.25, f"ours {cell['ours_deg']:.2f} deg, paper {cell['paper_deg']}"
+
+
+def test_no_commanded_or_measured_tension_leaves_its_band(tables, fmu_dir):
     out, _ = tables
-    for ts_path in (out / "runs").glob("table[45]*/timeseries.csv"):
-        ts = pd.read_csv(ts_path)
-        for j, (lo, hi) in enumerate(BANDS, 1):
+    checked = 0
+    for path in sorted((REPO / "scenarios" / "paper").glob("*.toml")):
+        sc = load_scenario(path, fmu_dir)
+        if sc.controller_mode == "off":
+            continue
+        params = default_controller_params(plant_params(sc)) | sc.controller_params
+        ts = pd.read_csv(out / "runs" / sc.name / "timeseries.csv")
+        for j in range(1, 5):
+            lo = params[f"F_s_{j}"] - params[f"delta_{j}"]
+            hi = params[f"F_s_{j}"] + params[f"delta_{j}"]
+            tol = 1e-9 * hi
             cmd = ts[f"controller.tension_cmd_{j}"]
-            assert cmd.between(lo, hi).all(), (ts_path.parent.name, j)
-            if "without" not in ts_path.parent.name:
-                meas = ts[f"crane.tension_meas_{j}"].iloc[1:]  # winches start at pretension
-                assert meas.between(lo - 1e-9, hi + 1e-9).all(), (ts_path.parent.name, j)
+            meas = ts[f"crane.tension_meas_{j}"].iloc[1:]  # winches start at pretension
+            assert cmd.between(lo - tol, hi + tol).all(), (sc.name, j, cmd.min(), cmd.max())
+            assert meas.between(lo - tol, hi + tol).all(), (sc.name, j, meas.min(), meas.max())
+        checked += 1
+    assert checked == 10  # Table 2: 4, Table 3: 3, Table 4: 2, Table 5: 1
 
 
 def test_comparison_figures_are_written(tables):
     out, _ = tables
-    for case in ("table4_rig_condition_1_regular_payload", "table5_rig_condition_1_sbp"):
-        assert (out / case / "compare_angles.png").stat().st_size > 10_000
+    cases = ("table2_sea_state_4", "table3_sea_state_5", "table4_rig_condition_1_regular_payload")
+    for case in cases:
+        for figure in ("compare_angles.png", "compare_trajectories.png"):
+            assert (out / case / figure).stat().st_size > 10_000, (case, figure)

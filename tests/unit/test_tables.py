@@ -82,3 +82,21 @@ def test_packaged_paper_table_parses():
     assert t3.pendulum == {"mtas": 80.0, "mtaps": 86.0, "nftsmc": 95.0}
     t4 = next(r for r in rows if r.table == 4)
     assert t4.pendulum == {"mtaps": 86.4} and t4.values["without"] == 3.6
+
+
+def test_table3_ratios_are_against_table2_uncontrolled_run():
+    """Table 3 has no uncontrolled column; its reductions use Table 2's run of the same case."""
+
+    class Sc:
+        def __init__(self, name: str, table: int, column: str) -> None:
+            self.name, self.path = name, Path(f"{name}.toml")
+            self.paper = {"table": table, "case": "sea_state_5", "column": column}
+
+    paper = [
+        PaperRow(2, "sea_state_5", "hook", "theta1", {"without": 10.0}, {}, {}, {}),
+        PaperRow(3, "sea_state_5", "hook", "theta1", {"nftsmc": 0.5}, {"nftsmc": 95.0}, {}, {}),
+    ]
+    scs = [Sc("t2w", 2, "without"), Sc("t3n", 3, "nftsmc")]
+    t = compare(scs, {"t2w": metrics(8.0, 1.0, 1.0), "t3n": metrics(2.0, 1.0, 0.5)}, paper)
+    (case,) = [c for c in t["cases"] if c["table"] == 3]
+    assert case["angles"]["theta1"]["ours_pct"] == 75.0  # 1 - 2/8

@@ -1,0 +1,141 @@
+"""The gateway's real-time loop against the virtual rig on loopback: how fast can it run?
+
+For each rate (100, 250, 500 Hz, 1 kHz) and each load (idle; the other core kept busy by a
+spinning process), `mtaps gateway` runs the controller FMU against `mtaps rig-sim` (each in its
+own processes, as on the rig PC) and reports, from the gateway's own summary, p50/p99/max cycle
+latency (cycle start -> outputs written) and start jitter (cycle start - deadline), and the
+deadline-miss rate (late cycles + skipped slots over scheduled slots). It then names the
+highest rate with misses < 0.1 % per load. Figures only, no assertions.
+
+    python bench/gateway_loop.py [--duration 10] [--rates 100 250 500 1000] [--fmus build/fmus]
+    python bench/gateway_loop.py --rates 100 --loads busy --duration 600   # the 10-min target
+    python bench/gateway_loop.py --rt-priority 50   # both under SCHED_FIFO (root/CAP_SYS_NICE)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+MTAPS = [sys.executable, "-c", "import sys; from orchestrator.cli import main; sys.exit(main())"]
+MISS_TARGET = 0.001
+
+
+def _spin() -> None:
+    while True:
+        pass
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_port(port: int, proc: subprocess.Popen, timeout: float = 60.0) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if proc.poll() is not None:
+            raise RuntimeError("rig-sim exited before serving")
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.05)
+    raise RuntimeError(f"rig-sim not serving on {port}")
+
+
+def _cmd(*args: object) -> list[str]:
+    return [*MTAPS, *map(str, args)]
+
+
+def run_one(
+    fmu: Path, fmus: Path, rate: float, duration: float, busy: bool, tmp: Path, rt: list[str]
+) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    port = _free_port()
+    address = f"127.0.0.1:{port}"
+    rig_cmd = _cmd("rig-sim", "--listen", address, "--fmus", fmus, "--log", tmp / "rig.csv", *rt)
+    rig = subprocess.Popen(
+        rig_cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    spinner = None
+    try:
+        _wait_port(port, rig)
+        if busy:
+            spinner = mp.get_context("spawn").Process(target=_spin, daemon=True)
+            spinner.start()
+        log = tmp / f"gw_{rate:g}_{int(busy)}.csv"
+        gw_cmd = _cmd(
+            "gateway", "--fmu", fmu, "--map", REPO / "gateway" / "data" / "paper_rig_map.toml",
+            "--plc", address, "--rate", rate, "--duration", duration, "--allow-unvalidated",
+            "--log", log, *rt,
+        )  # fmt: skip
+        subprocess.run(
+            gw_cmd, cwd=REPO, env=env, check=True, capture_output=True, timeout=duration + 120
+        )
+        return json.loads(log.with_suffix(".summary.json").read_text())
+    finally:
+        if spinner is not None:
+            spinner.kill()
+        rig.send_signal(signal.SIGTERM)
+        rig.wait(30)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--duration", type=float, default=10.0, help="seconds per run (10)")
+    ap.add_argument("--rates", type=float, nargs="+", default=[100.0, 250.0, 500.0, 1000.0])
+    ap.add_argument("--loads", nargs="+", choices=("idle", "busy"), default=["idle", "busy"])
+    ap.add_argument("--fmus", type=Path, default=REPO / "build" / "fmus")
+    ap.add_argument(
+        "--rt-priority",
+        type=int,
+        metavar="N",
+        help="run gateway and rig-sim under SCHED_FIFO priority N (needs root/CAP_SYS_NICE)",
+    )
+    args = ap.parse_args()
+    fmu = args.fmus / "MtapsController.fmu"
+    rt = [] if args.rt_priority is None else ["--rt-priority", str(args.rt_priority)]
+    sched = f"SCHED_FIFO {args.rt_priority}" if rt else "normal scheduling"
+    print(f"gateway loop on loopback, {os.cpu_count()} cores, {args.duration:g} s per run, {sched}")
+    print(f"(load average before: {os.getloadavg()[0]:.2f})")
+    head = (
+        f"{'rate':>6} {'load':>5} | {'latency p50/p99/max us':>24} | "
+        f"{'jitter p50/p99/max us':>24} | {'miss %':>7} {'faults':>6}"
+    )
+    print(head)
+    print("-" * len(head))
+    best: dict[str, float | None] = {}
+    with tempfile.TemporaryDirectory() as d:
+        for load in args.loads:
+            best[load] = None
+            for rate in args.rates:
+                s = run_one(fmu, args.fmus, rate, args.duration, load == "busy", Path(d), rt)
+                lat, jit = s["latency_s"], s["jitter_s"]
+                us = 1e6
+                print(
+                    f"{rate:6g} {load:>5} | {lat['p50'] * us:7.0f} {lat['p99'] * us:7.0f} "
+                    f"{lat['max'] * us:8.0f} | {jit['p50'] * us:7.0f} {jit['p99'] * us:7.0f} "
+                    f"{jit['max'] * us:8.0f} | {100 * s['miss_rate']:7.3f} {s['fault_cycles']:6d}",
+                    flush=True,
+                )
+                if s["miss_rate"] < MISS_TARGET:
+                    best[load] = max(best[load] or 0.0, rate)
+    for load, rate in best.items():
+        text = f"{rate:g} Hz" if rate else "none of the rates"
+        print(f"highest rate with misses < {100 * MISS_TARGET:g} % ({load}): {text}")
+    print(f"(load average after: {os.getloadavg()[0]:.2f})")
+
+
+if __name__ == "__main__":
+    main()

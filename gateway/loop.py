@@ -1,0 +1,509 @@
+"""The gateway's real-time loop: PLC inputs -> controller FMU -> PLC outputs, with a watchdog.
+
+Timing. Cycle k starts at `start + k * period` on the monotonic clock (never an accumulated
+sum of sleeps); the loop sleeps to just before the deadline and spins the last `spin_s`. Each
+cycle records its start jitter (actual start - deadline) and latency (start -> outputs
+written). A cycle still running at the next deadline is a deadline miss; slots it overran
+entirely are skipped (counted as missed too), never run back to back.
+
+Watchdog. Every cycle the gateway reads all inputs in one request, checks them and, only when
+everything is healthy, steps the FMU and writes its (clamped) commands. Otherwise it writes
+the safe pretensions and raises fault bits in the fault register (FAULT_BITS). Reasons: the
+PLC heartbeat has not changed for its timeout, a read or write failed (it keeps reconnecting),
+a non-finite or out-of-range input, an FMU error (the FMU is re-instantiated every
+`fmu_retry_s` until it steps again), a fault flagged by the FMU itself, a non-finite FMU
+output. After a fault it holds the safe state for `recover_cycles` healthy cycles (bit
+RECOVERING) before commanding again. Every commanded tension is clamped to its band on the
+gateway side too, whatever the FMU returns.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import gc
+import json
+import math
+import time
+from array import array
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from gateway.plc import Codec, PlcClient, PlcError, Register, RegisterMap
+
+FAULT_BITS: dict[str, int] = {
+    "heartbeat_stale": 1,
+    "read_failed": 2,
+    "write_failed": 4,
+    "non_finite_input": 8,
+    "input_out_of_range": 16,
+    "fmu_error": 32,
+    "fmu_fault": 64,
+    "non_finite_output": 128,
+    "recovering": 256,
+    "stopped": 512,
+}
+B = FAULT_BITS
+
+
+def set_realtime(priority: int) -> None:
+    """Run this process under SCHED_FIFO at `priority` (1..99) so ordinary processes cannot
+    delay the loop (the kernel's RT throttling still leaves them 5 %). OSError without the
+    privilege (root or CAP_SYS_NICE)."""
+    import os
+
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+
+
+def describe_fault(bits: int) -> str:
+    return "+".join(name for name, bit in FAULT_BITS.items() if bits & bit) or "healthy"
+
+
+# ---- the FMU side ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    """A command the gateway writes: its register, clamp band (SI) and safe value."""
+
+    register: Register
+    lo: float
+    hi: float
+    safe: float
+
+
+def bind_map(
+    regmap: RegisterMap,
+    fmu_inputs: Mapping[str, str],
+    fmu_outputs: Mapping[str, str],
+    fmu_params: Mapping[str, float | None],
+) -> tuple[list[OutputSpec], list[str], list[str]]:
+    """Check the map against an FMU (names and units of its inputs/outputs, its F_s/delta
+    parameters) -> (output specs, problems, warnings). `fmu_inputs`/`fmu_outputs` map each
+    variable name to its unit."""
+    problems: list[str] = []
+    warnings: list[str] = []
+    where = regmap.path
+    for reg in regmap.inputs:
+        if reg.name not in fmu_inputs:
+            problems.append(f"{where}: inputs.{reg.name}: the FMU has no input {reg.name!r}")
+        elif fmu_inputs[reg.name] and fmu_inputs[reg.name] != reg.si_unit:
+            problems.append(
+                f"{where}: inputs.{reg.name}.unit: {reg.unit!r} is {reg.si_unit}, "
+                f"the FMU's input is in {fmu_inputs[reg.name]}"
+            )
+    mapped_in = {r.name for r in regmap.inputs}
+    for name in fmu_inputs:
+        if name not in mapped_in:
+            warnings.append(f"FMU input {name!r} has no register: it keeps its start value")
+    specs = []
+    mapped_out = {r.name for r in regmap.outputs}
+    for name in fmu_outputs:
+        if name.startswith("tension_cmd_") and name not in mapped_out:
+            problems.append(
+                f"{where}: outputs: no register for the FMU's {name} (a winch without command)"
+            )
+    for reg in regmap.outputs:
+        if reg.name not in fmu_outputs:
+            problems.append(f"{where}: outputs.{reg.name}: the FMU has no output {reg.name!r}")
+            continue
+        if fmu_outputs[reg.name] and fmu_outputs[reg.name] != reg.si_unit:
+            problems.append(
+                f"{where}: outputs.{reg.name}.unit: {reg.unit!r} is {reg.si_unit}, "
+                f"the FMU's output is in {fmu_outputs[reg.name]}"
+            )
+        lo = -math.inf if reg.min is None else reg.min
+        hi = math.inf if reg.max is None else reg.max
+        safe = reg.safe
+        if reg.name.startswith("tension_cmd_"):
+            j = reg.name.removeprefix("tension_cmd_")
+            fs, delta = fmu_params.get(f"F_s_{j}"), fmu_params.get(f"delta_{j}")
+            if fs is not None and delta is not None:
+                lo, hi = max(lo, fs - delta), min(hi, fs + delta)
+                safe = fs if safe is None else safe
+            elif reg.min is None or reg.max is None:
+                problems.append(
+                    f"{where}: outputs.{reg.name}: no band (the FMU has no F_s_{j}/delta_{j}; "
+                    "give min and max)"
+                )
+                continue
+            if safe is None:
+                problems.append(f"{where}: outputs.{reg.name}.safe: no safe value (no F_s_{j})")
+                continue
+        if safe is None:
+            safe = min(max(0.0, lo), hi)
+        if not lo <= hi:
+            problems.append(
+                f"{where}: outputs.{reg.name}: the map's [min, max] and the FMU's band "
+                f"[F_s - delta, F_s + delta] do not overlap"
+            )
+            continue
+        if not lo <= safe <= hi:
+            problems.append(f"{where}: outputs.{reg.name}: safe value {safe} outside [{lo}, {hi}]")
+            continue
+        specs.append(OutputSpec(reg, lo, hi, safe))
+    return specs, problems, warnings
+
+
+class Controller:
+    """The controller FMU, re-instantiable after an error."""
+
+    def __init__(self, path: Path) -> None:
+        from orchestrator.fmu import FmuComponent
+
+        self.path = Path(path)
+        self.fmu = FmuComponent(self.path, "controller")
+        self.ok = False
+
+    def start(self, t: float) -> None:
+        self.fmu.setup(t, {})
+        self.ok = True
+
+    def reset(self, t: float) -> bool:
+        """Free the instance and instantiate a fresh one at time t; True if that worked."""
+        from orchestrator.fmu import FmuError
+
+        with contextlib.suppress(Exception):
+            self.fmu.terminate()  # an instance in its error state refuses fmi2Terminate
+        try:
+            self.fmu.setup(t, {})
+        except FmuError:
+            self.ok = False
+            return False
+        self.ok = True
+        return True
+
+    def step(self, t: float, h: float, inputs: Mapping[str, float]) -> dict[str, float] | None:
+        """Outputs after one step, or None if the FMU failed (it then needs a reset)."""
+        from orchestrator.component import StepError
+
+        try:
+            self.fmu.set_inputs(inputs)
+            self.fmu.do_step(t, h)
+        except StepError:
+            self.ok = False
+            return None
+        return self.fmu.get_outputs()
+
+    def terminate(self) -> None:
+        with contextlib.suppress(Exception):
+            self.fmu.terminate()
+
+
+# ---- the loop ------------------------------------------------------------------------------------
+
+
+@dataclass
+class LoopConfig:
+    rate: float = 100.0  # Hz
+    duration: float | None = None  # s; None: until stopped
+    log: Path | None = None
+    recover_cycles: int = 3
+    fmu_retry_s: float = 0.5
+    reconnect_s: float = 0.05
+    spin_s: float = 0.0002
+
+
+class CycleLog:
+    """Per-cycle CSV rows (written as the loop runs) and the figures for the summary."""
+
+    def __init__(self, path: Path | None, inputs: list[str], outputs: list[str]) -> None:
+        self.latency = array("d")
+        self.jitter = array("d")
+        self.late = 0
+        self.skipped = 0
+        self.fault_cycles = 0
+        self.episodes = 0
+        self._f = None
+        if path is not None:
+            path = Path(path)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._f = open(path, "w", buffering=1 << 16)
+            cols = ["k", "t", "wall", "jitter_s", "latency_s", "late", "fault", "plc_heartbeat"]
+            cols += inputs + outputs + ["fmu_fault"]
+            self._f.write(",".join(cols) + "\n")
+
+    def row(
+        self,
+        k: int,
+        wall: float,
+        jitter: float,
+        latency: float,
+        late: int,
+        fault: int,
+        beat: int,
+        inputs: list[float],
+        outputs: list[float],
+        fmu_fault: float,
+        period: float,
+    ) -> None:
+        self.latency.append(latency)
+        self.jitter.append(jitter)
+        if self._f is not None:
+            self._f.write(
+                f"{k},{k * period:.6f},{wall:.6f},{jitter:.6g},{latency:.6g},{late},{fault},"
+                f"{beat},"
+                + ",".join(f"{v:.7g}" for v in inputs)
+                + ","
+                + ",".join(f"{v:.7g}" for v in outputs)
+                + f",{fmu_fault:g}\n"
+            )
+
+    def close(self) -> None:
+        if self._f is not None:
+            self._f.close()
+            self._f = None
+
+
+def percentiles(values: array, qs: tuple[float, ...] = (50.0, 99.0)) -> list[float]:
+    if not values:
+        return [math.nan] * len(qs)
+    s = sorted(values)
+    return [s[min(len(s) - 1, math.ceil(q / 100.0 * len(s)) - 1)] for q in qs]
+
+
+class Gateway:
+    """Runs `controller` against the PLC behind `plc` until stopped; see the module doc."""
+
+    def __init__(
+        self, controller: Controller, plc: PlcClient, specs: list[OutputSpec], cfg: LoopConfig
+    ) -> None:
+        self.controller = controller
+        self.plc = plc
+        self.codec: Codec = plc.codec
+        self.specs = specs
+        self.cfg = cfg
+        self.period = 1.0 / cfg.rate
+        self._stop = False
+        m = self.codec.map
+        self._inputs = list(m.inputs)
+        self._input_names = [r.name for r in self._inputs]
+        self._output_names = [s.register.name for s in specs]
+        self._safe = {s.register.name: s.safe for s in specs}
+        self._timeout = m.plc_heartbeat.timeout_s
+        # watchdog state
+        self._beat: int | None = None
+        self._beat_time = -math.inf
+        self._streak = 0
+        self._write_failed = False
+        self._next_reconnect = 0.0
+        self._next_fmu_retry = 0.0
+        self._gw_beat = 0
+        self._t = 0.0
+        self.reconnects = 0
+        self.fmu_resets = 0
+        self.clamped = 0
+        self.first_fault: dict[str, float] = {}
+
+    def stop(self) -> None:
+        """Ask the loop to finish after the current cycle (safe from a signal handler)."""
+        self._stop = True
+
+    # ---- one cycle -----------------------------------------------------------------------
+
+    def _cycle(self, k: int, now: float) -> tuple[int, int, list[float], list[float], float]:
+        """Read, check, step, write. Returns (fault bits, heartbeat, inputs, commands, fmu
+        fault output)."""
+        bits = B["write_failed"] if self._write_failed else 0
+        plc, period = self.plc, self.period
+        self._t = k * period
+        values: dict[str, float] | None = None
+        beat = -1
+        if not plc.connected and now >= self._next_reconnect:
+            self._next_reconnect = now + self.cfg.reconnect_s
+            if plc.connect():
+                self.reconnects += 1
+                self._beat = None  # a fresh connection must see the heartbeat move again
+        if plc.connected:
+            try:
+                regs = plc.read_raw()
+            except PlcError:
+                bits |= B["read_failed"]
+            else:
+                values, beat = self.codec.read_inputs(regs)
+        else:
+            bits |= B["read_failed"]
+        t_read = time.monotonic()
+        if values is not None:
+            if beat != self._beat:
+                if self._beat is not None:
+                    self._beat_time = t_read
+                self._beat = beat
+            if t_read - self._beat_time > self._timeout:
+                bits |= B["heartbeat_stale"]
+            for reg in self._inputs:
+                v = values[reg.name]
+                if not math.isfinite(v):
+                    bits |= B["non_finite_input"]
+                elif (reg.min is not None and v < reg.min) or (reg.max is not None and v > reg.max):
+                    bits |= B["input_out_of_range"]
+        if not self.controller.ok:
+            bits |= B["fmu_error"]
+        out = None
+        if bits == 0 and values is not None:
+            out = self.controller.step(k * period, period, values)
+            if out is None:
+                bits |= B["fmu_error"]
+                self._next_fmu_retry = t_read + self.cfg.fmu_retry_s
+            else:
+                if out.get("fault", 0.0):
+                    bits |= B["fmu_fault"]
+                if not all(math.isfinite(out[n]) for n in self._output_names):
+                    bits |= B["non_finite_output"]
+        self._streak = self._streak + 1 if bits == 0 else 0
+        if bits == 0 and self._streak <= self.cfg.recover_cycles:
+            bits |= B["recovering"]
+        if bits == 0:
+            commands = []
+            for s in self.specs:
+                v = out[s.register.name]
+                c = min(s.hi, max(s.lo, v))
+                if c != v:
+                    self.clamped += 1
+                commands.append(c)
+        else:
+            commands = [s.safe for s in self.specs]
+        self._write(bits, commands)
+        fmu_fault = out.get("fault", math.nan) if out else math.nan
+        inputs = (
+            [values[n] for n in self._input_names]
+            if values
+            else [math.nan] * len(self._input_names)
+        )
+        return bits, beat, inputs, commands, fmu_fault
+
+    def _write(self, bits: int, commands: list[float]) -> None:
+        self._gw_beat = (self._gw_beat + 1) % 65536
+        if not self.plc.connected:
+            self._write_failed = True
+            return
+        block = self.codec.write_block(
+            dict(zip(self._output_names, commands, strict=True)), bits, self._gw_beat
+        )
+        try:
+            self.plc.write_raw(block)
+        except PlcError:
+            self._write_failed = True
+        else:
+            self._write_failed = False
+
+    def _maintain(self, now: float) -> None:
+        """Slow work after the outputs are out: re-instantiate a failed FMU."""
+        if not self.controller.ok and now >= self._next_fmu_retry:
+            self._next_fmu_retry = now + self.cfg.fmu_retry_s
+            if self.controller.reset(self._t):
+                self.fmu_resets += 1
+
+    # ---- the loop --------------------------------------------------------------------------
+
+    def run(self) -> dict:
+        cfg, period = self.cfg, self.period
+        log = CycleLog(cfg.log, self._input_names, self._output_names)
+        n_slots = None if cfg.duration is None else max(1, round(cfg.duration * cfg.rate))
+        self.plc.connect()
+        self._next_reconnect = time.monotonic() + cfg.reconnect_s
+        gc.collect()
+        gc.freeze()
+        faulted = True
+        last_bits = 0
+        k = 0
+        start = time.monotonic() + period
+        spin = cfg.spin_s
+        try:
+            while not self._stop and (n_slots is None or k < n_slots):
+                deadline = start + k * period
+                remaining = deadline - time.monotonic()
+                if remaining > spin:
+                    time.sleep(remaining - spin)
+                while time.monotonic() < deadline:
+                    pass
+                t0 = time.monotonic()
+                bits, beat, inputs, commands, fmu_fault = self._cycle(k, t0)
+                t1 = time.monotonic()
+                if bits:
+                    log.fault_cycles += 1
+                    for name, bit in FAULT_BITS.items():
+                        if bits & bit and name not in self.first_fault:
+                            self.first_fault[name] = k * period
+                    if not faulted:
+                        log.episodes += 1
+                if ((bits & ~B["recovering"]) and bits != last_bits) or (not bits and faulted):
+                    print(f"gateway: t = {k * period:.2f} s: {describe_fault(bits)}", flush=True)
+                last_bits = bits
+                faulted = bits != 0
+                self._maintain(t1)
+                end = time.monotonic()
+                late = 0
+                nxt = deadline + period
+                if end > nxt:
+                    late = 1
+                    log.late += 1
+                    k_next = int((end - start) / period) + 1
+                    log.skipped += k_next - (k + 1)
+                else:
+                    k_next = k + 1
+                log.row(
+                    k,
+                    t0,
+                    t0 - deadline,
+                    t1 - t0,
+                    late,
+                    bits,
+                    beat,
+                    inputs,
+                    commands,
+                    fmu_fault,
+                    period,
+                )
+                k = k_next
+        finally:
+            gc.unfreeze()
+            with contextlib.suppress(Exception):  # last word to the PLC: safe state, stopped
+                self._write(B["stopped"], [s.safe for s in self.specs])
+            log.close()
+            self.controller.terminate()
+            self.plc.close()
+        return self._summary(log, k)
+
+    def _summary(self, log: CycleLog, slots: int) -> dict:
+        cycles = len(log.latency)
+        lat = percentiles(log.latency)
+        jit = percentiles(log.jitter)
+        missed = log.late + log.skipped
+        summary = {
+            "rate_hz": self.cfg.rate,
+            "cycles": cycles,
+            "slots": slots,
+            "duration_s": slots * self.period,
+            "latency_s": {"p50": lat[0], "p99": lat[1], "max": max(log.latency, default=math.nan)},
+            "jitter_s": {"p50": jit[0], "p99": jit[1], "max": max(log.jitter, default=math.nan)},
+            "deadline_misses": log.late,
+            "skipped_slots": log.skipped,
+            "miss_rate": missed / slots if slots else math.nan,
+            "fault_cycles": log.fault_cycles,
+            "fault_episodes": log.episodes,
+            "first_fault_s": self.first_fault,
+            "reconnects": self.reconnects,
+            "fmu_resets": self.fmu_resets,
+            "clamped_commands": self.clamped,
+        }
+        if self.cfg.log is not None:
+            Path(self.cfg.log).with_suffix(".summary.json").write_text(
+                json.dumps(summary, indent=2) + "\n"
+            )
+        return summary
+
+
+def format_summary(s: dict) -> str:
+    us = 1e6
+    return (
+        f"{s['cycles']} cycles at {s['rate_hz']:g} Hz over {s['duration_s']:.1f} s; "
+        f"latency p50/p99/max {s['latency_s']['p50'] * us:.0f}/{s['latency_s']['p99'] * us:.0f}/"
+        f"{s['latency_s']['max'] * us:.0f} us; start jitter p50/p99/max "
+        f"{s['jitter_s']['p50'] * us:.0f}/{s['jitter_s']['p99'] * us:.0f}/"
+        f"{s['jitter_s']['max'] * us:.0f} us; deadline misses {s['deadline_misses']} "
+        f"(+{s['skipped_slots']} skipped slots, {100 * s['miss_rate']:.3f} %); "
+        f"fault cycles {s['fault_cycles']} in {s['fault_episodes']} episode(s); "
+        f"reconnects {s['reconnects']}; FMU resets {s['fmu_resets']}; "
+        f"clamped commands {s['clamped_commands']}"
+    )

@@ -1,0 +1,457 @@
+"""`mtaps gateway` against `mtaps rig-sim` on loopback: hardware-in-the-loop control, the
+watchdog's safe state under faults and the recovery after them, and the validation gate.
+
+Each test starts its own rig-sim and gateway processes on free loopback ports. Times from
+the two logs are compared on CLOCK_MONOTONIC (`wall` columns), which every process on the
+machine shares. "Within one cycle" is checked in cycles, not milliseconds: the first gateway
+cycle that starts after the rig wrote the fault must already command the safe state, and the
+first rig step after that cycle's write must see the raised fault register.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gateway.loop import FAULT_BITS
+from gateway.record import CheckResult, make_record, write_record
+from tests.variants import STEP_ERROR_ON_TRIGGER, build_controller_variant
+
+REPO = Path(__file__).resolve().parents[2]
+# The console script's entry point. (`python -m orchestrator.cli` would load cli.py twice,
+# as __main__ and as orchestrator.cli, and the handlers' UsageError would not be caught.)
+MTAPS = [sys.executable, "-c", "import sys; from orchestrator.cli import main; sys.exit(main())"]
+MAP = REPO / "gateway" / "data" / "paper_rig_map.toml"
+F_S = (30.0, 25.0, 25.0, 30.0)  # the FMU's default pretensions (rig, section 5)
+DELTA = (15.0, 12.0, 12.0, 15.0)
+PERIOD = 0.01  # gateway at 100 Hz
+RIG_STEP = 0.01
+TOL = 1e-4  # float32 registers
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _mtaps(args: list[object], out: Path) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    return subprocess.Popen(
+        [*MTAPS, *map(str, args)],
+        cwd=REPO,
+        env=env,
+        stdout=open(out.with_suffix(".out"), "w"),
+        stderr=subprocess.STDOUT,
+    )
+
+
+def _wait_listening(port: int, proc: subprocess.Popen, timeout: float = 60.0) -> float:
+    """Wait until something accepts on the port; the monotonic time it did."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        assert proc.poll() is None, "rig-sim exited before serving"
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return time.monotonic()
+        time.sleep(0.05)
+    raise AssertionError(f"nothing listens on {port} after {timeout} s")
+
+
+def _start_rig(tmp: Path, name: str, port: int, *extra: object) -> subprocess.Popen:
+    log = tmp / f"{name}.csv"
+    proc = _mtaps(["rig-sim", "--listen", f"127.0.0.1:{port}", "--log", log, *extra], log)
+    _wait_listening(port, proc)
+    return proc
+
+
+def _start_gateway(tmp: Path, fmu: Path, port: int, *extra: object) -> subprocess.Popen:
+    """A gateway with no --duration, started before its rig (it holds the safe state and
+    keeps reconnecting meanwhile), so slow start-up on a loaded machine cannot eat into the
+    rig's time line. Returns once its loop runs; stop it with _stop (SIGTERM)."""
+    log = tmp / "gw.csv"
+    args = _gateway_args(fmu, port, log, None, *extra)
+    proc = _mtaps(args, log)
+    end = time.monotonic() + 60.0
+    while "against 127.0.0.1" not in _output(tmp, "gw"):
+        assert proc.poll() is None, _output(tmp, "gw")
+        assert time.monotonic() < end, "the gateway did not start"
+        time.sleep(0.05)
+    return proc
+
+
+def _stop(proc: subprocess.Popen, timeout: float = 30.0) -> int:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+    return proc.wait(timeout)
+
+
+def _output(tmp: Path, name: str) -> str:
+    return (tmp / f"{name}.out").read_text()
+
+
+def _gateway_args(fmu: Path, port: int, log: Path, duration: float | None, *extra: object) -> list:
+    timing = [] if duration is None else ["--duration", duration]
+    return [
+        "gateway",
+        "--fmu",
+        fmu,
+        "--map",
+        MAP,
+        "--plc",
+        f"127.0.0.1:{port}",
+        "--rate",
+        1.0 / PERIOD,
+        "--log",
+        log,
+        *timing,
+        *extra,
+    ]
+
+
+def _amplitudes(rig: pd.DataFrame, lo: float, hi: float) -> dict[str, float]:
+    w = rig[(rig.t >= lo) & (rig.t < hi)]
+    return {a: float(np.degrees(w[a].max() - w[a].min()) / 2) for a in ("theta1", "psi1")} | {
+        a: float(np.degrees(w[a].max() - w[a].min()) / 2) for a in ("theta2", "psi2")
+    }
+
+
+def _is_safe(row: pd.Series) -> bool:
+    return all(abs(row[f"tension_cmd_{j}"] - F_S[j - 1]) < TOL for j in range(1, 5))
+
+
+def _assert_in_bands(rig: pd.DataFrame, which: str) -> None:
+    for j in range(1, 5):
+        col = rig[f"{which}_{j}"]
+        lo, hi = F_S[j - 1] - DELTA[j - 1], F_S[j - 1] + DELTA[j - 1]
+        if which == "received":
+            col = col[rig.source == 1]
+        assert col.between(lo - TOL, hi + TOL).all(), (
+            f"{which} tension {j} left [{lo}, {hi}] N: min {col.min()}, max {col.max()}"
+        )
+
+
+@pytest.fixture(scope="module")
+def validated_fmu(controller_fmu: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple:
+    """A copy of the controller FMU with a passing validation record for its bytes."""
+    d = tmp_path_factory.mktemp("validated")
+    fmu = d / "MtapsController.fmu"
+    shutil.copyfile(controller_fmu, fmu)
+    check = CheckResult("test", True, "written by the gateway test")
+    record = write_record(make_record(fmu, [check], MAP), d / "validation-record.json")
+    return fmu, record
+
+
+# ---- hardware in the loop ----------------------------------------------------------------------
+
+
+HIL_S = 20.0
+
+
+def test_hil_control_reduces_swing_and_keeps_bands(validated_fmu, tmp_path):
+    """The rig under the gateway at 100 Hz for 20 s (+2 s): swing lower than the uncontrolled
+    rig (taglines at pretension, no gateway) over the same plant-time window; no tension
+    outside its band in the rig log."""
+    fmu, record = validated_fmu
+    p_ctrl, p_free = _free_port(), _free_port()
+    rig_args = ("--condition", 1, "--payload", "sbp", "--duration", HIL_S + 2.0)
+    free = _start_rig(tmp_path, "rig_free", p_free, *rig_args)
+    gw = _start_gateway(tmp_path, fmu, p_ctrl, "--record", record)
+    try:
+        ctrl = _start_rig(tmp_path, "rig_ctrl", p_ctrl, *rig_args)
+        assert ctrl.wait(90) == 0, _output(tmp_path, "rig_ctrl")
+        assert free.wait(90) == 0, _output(tmp_path, "rig_free")
+    finally:
+        assert _stop(gw) == 0, _output(tmp_path, "gw")
+        _stop(free)
+    assert "validated:" in _output(tmp_path, "gw")
+    rig = pd.read_csv(tmp_path / "rig_ctrl.csv")
+    base = pd.read_csv(tmp_path / "rig_free.csv")
+    window = (HIL_S - 8.0, HIL_S + 2.0)  # the last 10 s of plant time, the same in both runs
+    under = rig[rig.t >= 2.0]
+    share = float((under.source == 1).mean())
+    # On a loaded machine the gateway can stall past the rig's command timeout (the winches
+    # then hold pretension); most of the run must still be under its command.
+    assert share > 0.75, f"the gateway commanded only {100 * share:.0f} % of the run"
+    amp_ctrl = _amplitudes(rig, *window)
+    amp_free = _amplitudes(base, *window)
+    report = ", ".join(
+        f"{a} {amp_ctrl[a]:.2f} vs {amp_free[a]:.2f} deg"
+        for a in ("theta1", "psi1", "theta2", "psi2")
+    )
+    print(
+        f"HIL amplitudes over plant time {window[0]:.1f}..{window[1]:.1f} s "
+        f"({100 * share:.1f} % under gateway command): {report}"
+    )
+    for angle in ("theta1", "psi1", "theta2", "psi2"):
+        assert amp_ctrl[angle] < amp_free[angle], f"swing not reduced: {report}"
+    _assert_in_bands(rig, "received")
+    _assert_in_bands(rig, "applied")
+    print(_output(tmp_path, "gw").strip().splitlines()[-2])
+
+
+# ---- faults: NaN sensor, frozen heartbeat, FMU error --------------------------------------------
+
+T_NAN, T_FREEZE, T_FMU, T_INJ = 6.0, 9.0, 12.0, 0.5  # plant times of the injections, duration
+
+
+@pytest.fixture(scope="module")
+def fault_run(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """One rig-sim with three injections, one gateway running an FMU variant whose
+    fmi2DoStep fails while hoist_length > 3 m (and otherwise is the real controller)."""
+    tmp = tmp_path_factory.mktemp("faults")
+    fmu = build_controller_variant(tmp / "variant", STEP_ERROR_ON_TRIGGER)
+    port = _free_port()
+    injections = [
+        f"theta1=nan@{T_NAN}+{T_INJ}",
+        f"heartbeat=freeze@{T_FREEZE}+{T_INJ}",
+        f"hoist_length=3.25@{T_FMU}+{T_INJ}",
+    ]
+    args = ["--duration", T_FMU + 3.0]
+    for inj in injections:
+        args += ["--inject", inj]
+    gw = _start_gateway(tmp, fmu, port, "--allow-unvalidated")
+    try:
+        rig = _start_rig(tmp, "rig", port, *args)
+        assert rig.wait(90) == 0, _output(tmp, "rig")
+    finally:
+        rc = _stop(gw)
+    gw_log = tmp / "gw.csv"
+    return {
+        "rc": rc,
+        "out": _output(tmp, "gw"),
+        "gw": pd.read_csv(gw_log),
+        "rig": pd.read_csv(tmp / "rig.csv"),
+        "summary": gw_log.with_suffix(".summary.json").read_text(),
+    }
+
+
+def _injected_at(rig: pd.DataFrame, t_inj: float) -> float:
+    """Monotonic time by which the rig had written the injected sensors: the start of the
+    plant step after the one that wrote them."""
+    return float(rig.loc[(rig.t - t_inj).abs() < 1e-6, "wall"].iloc[0])
+
+
+def _check_fault(run: dict, t_inj: float, bit: str, detect_within: float) -> dict:
+    gw, rig = run["gw"], run["rig"]
+    assert run["rc"] == 0, run["out"]
+    w_inj = _injected_at(rig, t_inj)
+    before = gw[gw.wall < w_inj]
+    assert (before.fault == 0).any(), "the gateway was not controlling before the fault"
+    after = gw[gw.wall > w_inj + detect_within]
+    first = after.iloc[0]
+    # Flags raised before the rig wrote the fault are other faults (a stall on a loaded machine).
+    w_write = _injected_at(rig, t_inj - RIG_STEP)
+    faulted = gw[(gw.wall > w_write) & (gw.fault & FAULT_BITS[bit] != 0)]
+    assert len(faulted), f"no cycle flagged {bit}"
+    detect = faulted.iloc[0]
+    # Within one cycle: the first cycle that could see the fault already flags it.
+    assert detect.k <= first.k, (
+        f"{bit}: flagged in cycle {detect.k}, but cycle {first.k} started "
+        f"{first.wall - w_inj:.4f} s after the fault"
+    )
+    # Every cycle that flags it commands the safe pretensions, in that same cycle.
+    flagged = gw[gw.fault & FAULT_BITS[bit] != 0]
+    assert flagged.apply(_is_safe, axis=1).all(), f"{bit}: a faulted cycle commanded tension"
+    # The rig's first step after that cycle's write sees the raised fault register and applies
+    # the pretensions.
+    written = detect.wall + detect.latency_s
+    seen = rig[rig.wall > written].iloc[0]
+    assert int(seen.fault_register) & FAULT_BITS[bit], (
+        f"{bit}: rig step at {seen.t:.2f} s saw fault register {int(seen.fault_register)}"
+    )
+    assert all(abs(seen[f"received_{j}"] - F_S[j - 1]) < TOL for j in range(1, 5))
+    # Recovery: healthy commands again soon after the end of the injection (the FMU is
+    # re-instantiated every 0.5 s while it fails; 2 s leaves room for a loaded machine).
+    w_end = _injected_at(rig, t_inj + T_INJ)
+    healthy = gw[(gw.wall > w_end) & (gw.fault == 0)]
+    assert len(healthy) and healthy.wall.iloc[0] - w_end < 2.0, f"{bit}: no recovery"
+    recovered_rig = rig[(rig.wall > healthy.wall.iloc[0]) & (rig.source == 1)]
+    assert (recovered_rig.fault_register == 0).any()
+    cols = [f"received_{j}" for j in range(1, 5)]
+    moved = recovered_rig[cols].sub(pd.Series(F_S, index=cols)).abs().max(axis=1)
+    assert (moved > 0.01).any(), f"{bit}: commands stayed at pretension after recovery"
+    # Figures for the report, from the start of the rig step that wrote the fault.
+    return {
+        "gateway_cycles_started_until_flagged": int(
+            ((gw.wall > w_write) & (gw.k <= detect.k)).sum()
+        ),
+        "flagged_after_s": round(float(detect.wall - w_write), 4),
+        "rig_saw_fault_register_after_s": round(float(seen.wall - w_write), 4),
+        "healthy_again_after_end_s": round(float(healthy.wall.iloc[0] - w_end), 4),
+    }
+
+
+def test_nan_sensor_gives_safe_state_within_one_cycle(fault_run):
+    res = _check_fault(fault_run, T_NAN, "non_finite_input", 0.0)
+    gw = fault_run["gw"]
+    nan_rows = gw[gw.theta1.isna() & (gw.fault & FAULT_BITS["read_failed"] == 0)]
+    assert len(nan_rows) > 10
+    assert (nan_rows.fault & FAULT_BITS["non_finite_input"] != 0).all()
+    print(f"NaN: {res}")
+
+
+def test_frozen_heartbeat_gives_safe_state_after_its_timeout(fault_run):
+    # stale after 50 ms without a change (the map's timeout_s), flagged in the next cycle
+    res = _check_fault(fault_run, T_FREEZE, "heartbeat_stale", 0.05 + PERIOD)
+    print(f"heartbeat: {res}")
+
+
+def test_fmu_error_gives_safe_state_and_fmu_is_reset(fault_run):
+    res = _check_fault(fault_run, T_FMU, "fmu_error", 0.0)
+    assert '"fmu_resets": 0' not in fault_run["summary"]
+    assert "UNVALIDATED" in fault_run["out"]  # --allow-unvalidated runs, and says so loudly
+    print(f"FMU error: {res}")
+
+
+# ---- the PLC goes away and comes back ---------------------------------------------------------
+
+
+def test_rig_stopped_and_restarted(validated_fmu, tmp_path):
+    fmu, record = validated_fmu
+    port = _free_port()
+    gw = _start_gateway(tmp_path, fmu, port, "--record", record)
+    try:
+        rig = _start_rig(tmp_path, "rig1", port, "--duration", 5.0)
+        assert rig.wait(60) == 0
+        gone = time.monotonic()
+        time.sleep(1.5)
+        log2 = tmp_path / "rig2.csv"
+        rig2 = _mtaps(
+            ["rig-sim", "--listen", f"127.0.0.1:{port}", "--log", log2, "--duration", 4.0], log2
+        )
+        back = _wait_listening(port, rig2)
+        assert rig2.wait(60) == 0
+    finally:
+        assert _stop(gw) == 0, _output(tmp_path, "gw")
+    gw_log = tmp_path / "gw.csv"
+    g = pd.read_csv(gw_log)
+    assert (g[g.wall < gone - 1.0].fault == 0).any(), "not controlling before the stop"
+    first_after = g[g.wall > gone].iloc[0]
+    assert int(first_after.fault) & FAULT_BITS["read_failed"], first_after
+    after = g[g.wall > gone]
+    first_read = after[after.fault & FAULT_BITS["read_failed"] == 0].iloc[0]
+    down = after[after.k < first_read.k]
+    assert len(down) > 100, f"only {len(down)} cycles without the PLC (stopped for > 1.5 s)"
+    assert (down.fault & FAULT_BITS["read_failed"] != 0).all()
+    healthy = after[after.fault == 0]
+    assert len(healthy), "never recovered after the restart"
+    assert after[after.k < healthy.k.iloc[0]].apply(_is_safe, axis=1).all()
+    print(
+        f"PLC restart: {len(down)} cycles in the safe state without the PLC; reconnected "
+        f"{first_read.wall - back:+.3f} s after the port was seen open, commanding again "
+        f"{healthy.wall.iloc[0] - first_read.wall:.3f} s later"
+    )
+    rig2_log = pd.read_csv(tmp_path / "rig2.csv")
+    written = rig2_log[rig2_log.source == 1]
+    assert (written.fault_register != 0).iloc[0], "the restarted rig never saw the fault raised"
+    assert (written.fault_register == 0).any()
+    assert "reconnects 0" not in _output(tmp_path, "gw")
+
+
+# ---- the validation gate -------------------------------------------------------------------------
+
+
+def _gateway_now(tmp: Path, fmu: Path, *extra: object) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    args = _gateway_args(fmu, _free_port(), tmp / "gw.csv", 0.5, *extra)
+    return subprocess.run(
+        [*MTAPS, *map(str, args)],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def test_refuses_fmu_changed_after_validation(controller_fmu, tmp_path):
+    fmu = tmp_path / "MtapsController.fmu"
+    shutil.copyfile(controller_fmu, fmu)
+    record = write_record(
+        make_record(fmu, [CheckResult("test", True, "ok")], MAP), tmp_path / "record.json"
+    )
+    data = bytearray(fmu.read_bytes())
+    data[-1] ^= 0x01
+    fmu.write_bytes(bytes(data))
+    r = _gateway_now(tmp_path, fmu, "--record", record)
+    assert r.returncode == 2, r.stderr
+    assert "sha256" in r.stderr and "does not match" in r.stderr, r.stderr
+    assert not (tmp_path / "gw.csv").exists()
+
+
+def test_refuses_fmu_without_record(controller_fmu, tmp_path):
+    r = _gateway_now(tmp_path, controller_fmu, "--record", tmp_path / "none.json")
+    assert r.returncode == 2
+    assert "no validation record" in r.stderr, r.stderr
+
+
+def test_refuses_failed_record(controller_fmu, tmp_path):
+    fmu = tmp_path / "MtapsController.fmu"
+    shutil.copyfile(controller_fmu, fmu)
+    record = write_record(
+        make_record(fmu, [CheckResult("dissipation", False, "no")], MAP), tmp_path / "r.json"
+    )
+    r = _gateway_now(tmp_path, fmu, "--record", record)
+    assert r.returncode == 2 and "FAIL" in r.stderr, r.stderr
+
+
+def test_allow_unvalidated_runs_without_plc(controller_fmu, tmp_path):
+    """No record, no PLC: it runs (loudly), holds the safe state and keeps reconnecting."""
+    r = _gateway_now(tmp_path, controller_fmu, "--allow-unvalidated")
+    assert r.returncode == 0, r.stderr
+    assert "UNVALIDATED" in r.stderr
+    g = pd.read_csv(tmp_path / "gw.csv")
+    assert len(g) > 10
+    assert (g.fault & FAULT_BITS["read_failed"] != 0).all()
+    assert g.apply(_is_safe, axis=1).all()
+
+
+def test_bad_map_lists_every_problem(controller_fmu, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(
+        MAP.read_text()
+        .replace('unit = "deg"\n', 'unit = "furlong"\n', 1)
+        .replace("register = 104", "register = 102")
+        + '\n[inputs.wind_speed]\nregister = 40\ntype = "float32"\nunit = "m"\n'
+    )
+    r = _gateway_now(tmp_path, controller_fmu, "--allow-unvalidated", "--map", bad)
+    assert r.returncode == 2
+    assert "inputs.theta1.unit" in r.stderr and "furlong" in r.stderr, r.stderr
+    assert "outputs.tension_cmd_2.register" in r.stderr, r.stderr
+    assert str(bad) in r.stderr
+
+
+def test_map_that_does_not_fit_the_fmu(controller_fmu, tmp_path):
+    bad = tmp_path / "extra.toml"
+    bad.write_text(
+        MAP.read_text() + '\n[inputs.wind_speed]\nregister = 40\ntype = "float32"\nunit = "m"\n'
+    )
+    r = _gateway_now(tmp_path, controller_fmu, "--allow-unvalidated", "--map", bad)
+    assert r.returncode == 2
+    assert "inputs.wind_speed" in r.stderr and "no input" in r.stderr, r.stderr
+
+
+def test_help_explains():
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    for cmd in ("gateway", "rig-sim"):
+        r = subprocess.run(
+            [*MTAPS, cmd, "--help"],
+            cwd=REPO,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert r.returncode == 0
+        assert "Modbus TCP" in r.stdout and "pretension" in r.stdout

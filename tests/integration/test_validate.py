@@ -1,0 +1,353 @@
+"""`mtaps validate` on real FMUs: the real controller, deliberately broken variants built from
+the real sources, bad input; and the threshold and report logic on small synthetic data."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gateway.record import RECORD_NAME, CheckResult, RecordError, load_record, require_valid
+from gateway.validate import (
+    CHECKS,
+    DEFAULT_RIG,
+    RunOutcome,
+    ValidationInputError,
+    band_violations,
+    check_determinism,
+    check_open_loop_bands,
+    check_timing,
+    fault_problems,
+    fault_rows,
+    load_rig,
+    reduction_problems,
+    verdict_table,
+)
+from tests.conftest import REPO
+from tests.variants import NO_CLAMP, WRONG_SIGN, build_controller_variant
+
+# Checks the real controller may fail on the paper's rig, honestly (not tuned away); empty:
+# it passes all. (A 0.5 s NaN burst still kicks the beam when control resumes, up to 1.3 x
+# uncontrolled for some burst times; the rig file judges stability after recovery_s and the
+# record reports that transient as transient_swing_ratio, see test below.)
+KNOWN_FAILURES: set[str] = set()
+
+
+def run_mtaps(*args: object) -> subprocess.CompletedProcess:
+    """`mtaps ARGS` as the console script runs it (orchestrator.cli imported as itself: under
+    `python -m orchestrator.cli` the CLI module is __main__, and a UsageError raised by a
+    subcommand's handler is a different class from the one main() catches)."""
+    return subprocess.run(
+        [sys.executable, "-c", "import sys; from orchestrator.cli import main; sys.exit(main())"]
+        + [str(a) for a in args],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+        timeout=600,
+    )
+
+
+ONE_CASE = """[[cases]]
+condition = "rig_condition_2"
+suspension = "aspd"
+payload = "sbp"
+angles = ["theta1", "psi1", "theta2", "psi2"]
+"""
+
+
+def quick_rig_text() -> str:
+    """The paper's rig with one case (condition 2, beam in the ASPD) and 5000 timing steps:
+    enough to see a broken controller fail, in a fraction of the time."""
+    text = DEFAULT_RIG.read_text()
+    text, n_cases = re.subn(r"\[\[cases\]\].*?(?=\n\[controller\])", ONE_CASE, text, flags=re.S)
+    text, n_steps = re.subn(r"(?m)^steps = 100000$", "steps = 5000", text)
+    assert n_cases == 1 and n_steps == 1, "paper_rig.toml changed shape: update quick_rig_text"
+    return text
+
+
+@pytest.fixture(scope="module")
+def quick_rig(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("rig") / "quick_rig.toml"
+    path.write_text(quick_rig_text())
+    return path
+
+
+@pytest.fixture(scope="module")
+def real_validation(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory):
+    out = tmp_path_factory.mktemp("validate_real")
+    fmu = fmu_dir / "MtapsController.fmu"
+    proc = run_mtaps("validate", fmu, "--out", out, "--fmus", fmu_dir)
+    return proc, out, fmu
+
+
+# ---- the real controller on the paper's rig ------------------------------------------------------
+
+
+def test_real_controller_passes_every_check(real_validation):
+    proc, out, fmu = real_validation
+    record = load_record(out / RECORD_NAME)
+    assert set(record.failed_checks) == KNOWN_FAILURES, proc.stdout + proc.stderr
+    assert proc.returncode == (1 if KNOWN_FAILURES else 0), proc.stderr
+    assert [c.name for c in record.checks] == list(CHECKS)
+    assert record.fmu_sha256 and Path(record.rig_file) == DEFAULT_RIG
+    for name in CHECKS:  # one progress line per check, and a verdict table row
+        assert re.search(rf"^\[\s*\d+/{len(CHECKS)}\] {name}\s+(PASS|FAIL)", proc.stdout, re.M)
+        assert re.search(rf"^\| {name} \| (PASS|\*\*FAIL\*\*) \|", proc.stdout, re.M)
+    if KNOWN_FAILURES:
+        with pytest.raises(RecordError, match="FAIL"):
+            require_valid(fmu, out / RECORD_NAME)
+    else:
+        assert require_valid(fmu, out / RECORD_NAME).passed
+
+
+def test_real_controller_figures_are_in_the_record(real_validation):
+    _, out, _ = real_validation
+    checks = {c.name: c for c in load_record(out / RECORD_NAME).checks}
+    rig = load_rig(DEFAULT_RIG)
+    cases = checks["swing_reduction"].measured["cases"]
+    assert set(cases) == {c.label for c in rig.cases}
+    for figures in cases.values():
+        assert figures["average_reduction"] >= rig.min_average_reduction
+    extremes = checks["tension_bands"].measured["cases"]
+    for e in extremes.values():
+        for j in range(4):
+            lo, hi = rig.band(j)
+            assert lo <= e["cmd_min"][j] <= e["cmd_max"][j] <= hi
+    timing = checks["timing"].measured
+    assert timing["steps"] == 100_000
+    assert timing["wall_p99_s"] <= rig.p99_budget_s
+    assert timing["worst_case_s"] <= rig.max_budget_s
+    assert checks["determinism"].passed and checks["determinism"].measured["differing"] == []
+    nan_runs = checks["robust_nan_burst"].measured["runs"]
+    assert all(r["fault_samples"] == 50 for r in nan_runs.values())  # 0.5 s at 100 Hz
+    for r in nan_runs.values():  # the transient is measured, over the whole window
+        assert r["transient_swing_ratio"] > 0 and r["judged_window_s"] < rig.window_s
+
+
+def test_report_files_are_written(real_validation):
+    _, out, _ = real_validation
+    report = json.loads((out / "report.json").read_text())
+    assert report["verdict"] == ("fail" if KNOWN_FAILURES else "pass")
+    assert [c["name"] for c in report["checks"]] == list(CHECKS)
+    md = (out / "report.md").read_text()
+    assert "## Verdict" in md and "paper average" in md
+    pngs = sorted(p.name for p in out.glob("*.png"))
+    assert len(pngs) == 8  # angles and tensions for each of the four cases
+    for name in pngs:
+        assert f"]({name})" in md
+        assert (out / name).stat().st_size > 10_000
+
+
+# ---- deliberately broken controllers -------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("variant", "must_fail"),
+    [
+        pytest.param(WRONG_SIGN, {"swing_reduction"}, id="wrong_sign"),
+        pytest.param(NO_CLAMP, {"tension_bands", "open_loop_bands"}, id="no_clamp"),
+    ],
+)
+def test_broken_variant_fails_naming_the_check(variant, must_fail, fmu_dir, quick_rig, tmp_path):
+    fmu = build_controller_variant(tmp_path / "variant", variant)
+    out = tmp_path / "out"
+    proc = run_mtaps("validate", fmu, "--rig", quick_rig, "--out", out, "--fmus", fmu_dir)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    record = load_record(out / RECORD_NAME)
+    assert not record.passed
+    assert must_fail <= set(record.failed_checks), record.failed_checks
+    for name in must_fail:
+        assert re.search(rf"^\| {name} \| \*\*FAIL\*\* \|", proc.stdout, re.M), proc.stdout
+    assert "verdict: FAIL" in proc.stdout
+    with pytest.raises(RecordError, match="FAIL"):
+        require_valid(fmu, out / RECORD_NAME)
+    # the static checks cannot tell: the variants are valid FMUs from the same build
+    passed = {c.name for c in record.checks if c.passed}
+    assert {"fmi_validation", "fmutool_check", "interface", "exports", "sources"} <= passed
+
+
+# ---- bad input: exit 2, one clear message --------------------------------------------------------
+
+
+def _assert_usage_error(proc, *phrases: str) -> None:
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.startswith("mtaps validate: error:"), proc.stderr
+    for phrase in phrases:
+        assert phrase in proc.stderr, proc.stderr
+
+
+def test_missing_fmu_is_exit_2(tmp_path, fmu_dir):
+    proc = run_mtaps("validate", tmp_path / "nope.fmu", "--out", tmp_path, "--fmus", fmu_dir)
+    _assert_usage_error(proc, "nope.fmu", "not found")
+    assert not (tmp_path / RECORD_NAME).exists()
+
+
+def test_a_file_that_is_not_an_fmu_is_exit_2(tmp_path, fmu_dir):
+    bogus = tmp_path / "bogus.fmu"
+    bogus.write_text("not a zip")
+    proc = run_mtaps("validate", bogus, "--out", tmp_path, "--fmus", fmu_dir)
+    _assert_usage_error(proc, "not an FMU")
+
+
+def test_malformed_rig_file_is_exit_2(tmp_path, controller_fmu, fmu_dir):
+    rig = tmp_path / "bad_rig.toml"
+    text = quick_rig_text().replace("stop_s = 36.0", 'stop_s = "long"')
+    rig.write_text(text.replace("[swing]\n", "[swing]\nthreshold = 0.5\n"))
+    proc = run_mtaps("validate", controller_fmu, "--rig", rig, "--out", tmp_path, "--fmus", fmu_dir)
+    _assert_usage_error(proc, "[run].stop_s", "[swing].threshold: unknown key")
+
+
+def test_rig_file_that_is_not_toml_is_exit_2(tmp_path, controller_fmu, fmu_dir):
+    rig = tmp_path / "broken.toml"
+    rig.write_text("[run\nstep_s = 0.01\n")
+    proc = run_mtaps("validate", controller_fmu, "--rig", rig, "--out", tmp_path, "--fmus", fmu_dir)
+    _assert_usage_error(proc, "not valid TOML")
+
+
+def test_help_explains_the_checks_and_exit_status():
+    proc = run_mtaps("validate", "--help")
+    assert proc.returncode == 0
+    for word in ("swing_reduction", "robust_nan_burst", "timing", "--rig", "Exit status"):
+        assert word in proc.stdout
+
+
+# ---- threshold and report logic (no simulation) --------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def rig():
+    return load_rig(DEFAULT_RIG)
+
+
+def test_paper_rig_loads_with_its_cases_and_bands(rig):
+    assert [c.label for c in rig.cases] == [
+        "condition_1/sbp",
+        "condition_1/regular",
+        "condition_2/sbp",
+        "condition_2/regular",
+    ]
+    assert [rig.band(j) for j in range(4)] == [(15, 45), (13, 37), (13, 37), (15, 45)]
+    assert rig.step_s == 0.01 and rig.timing_steps == 100_000
+
+
+def test_rig_problems_are_all_listed_with_their_keys(tmp_path):
+    path = tmp_path / "rig.toml"
+    path.write_text(
+        quick_rig_text()
+        .replace("F_s = [30.0, 25.0, 25.0, 30.0]", "F_s = [30.0, 25.0]")
+        .replace('payload = "sbp"', 'payload = "piano"')
+        .replace("delays_steps = [1, 3]", "delays_steps = [0]")
+    )
+    with pytest.raises(ValidationInputError) as info:
+        load_rig(path)
+    text = str(info.value)
+    for phrase in ("[bands].F_s", "[cases #1].payload", "[robustness].delays_steps"):
+        assert phrase in text
+
+
+def test_reduction_threshold_logic(rig):
+    assert reduction_problems({"theta1": 0.5, "psi1": 0.3}, rig) == []
+    low = reduction_problems({"theta1": 0.1, "psi1": 0.1}, rig)
+    assert len(low) == 1 and "average reduction 10.0% < 15%" in low[0]
+    worse = reduction_problems({"theta1": 0.9, "psi1": -0.05}, rig)
+    assert worse == ["psi1 reduction -5.0% < 0%"]
+    assert reduction_problems({"theta1": math.nan}, rig)  # NaN never passes
+
+
+def _series(cmd: list[float], meas: list[float]) -> dict[str, np.ndarray]:
+    s = {}
+    for j in range(4):
+        s[f"controller.tension_cmd_{j + 1}"] = np.array([cmd[j], 30.0])
+        s[f"crane.tension_meas_{j + 1}"] = np.array([meas[j], 30.0])
+    return s
+
+
+def test_band_logic(rig):
+    inside = [15.0, 13.0, 37.0, 45.0]
+    assert band_violations(_series(inside, inside), rig) == []
+    out = band_violations(_series([45.1, 13.0, 25.0, 30.0], [15.0, 12.9, 25.0, 30.0]), rig)
+    assert len(out) == 2
+    assert "tagline 1 commanded" in out[0] and "tagline 2 measured" in out[1]
+    nan = band_violations(_series([math.nan, 25.0, 25.0, 30.0], inside), rig)
+    assert any("not finite" in p for p in nan)
+
+
+def test_fault_logic(rig):
+    first, last = fault_rows(rig)  # NaN inputs in steps k..k+n-1: rows k+1..k+n
+    k = round(rig.nan_burst.start_s / rig.step_s)
+    n = round(rig.nan_burst.duration_s / rig.step_s)
+    assert (first, last) == (k + 1, k + n) and n == 50
+    fault = np.zeros(3601, dtype=int)
+    assert fault_problems(fault, rig, burst=False) == []
+    assert fault_problems(fault, rig, burst=True)  # never raised
+    fault[first : last + 1] = 1
+    assert fault_problems(fault, rig, burst=True) == []
+    assert fault_problems(fault, rig, burst=False)  # raised without a sensor fault
+    late = fault.copy()
+    late[first] = 0
+    assert "not raised" in fault_problems(late, rig, burst=True)[0]
+    stuck = fault.copy()
+    stuck[last + 1 : last + 5] = 1
+    assert "not cleared" in fault_problems(stuck, rig, burst=True)[0]
+
+
+def test_determinism_compares_bits():
+    a = {"time": np.arange(3.0), "x": np.array([0.1, math.nan, 0.3])}
+    same = RunOutcome("a", a)
+    assert check_determinism(same, RunOutcome("b", {k: v.copy() for k, v in a.items()})).passed
+    b = {"time": a["time"].copy(), "x": np.array([0.1, math.nan, np.nextafter(0.3, 1)])}
+    result = check_determinism(same, RunOutcome("b", b))
+    assert not result.passed and result.measured["differing"] == ["x"]
+    assert not check_determinism(same, RunOutcome("c", None, "crashed")).passed
+
+
+def test_timing_budget_logic(rig):
+    n = 1000
+    fast = {
+        "wall_ns": np.full(n, 10_000),
+        "cpu_ns": np.full(n, 9_000),
+        "recheck_wall_ns": np.full(100, 10_000),
+    }
+    assert check_timing(fast, rig).passed
+    spiky = {k: v.copy() for k, v in fast.items()}
+    spiky["wall_ns"][:5] = 8_000_000  # preemption: single samples, gone when re-timed
+    spiky["cpu_ns"][:5] = 3_000_000
+    result = check_timing(spiky, rig)
+    assert result.passed and result.measured["wall_max_s"] == 8e-3
+    spiky["recheck_wall_ns"][0] = 3_000_000  # one input takes 3 ms on every repeat
+    result = check_timing(spiky, rig)
+    assert not result.passed and "worst case 3000.0 us > budget 2000.0 us" in result.detail
+    slow = {**fast, "wall_ns": np.full(n, 600_000)}
+    assert "p99 600.0 us > budget" in check_timing(slow, rig).detail
+    assert not check_timing({"error": "crashed"}, rig).passed
+
+
+def test_open_loop_band_logic(rig):
+    cmd = np.tile([30.0, 25.0, 25.0, 30.0], (4, 1))
+    bad = np.array([False, True, False, False])
+    fault = np.array([0, 1, 0, 0])
+    assert check_open_loop_bands({"cmd": cmd, "fault": fault, "bad": bad}, rig).passed
+    cmd[2, 0] = 50.0
+    fault[1] = 0
+    result = check_open_loop_bands({"cmd": cmd, "fault": fault, "bad": bad}, rig)
+    assert not result.passed
+    assert any("tension_cmd_1 outside" in p for p in result.measured["problems"])
+    assert any("fault not raised" in p for p in result.measured["problems"])
+
+
+def test_verdict_table_marks_failures():
+    table = verdict_table(
+        [CheckResult("exports", True, "all 44"), CheckResult("timing", False, "p99 | slow")]
+    )
+    lines = table.splitlines()
+    assert lines[2] == "| exports | PASS | all 44 |"
+    assert lines[3] == "| timing | **FAIL** | p99 \\| slow |"

@@ -1,0 +1,57 @@
+"""Fig. 11's claim on our runs: the ASPD shortens the stability time most when the beam is long
+relative to the hoist rope (L = L1/L2 small).
+
+Slow: runs the real sweep file scenarios/sweeps/fig11_ss4_L_decreasing.toml (10 full-scale
+runs) through `mtaps sweep` on a 2-worker Dask LocalCluster.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from tests.conftest import run_mtaps
+
+REPO = Path(__file__).resolve().parents[2]
+SWEEP = REPO / "scenarios" / "sweeps" / "fig11_ss4_L_decreasing.toml"
+DEVIATIONS = tomllib.loads((REPO / "scenarios" / "known_deviations.toml").read_text())
+KNOWN = [d for d in DEVIATIONS.get("deviation", []) if d["test"] == "fig11_trend"]
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory, fmu_dir):
+    out = tmp_path_factory.mktemp("fig11")
+    proc = run_mtaps("sweep", SWEEP, "--out", out, "--workers", "2", "--fmus", fmu_dir)
+    assert proc.returncode == 0, proc.stderr  # every point ran
+    assert (out / "sweep.png").stat().st_size > 10_000
+    return pd.read_csv(out / "sweep.csv")
+
+
+def _stability(rows: pd.DataFrame, beam: float, suspension: str) -> float:
+    row = rows[
+        (rows["plant.params.payload.length"] == beam) & (rows["plant.suspension"] == suspension)
+    ]
+    value = float(row["stability_time_s"].iloc[0])
+    return math.inf if math.isnan(value) else value  # never settled
+
+
+def test_sweep_covers_both_suspensions_at_every_length(sweep):
+    assert len(sweep) == 10 and set(sweep["plant.suspension"]) == {"hook", "aspd"}
+
+
+@pytest.mark.xfail(
+    bool(KNOWN), strict=True, reason=f"known deviation: {KNOWN[0]['reason']}" if KNOWN else ""
+)
+def test_aspd_shortens_stability_time_most_for_a_long_beam(sweep):
+    beams = sorted(set(sweep["plant.params.payload.length"]))
+    gain = {}  # how much the ASPD shortens the stability time (s; inf-inf counts as no gain)
+    for b in (beams[0], beams[-1]):
+        hook, aspd = _stability(sweep, b, "hook"), _stability(sweep, b, "aspd")
+        gain[b] = 0.0 if hook == aspd else hook - aspd
+    figures = {b: (_stability(sweep, b, "hook"), _stability(sweep, b, "aspd")) for b in beams}
+    assert gain[beams[-1]] > 0, f"(MTAS, MTAPS) stability time per beam length: {figures}"
+    assert gain[beams[-1]] > gain[beams[0]], f"(MTAS, MTAPS) per beam length: {figures}"

@@ -1,0 +1,204 @@
+"""Register maps: the shipped map, validation that lists every problem, encoding, binding to
+the controller FMU's variables and bands, addresses and fault injections."""
+
+from __future__ import annotations
+
+import math
+import struct
+from pathlib import Path
+
+import pytest
+
+from gateway.loop import FAULT_BITS, bind_map, describe_fault
+from gateway.plc import DEFAULT_MAP, Codec, MapError, load_map, parse_address
+from gateway.virtual_rig import parse_injection
+
+MINIMAL = """
+[heartbeats.plc]
+register = 0
+type = "uint16"
+[fault]
+register = 10
+type = "uint16"
+[inputs.theta1]
+register = 2
+type = "float32"
+unit = "deg"
+min = -30
+max = 30
+[inputs.tension_meas_1]
+register = 4
+type = "int16"
+scale = 0.1
+unit = "N"
+[outputs.tension_cmd_1]
+register = 11
+type = "float32"
+unit = "N"
+"""
+
+FMU_INPUTS = {"theta1": "rad", "tension_meas_1": "N", "psi1": "rad"}
+FMU_OUTPUTS = {"tension_cmd_1": "N", "fault": ""}
+FMU_PARAMS = {"F_s_1": 30.0, "delta_1": 15.0}
+
+
+def write(tmp_path: Path, text: str, name: str = "map.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_shipped_map_loads_and_fits_one_read_and_one_write():
+    m = load_map(DEFAULT_MAP)
+    assert m.read_span == (0, 28)
+    assert m.write_span == (100, 10)
+    assert {r.name for r in m.inputs} >= {"theta1", "psi1", "tension_meas_4", "hoist_length"}
+    assert [r.name for r in m.outputs] == [f"tension_cmd_{j}" for j in range(1, 5)]
+    theta1 = m.input("theta1")
+    assert theta1.unit == "deg" and theta1.max == pytest.approx(math.radians(45.0))
+
+
+def test_codec_round_trip_and_units(tmp_path):
+    m = load_map(write(tmp_path, MINIMAL))
+    c = Codec(m)
+    regs = [0] * c.read_count
+    c.encode_into(regs, m.input("theta1"), c.read_address, math.radians(12.5))
+    c.encode_into(regs, m.input("tension_meas_1"), c.read_address, 31.27)
+    c.encode_into(regs, m.plc_heartbeat, c.read_address, 70000.0)
+    values, beat = c.read_inputs(regs)
+    assert values["theta1"] == pytest.approx(math.radians(12.5), rel=1e-6)
+    assert values["tension_meas_1"] == pytest.approx(31.3)  # int16 in 0.1 N counts
+    assert beat == 70000 % 65536
+    block = c.write_block({"tension_cmd_1": 31.5}, FAULT_BITS["read_failed"], 5)
+    assert block[0] == FAULT_BITS["read_failed"]
+    assert block[1:3] == list(struct.unpack(">HH", struct.pack(">f", 31.5)))
+
+
+def test_float32_nan_is_the_quiet_nan_pattern(tmp_path):
+    m = load_map(write(tmp_path, MINIMAL))
+    c = Codec(m)
+    regs = [0] * c.read_count
+    c.encode_into(regs, m.input("theta1"), 0, math.nan)
+    assert regs[2:4] == [0x7FC0, 0x0000]
+    assert math.isnan(c.read_inputs(regs)[0]["theta1"])
+    c.encode_into(regs, m.input("theta1"), 0, 1e300)  # beyond float32: inf, not an error
+    assert c.read_inputs(regs)[0]["theta1"] == math.inf
+
+
+def test_integers_saturate_instead_of_wrapping(tmp_path):
+    m = load_map(write(tmp_path, MINIMAL))
+    c = Codec(m)
+    regs = [0] * c.read_count
+    c.encode_into(regs, m.input("tension_meas_1"), 0, 1e6)
+    assert c.read_inputs(regs)[0]["tension_meas_1"] == pytest.approx(3276.7)
+
+
+def test_little_word_order(tmp_path):
+    m = load_map(write(tmp_path, '[plc]\nword_order = "little"\n' + MINIMAL))
+    c = Codec(m)
+    regs = [0] * c.read_count
+    c.encode_into(regs, m.input("theta1"), 0, math.nan)
+    assert regs[2:4] == [0x0000, 0x7FC0]
+
+
+def test_every_problem_is_listed_with_file_and_key(tmp_path):
+    text = (
+        MINIMAL.replace("register = 4\n", "register = 3\n").replace(  # overlaps theta1 (2..3)
+            "register = 11", "register = 12"
+        )  # gap at 11 in the write block
+        + '\n[inputs.psi1]\ntype = "float64"\nregister = -1\ncolour = "red"\nunit = "furlong"\n'
+        + "[bogus]\n"
+    )
+    path = write(tmp_path, text)
+    with pytest.raises(MapError) as err:
+        load_map(path)
+    lines = str(err.value).splitlines()
+    assert all(line.startswith(f"{path}: ") for line in lines)
+    text = str(err.value)
+    for expected in (
+        "bogus: unknown key",
+        "inputs.psi1.unit: unknown unit 'furlong'",
+        "inputs.psi1.type: unknown type 'float64'",
+        "inputs.psi1.register: must be an integer",
+        "inputs.psi1.colour: unknown key",
+        "inputs.tension_meas_1.register: register 3 is already used by inputs.theta1",
+        "must be contiguous",
+    ):
+        assert expected in text, text
+    assert len(lines) >= 7
+
+
+def test_missing_sections_and_bad_values(tmp_path):
+    path = write(tmp_path, '[inputs.theta1]\nregister = 0\ntype = "float32"\nmin = 5\nmax = 1\n')
+    with pytest.raises(MapError) as err:
+        load_map(path)
+    text = str(err.value)
+    for expected in ("heartbeats: missing", "fault: missing", "outputs: missing", "min 5.0"):
+        assert expected in text, text
+
+
+def test_invalid_toml_and_missing_file(tmp_path):
+    with pytest.raises(MapError, match="invalid TOML"):
+        load_map(write(tmp_path, "[inputs\n"))
+    with pytest.raises(MapError, match="no such register map"):
+        load_map(tmp_path / "none.toml")
+
+
+def test_commands_inside_the_read_block_are_refused(tmp_path):
+    text = MINIMAL.replace("[fault]\nregister = 10", "[fault]\nregister = 1").replace(
+        "register = 11", "register = 9"
+    )
+    with pytest.raises(MapError, match="inside the read block"):
+        load_map(write(tmp_path, text))
+
+
+def test_band_is_fmu_band_intersected_with_map(tmp_path):
+    m = load_map(write(tmp_path, MINIMAL.replace('unit = "N"\n"""', 'unit = "N"\n')))
+    specs, problems, warnings = bind_map(m, FMU_INPUTS, FMU_OUTPUTS, FMU_PARAMS)
+    assert not problems
+    (s,) = specs
+    assert (s.lo, s.hi, s.safe) == (15.0, 45.0, 30.0)
+    assert any("psi1" in w for w in warnings)  # unmapped input keeps its start value
+    m = load_map(write(tmp_path, MINIMAL + "min = 20.0\nmax = 80.0\n", "narrow.toml"))
+    (s,) = bind_map(m, FMU_INPUTS, FMU_OUTPUTS, FMU_PARAMS)[0]
+    assert (s.lo, s.hi) == (20.0, 45.0)
+
+
+def test_binding_problems(tmp_path):
+    text = MINIMAL.replace("[inputs.theta1]", "[inputs.wind]").replace(
+        '[inputs.tension_meas_1]\nregister = 4\ntype = "int16"\nscale = 0.1\nunit = "N"',
+        '[inputs.tension_meas_1]\nregister = 4\ntype = "int16"\nscale = 0.1\nunit = "m"',
+    )
+    m = load_map(write(tmp_path, text + "min = 50.0\nmax = 80.0\n"))
+    outputs = {**FMU_OUTPUTS, "tension_cmd_2": "N"}
+    _, problems, _ = bind_map(m, FMU_INPUTS, outputs, FMU_PARAMS)
+    text = "\n".join(problems)
+    assert "inputs.wind: the FMU has no input" in text
+    assert "inputs.tension_meas_1.unit" in text
+    assert "no register for the FMU's tension_cmd_2" in text
+    assert "do not overlap" in text
+
+
+def test_parse_address_defaults_to_loopback():
+    assert parse_address(":1502") == ("127.0.0.1", 1502)
+    assert parse_address("10.0.0.5:502") == ("10.0.0.5", 502)
+    assert parse_address("plc.local", 502) == ("plc.local", 502)
+    for bad in ("host:port", "host:0", "host:70000"):
+        with pytest.raises(ValueError):
+            parse_address(bad)
+
+
+def test_parse_injection():
+    inj = parse_injection("theta1=nan@5+1")
+    assert inj.signal == "theta1" and math.isnan(inj.value) and inj.active(5.5)
+    assert not inj.active(6.0)
+    assert parse_injection("heartbeat=freeze@3+0.5").value is None
+    for bad in ("theta1=nan", "theta1=x@1+1", "heartbeat=3@1+1", "theta1=1@1+0"):
+        with pytest.raises(ValueError):
+            parse_injection(bad)
+
+
+def test_describe_fault():
+    assert describe_fault(0) == "healthy"
+    bits = FAULT_BITS["read_failed"] | FAULT_BITS["recovering"]
+    assert describe_fault(bits) == "read_failed+recovering"
