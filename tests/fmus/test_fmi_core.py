@@ -101,7 +101,7 @@ def test_reset_returns_to_start_values(fmu_dir, open_fmu):
     fmu.slave.setupExperiment(startTime=0.0)
     fmu.slave.enterInitializationMode()
     fmu.slave.exitInitializationMode()
-    assert fmu.get("K") == [10.0]
+    assert fmu.get("K") == [0.0]
 
 
 def test_debug_logging_switch(fmu_dir, open_fmu):

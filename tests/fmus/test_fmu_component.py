@@ -15,7 +15,7 @@ def test_is_a_component_with_the_fmus_ports(controller_fmu):
     assert isinstance(c, Component)
     assert "theta1" in c.inputs and c.inputs["theta1"].unit == "rad"
     assert "tension_cmd_1" in c.outputs and "fault" in c.outputs
-    assert c.parameters["K"] == 10.0
+    assert c.parameters["B"] == 480.94  # the start value of variables.toml
 
 
 def test_hot_path_matches_the_law(controller_fmu):

@@ -46,3 +46,13 @@ def test_default_controller_params_apply_the_rule_with_the_plants_own_band():
     c = default_controller_params(p)
     delta_min = min(c[f"delta_{j}"] for j in range(1, 5))
     assert (c["K"], c["B"]) == design_gains(delta_min, p.hoist.length, p.gravity)
+
+
+def test_controller_fmu_defaults_are_the_rule_for_the_rig():
+    """The gateway deploys the FMU with its own defaults: they must be the rig's rule gains."""
+    import tomllib
+
+    spec = tomllib.loads((REPO / "fmus" / "controller" / "variables.toml").read_text())
+    start = {v["name"]: v.get("start") for v in spec["variables"]}
+    K, B = design_gains(12.0, 1.2, 9.81)
+    assert start["K"] == K and abs(start["B"] - B) < 0.01
