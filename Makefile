@@ -42,6 +42,7 @@ bench: setup
 	$(PY) bench/plant_step.py
 	$(PY) bench/cosim_step.py --fmus $(FMU_DIR)
 	$(PY) bench/tables_workers.py --fmus $(FMU_DIR)
+	$(PY) bench/gateway_loop.py --fmus $(FMU_DIR)
 
 clean:
 	rm -rf build $(VENV) .pytest_cache .ruff_cache .hypothesis

@@ -35,7 +35,7 @@ DIR/validation-record.json. Exit status: 0 every check passed, 1 a check failed,
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register `mtaps validate`."""
-    from gateway.validate import DEFAULT_RIG
+    from gateway.validation.rigfile import DEFAULT_RIG
 
     p = sub.add_parser(
         "validate",
@@ -75,13 +75,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from gateway.validate import (
-        ValidationInputError,
-        check_fmu_file,
-        load_rig,
-        validate,
-        verdict_table,
-    )
+    from gateway.validate import validate
+    from gateway.validation.report import verdict_table
+    from gateway.validation.rigfile import ValidationInputError, load_rig
+    from gateway.validation.static_checks import check_fmu_file
     from orchestrator.cli import EXIT_CHECK_FAILED, EXIT_OK, UsageError
 
     if args.workers < 1:

@@ -15,21 +15,18 @@ import numpy as np
 import pytest
 
 from gateway.record import RECORD_NAME, CheckResult, RecordError, load_record, require_valid
-from gateway.validate import (
-    CHECKS,
-    DEFAULT_RIG,
+from gateway.validation.closed_loop import (
     RunOutcome,
-    ValidationInputError,
     band_violations,
     check_determinism,
-    check_open_loop_bands,
-    check_timing,
     fault_problems,
     fault_rows,
-    load_rig,
     reduction_problems,
-    verdict_table,
 )
+from gateway.validation.report import verdict_table
+from gateway.validation.results import CHECKS
+from gateway.validation.rigfile import DEFAULT_RIG, ValidationInputError, load_rig
+from gateway.validation.timing import check_open_loop_bands, check_timing
 from tests.conftest import REPO
 from tests.variants import NO_CLAMP, WRONG_SIGN, build_controller_variant
 

@@ -1,0 +1,486 @@
+"""Closed-loop runs on the Exudyn rig model and the checks made on them: which runs the
+validation needs (RunSpec), running them in worker processes (RunOutcome), and swing
+reduction, tension bands, slack, robustness (noise, delay, dropout, NaN burst) and
+determinism.
+
+Kept together because the runs and the figures taken from them (amplitudes, tension
+extremes, fault rows) are only meaningful to these checks; worker processes keep an FMU that
+crashes from taking the validation down.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import multiprocessing
+import time
+from collections.abc import Mapping, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from gateway.record import CheckResult
+from gateway.validation.results import _result
+from gateway.validation.rigfile import Case, Disturbance, Rig
+from gateway.validation.signals import N_TAGLINES, RATES, SENSED, TENSIONS
+
+if TYPE_CHECKING:
+    from orchestrator.scenario import Scenario
+
+
+# ---- simulation runs -----------------------------------------------------------------------------
+
+
+@dataclass
+class RunOutcome:
+    """One simulation: every recorded signal (None if nothing ran) and the error, if any."""
+
+    key: str
+    series: dict[str, np.ndarray] | None
+    error: str | None = None
+    wall_s: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None and self.series is not None
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """A run to make: which case, controlled or not, and its sensor stage and events."""
+
+    key: str
+    case: Case
+    controlled: bool
+    sensors: dict[str, dict[str, float]] = field(default_factory=dict)
+    events: tuple[dict[str, Any], ...] = ()
+    dropout: Disturbance | None = None
+
+
+def build_scenario(spec: RunSpec, rig: Rig, fmu: Path, fmu_dir: Path) -> Scenario:
+    """The run as a scenario dict, through parse_scenario with the FMU under test."""
+    from orchestrator.scenario import parse_scenario
+    from orchestrator.sensors import SensorSpec
+
+    case = spec.case
+    raw: dict[str, Any] = {
+        "name": spec.key,
+        "description": f"mtaps validate: {case.label}",
+        "time": {"stop": rig.stop_s, "step": rig.step_s},
+        "evaluation": {"window_s": rig.window_s},
+        "plant": {"config": "rig", "payload": case.payload, "suspension": case.suspension},
+        "ship": {"preset": case.condition},
+        "controller": {
+            "mode": rig.mode if spec.controlled else "off",
+            "fmu": str(Path(fmu).resolve()),
+            "params": {**rig.band_params(), **rig.controller_params},
+        },
+        "sensors": {"seed": rig.noise_seed, **spec.sensors},
+        "events": list(spec.events),
+    }
+    sc = parse_scenario(raw, rig.path, fmu_dir)
+    if spec.dropout is None:
+        return sc
+    start = round(spec.dropout.start_s / rig.step_s)
+    count = round(spec.dropout.duration_s / rig.step_s)
+    sensors = dict(sc.sensors)
+    for name in spec.dropout.signals:
+        sensors[name] = dataclasses.replace(
+            sensors.get(name, SensorSpec()), stuck_from=start, stuck_samples=count
+        )
+    return dataclasses.replace(sc, sensors=sensors)
+
+
+def simulate(spec: RunSpec, rig: Rig, fmu: Path, fmu_dir: Path) -> RunOutcome:
+    """Run one spec to the end (or to its first error); never raises for the FMU's faults."""
+    from orchestrator.run import Recorder, build_master
+
+    t0 = time.perf_counter()
+    try:
+        sc = build_scenario(spec, rig, fmu, fmu_dir)
+    except ValueError as exc:  # ScenarioError: the FMU lacks what the scenario needs
+        return RunOutcome(spec.key, None, f"scenario rejected: {exc}")
+    recorder = Recorder(sc.n_steps)
+    error = None
+    master = None
+    try:
+        master, params = build_master(sc, [recorder])
+        master.initialize(params)
+        for _ in range(sc.n_steps):
+            master.step()
+    except Exception as exc:  # any failure of the FMU under test is a finding, not a crash
+        error = f"{type(exc).__name__}: {exc}"
+    finally:
+        if master is not None:
+            try:
+                master.terminate()
+            except Exception:  # already failed: the first error is the one to report
+                pass
+    series = recorder.series() if recorder.rows else None
+    return RunOutcome(spec.key, series, error, time.perf_counter() - t0)
+
+
+def _sensor_table(rig: Rig, delay_steps: int = 0, noise: bool = False) -> dict[str, dict]:
+    """[sensors] entries for every sensed signal: the rig's noise, a delay, or both."""
+    out = {}
+    for name in SENSED:
+        group = "tension" if name in TENSIONS else "rate" if name in RATES else "angle"
+        entry = dict(rig.noise.get(group, {})) if noise and name != "hoist_length" else {}
+        if delay_steps:
+            entry["delay_s"] = delay_steps * rig.step_s
+        if entry:
+            out[name] = entry
+    return out
+
+
+def run_specs(rig: Rig) -> list[RunSpec]:
+    """Every simulation the validation needs: per case off and on, the robustness runs, and
+    the repeat of one run for the determinism check."""
+    specs = []
+    burst = rig.nan_burst
+    nan_events = tuple(
+        {
+            "time": burst.start_s,
+            "until": burst.start_s + burst.duration_s,
+            "target": f"controller.{name}",
+            "kind": "input",
+            "value": math.nan,
+        }
+        for name in burst.signals
+    )
+    for case in rig.cases:
+        c = case.slug
+        specs += [RunSpec(f"{c}/off", case, False), RunSpec(f"{c}/on", case, True)]
+        specs.append(RunSpec(f"{c}/noise", case, True, _sensor_table(rig, noise=True)))
+        specs += [
+            RunSpec(f"{c}/delay_{n}", case, True, _sensor_table(rig, delay_steps=n))
+            for n in rig.delays_steps
+        ]
+        specs.append(RunSpec(f"{c}/dropout", case, True, dropout=rig.dropout))
+        specs.append(RunSpec(f"{c}/nan_burst", case, True, events=nan_events))
+    first = rig.cases[rig.determinism_case]
+    specs.append(RunSpec("determinism/repeat", first, True, _sensor_table(rig, noise=True)))
+    return specs
+
+
+def _worker_context() -> multiprocessing.context.BaseContext:
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+
+
+def run_all(
+    specs: Sequence[RunSpec],
+    rig: Rig,
+    fmu: Path,
+    fmu_dir: Path,
+    workers: int,
+) -> dict[str, RunOutcome]:
+    """Every run in worker processes; a worker killed by the FMU fails the runs it had."""
+    outcomes: dict[str, RunOutcome] = {}
+    with ProcessPoolExecutor(max_workers=workers, mp_context=_worker_context()) as pool:
+        futures: dict[str, Future] = {
+            s.key: pool.submit(simulate, s, rig, fmu, fmu_dir) for s in specs
+        }
+        for key, fut in futures.items():
+            try:
+                outcomes[key] = fut.result()
+            except BrokenProcessPool:
+                outcomes[key] = RunOutcome(
+                    key, None, "the simulation process crashed (in the FMU?)"
+                )
+    return outcomes
+
+
+# ---- figures of one run --------------------------------------------------------------------------
+
+
+def amplitudes(series: Mapping[str, np.ndarray], angles: Sequence[str], window_s: float) -> dict:
+    """Swing amplitude (half peak-to-peak, rad) of each angle over the evaluation window."""
+    from orchestrator.metrics import amplitude, window_mask
+
+    w = window_mask(series["time"], window_s)
+    return {a: amplitude(np.asarray(series[f"crane.{a}"])[w]) for a in angles}
+
+
+def tension_extremes(series: Mapping[str, np.ndarray]) -> dict[str, list[float]]:
+    """Smallest and largest commanded and measured tension of each tagline over the run, N."""
+    cmd = [np.asarray(series[f"controller.tension_cmd_{j}"]) for j in range(1, N_TAGLINES + 1)]
+    meas = [np.asarray(series[f"crane.tension_meas_{j}"]) for j in range(1, N_TAGLINES + 1)]
+    return {
+        "cmd_min": [float(np.nanmin(x)) for x in cmd],
+        "cmd_max": [float(np.nanmax(x)) for x in cmd],
+        "meas_min": [float(np.nanmin(x)) for x in meas],
+        "meas_max": [float(np.nanmax(x)) for x in meas],
+        "cmd_nan": [int(np.count_nonzero(~np.isfinite(x))) for x in cmd],
+    }
+
+
+def band_violations(series: Mapping[str, np.ndarray], rig: Rig) -> list[str]:
+    """Taglines whose commanded or measured tension left its band (or was not finite)."""
+    ext = tension_extremes(series)
+    out = []
+    tol = rig.band_tolerance
+    for j in range(N_TAGLINES):
+        lo, hi = rig.band(j)
+        if ext["cmd_nan"][j]:
+            out.append(f"tension_cmd_{j + 1} not finite at {ext['cmd_nan'][j]} samples")
+        for kind in ("cmd", "meas"):
+            low, high = ext[f"{kind}_min"][j], ext[f"{kind}_max"][j]
+            if low < lo - tol or high > hi + tol:
+                out.append(
+                    f"tagline {j + 1} {'commanded' if kind == 'cmd' else 'measured'} "
+                    f"{low:.2f}..{high:.2f} N outside [{lo:g}, {hi:g}] N"
+                )
+    return out
+
+
+def slack_violations(series: Mapping[str, np.ndarray], rig: Rig) -> list[str]:
+    ext = tension_extremes(series)
+    return [
+        f"tagline {j + 1} measured {low:.2f} N < {rig.min_tension:g} N (slack)"
+        for j, low in enumerate(ext["meas_min"])
+        if not low >= rig.min_tension
+    ]
+
+
+def swing_excess(on: Mapping[str, float], off: Mapping[str, float], ratio: float) -> list[str]:
+    """Angles whose amplitude with control exceeds `ratio` x the uncontrolled one."""
+    return [
+        f"{a} {math.degrees(on[a]):.2f} deg > {ratio:g} x uncontrolled "
+        f"{math.degrees(off[a]):.2f} deg"
+        for a in on
+        if not on[a] <= ratio * off[a]
+    ]
+
+
+def fault_rows(rig: Rig) -> tuple[int, int]:
+    """Recorded rows (row i = outputs after step i-1) whose step saw the NaN burst: the event
+    at t1 acts before step ceil(t1/h), its release at t2 before step ceil(t2/h)."""
+    h = rig.step_s
+    k1 = math.ceil(rig.nan_burst.start_s / h - 1e-9)
+    k2 = math.ceil((rig.nan_burst.start_s + rig.nan_burst.duration_s) / h - 1e-9)
+    return k1 + 1, k2  # first and last row with NaN inputs behind them
+
+
+def fault_problems(fault: np.ndarray, rig: Rig, burst: bool) -> list[str]:
+    """Without a burst fault must stay 0; with one it must be 1 for every step whose inputs
+    are NaN (after the allowed latency) and 0 before and after."""
+    fault = np.asarray(fault)
+    if not burst:
+        n = int(np.count_nonzero(fault != 0))
+        return [f"fault raised at {n} samples without a sensor fault"] if n else []
+    first, last = fault_rows(rig)
+    lat = rig.fault_latency_steps
+    h = rig.step_s
+    out = []
+    before, during, after = fault[:first], fault[first + lat : last + 1], fault[last + 1 + lat :]
+    if np.any(before != 0):
+        out.append("fault raised before the NaN burst")
+    if during.size == 0 or np.any(during != 1):
+        missing = int(np.count_nonzero(during != 1))
+        out.append(f"fault not raised during the NaN burst ({missing} of {during.size} steps)")
+    if np.any(after != 0):
+        stuck = int(np.count_nonzero(after != 0))
+        out.append(f"fault not cleared after the NaN burst ({stuck} samples, {stuck * h:.2f} s)")
+    return out
+
+
+# ---- closed-loop and robustness checks -----------------------------------------------------------
+
+
+def _deg(values: Mapping[str, float]) -> dict[str, float]:
+    return {k: round(math.degrees(v), 4) for k, v in values.items()}
+
+
+def case_reduction(on: Mapping[str, float], off: Mapping[str, float]) -> dict[str, float]:
+    """Pendulum reduction ratio 1 - on/off per angle (NaN where the uncontrolled is zero)."""
+    from orchestrator.metrics import reduction_ratio
+
+    return {a: reduction_ratio(on[a], off[a]) for a in on}
+
+
+def reduction_problems(reduction: Mapping[str, float], rig: Rig) -> list[str]:
+    """The threshold logic of the swing check, on one case's reduction ratios."""
+    values = list(reduction.values())
+    avg = float(np.mean(values)) if values else math.nan
+    out = []
+    if not avg >= rig.min_average_reduction:
+        out.append(f"average reduction {avg:.1%} < {rig.min_average_reduction:.0%}")
+    for a, r in reduction.items():
+        if not r >= rig.min_angle_reduction:
+            out.append(f"{a} reduction {r:.1%} < {rig.min_angle_reduction:.0%}")
+    return out
+
+
+def check_swing_reduction(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult:
+    problems, measured = [], {}
+    for case in rig.cases:
+        off, on = runs[f"{case.slug}/off"], runs[f"{case.slug}/on"]
+        bad = [r for r in (off, on) if not r.ok]
+        if bad:
+            problems += [f"{case.label}: {r.key} failed: {r.error}" for r in bad]
+            continue
+        a_off = amplitudes(off.series, case.angles, rig.window_s)
+        a_on = amplitudes(on.series, case.angles, rig.window_s)
+        red = case_reduction(a_on, a_off)
+        problems += [f"{case.label}: {p}" for p in reduction_problems(red, rig)]
+        measured[case.label] = {
+            "amplitude_off_deg": _deg(a_off),
+            "amplitude_on_deg": _deg(a_on),
+            "reduction": {a: round(r, 4) for a, r in red.items()},
+            "average_reduction": round(float(np.mean(list(red.values()))), 4),
+            "paper_average_reduction": case.paper_average_reduction,
+        }
+    avgs = ", ".join(f"{k} {v['average_reduction']:.0%}" for k, v in measured.items())
+    return _result(
+        "swing_reduction",
+        problems,
+        f"average reduction {avgs} (>= {rig.min_average_reduction:.0%})",
+        cases=measured,
+        min_average_reduction=rig.min_average_reduction,
+    )
+
+
+def _controlled(rig: Rig, runs: Mapping[str, RunOutcome]) -> list[tuple[Case, RunOutcome]]:
+    return [(case, runs[f"{case.slug}/on"]) for case in rig.cases]
+
+
+def check_tension_bands(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult:
+    problems, measured = [], {}
+    for case, run in _controlled(rig, runs):
+        if run.series is None:
+            problems.append(f"{case.label}: no data ({run.error})")
+            continue
+        problems += [f"{case.label}: {p}" for p in band_violations(run.series, rig)]
+        if run.error:
+            problems.append(f"{case.label}: run failed: {run.error}")
+        measured[case.label] = _round(tension_extremes(run.series))
+    bands = ", ".join(f"[{lo:g}, {hi:g}]" for lo, hi in map(rig.band, range(N_TAGLINES)))
+    return _result(
+        "tension_bands", problems, f"all commands and tensions inside {bands} N", cases=measured
+    )
+
+
+def check_no_slack(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult:
+    problems, lowest = [], {}
+    for case, run in _controlled(rig, runs):
+        if run.series is None:
+            problems.append(f"{case.label}: no data ({run.error})")
+            continue
+        problems += [f"{case.label}: {p}" for p in slack_violations(run.series, rig)]
+        lowest[case.label] = round(min(tension_extremes(run.series)["meas_min"]), 3)
+    low = min(lowest.values()) if lowest else math.nan
+    return _result(
+        "no_slack",
+        problems,
+        f"lowest measured tension {low:.2f} N (>= {rig.min_tension:g} N)",
+        lowest_measured_N=lowest,
+    )
+
+
+def _swing_ratio(on: Mapping[str, float], off: Mapping[str, float]) -> float:
+    return max((on[a] / off[a] for a in on if off[a] > 0), default=math.nan)
+
+
+def robust_problems(
+    case: Case,
+    run: RunOutcome,
+    off: RunOutcome,
+    rig: Rig,
+    burst: bool,
+    disturbance: Disturbance | None = None,
+) -> tuple[list[str], dict]:
+    """Stability, bands, slack and fault behaviour of one disturbed run.
+
+    Stable means the loop returns to a swing no larger than max_swing_ratio x uncontrolled.
+    For a disturbance with an end (dropout, NaN burst) that is judged from recovery_s after
+    it ends to the end of the run, against the uncontrolled run over the same time; the
+    transient while it recovers is measured and reported (`transient_swing_ratio`), not
+    gated. Noise and delay last the whole run, so they are judged over the usual window."""
+    if not run.ok or not off.ok:
+        bad = run if not run.ok else off
+        return [f"{bad.key} failed: {bad.error}"], {}
+    window = rig.window_s
+    if disturbance is not None:
+        window = rig.stop_s - (disturbance.start_s + disturbance.duration_s + rig.recovery_s)
+    a_on = amplitudes(run.series, case.angles, window)
+    a_off = amplitudes(off.series, case.angles, window)
+    problems = swing_excess(a_on, a_off, rig.max_swing_ratio)
+    problems += band_violations(run.series, rig) + slack_violations(run.series, rig)
+    problems += fault_problems(run.series["controller.fault"], rig, burst)
+    figures = {
+        "amplitude_deg": _deg(a_on),
+        "judged_window_s": round(window, 3),
+        "max_swing_ratio": round(_swing_ratio(a_on, a_off), 4),
+        "fault_samples": int(np.count_nonzero(run.series["controller.fault"])),
+    }
+    if disturbance is not None:
+        figures["transient_swing_ratio"] = round(
+            _swing_ratio(
+                amplitudes(run.series, case.angles, rig.window_s),
+                amplitudes(off.series, case.angles, rig.window_s),
+            ),
+            4,
+        )
+    return problems, figures
+
+
+def check_robust(
+    name: str, suffixes: Sequence[str], rig: Rig, runs: Mapping[str, RunOutcome], what: str
+) -> CheckResult:
+    problems, measured = [], {}
+    for case in rig.cases:
+        off = runs[f"{case.slug}/off"]
+        for suffix in suffixes:
+            run = runs[f"{case.slug}/{suffix}"]
+            disturbance = {"dropout": rig.dropout, "nan_burst": rig.nan_burst}.get(suffix)
+            found, figures = robust_problems(
+                case, run, off, rig, burst=suffix == "nan_burst", disturbance=disturbance
+            )
+            tag = case.label if len(suffixes) == 1 else f"{case.label} {suffix}"
+            problems += [f"{tag}: {p}" for p in found]
+            measured[tag] = figures
+    worst = max((f.get("max_swing_ratio", math.nan) for f in measured.values()), default=math.nan)
+    return _result(
+        name,
+        problems,
+        f"{what}: stable (swing <= {worst:.2f} x uncontrolled), bands held",
+        runs=measured,
+    )
+
+
+def check_determinism(a: RunOutcome, b: RunOutcome) -> CheckResult:
+    """Two runs of the same scenario: every recorded array bit-identical."""
+    if not a.ok or not b.ok:
+        bad = a if not a.ok else b
+        return _result("determinism", [f"{bad.key} failed: {bad.error}"], "")
+    problems = []
+    if set(a.series) != set(b.series):
+        problems.append("the runs recorded different signals")
+    differ = [
+        k for k in sorted(set(a.series) & set(b.series)) if not _same_bits(a.series[k], b.series[k])
+    ]
+    if differ:
+        problems.append(f"{len(differ)} signals differ, e.g. {', '.join(differ[:3])}")
+    n = len(a.series["time"])
+    return _result(
+        "determinism",
+        problems,
+        f"{len(a.series)} signals x {n} samples bit-identical ({a.key} vs {b.key})",
+        signals=len(a.series),
+        samples=n,
+        differing=differ,
+    )
+
+
+def _same_bits(x: np.ndarray, y: np.ndarray) -> bool:
+    x, y = np.ascontiguousarray(x), np.ascontiguousarray(y)
+    return x.shape == y.shape and x.dtype == y.dtype and x.tobytes() == y.tobytes()
+
+
+def _round(d: Mapping[str, list[float]]) -> dict[str, list[float]]:
+    return {k: [round(float(v), 4) for v in vs] for k, vs in d.items()}

@@ -1,0 +1,245 @@
+"""What `mtaps validate` writes and prints: the progress line of each check, report.md
+(verdict, swing, tension, robustness and timing tables), report.json (strict JSON) and the
+PNG figures of each case.
+
+Kept apart so the checks only compute results and the presentation can change without them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gateway.record import CheckResult
+from gateway.validation.closed_loop import RunOutcome
+from gateway.validation.results import CHECKS, Validation
+from gateway.validation.rigfile import Rig
+from gateway.validation.signals import N_TAGLINES
+from gateway.validation.timing import _us
+
+REPORT_FILES = ("report.md", "report.json")
+
+
+def progress_line(n: int, result: CheckResult) -> str:
+    mark = "PASS" if result.passed else "FAIL"
+    return f"[{n:2d}/{len(CHECKS)}] {result.name:<17s} {mark}  {result.detail}"
+
+
+def verdict_table(checks: Sequence[CheckResult]) -> str:
+    """Markdown table of every check: name, PASS/FAIL, the one-line detail."""
+    lines = ["| check | result | detail |", "| --- | --- | --- |"]
+    for c in checks:
+        detail = c.detail.replace("|", "\\|")
+        lines.append(f"| {c.name} | {'PASS' if c.passed else '**FAIL**'} | {detail} |")
+    return "\n".join(lines)
+
+
+def reduction_table(check: CheckResult) -> str:
+    """Per case and angle: amplitude without and with control, reduction, the paper's claim."""
+    lines = [
+        "| case | angle | without / deg | with / deg | reduction | case average | paper average |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for label, c in check.measured.get("cases", {}).items():
+        paper, avg = _fmt(c["paper_average_reduction"], ".1%"), _fmt(c["average_reduction"], ".1%")
+        for a, r in c["reduction"].items():
+            off, on = _fmt(c["amplitude_off_deg"][a], ".3f"), _fmt(c["amplitude_on_deg"][a], ".3f")
+            lines.append(f"| {label} | {a} | {off} | {on} | {_fmt(r, '.1%')} | {avg} | {paper} |")
+    return "\n".join(lines)
+
+
+def tension_table(check: CheckResult, rig: Rig) -> str:
+    lines = [
+        "| case | tagline | band / N | commanded / N | measured / N |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for label, e in check.measured.get("cases", {}).items():
+        for j in range(N_TAGLINES):
+            lo, hi = rig.band(j)
+            cmd = f"{_fmt(e['cmd_min'][j], '.2f')} .. {_fmt(e['cmd_max'][j], '.2f')}"
+            meas = f"{_fmt(e['meas_min'][j], '.2f')} .. {_fmt(e['meas_max'][j], '.2f')}"
+            lines.append(f"| {label} | {j + 1} | {lo:g} .. {hi:g} | {cmd} | {meas} |")
+    return "\n".join(lines)
+
+
+def robust_table(checks: Sequence[CheckResult]) -> str:
+    lines = [
+        "| check | run | max swing / uncontrolled | fault samples |",
+        "| --- | --- | --- | --- |",
+    ]
+    for c in checks:
+        for tag, f in c.measured.get("runs", {}).items():
+            if f:
+                ratio = _fmt(f["max_swing_ratio"], ".3f")
+                lines.append(f"| {c.name} | {tag} | {ratio} | {f['fault_samples']} |")
+    return "\n".join(lines)
+
+
+def _fmt(value: float | None, spec: str) -> str:
+    """A figure for a table; '-' where there is none (NaN became null in the record)."""
+    return "-" if value is None or value != value else format(value, spec)
+
+
+def report_markdown(v: Validation) -> str:
+    rec, rig = v.record, v.rig
+    by_name = {c.name: c for c in v.checks}
+    verdict = "PASS" if v.passed else "FAIL"
+    parts = [
+        f"# Controller FMU validation: {verdict}",
+        "",
+        f"- FMU: `{rec.fmu}` (sha256 `{rec.fmu_sha256}`)",
+        f"- rig file: `{rec.rig_file}` ({rig.name}, sha256 `{rec.rig_sha256[:16]}…`)",
+        f"- created {rec.created_utc}, mtaps {rec.mtaps_version}, {v.wall_s:.0f} s",
+        f"- failed: {', '.join(rec.failed_checks) or 'none'}",
+        "",
+        "## Verdict",
+        "",
+        verdict_table(v.checks),
+    ]
+    if "swing_reduction" in by_name and by_name["swing_reduction"].measured.get("cases"):
+        parts += [
+            "",
+            "## Swing without and with control",
+            "",
+            f"Amplitude = half peak-to-peak over the last {rig.window_s:g} s of {rig.stop_s:g} s. "
+            f"Gate: case average >= {rig.min_average_reduction:.0%}, every angle >= "
+            f"{rig.min_angle_reduction:.0%}. The paper's figure is reported, not gated "
+            "(see the rig file).",
+            "",
+            reduction_table(by_name["swing_reduction"]),
+        ]
+    if "tension_bands" in by_name and by_name["tension_bands"].measured.get("cases"):
+        parts += [
+            "",
+            "## Tensions (controlled runs)",
+            "",
+            tension_table(by_name["tension_bands"], rig),
+        ]
+    robust = [by_name[n] for n in CHECKS if n.startswith("robust_") and n in by_name]
+    if any(c.measured.get("runs") for c in robust):
+        parts += ["", "## Robustness", "", robust_table(robust)]
+    if "timing" in by_name and "wall_p99_s" in by_name["timing"].measured:
+        t = by_name["timing"].measured
+        parts += [
+            "",
+            "## Timing",
+            "",
+            f"{t['steps']} steps: wall median {_us(t['wall_median_s'])}, p99 "
+            f"{_us(t['wall_p99_s'])}, p99.99 {_us(t['wall_p99_99_s'])}, "
+            f"max {_us(t['wall_max_s'])}; "
+            f"CPU p99 {_us(t['cpu_p99_s'])}, max {_us(t['cpu_max_s'])}. Repeatable worst case "
+            f"(the {t['rechecked_steps']} slowest inputs re-timed, fastest of the repeats kept): "
+            f"{_us(t['worst_case_s'])}. Budget: p99 {_us(t['p99_budget_s'])}, worst case "
+            f"{_us(t['max_budget_s'])}.",
+        ]
+    plots = [f for f in v.files if f.suffix == ".png"]
+    if plots:
+        parts += ["", "## Figures", ""] + [f"![{p.stem}]({p.name})" for p in plots]
+    failed = [c for c in v.checks if not c.passed]
+    if failed:
+        parts += ["", "## Problems", ""]
+        for c in failed:
+            parts.append(f"- **{c.name}**")
+            parts += [f"  - {p}" for p in c.measured.get("problems", [c.detail])]
+    return "\n".join(parts) + "\n"
+
+
+def _json_safe(value: Any) -> Any:
+    """NaN/inf become null, numpy scalars plain numbers (strict JSON)."""
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    if hasattr(value, "item"):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def report_json(v: Validation) -> dict:
+    rec = v.record
+    return _json_safe(
+        {
+            "format": "mtaps-validation-report/1",
+            "verdict": rec.verdict,
+            "failed_checks": rec.failed_checks,
+            "fmu": rec.fmu,
+            "fmu_sha256": rec.fmu_sha256,
+            "rig_file": rec.rig_file,
+            "rig_sha256": rec.rig_sha256,
+            "created_utc": rec.created_utc,
+            "mtaps_version": rec.mtaps_version,
+            "wall_s": round(v.wall_s, 2),
+            "checks": [dataclasses.asdict(c) for c in v.checks],
+            "files": [f.name for f in v.files],
+        }
+    )
+
+
+def write_reports(v: Validation) -> None:
+    """report.md and report.json into the output directory."""
+    md, js = (v.out_dir / name for name in REPORT_FILES)
+    md.write_text(report_markdown(v))
+    js.write_text(json.dumps(report_json(v), indent=2, allow_nan=False) + "\n")
+
+
+# ---- figures -------------------------------------------------------------------------------------
+
+
+def write_plots(rig: Rig, runs: Mapping[str, RunOutcome], out_dir: Path) -> list[Path]:
+    """Per case: swing angles without/with control, and tensions with their bands."""
+    from orchestrator.plots import plot_angles
+
+    files = []
+    for case in rig.cases:
+        off, on = runs.get(f"{case.slug}/off"), runs.get(f"{case.slug}/on")
+        series = {
+            label: r.series
+            for label, r in (("without control", off), ("with control", on))
+            if r is not None and r.series is not None
+        }
+        if series:
+            path = out_dir / f"angles_{case.slug}.png"
+            files.append(plot_angles(series, path, f"{case.label}: swing without / with control"))
+        if on is not None and on.series is not None:
+            files.append(
+                plot_tensions(on.series, rig, out_dir / f"tensions_{case.slug}.png", case.label)
+            )
+    return files
+
+
+def plot_tensions(series: Mapping[str, np.ndarray], rig: Rig, path: Path, title: str) -> Path:
+    """One panel per tagline: commanded and measured tension, the band and the slack limit."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
+    t = series["time"]
+    for j, ax in enumerate(axes.flat):
+        lo, hi = rig.band(j)
+        ax.plot(t, series[f"controller.tension_cmd_{j + 1}"], lw=0.9, label="commanded")
+        ax.plot(t, series[f"crane.tension_meas_{j + 1}"], lw=0.9, label="measured")
+        ax.axhspan(lo, hi, color="green", alpha=0.08, label="band F_s ± delta")
+        for y in (lo, hi):
+            ax.axhline(y, color="green", lw=0.8, ls="--")
+        ax.axhline(rig.min_tension, color="red", lw=0.8, ls=":", label="slack limit")
+        ax.set_title(f"tagline {j + 1}")
+        ax.set_ylabel("N")
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time / s")
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    fig.suptitle(f"{title}: tagline tensions")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

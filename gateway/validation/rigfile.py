@@ -1,0 +1,350 @@
+"""The rig file of `mtaps validate`: the Rig, Case and Disturbance it describes, read and
+checked by load_rig.
+
+Kept apart from the checks so a rig file's problems are all found (and named by key) before
+any check runs, and so the thresholds have one typed home (gateway/data/paper_rig.toml is the
+default, with every threshold's reason).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from gateway.validation.signals import ANGLES, N_TAGLINES, SENSED
+
+DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+DEFAULT_RIG = DATA_DIR / "paper_rig.toml"
+
+
+class ValidationInputError(ValueError):
+    """The FMU file or the rig file cannot be used at all (exit 2, not a failed check)."""
+
+
+@dataclass(frozen=True)
+class Case:
+    """One closed-loop case: a ship motion preset and a plant (suspension, payload)."""
+
+    condition: str
+    suspension: str
+    payload: str
+    angles: tuple[str, ...]
+    paper_average_reduction: float | None = None
+
+    @property
+    def label(self) -> str:
+        return f"{self.condition.removeprefix('rig_')}/{self.payload}"
+
+    @property
+    def slug(self) -> str:
+        return self.label.replace("/", "_")
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Some sensed signals faulted from start_s for duration_s (a dropout or a NaN burst)."""
+
+    signals: tuple[str, ...]
+    start_s: float
+    duration_s: float
+
+
+@dataclass(frozen=True)
+class Rig:
+    path: Path
+    name: str
+    step_s: float
+    stop_s: float
+    window_s: float
+    cases: tuple[Case, ...]
+    mode: str
+    controller_params: dict[str, float]
+    F_s: tuple[float, ...]
+    delta: tuple[float, ...]
+    band_tolerance: float  # N
+    min_tension: float  # N
+    min_average_reduction: float
+    min_angle_reduction: float
+    max_swing_ratio: float
+    recovery_s: float  # a disturbance's swing is judged from this long after it ends
+    noise_seed: int
+    noise: dict[str, dict[str, float]]  # "angle" / "rate" / "tension" -> SensorSpec fields
+    delays_steps: tuple[int, ...]
+    fault_latency_steps: int
+    dropout: Disturbance
+    nan_burst: Disturbance
+    determinism_case: int
+    timing_steps: int
+    timing_seed: int
+    recheck_steps: int
+    recheck_repeats: int
+    p99_budget_s: float
+    max_budget_s: float
+
+    def band(self, j: int) -> tuple[float, float]:
+        """[F_s - delta, F_s + delta] of tagline j (0-based), N."""
+        return self.F_s[j] - self.delta[j], self.F_s[j] + self.delta[j]
+
+    def band_params(self) -> dict[str, float]:
+        out = {f"F_s_{j + 1}": f for j, f in enumerate(self.F_s)}
+        out.update({f"delta_{j + 1}": d for j, d in enumerate(self.delta)})
+        return out
+
+
+class _Fields:
+    """Typed reads from one table of the rig file; problems are collected, never raised."""
+
+    def __init__(self, table: Any, where: str, problems: list[str], allowed: set[str]) -> None:
+        self.where = where
+        self.problems = problems
+        if not isinstance(table, dict):
+            problems.append(f"[{where}]: must be a table")
+            table = {}
+        self.table = table
+        for key in table:
+            if key not in allowed:
+                problems.append(
+                    f"[{where}].{key}: unknown key (known: {', '.join(sorted(allowed))})"
+                )
+
+    def _get(self, key: str, default: Any) -> Any:
+        if key not in self.table and default is None:
+            self.problems.append(f"[{self.where}].{key}: required")
+        return self.table.get(key, default)
+
+    def number(
+        self,
+        key: str,
+        default: float | None = None,
+        lo: float | None = None,
+        positive: bool = False,
+    ) -> float:
+        value = self._get(key, default)
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not math.isfinite(value)
+        ):
+            if key in self.table or default is not None:
+                self.problems.append(
+                    f"[{self.where}].{key}: must be a finite number, got {value!r}"
+                )
+            return math.nan
+        if (positive and not value > 0) or (lo is not None and value < lo):
+            bound = "> 0" if positive else f">= {lo}"
+            self.problems.append(f"[{self.where}].{key}: must be {bound}, got {value}")
+        return float(value)
+
+    def integer(self, key: str, default: int | None = None, lo: int = 0) -> int:
+        value = self._get(key, default)
+        if isinstance(value, bool) or not isinstance(value, int) or value < lo:
+            if key in self.table or default is not None:
+                self.problems.append(f"[{self.where}].{key}: must be an integer >= {lo}")
+            return lo
+        return value
+
+    def string(self, key: str, default: str | None = None, choices: Sequence[str] = ()) -> str:
+        value = self._get(key, default)
+        if not isinstance(value, str) or (choices and value not in choices):
+            if key in self.table or default is not None:
+                hint = f" (one of {', '.join(choices)})" if choices else ""
+                self.problems.append(f"[{self.where}].{key}: bad value {value!r}{hint}")
+            return ""
+        return value
+
+    def items(self, key: str, kind: type, n: int | None = None) -> tuple:
+        value = self._get(key, None)
+        types = (int, float) if kind is float else (kind,)
+        ok = isinstance(value, list) and all(
+            isinstance(v, types) and not isinstance(v, bool) for v in value
+        )
+        if ok and kind is float:
+            ok = all(math.isfinite(v) for v in value)
+        if not ok or (n is not None and len(value) != n) or not value:
+            if key in self.table:
+                size = f"{n} " if n else ""
+                self.problems.append(
+                    f"[{self.where}].{key}: must be a list of {size}{kind.__name__}"
+                )
+            return ()
+        return tuple(float(v) if kind is float else v for v in value)
+
+
+def load_rig(path: Path | str) -> Rig:
+    """Read and check a rig file; ValidationInputError lists every problem, naming the key."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValidationInputError(f"rig file {path} not found")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValidationInputError(f"rig file {path}: not valid TOML: {exc}") from None
+    problems: list[str] = []
+    try:
+        rig = _parse_rig(raw, path, problems)
+    except (TypeError, AttributeError, KeyError, ValueError) as exc:  # a table of the wrong shape
+        problems.append(f"malformed ({type(exc).__name__}: {exc})")
+    if problems:
+        raise ValidationInputError(f"rig file {path}:\n  " + "\n  ".join(problems))
+    return rig
+
+
+def _parse_rig(raw: dict, path: Path, problems: list[str]) -> Rig:
+    top = _Fields(
+        raw,
+        "",
+        problems,
+        {"name", "description", "run", "cases", "controller", "bands", "swing"}
+        | {"robustness", "determinism", "timing"},
+    )
+    run = _Fields(raw.get("run"), "run", problems, {"step_s", "stop_s", "window_s"})
+    step, stop = run.number("step_s", positive=True), run.number("stop_s", positive=True)
+    window = run.number("window_s", positive=True)
+    if step > 0 and stop > 0 and abs(stop / step - round(stop / step)) > 1e-6:
+        problems.append(f"[run].stop_s: {stop} s is not a whole number of {step} s steps")
+    if window > stop:
+        problems.append(f"[run].window_s: {window} s is longer than the run ({stop} s)")
+    cases = _parse_cases(raw.get("cases"), problems)
+    ctrl = _Fields(raw.get("controller"), "controller", problems, {"mode", "params"})
+    mode = ctrl.string("mode", "tension_law", ("tension_law", "nftsmc"))
+    cparams = _parse_params(ctrl.table.get("params", {}), problems)
+    bands = _Fields(
+        raw.get("bands"), "bands", problems, {"F_s", "delta", "tolerance_N"} | {"min_tension_N"}
+    )
+    F_s, delta = bands.items("F_s", float, N_TAGLINES), bands.items("delta", float, N_TAGLINES)
+    if F_s and delta and any(d < 0 or d > f for f, d in zip(F_s, delta, strict=True)):
+        problems.append("[bands]: every delta must be in [0, F_s] (no band below zero tension)")
+    swing = _Fields(
+        raw.get("swing"), "swing", problems, {"min_average_reduction", "min_angle_reduction"}
+    )
+    rob = _Fields(
+        raw.get("robustness"),
+        "robustness",
+        problems,
+        {"max_swing_ratio", "recovery_s", "noise_seed", "delays_steps", "fault_latency_steps"}
+        | {"noise", "dropout", "nan_burst"},
+    )
+    delays = rob.items("delays_steps", int)
+    if any(d < 1 for d in delays):
+        problems.append("[robustness].delays_steps: delays must be >= 1 step")
+    det = _Fields(raw.get("determinism"), "determinism", problems, {"case"})
+    det_case = det.integer("case", 0)
+    if cases and det_case >= len(cases):
+        problems.append(f"[determinism].case: {det_case} but there are {len(cases)} cases")
+    timing = _Fields(
+        raw.get("timing"),
+        "timing",
+        problems,
+        {"steps", "seed", "recheck_steps", "recheck_repeats", "p99_budget_s", "max_budget_s"},
+    )
+    rig = Rig(
+        path=path.resolve(),
+        name=top.string("name", path.stem),
+        step_s=step,
+        stop_s=stop,
+        window_s=window,
+        cases=cases,
+        mode=mode,
+        controller_params=cparams,
+        F_s=F_s,
+        delta=delta,
+        band_tolerance=bands.number("tolerance_N", 0.0, lo=0.0),
+        min_tension=bands.number("min_tension_N", 0.0, lo=0.0),
+        min_average_reduction=swing.number("min_average_reduction"),
+        min_angle_reduction=swing.number("min_angle_reduction", 0.0),
+        max_swing_ratio=rob.number("max_swing_ratio", 1.0, positive=True),
+        recovery_s=rob.number("recovery_s", 0.0, lo=0.0),
+        noise_seed=rob.integer("noise_seed", 0),
+        noise=_parse_noise(rob.table.get("noise", {}), problems),
+        delays_steps=delays,
+        fault_latency_steps=rob.integer("fault_latency_steps", 0),
+        dropout=_parse_disturbance(rob.table.get("dropout"), "robustness.dropout", problems),
+        nan_burst=_parse_disturbance(rob.table.get("nan_burst"), "robustness.nan_burst", problems),
+        determinism_case=det_case,
+        timing_steps=timing.integer("steps", 100_000, lo=100),
+        timing_seed=timing.integer("seed", 0),
+        recheck_steps=timing.integer("recheck_steps", 100, lo=1),
+        recheck_repeats=timing.integer("recheck_repeats", 5, lo=1),
+        p99_budget_s=timing.number("p99_budget_s", positive=True),
+        max_budget_s=timing.number("max_budget_s", positive=True),
+    )
+    for d, where in ((rig.dropout, "dropout"), (rig.nan_burst, "nan_burst")):
+        if d.start_s + d.duration_s + rig.recovery_s >= stop:
+            problems.append(
+                f"[robustness.{where}]: must end recovery_s ({rig.recovery_s} s) before the "
+                f"run does ({stop} s)"
+            )
+    return rig
+
+
+def _parse_cases(items: Any, problems: list[str]) -> tuple[Case, ...]:
+    from exudyn_model.params import PAYLOADS, SUSPENSIONS
+    from orchestrator.scenario import SHIP_PRESETS
+
+    if not isinstance(items, list) or not items:
+        problems.append("[[cases]]: at least one case is required")
+        return ()
+    cases = []
+    keys = {"condition", "suspension", "payload", "angles", "paper_average_reduction"}
+    for n, item in enumerate(items, 1):
+        f = _Fields(item, f"cases #{n}", problems, keys)
+        angles = f.items("angles", str)
+        if any(a not in ANGLES for a in angles):
+            problems.append(f"[cases #{n}].angles: each one of {', '.join(ANGLES)}")
+        paper = f.table.get("paper_average_reduction")
+        cases.append(
+            Case(
+                condition=f.string("condition", None, tuple(SHIP_PRESETS)),
+                suspension=f.string("suspension", None, SUSPENSIONS),
+                payload=f.string("payload", None, tuple(p for p in PAYLOADS if p != "none")),
+                angles=angles,
+                paper_average_reduction=None
+                if paper is None
+                else f.number("paper_average_reduction"),
+            )
+        )
+    return tuple(cases)
+
+
+def _parse_params(table: Any, problems: list[str]) -> dict[str, float]:
+    if not isinstance(table, dict):
+        problems.append("[controller.params]: must be a table")
+        return {}
+    out = {}
+    for key, value in table.items():
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not math.isfinite(value)
+        ):
+            problems.append(f"[controller.params].{key}: must be a finite number, got {value!r}")
+        else:
+            out[key] = float(value)
+    return out
+
+
+def _parse_noise(table: Any, problems: list[str]) -> dict[str, dict[str, float]]:
+    groups = _Fields(table, "robustness.noise", problems, {"angle", "rate", "tension"})
+    out = {}
+    for group, value in groups.table.items():
+        f = _Fields(
+            value, f"robustness.noise.{group}", problems, {"noise_std", "quantization", "bias"}
+        )
+        out[group] = {k: f.number(k, lo=0.0 if k != "bias" else None) for k in f.table}
+    return out
+
+
+def _parse_disturbance(table: Any, where: str, problems: list[str]) -> Disturbance:
+    f = _Fields(table, where, problems, {"signals", "start_s", "duration_s"})
+    signals = f.items("signals", str)
+    if any(s not in SENSED for s in signals):
+        problems.append(f"[{where}].signals: each one of {', '.join(SENSED)}")
+    return Disturbance(
+        signals=signals,
+        start_s=f.number("start_s", lo=0.0),
+        duration_s=f.number("duration_s", positive=True),
+    )

@@ -1,0 +1,225 @@
+"""Timing of a controller FMU stepped alone (p99 and repeatable worst-case step time over
+rig.timing_steps varied inputs), and the open-loop check of the commands of those steps
+against the bands (pretensions and fault on non-finite inputs).
+
+Kept apart from the closed-loop runs because it drives the FMU without the plant, through
+FmuComponent's cached ctypes path, in its own worker process.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import time
+from collections.abc import Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gateway.record import CheckResult
+from gateway.validation.closed_loop import _worker_context
+from gateway.validation.results import _result
+from gateway.validation.rigfile import Rig
+from gateway.validation.signals import ANGLES, N_TAGLINES, RATES, TENSIONS
+
+
+def timing_inputs(names: Sequence[str], steps: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Varied inputs for the timing loop: credible rig values (angles +-0.5 rad, rates +-3
+    rad/s, tensions 0-60 N, hoist 0.8-1.6 m), and every 50th step one input NaN or +-inf.
+    Returns the inputs (steps x inputs) and which steps carry a non-finite input."""
+    rng = np.random.default_rng(seed)
+    lo = np.array([_input_range(n)[0] for n in names])
+    hi = np.array([_input_range(n)[1] for n in names])
+    x = lo + (hi - lo) * rng.random((steps, len(names)))
+    bad = np.zeros(steps, dtype=bool)
+    bad[25::50] = True
+    rows = np.nonzero(bad)[0]
+    cols = rng.integers(0, len(names), rows.size)
+    x[rows, cols] = rng.choice([math.nan, math.inf, -math.inf], rows.size)
+    return x, bad
+
+
+def _input_range(name: str) -> tuple[float, float]:
+    if name in ANGLES:
+        return -0.5, 0.5
+    if name in RATES:
+        return -3.0, 3.0
+    if name in TENSIONS:
+        return 0.0, 60.0
+    if name == "hoist_length":
+        return 0.8, 1.6
+    return 0.0, 0.0  # an input we do not know: hold it at zero
+
+
+def measure_steps(fmu: Path, params: Mapping[str, float], rig: Rig) -> dict[str, np.ndarray]:
+    """Step the FMU alone rig.timing_steps times through FmuComponent's cached ctypes path
+    (set inputs, fmi2DoStep, get outputs), timing each step (wall clock and thread CPU time)
+    and keeping its commands and fault output. Inputs are written outside the timed part.
+
+    Then the slowest rig.recheck_steps inputs are stepped rig.recheck_repeats times more and
+    each keeps its fastest time: an input that is slow in the FMU is slow every time, while a
+    preemption of the host rarely hits the same input twice. The worst of those is the
+    repeatable worst case."""
+    from orchestrator.fmu import FmuComponent
+
+    comp = FmuComponent(fmu, "controller")
+    comp.setup(0.0, params)
+    try:
+        names = list(comp.inputs)
+        x, bad = timing_inputs(names, rig.timing_steps, rig.timing_seed)
+        ins, outs = comp.input_buffers(), comp.output_buffers()
+        targets = [ins[n] for n in names]
+        cmd_bufs = [outs[f"tension_cmd_{j}"] for j in range(1, N_TAGLINES + 1)]
+        fault_buf, fault_i = outs["fault"]
+        n, h = rig.timing_steps, rig.step_s
+        wall, cpu = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        cmd, fault = np.empty((n, N_TAGLINES)), np.empty(n, dtype=np.int64)
+        gc_was_on = gc.isenabled()
+        gc.disable()  # a collection is the host's pause, not the FMU's
+        try:
+            for k in range(n):
+                wall[k], cpu[k] = _timed_step(comp, targets, x[k].tolist(), k * h, h)
+                cmd[k] = [buf[i] for buf, i in cmd_bufs]
+                fault[k] = fault_buf[fault_i]
+            slowest = np.argsort(wall)[-rig.recheck_steps :]
+            recheck = np.array(
+                [
+                    min(
+                        _timed_step(comp, targets, x[k].tolist(), (n + r) * h, h)[0]
+                        for r in range(rig.recheck_repeats)
+                    )
+                    for k in slowest
+                ],
+                dtype=np.int64,
+            )
+        finally:
+            if gc_was_on:
+                gc.enable()
+    finally:
+        comp.terminate()
+    return {
+        "wall_ns": wall,
+        "cpu_ns": cpu,
+        "recheck_wall_ns": recheck,
+        "cmd": cmd,
+        "fault": fault,
+        "bad": bad,
+    }
+
+
+def _timed_step(
+    comp: Any, targets: Sequence[tuple[Any, int]], values: Sequence[float], t: float, h: float
+) -> tuple[int, int]:
+    """Write the inputs, then time one do_step: (wall ns, thread CPU ns)."""
+    for (buf, i), value in zip(targets, values, strict=True):
+        buf[i] = value
+    c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
+    comp.do_step(t, h)
+    t1, c1 = time.perf_counter_ns(), time.thread_time_ns()
+    return t1 - t0, c1 - c0
+
+
+def timing_params(rig: Rig) -> dict[str, float]:
+    """The parameters the closed-loop runs give the FMU (first case's plant)."""
+    from exudyn_model.configs import CONFIGS
+    from orchestrator.run import default_controller_params
+    from orchestrator.scenario import CONTROLLER_MODES
+
+    case = rig.cases[0]
+    params = default_controller_params(CONFIGS["rig"](case.suspension, case.payload))
+    params.update(rig.band_params())
+    params.update(rig.controller_params)
+    params["mode"] = CONTROLLER_MODES[rig.mode]
+    return params
+
+
+def timed_steps(fmu: Path, rig: Rig) -> dict[str, Any]:
+    """measure_steps in a worker process (an FMU that crashes cannot take validate down)."""
+    with ProcessPoolExecutor(max_workers=1, mp_context=_worker_context()) as pool:
+        try:
+            return pool.submit(measure_steps, fmu, timing_params(rig), rig).result()
+        except BrokenProcessPool:
+            return {"error": "the timing process crashed (in the FMU?)"}
+        except Exception as exc:  # the FMU failed to load or step
+            return {"error": f"{type(exc).__name__}: {exc}"}
+
+
+def check_timing(steps: Mapping[str, Any], rig: Rig) -> CheckResult:
+    """p99 and repeatable worst-case wall-clock step time against the rig's loop budget."""
+    if "error" in steps:
+        return _result("timing", [steps["error"]], "")
+    wall, cpu = steps["wall_ns"] * 1e-9, steps["cpu_ns"] * 1e-9
+    worst = float(np.max(steps["recheck_wall_ns"])) * 1e-9
+    figures = {
+        "steps": int(wall.size),
+        "wall_median_s": float(np.median(wall)),
+        "wall_p99_s": float(np.percentile(wall, 99)),
+        "wall_p99_99_s": float(np.percentile(wall, 99.99)),
+        "wall_max_s": float(wall.max()),
+        "cpu_p99_s": float(np.percentile(cpu, 99)),
+        "cpu_max_s": float(cpu.max()),
+        "worst_case_s": worst,
+        "rechecked_steps": int(np.size(steps["recheck_wall_ns"])),
+        "p99_budget_s": rig.p99_budget_s,
+        "max_budget_s": rig.max_budget_s,
+    }
+    problems = []
+    if not figures["wall_p99_s"] <= rig.p99_budget_s:
+        problems.append(f"p99 {_us(figures['wall_p99_s'])} > budget {_us(rig.p99_budget_s)}")
+    if not worst <= rig.max_budget_s:
+        problems.append(f"worst case {_us(worst)} > budget {_us(rig.max_budget_s)}")
+    detail = (
+        f"p99 {_us(figures['wall_p99_s'])} (<= {_us(rig.p99_budget_s)}), worst case "
+        f"{_us(worst)} (<= {_us(rig.max_budget_s)}; single-sample max {_us(figures['wall_max_s'])}"
+        f" wall, {_us(figures['cpu_max_s'])} CPU) over {wall.size} steps"
+    )
+    return _result("timing", problems, detail, **figures)
+
+
+def check_open_loop_bands(steps: Mapping[str, Any], rig: Rig) -> CheckResult:
+    """The timing steps' commands: inside the bands for every input; at the pretensions with
+    fault = 1 for a non-finite input; fault = 0 for credible ones (design.md section 5)."""
+    if "error" in steps:
+        return _result("open_loop_bands", [steps["error"]], "")
+    cmd, fault, bad = steps["cmd"], steps["fault"], steps["bad"]
+    lo = np.array([rig.band(j)[0] for j in range(N_TAGLINES)]) - rig.band_tolerance
+    hi = np.array([rig.band(j)[1] for j in range(N_TAGLINES)]) + rig.band_tolerance
+    problems = []
+    outside = ~((cmd >= lo) & (cmd <= hi))
+    for j in range(N_TAGLINES):
+        n = int(np.count_nonzero(outside[:, j]))
+        if n:
+            col = cmd[:, j]
+            problems.append(
+                f"tension_cmd_{j + 1} outside its band at {n} steps "
+                f"({np.nanmin(col):.2f}..{np.nanmax(col):.2f} N)"
+            )
+    pretension = np.array(rig.F_s)
+    not_safe = bad & ~np.all(np.abs(cmd - pretension) <= rig.band_tolerance, axis=1)
+    if np.any(fault[bad] != 1):
+        problems.append(
+            f"fault not raised for {int(np.count_nonzero(fault[bad] != 1))} non-finite inputs"
+        )
+    if np.any(not_safe):
+        problems.append(
+            f"pretensions not commanded for {int(np.count_nonzero(not_safe))} non-finite inputs"
+        )
+    if np.any(fault[~bad] != 0):
+        problems.append(
+            f"fault raised for {int(np.count_nonzero(fault[~bad] != 0))} credible inputs"
+        )
+    return _result(
+        "open_loop_bands",
+        problems,
+        f"{cmd.shape[0]} varied inputs ({int(bad.sum())} non-finite): commands in band, "
+        "fault and pretensions on non-finite inputs",
+        steps=int(cmd.shape[0]),
+        non_finite_steps=int(bad.sum()),
+    )
+
+
+def _us(seconds: float) -> str:
+    return f"{seconds * 1e6:.1f} us"
