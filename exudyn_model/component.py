@@ -218,6 +218,17 @@ class ExudynCrane:
         ss.timeIntegration.newton.relativeTolerance = s.newton_relative_tolerance
         ss.timeIntegration.generalizedAlpha.spectralRadius = s.spectral_radius
         ss.linearSolver.solverType = exu.LinearSolverType.EigenDense
+        if self.params.hoist.model == "ancf":
+            # With the ANCF rope (pinned at both ends by spherical joints) the first step failed
+            # at random ("Newton has been stopped" at t = 0) in some processes and not in others:
+            # up to 37 of 40 fresh models in one process, none in the next, same inputs; the
+            # spring rope never. Skipping the initial-acceleration solve or using Exudyn's own
+            # dense solver each made it go away in our stress runs (0 of 120); we could not pin
+            # the cause down, so the ANCF rope takes both. Cost: the generalized-alpha start
+            # takes zero initial accelerations (a 2 deg pendulum's 0.34 m/s2; the ANCF period
+            # test is unaffected) and a slower linear solve for an option used off the hot path.
+            ss.linearSolver.solverType = exu.LinearSolverType.EXUdense
+            ss.timeIntegration.generalizedAlpha.computeInitialAccelerations = False
         ss.show.statistics = False
         ss.show.computationTime = False
         return ss
