@@ -48,6 +48,7 @@ from gateway.validation.report import (
 from gateway.validation.results import CHECKS, Validation, _result
 from gateway.validation.rigfile import Rig
 from gateway.validation.static_checks import (
+    check_deployed_parameters,
     check_exports,
     check_fmi_validation,
     check_fmutool,
@@ -57,13 +58,14 @@ from gateway.validation.static_checks import (
 from gateway.validation.timing import check_open_loop_bands, check_timing, timed_steps
 
 
-def static_checks(fmu: Path) -> list[Callable[[], CheckResult]]:
+def static_checks(fmu: Path, rig: Rig) -> list[Callable[[], CheckResult]]:
     return [
         lambda: check_fmi_validation(fmu),
         lambda: check_fmutool(fmu),
         lambda: check_interface(fmu),
         lambda: check_exports(fmu),
         lambda: check_sources(fmu),
+        lambda: check_deployed_parameters(fmu, rig),
     ]
 
 
@@ -114,7 +116,7 @@ def validate(
         checks.append(result)
         say(progress_line(len(checks), result))
 
-    for name, make in zip(CHECKS, static_checks(fmu), strict=False):
+    for name, make in zip(CHECKS, static_checks(fmu, rig), strict=False):
         done(guarded(name, make))
     drivable = all(c.passed for c in checks if c.name in ("interface", "exports"))
     runs: dict[str, RunOutcome] = {}

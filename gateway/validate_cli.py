@@ -95,6 +95,11 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             else ""
         )
         raise UsageError(f"{exc}{hint}") from None
+    out = Path(args.out)
+    try:  # before minutes of simulation, not after
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out {out}: cannot create the report directory: {exc}") from None
     print(f"validating {fmu} against {rig.path} ({rig.name})")
     result = validate(fmu, rig, Path(args.out), Path(args.fmus), workers=args.workers)
     print()

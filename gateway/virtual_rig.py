@@ -33,7 +33,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from gateway.plc import Codec, RegisterMap
+from gateway.plc import UNITS, Codec, RegisterMap
 
 CONDITIONS = {1: "rig_condition_1", 2: "rig_condition_2"}
 PAYLOADS = {"sbp": ("aspd", "sbp"), "regular": ("hook", "regular")}  # payload -> (suspension, kind)
@@ -359,7 +359,7 @@ class VirtualRig:
             value = out[reg.name]
             for inj in self.cfg.injections:
                 if inj.signal == reg.name and inj.active(t):
-                    value = inj.value * reg.factor
+                    value = inj.value * UNITS[reg.unit][1]  # register unit -> SI (no scale)
             codec.encode_into(regs, reg, base, value)
         codec.encode_into(regs, codec.map.plc_heartbeat, base, float(heartbeat))
         with shared.get_lock():

@@ -88,7 +88,8 @@ def default_controller_params(p: CraneParams) -> dict[str, float]:
     for j, (fs, dl) in enumerate(((30.0, 15.0), (25.0, 12.0), (25.0, 12.0), (30.0, 15.0)), 1):
         out[f"F_s_{j}"] = fs * ratio
         out[f"delta_{j}"] = dl * ratio
-    out["K"], out["B"] = design_gains(12.0 * ratio, p.hoist.length, p.gravity)
+    delta_min = min(out[f"delta_{j}"] for j in range(1, 5))
+    out["K"], out["B"] = design_gains(delta_min, p.hoist.length, p.gravity)
     out["tension_meas_max"] = max(1e6, 10 * out["F_s_1"])
     out["tension_meas_min"] = -10.0 * ratio
     return out
@@ -166,13 +167,23 @@ class RunResult:
     steps_done: int = 0
 
 
+def controller_params(p: CraneParams, overrides: Mapping[str, float]) -> dict[str, float]:
+    """The defaults with a scenario's overrides; unless K or B is set explicitly, the gain
+    rule is applied again to the bands in force (a scenario that narrows a band gets the
+    damping that band allows, not the default band's)."""
+    out = default_controller_params(p) | dict(overrides)
+    if "K" not in overrides and "B" not in overrides:
+        delta_min = min(out[f"delta_{j}"] for j in range(1, 5))
+        out["K"], out["B"] = design_gains(delta_min, p.hoist.length, p.gravity)
+    return out
+
+
 def build_master(sc: Scenario, observers: list) -> tuple[Master, dict[str, dict[str, float]]]:
     p = plant_params(sc)
     ship = FmuComponent(sc.ship_fmu, "ship")
     controller = FmuComponent(sc.controller_fmu, "controller")
     crane = ExudynCrane(p, "crane")
-    cparams = default_controller_params(p)
-    cparams.update(sc.controller_params)
+    cparams = controller_params(p, sc.controller_params)
     cparams["mode"] = CONTROLLER_MODES[sc.controller_mode]
     pretension = [cparams[f"F_s_{j}"] for j in range(1, 5)]
     crane_setup = {"taglines": 1 if sc.taglines else 0, **sc.initial}

@@ -252,7 +252,9 @@ def format_md(
             for d in known:
                 what = d.get("angle") or d.get("column", "")
                 reason = " ".join(str(d.get("reason", "")).split())
-                lines.append(f"- {d['case']} {what}, {d['test']}: {d['measured']}. {reason}")
+                lines.append(
+                    f"- {d.get('case', '')} {what}, {d['test']}: {d.get('measured', '')}. {reason}"
+                )
             lines.append("")
     failed = {k: v for k, v in results.items() if isinstance(v, str)}
     for name, err in failed.items():

@@ -70,14 +70,16 @@ def tension_table(check: CheckResult, rig: Rig) -> str:
 
 def robust_table(checks: Sequence[CheckResult]) -> str:
     lines = [
-        "| check | run | max swing / uncontrolled | fault samples |",
-        "| --- | --- | --- | --- |",
+        "| check | run | judged: max swing / uncontrolled | transient (whole window) "
+        "| fault samples |",
+        "| --- | --- | --- | --- | --- |",
     ]
     for c in checks:
         for tag, f in c.measured.get("runs", {}).items():
             if f:
                 ratio = _fmt(f["max_swing_ratio"], ".3f")
-                lines.append(f"| {c.name} | {tag} | {ratio} | {f['fault_samples']} |")
+                transient = _fmt(f.get("transient_swing_ratio"), ".3f")
+                lines.append(f"| {c.name} | {tag} | {ratio} | {transient} | {f['fault_samples']} |")
     return "\n".join(lines)
 
 

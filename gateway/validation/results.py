@@ -21,6 +21,7 @@ CHECKS = (
     "interface",
     "exports",
     "sources",
+    "deployed_parameters",
     "swing_reduction",
     "tension_bands",
     "no_slack",

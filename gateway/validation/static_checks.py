@@ -20,7 +20,7 @@ from pathlib import Path
 
 from gateway.record import CheckResult
 from gateway.validation.results import _result
-from gateway.validation.rigfile import ValidationInputError
+from gateway.validation.rigfile import Rig, ValidationInputError
 
 
 def check_fmu_file(path: Path | str) -> Path:
@@ -195,3 +195,56 @@ def check_sources(fmu: Path) -> CheckResult:
     if not listed:
         problems.append("modelDescription.xml lists no source files")
     return _result("sources", problems, f"{len(listed)} source files inside", files=listed)
+
+
+#: parameters of the tension law the gateway deploys as the FMU's start values
+DEPLOYED = (
+    "mode", "K", "B",
+    "L_O2D", "L_O2E", "L_EF", "beta1", "L_O2H", "L_HM", "L_MN", "beta2", "L_O2K", "luff",
+    *(f"F_s_{j}" for j in range(1, 5)), *(f"delta_{j}" for j in range(1, 5)),
+)  # fmt: skip
+
+
+def check_deployed_parameters(fmu: Path, rig: Rig) -> CheckResult:
+    """The gateway runs the FMU with its own start values (it sets no parameter), so those
+    must be the ones the closed-loop checks used: the rig file's mode, bands and parameters
+    over the rig plant's defaults and the gain rule. Otherwise the record would vouch for a
+    configuration the rig never runs. Compared to 0.01 % (the spec rounds B to 480.94)."""
+    import math
+
+    from fmpy import read_model_description
+
+    from exudyn_model.configs import rig as rig_config
+    from orchestrator.run import controller_params
+    from orchestrator.scenario import CONTROLLER_MODES
+
+    md = read_model_description(str(fmu))
+    start = {
+        v.name: float(v.start)
+        for v in md.modelVariables
+        if v.causality == "parameter" and v.start is not None
+    }
+    problems: list[str] = []
+    for case in rig.cases:
+        used = controller_params(
+            rig_config(case.suspension, case.payload),
+            {**rig.band_params(), **rig.controller_params},
+        )
+        used["mode"] = float(CONTROLLER_MODES[rig.mode])
+        for name in DEPLOYED:
+            if name not in start:
+                continue  # the interface check reports a missing variable
+            if not math.isclose(start[name], used[name], rel_tol=1e-4, abs_tol=1e-9):
+                text = (
+                    f"{name}: the gateway deploys {start[name]:g} (the FMU's start value), "
+                    f"the closed-loop checks used {used[name]:g}"
+                )
+                if text not in problems:
+                    problems.append(text)
+    return _result(
+        "deployed_parameters",
+        problems,
+        f"the FMU's start values are the validated {rig.mode} parameters "
+        f"({len(DEPLOYED)} compared)",
+        compared=list(DEPLOYED),
+    )

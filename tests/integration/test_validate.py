@@ -348,3 +348,18 @@ def test_verdict_table_marks_failures():
     lines = table.splitlines()
     assert lines[2] == "| exports | PASS | all 44 |"
     assert lines[3] == "| timing | **FAIL** | p99 \\| slow |"
+
+
+def test_deployed_parameters_must_be_the_validated_ones(fmu_dir: Path):
+    """The gateway sets no parameter: a rig file that validates other gains than the FMU's
+    start values must fail, naming the parameter."""
+    import dataclasses
+
+    from gateway.validation.static_checks import check_deployed_parameters
+
+    rig = load_rig(DEFAULT_RIG)
+    fmu = fmu_dir / "MtapsController.fmu"
+    assert check_deployed_parameters(fmu, rig).passed
+    other = dataclasses.replace(rig, controller_params={"B": 100.0})
+    result = check_deployed_parameters(fmu, other)
+    assert not result.passed and "B: the gateway deploys 480.94" in result.detail

@@ -56,3 +56,14 @@ def test_controller_fmu_defaults_are_the_rule_for_the_rig():
     start = {v["name"]: v.get("start") for v in spec["variables"]}
     K, B = design_gains(12.0, 1.2, 9.81)
     assert start["K"] == K and abs(start["B"] - B) < 0.01
+
+
+def test_gain_rule_follows_a_scenarios_narrower_band():
+    from exudyn_model.configs import rig
+    from orchestrator.run import controller_params
+
+    p = rig("aspd", "sbp")
+    narrow = controller_params(p, {f"delta_{j}": 6.0 for j in range(1, 5)})
+    assert (narrow["K"], narrow["B"]) == design_gains(6.0, p.hoist.length, p.gravity)
+    explicit = controller_params(p, {"delta_1": 6.0, "B": 100.0})
+    assert explicit["B"] == 100.0  # an explicit gain is kept
