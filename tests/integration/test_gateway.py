@@ -28,8 +28,7 @@ from gateway.record import CheckResult, make_record, write_record
 from tests.variants import STEP_ERROR_ON_TRIGGER, build_controller_variant
 
 REPO = Path(__file__).resolve().parents[2]
-# The console script's entry point. (`python -m orchestrator.cli` would load cli.py twice,
-# as __main__ and as orchestrator.cli, and the handlers' UsageError would not be caught.)
+# The console script's entry point, as `mtaps` runs it.
 MTAPS = [sys.executable, "-c", "import sys; from orchestrator.cli import main; sys.exit(main())"]
 MAP = REPO / "gateway" / "data" / "paper_rig_map.toml"
 F_S = (30.0, 25.0, 25.0, 30.0)  # the FMU's default pretensions (rig, section 5)
@@ -45,15 +44,34 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+#: every process a test started, so a failing test cannot leave a rig-sim or gateway running
+_STARTED: list[tuple[subprocess.Popen, object]] = []
+
+
+@pytest.fixture(autouse=True)
+def _reap_processes():
+    """After each test: kill whatever it started that is still running, close its log."""
+    yield
+    while _STARTED:
+        proc, log = _STARTED.pop()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+        log.close()
+
+
 def _mtaps(args: list[object], out: Path) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    return subprocess.Popen(
+    log = open(out.with_suffix(".out"), "w")  # closed by _reap_processes
+    proc = subprocess.Popen(
         [*MTAPS, *map(str, args)],
         cwd=REPO,
         env=env,
-        stdout=open(out.with_suffix(".out"), "w"),
+        stdout=log,
         stderr=subprocess.STDOUT,
     )
+    _STARTED.append((proc, log))
+    return proc
 
 
 def _wait_listening(port: int, proc: subprocess.Popen, timeout: float = 60.0) -> float:
