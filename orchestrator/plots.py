@@ -23,6 +23,15 @@ ANGLES = (
 )
 
 
+def _save(fig: plt.Figure, title: str, path: Path) -> Path:
+    """Title, lay out, write and close a figure."""
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot_angles(runs: Mapping[str, Mapping[str, np.ndarray]], path: Path, title: str) -> Path:
     """One panel per angle; one line per run (e.g. without / with control). The beam's
     panels are left out when no run has a beam (regular payload)."""
@@ -41,11 +50,7 @@ def plot_angles(runs: Mapping[str, Mapping[str, np.ndarray]], path: Path, title:
     for ax in axes[-1]:
         ax.set_xlabel("time / s")
     axes[0, 0].legend(loc="upper right", fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, title, path)
 
 
 def plot_trajectories(
@@ -68,11 +73,7 @@ def plot_trajectories(
         ax.axis("equal")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, title, path)
 
 
 def plot_run(

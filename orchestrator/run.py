@@ -56,6 +56,12 @@ def design_gains(delta_min: float, hoist_length: float, gravity: float) -> tuple
     return 0.0, delta_min / (omega_n * LINEAR_SWING_RAD)
 
 
+def _apply_gain_rule(params: dict[str, float], p: CraneParams) -> None:
+    """Set K and B by design_gains for the narrowest band in `params`."""
+    delta_min = min(params[f"delta_{j}"] for j in range(1, 5))
+    params["K"], params["B"] = design_gains(delta_min, p.hoist.length, p.gravity)
+
+
 def default_controller_params(p: CraneParams) -> dict[str, float]:
     """Controller parameters that follow from the plant: geometry, masses, tension bands,
     and gains by `design_gains`.
@@ -88,8 +94,7 @@ def default_controller_params(p: CraneParams) -> dict[str, float]:
     for j, (fs, dl) in enumerate(((30.0, 15.0), (25.0, 12.0), (25.0, 12.0), (30.0, 15.0)), 1):
         out[f"F_s_{j}"] = fs * ratio
         out[f"delta_{j}"] = dl * ratio
-    delta_min = min(out[f"delta_{j}"] for j in range(1, 5))
-    out["K"], out["B"] = design_gains(delta_min, p.hoist.length, p.gravity)
+    _apply_gain_rule(out, p)
     out["tension_meas_max"] = max(1e6, 10 * out["F_s_1"])
     out["tension_meas_min"] = -10.0 * ratio
     return out
@@ -173,8 +178,7 @@ def controller_params(p: CraneParams, overrides: Mapping[str, float]) -> dict[st
     damping that band allows, not the default band's)."""
     out = default_controller_params(p) | dict(overrides)
     if "K" not in overrides and "B" not in overrides:
-        delta_min = min(out[f"delta_{j}"] for j in range(1, 5))
-        out["K"], out["B"] = design_gains(delta_min, p.hoist.length, p.gravity)
+        _apply_gain_rule(out, p)
     return out
 
 

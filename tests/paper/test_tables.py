@@ -17,7 +17,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from orchestrator.run import default_controller_params, plant_params
+from orchestrator.run import controller_params, plant_params
 from orchestrator.scenario import load_scenario
 from orchestrator.tables import load_paper
 from tests.conftest import run_mtaps
@@ -138,7 +138,7 @@ def test_no_commanded_or_measured_tension_leaves_its_band(tables, fmu_dir):
         sc = load_scenario(path, fmu_dir)
         if sc.controller_mode == "off":
             continue
-        params = default_controller_params(plant_params(sc)) | sc.controller_params
+        params = controller_params(plant_params(sc), sc.controller_params)
         ts = pd.read_csv(out / "runs" / sc.name / "timeseries.csv")
         for j in range(1, 5):
             lo = params[f"F_s_{j}"] - params[f"delta_{j}"]
