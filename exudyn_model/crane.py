@@ -242,8 +242,9 @@ def build_crane(
             MarkerBodyPosition(bodyNumber=o_hook, localPosition=list(hoist_local))
         )
         corners = [(w, 0.0), (0.0, w), (0.0, -w), (-w, 0.0)]  # toward F, S, N, K
+        z_att = w - p.hook.tagline_drop  # tagline_drop below the hoist pin's height
         m_tagline_ends = [
-            mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_hook, localPosition=[cx, cy, w]))
+            mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_hook, localPosition=[cx, cy, z_att]))
             for cx, cy in corners
         ]
         m_beam_seat = mbs.AddMarker(

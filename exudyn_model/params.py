@@ -74,6 +74,13 @@ class HookBody:
     platform_half_width: float = 0.0
     #: ASPD radius of gyration (solid box approximation) for its inertia.
     radius_of_gyration: float = 0.05
+    #: ASPD: how far below the hoist pin's height the four tagline attachment points sit, m
+    #: (body frame: pin at (0, 0, w), attachments at (+-w, 0, w - drop), (0, +-w, w - drop)).
+    #: At 0 a horizontal tagline pull passes through the pin's height, so only the taglines'
+    #: vertical components times w tilt the ASPD; a drop adds the horizontal components times
+    #: the drop. Bounded to [0, 2 w]: the attachments stay on the body, between the pin (top)
+    #: and the clamp face (bottom, z = -w).
+    tagline_drop: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -191,7 +198,31 @@ def validate(p: CraneParams) -> list[str]:
         out.append("payload.mass must be > 0")
     if p.hoist.model == "ancf" and not p.hoist.mass_per_length > 0:
         out.append("hoist.mass_per_length must be > 0 for the ANCF rope")
+    out += _validate_aspd(p)
     return out
+
+
+def _validate_aspd(p: CraneParams) -> list[str]:
+    """The ASPD's tagline attachments must lie on its body: 0 <= tagline_drop <= 2 w."""
+    drop, w = p.hook.tagline_drop, p.hook.platform_half_width
+    if not isinstance(drop, (int, float)) or not math.isfinite(drop):
+        return [f"hook.tagline_drop must be a finite number, not {drop!r}"]
+    if p.suspension != "aspd":
+        if drop != 0.0:
+            return [
+                "hook.tagline_drop applies to the ASPD only (suspension = 'aspd'); it must "
+                f"be 0 for a hook, not {drop!r}"
+            ]
+        return []
+    if not (math.isfinite(w) and w >= 0):
+        return [f"hook.platform_half_width must be a finite number >= 0, not {w!r}"]
+    if not 0.0 <= drop <= 2.0 * w:
+        return [
+            f"hook.tagline_drop must be in [0, 2 * hook.platform_half_width] = [0, {2 * w:g}] m "
+            f"(the attachments stay on the ASPD, between the hoist pin and the clamp), "
+            f"not {drop!r}"
+        ]
+    return []
 
 
 def _leaves(obj: Any, prefix: str = "") -> dict[str, str]:
