@@ -1,8 +1,16 @@
-"""Swing metrics of design.md section 7, on plain arrays (SI in, degrees only at the edges).
+"""Swing metrics of docs/design.md section 7, on plain arrays (SI in, degrees only at the edges).
 
-- amplitude: half the peak-to-peak range over the evaluation window (a steady offset from
-  the tagline geometry is not swing); max_abs and rms (about the mean) alongside;
-- reduction ratio: 1 - amplitude_controlled / amplitude_uncontrolled;
+Per angle, over the evaluation window (the target of every angle is 0, the vertical):
+- amplitude: half the peak-to-peak range: the oscillation; blind to a steady offset;
+- mean: the offset from the target, the positioning error;
+- max_abs: the peak |angle|, what an engineer checks against a limit;
+- rms: root mean square about the TARGET 0 (not about the mean), so it holds offset and
+  oscillation together: rms^2 = mean^2 + (rms about the mean)^2.
+The same statistics come twice: `angles_deg` in the crane frame (the Eq. 10 angles the
+sensors and the controller see, the frame tilts with the ship) and `angles_inertial_deg`
+against a non-tilting vertical (heading kept, roll and pitch removed: what the payload does in
+the world).
+- reduction ratio: 1 - controlled / uncontrolled (of amplitude, or of max_abs);
 - projected area: area of the convex hull of a horizontal trajectory over the window;
 - stability time: first time after which every angle stays inside a band to the end.
 """
@@ -27,15 +35,46 @@ def amplitude(x: np.ndarray) -> float:
 
 
 def angle_stats_deg(x_rad: np.ndarray) -> dict[str, float]:
+    """amplitude (half p-p), mean (offset), max_abs (peak |x|), rms (about 0), in degrees."""
     x = np.degrees(np.asarray(x_rad, dtype=float))
     return {
         "amplitude": amplitude(x),
+        "mean": float(np.mean(x)),
         "max_abs": float(np.max(np.abs(x))),
-        "rms": float(np.sqrt(np.mean((x - x.mean()) ** 2))),
+        "rms": float(np.sqrt(np.mean(x**2))),
     }
 
 
+def inertial_angles(
+    theta: np.ndarray, psi: np.ndarray, roll: np.ndarray, pitch: np.ndarray, slew: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Crane-frame Eq. 10 angles (theta, psi) -> the same angles against a non-tilting vertical.
+
+    The direction swing_vector(theta, psi) in the crane frame is rotated to the inertial frame
+    by crane_attitude(roll, pitch, slew) = Rx(roll) Ry(pitch) Rz(slew) and expressed in the
+    frame Rz(slew) (the crane's heading, no roll or pitch); theta = atan2(x, -z),
+    psi = asin(-y) there. With roll = pitch = 0 the angles are unchanged.
+    """
+    th, ps = np.asarray(theta, dtype=float), np.asarray(psi, dtype=float)
+    r, p = np.asarray(roll, dtype=float), np.asarray(pitch, dtype=float)
+    # swing_vector, vectorised: [cos psi sin theta, -sin psi, -cos psi cos theta]
+    v = np.stack([np.cos(ps) * np.sin(th), -np.sin(ps), -np.cos(ps) * np.cos(th)])
+    cs, ss = math.cos(slew), math.sin(slew)
+    # Rz(slew) v
+    v = np.stack([cs * v[0] - ss * v[1], ss * v[0] + cs * v[1], v[2]])
+    # Ry(pitch) v
+    cp, sp = np.cos(p), np.sin(p)
+    v = np.stack([cp * v[0] + sp * v[2], v[1], -sp * v[0] + cp * v[2]])
+    # Rx(roll) v
+    cr, sr = np.cos(r), np.sin(r)
+    v = np.stack([v[0], cr * v[1] - sr * v[2], sr * v[1] + cr * v[2]])
+    # Rz(slew)^T v: into the non-tilting frame
+    v = np.stack([cs * v[0] + ss * v[1], -ss * v[0] + cs * v[1], v[2]])
+    return np.arctan2(v[0], -v[2]), np.arcsin(np.clip(-v[1], -1.0, 1.0))
+
+
 def reduction_ratio(controlled: float, uncontrolled: float) -> float:
+    """1 - controlled / uncontrolled; NaN when the uncontrolled value is not positive."""
     if not uncontrolled > 0:
         return math.nan
     return 1.0 - controlled / uncontrolled
@@ -86,16 +125,43 @@ def stability_time(t: np.ndarray, angles_rad: Sequence[np.ndarray], band_deg: fl
     return float(t[0]) if len(idx) == 0 else float(t[idx[-1] + 1])
 
 
+ANGLES = ("theta1", "psi1", "theta2", "psi2")
+
+
 def compute_metrics(
-    series: Mapping[str, np.ndarray], window_s: float, band_deg: float, crane: str = "crane"
+    series: Mapping[str, np.ndarray],
+    window_s: float,
+    band_deg: float,
+    crane: str = "crane",
+    slew: float = 0.0,
+    ship: str = "ship",
 ) -> dict:
-    """metrics.json content (exactly the keys of design.md section 7)."""
+    """metrics.json content (the keys of docs/design.md section 7).
+
+    `slew` (rad) is the crane's slew angle of the plant parameters; the ship's attitude comes
+    from the series (`ship.roll`, `ship.pitch`; taken as 0 if the run has no ship).
+    """
     t = np.asarray(series["time"], dtype=float)
     w = window_mask(t, window_s)
-    angles = ("theta1", "psi1", "theta2", "psi2")
+    angles = ANGLES
     out: dict = {
         "angles_deg": {a: angle_stats_deg(np.asarray(series[f"{crane}.{a}"])[w]) for a in angles}
     }
+    zero = np.zeros_like(t)
+    roll = np.asarray(series.get(f"{ship}.roll", zero), dtype=float)
+    pitch = np.asarray(series.get(f"{ship}.pitch", zero), dtype=float)
+    inertial: dict = {}
+    for body in ("1", "2"):
+        th, ps = inertial_angles(
+            np.asarray(series[f"{crane}.theta{body}"]),
+            np.asarray(series[f"{crane}.psi{body}"]),
+            roll,
+            pitch,
+            slew,
+        )
+        inertial[f"theta{body}"] = angle_stats_deg(th[w])
+        inertial[f"psi{body}"] = angle_stats_deg(ps[w])
+    out["angles_inertial_deg"] = {a: inertial[a] for a in angles}
     out["projected_area_m2"] = {
         "hook": projected_area(
             np.asarray(series[f"{crane}.hook_x"])[w], np.asarray(series[f"{crane}.hook_y"])[w]

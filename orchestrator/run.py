@@ -255,7 +255,9 @@ def run_scenario(
     _write_manifest(sc, out_dir, result)
     if result.error is None and recorder.rows > 1:
         series = recorder.series()
-        result.metrics = compute_metrics(series, sc.window_s, sc.band_deg)
+        result.metrics = compute_metrics(
+            series, sc.window_s, sc.band_deg, slew=plant_params(sc).geometry.slew
+        )
         (out_dir / "metrics.json").write_text(json.dumps(result.metrics, indent=2, allow_nan=True))
         result.failed_checks = evaluate_checks(result.metrics, sc.checks)
         if plot:

@@ -70,9 +70,12 @@ def test_closed_loop_run_writes_results(tmp_path, fmus):
     assert proc.returncode == 0, proc.stderr
     assert "short: amplitude/deg theta1=" in proc.stdout
     metrics = json.loads((out / "metrics.json").read_text())
-    assert set(metrics) == {"angles_deg", "projected_area_m2", "tension_N", "stability_time_s"}
+    assert set(metrics) == {
+        "angles_deg", "angles_inertial_deg", "projected_area_m2", "tension_N", "stability_time_s"
+    }  # fmt: skip
     assert set(metrics["angles_deg"]) == {"theta1", "psi1", "theta2", "psi2"}
-    assert set(metrics["angles_deg"]["theta1"]) == {"amplitude", "max_abs", "rms"}
+    for frame in ("angles_deg", "angles_inertial_deg"):
+        assert set(metrics[frame]["theta1"]) == {"amplitude", "mean", "max_abs", "rms"}
     assert set(metrics["projected_area_m2"]) == {"hook", "beam"}
     assert len(metrics["tension_N"]["min"]) == len(metrics["tension_N"]["max"]) == 4
     manifest = json.loads((out / "manifest.json").read_text())
