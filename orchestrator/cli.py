@@ -32,13 +32,18 @@ def _cmd_build_fmus(args: argparse.Namespace) -> int:
 
 
 def _summary(name: str, metrics: dict) -> str:
+    """One line per run: half p-p (the swing), peak |angle| and offset (the position)."""
     a = metrics["angles_deg"]
-    amps = " ".join(f"{k}={a[k]['amplitude']:.2f}" for k in ("theta1", "psi1", "theta2", "psi2"))
+
+    def stat(key: str) -> str:
+        return " ".join(f"{k}={a[k][key]:.2f}" for k in ("theta1", "psi1", "theta2", "psi2"))
+
     area = metrics["projected_area_m2"]
     st = metrics["stability_time_s"]
     st_text = "never" if st != st else f"{st:.1f} s"
     return (
-        f"{name}: amplitude/deg {amps}; area/m2 hook={area['hook']:.3g} "
+        f"{name}: amplitude/deg {stat('amplitude')}; peak/deg {stat('max_abs')}; "
+        f"offset/deg {stat('mean')}; area/m2 hook={area['hook']:.3g} "
         f"beam={area['beam']:.3g}; stable after {st_text}"
     )
 
@@ -114,7 +119,9 @@ def _cmd_tables(args: argparse.Namespace) -> int:
         progress=sys.stderr.isatty(),
         scheduler=args.scheduler,
     )
-    table = tables.compare(scenarios, results, tables.load_paper())
+    # {case or (table, case): {angle: amplitude_deg}}: the bound column, if computed
+    bounds: dict | None = None
+    table = tables.compare(scenarios, results, tables.load_paper(), bounds)
     deviations = tables.load_deviations(Path(args.scenarios).parent / "known_deviations.toml")
     text = {
         "md": lambda: tables.format_md(table, results, deviations),

@@ -44,6 +44,7 @@ def plot_angles(runs: Mapping[str, Mapping[str, np.ndarray]], path: Path, title:
     for ax, (key, label) in zip(axes.flat, angles, strict=True):
         for run_label, s in runs.items():
             ax.plot(s["time"], np.degrees(s[f"crane.{key}"]), lw=1.0, label=run_label)
+        ax.axhline(0.0, color="k", lw=0.6, ls=":")  # the target: an offset shows against it
         ax.set_title(label)
         ax.set_ylabel("deg")
         ax.grid(alpha=0.3)

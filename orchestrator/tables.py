@@ -2,10 +2,13 @@
 
 Every scenario under scenarios/paper/ names its table cell in a [paper] table (table, case,
 column). The paper's values come from paper-tables.csv (a copy ships as package data). Per
-cell the output shows the paper's amplitude, ours and the difference; per case the pendulum
-reduction ratios, their average and the projected-area reduction, the paper's beside ours.
-Our amplitude is half the peak-to-peak swing over the evaluation window (design.md section 7).
-The projected area is the beam's for slender-beam cases and the hook's otherwise.
+cell the output shows the paper's value beside ours twice: as half the peak-to-peak swing over
+the evaluation window (the oscillation) and as the peak |angle| (max_abs: an offset counts),
+with our offset (mean) and the reductions of both; per case the pendulum reduction ratios on
+both statistics, their average and the projected-area reduction, the paper's beside ours
+(docs/design.md section 7). The projected area is the beam's for slender-beam cases and the
+hook's otherwise. Beside the paper's columns: our positioning controller ([paper] column =
+"positioning") and, when given, the bound any controller can reach inside the bands.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import csv
 import json
 import math
 import tomllib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,6 +27,8 @@ from orchestrator.scenario import Scenario, load_scenario
 
 PAPER_CSV = Path(__file__).resolve().parent / "data" / "paper-tables.csv"
 CONTROLLED = ("mtas", "mtaps", "nftsmc")
+#: our columns beside the paper's: the positioning controller (issue 10) and the bound
+EXTRA = ("positioning", "bound")
 #: order of the controlled columns in the paper's "78/85/95" reduction strings, per table
 REPORTED_ORDER = {
     2: ("mtas", "mtaps"),
@@ -114,14 +119,85 @@ def _area(metrics: dict, body: str) -> float:
     return metrics["projected_area_m2"]["beam" if body == "beam" else "hook"]
 
 
+def _stat(metrics: object, angle: str, stat: str, frame: str = "angles_deg") -> float:
+    """One statistic of one angle of a run's metrics (NaN if the run failed or lacks it)."""
+    if not isinstance(metrics, dict):
+        return math.nan
+    return float(metrics.get(frame, {}).get(angle, {}).get(stat, math.nan))
+
+
+def _ratio(controlled: float, uncontrolled: float) -> float:
+    if math.isnan(controlled) or math.isnan(uncontrolled):
+        return math.nan
+    return 100 * reduction_ratio(controlled, uncontrolled)
+
+
+def _bound_for(bounds: Mapping | None, number: int, case: str) -> Mapping[str, float] | None:
+    """The bound's amplitudes for a case: keyed (table, case) or by the case name alone."""
+    if not bounds:
+        return None
+    return bounds.get((number, case), bounds.get(case))
+
+
+def _cell(
+    number: int, case: str, angle: str, column: str, paper: float, name: str | None,
+    m: object, base_m: object, paper_pct: float, note: str,
+) -> dict:  # fmt: skip
+    """One cell: the paper's value beside our half p-p and our peak |angle|, our offset,
+    and the reductions of both against the uncontrolled run of the same case."""
+    amp, peak = _stat(m, angle, "amplitude"), _stat(m, angle, "max_abs")
+    return {
+        "table": number,
+        "case": case,
+        "angle": angle,
+        "column": column,
+        "paper_deg": paper,
+        "ours_amplitude_deg": amp,
+        "diff_amplitude_deg": amp - paper,
+        "ours_max_abs_deg": peak,
+        "diff_max_abs_deg": peak - paper,
+        "ours_mean_deg": _stat(m, angle, "mean"),
+        "ours_rms_deg": _stat(m, angle, "rms"),
+        "paper_reduction_pct": paper_pct,
+        "ours_reduction_pct": math.nan
+        if column == "without"
+        else _ratio(amp, _stat(base_m, angle, "amplitude")),
+        "ours_peak_reduction_pct": math.nan
+        if column == "without"
+        else _ratio(peak, _stat(base_m, angle, "max_abs")),
+        "inertial": {
+            k: _stat(m, angle, k, "angles_inertial_deg") for k in ("amplitude", "mean", "max_abs")
+        },
+        "scenario": name,
+        "note": note,
+    }
+
+
 def compare(
-    scenarios: Sequence[Scenario], results: dict[str, dict | str], paper: Sequence[PaperRow]
+    scenarios: Sequence[Scenario],
+    results: dict[str, dict | str],
+    paper: Sequence[PaperRow],
+    bounds: Mapping | None = None,
 ) -> dict:
-    """Cells and per-case reductions, paper beside ours."""
+    """Cells and per-case reductions, paper beside ours.
+
+    Every cell carries our half p-p (`ours_amplitude_deg`), peak |angle| (`ours_max_abs_deg`)
+    and offset (`ours_mean_deg`), and the reductions of the first two. Beside the paper's
+    columns: runs of scenarios with `[paper] column = "positioning"` (no paper value), and,
+    if `bounds` is given ({case or (table, case): {angle: amplitude_deg}}, e.g. from
+    orchestrator.bound), a "bound" column, its reductions against our uncontrolled run.
+    """
     by_cell = {(s.paper["table"], s.paper["case"], s.paper["column"]): s.name for s in scenarios}
     uncontrolled = {(r.case, r.angle): r.values.get("without") for r in paper if r.table == 2}
+
+    def baseline(number: int, case: str) -> object:
+        # Table 3 has no uncontrolled column: its ratios are against Table 2's, same case.
+        base = by_cell.get((number, case, "without")) or by_cell.get((2, case, "without"))
+        return results.get(base) if base else None
+
     cells, cases = [], []
     for row in paper:
+        base_m = baseline(row.table, row.case)
         for column, value in row.values.items():
             note = ""
             if (
@@ -133,22 +209,31 @@ def compare(
             name = by_cell.get((row.table, row.case, column))
             if name is None:
                 note = "; ".join(filter(None, ("no scenario yet", note)))
-            ours = math.nan
-            if name and isinstance(results.get(name), dict):
-                ours = results[name]["angles_deg"][row.angle]["amplitude"]
+            m = results.get(name) if name else None
             cells.append(
-                {
-                    "table": row.table,
-                    "case": row.case,
-                    "angle": row.angle,
-                    "column": column,
-                    "paper_deg": value,
-                    "ours_deg": ours,
-                    "diff_deg": ours - value,
-                    "scenario": name,
-                    "note": note,
-                }
-            )
+                _cell(
+                    row.table, row.case, row.angle, column, value, name, m, base_m,
+                    row.pendulum.get(column, math.nan), note,
+                )
+            )  # fmt: skip
+        name = by_cell.get((row.table, row.case, "positioning"))
+        if name:
+            m = results.get(name)
+            cells.append(
+                _cell(
+                    row.table, row.case, row.angle, "positioning", math.nan, name, m, base_m,
+                    math.nan, "new controller, not in the paper",
+                )
+            )  # fmt: skip
+        bound = _bound_for(bounds, row.table, row.case)
+        if bound is not None and row.angle in bound:
+            m = {"angles_deg": {row.angle: {"amplitude": float(bound[row.angle])}}}
+            cells.append(
+                _cell(
+                    row.table, row.case, row.angle, "bound", math.nan, None, m, base_m,
+                    math.nan, "best any controller can reach in the bands (mtaps bound)",
+                )
+            )  # fmt: skip
     seen = set()
     for row in paper:
         key = (row.table, row.case)
@@ -156,37 +241,45 @@ def compare(
             continue
         seen.add(key)
         rows = [r for r in paper if (r.table, r.case) == key]
-        # Table 3 has no uncontrolled column: its ratios are against Table 2's, same case.
-        base = by_cell.get((row.table, row.case, "without")) or by_cell.get(
-            (2, row.case, "without")
-        )
-        base_m = results.get(base) if base else None
-        for column in CONTROLLED:
-            name = by_cell.get((row.table, row.case, column))
-            m = results.get(name) if name else None
-            if not any(column in r.pendulum for r in rows):
+        base_m = baseline(row.table, row.case)
+        bound = _bound_for(bounds, row.table, row.case)
+        for column in (*CONTROLLED, *EXTRA):
+            if column in CONTROLLED and not any(column in r.pendulum for r in rows):
                 continue
+            if column == "positioning":
+                # only where the paper reports reductions, so a case has one positioning entry
+                if not by_cell.get((*key, column)) or not any(r.pendulum for r in rows):
+                    continue
+                m = results.get(by_cell[(*key, column)])
+            elif column == "bound":
+                if bound is None or not any(r.pendulum for r in rows):
+                    continue
+                m = {"angles_deg": {a: {"amplitude": float(v)} for a, v in bound.items()}}
+            else:
+                name = by_cell.get((row.table, row.case, column))
+                m = results.get(name) if name else None
             entry = {"table": row.table, "case": row.case, "column": column, "angles": {}}
-            ours_ratios = []
+            amp_ratios, peak_ratios = [], []
             for r in rows:
-                ours = math.nan
-                if isinstance(m, dict) and isinstance(base_m, dict):
-                    ours = 100 * reduction_ratio(
-                        m["angles_deg"][r.angle]["amplitude"],
-                        base_m["angles_deg"][r.angle]["amplitude"],
-                    )
-                    ours_ratios.append(ours)
+                amp = _ratio(_stat(m, r.angle, "amplitude"), _stat(base_m, r.angle, "amplitude"))
+                peak = _ratio(_stat(m, r.angle, "max_abs"), _stat(base_m, r.angle, "max_abs"))
+                amp_ratios.append(amp)
+                peak_ratios.append(peak)
                 entry["angles"][r.angle] = {
                     "paper_pct": r.pendulum.get(column, math.nan),
-                    "ours_pct": ours,
+                    "ours_pct": amp,
+                    "ours_peak_pct": peak,
+                    "ours_mean_deg": _stat(m, r.angle, "mean"),
+                    "uncontrolled_mean_deg": _stat(base_m, r.angle, "mean"),
                 }
             entry["average"] = {
                 "paper_pct": rows[0].average.get(column, math.nan),
-                "ours_pct": (sum(ours_ratios) / len(ours_ratios) if ours_ratios else math.nan),
+                "ours_pct": _mean(amp_ratios),
+                "ours_peak_pct": _mean(peak_ratios),
             }
             body = "beam" if any(r.body == "beam" for r in rows) else "hook"
             area = math.nan
-            if isinstance(m, dict) and isinstance(base_m, dict):
+            if isinstance(m, dict) and isinstance(base_m, dict) and "projected_area_m2" in m:
                 area = 100 * reduction_ratio(_area(m, body), _area(base_m, body))
             entry["area"] = {
                 "paper_pct": rows[0].area.get(column, math.nan),
@@ -195,6 +288,13 @@ def compare(
             }
             cases.append(entry)
     return {"cells": cells, "cases": cases}
+
+
+def _mean(values: Sequence[float]) -> float:
+    """Mean of the values; NaN if there are none or any is NaN (a missing run)."""
+    if not values or any(math.isnan(v) for v in values):
+        return math.nan
+    return sum(values) / len(values)
 
 
 def _f(x: float, digits: int = 2) -> str:
@@ -211,39 +311,50 @@ def load_deviations(path: Path) -> list[dict[str, Any]]:
 def format_md(
     table: dict, results: dict[str, dict | str], deviations: Sequence[dict[str, Any]] = ()
 ) -> str:
-    lines = []
+    lines = [
+        "Ours beside the paper's value, twice: as half peak-to-peak over the window (the",
+        "oscillation; blind to an offset) and as peak |angle| (max_abs, what a limit is checked",
+        "against); offset = our mean angle (the positioning error). Crane-frame angles, deg.",
+        "",
+    ]
     for number in sorted({c["table"] for c in table["cells"]}):
         lines += [
-            f"### Table {number}: swing amplitude / deg (paper | ours | ours - paper)",
+            f"### Table {number}: swing / deg (paper | ours half p-p | ours peak |angle| | offset)",
             "",
-            "| case | angle | column | paper | ours | diff | note |",
-            "| --- | --- | --- | ---: | ---: | ---: | --- |",
+            "| case | angle | column | paper | half p-p | diff | peak | diff | offset | "
+            "red. p-p % | red. peak % | note |",
+            "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
         ]
         for c in (c for c in table["cells"] if c["table"] == number):
             lines.append(
                 f"| {c['case']} | {c['angle']} | {c['column']} | {_f(c['paper_deg'])} | "
-                f"{_f(c['ours_deg'])} | {_f(c['diff_deg'])} | {c.get('note', '')} |"
+                f"{_f(c['ours_amplitude_deg'])} | {_f(c['diff_amplitude_deg'])} | "
+                f"{_f(c['ours_max_abs_deg'])} | {_f(c['diff_max_abs_deg'])} | "
+                f"{_f(c['ours_mean_deg'])} | {_f(c['ours_reduction_pct'], 1)} | "
+                f"{_f(c['ours_peak_reduction_pct'], 1)} | {c.get('note', '')} |"
             )
         lines += [
             "",
-            f"### Table {number}: reduction ratios / % (paper | ours)",
+            f"### Table {number}: reduction ratios / % (paper | ours on half p-p | ours on peak)",
             "",
-            "| case | column | angle | paper | ours |",
-            "| --- | --- | --- | ---: | ---: |",
+            "| case | column | angle | paper | ours p-p | ours peak | offset / deg |",
+            "| --- | --- | --- | ---: | ---: | ---: | ---: |",
         ]
         for e in (e for e in table["cases"] if e["table"] == number):
             for angle, v in e["angles"].items():
                 lines.append(
                     f"| {e['case']} | {e['column']} | {angle} | {_f(v['paper_pct'], 1)} | "
-                    f"{_f(v['ours_pct'], 1)} |"
+                    f"{_f(v['ours_pct'], 1)} | {_f(v['ours_peak_pct'], 1)} | "
+                    f"{_f(v['ours_mean_deg'])} |"
                 )
+            a = e["average"]
             lines.append(
-                f"| {e['case']} | {e['column']} | **average** | "
-                f"{_f(e['average']['paper_pct'], 1)} | {_f(e['average']['ours_pct'], 1)} |"
+                f"| {e['case']} | {e['column']} | **average** | {_f(a['paper_pct'], 1)} | "
+                f"{_f(a['ours_pct'], 1)} | {_f(a['ours_peak_pct'], 1)} | |"
             )
             lines.append(
                 f"| {e['case']} | {e['column']} | **area ({e['area']['body']})** | "
-                f"{_f(e['area']['paper_pct'], 1)} | {_f(e['area']['ours_pct'], 1)} |"
+                f"{_f(e['area']['paper_pct'], 1)} | {_f(e['area']['ours_pct'], 1)} | | |"
             )
         lines.append("")
         known = [d for d in deviations if d.get("table") == number]
@@ -252,9 +363,8 @@ def format_md(
             for d in known:
                 what = d.get("angle") or d.get("column", "")
                 reason = " ".join(str(d.get("reason", "")).split())
-                lines.append(
-                    f"- {d.get('case', '')} {what}, {d['test']}: {d.get('measured', '')}. {reason}"
-                )
+                measured = " ".join(str(d.get("measured", "")).split())
+                lines.append(f"- {d.get('case', '')} {what}, {d['test']}: {measured}. {reason}")
             lines.append("")
     failed = {k: v for k, v in results.items() if isinstance(v, str)}
     for name, err in failed.items():
@@ -262,13 +372,32 @@ def format_md(
     return "\n".join(lines)
 
 
+CSV_FIELDS = (
+    "table", "case", "angle", "column", "paper_deg",
+    "ours_amplitude_deg", "diff_amplitude_deg", "ours_max_abs_deg", "diff_max_abs_deg",
+    "ours_mean_deg", "ours_rms_deg",
+    "paper_reduction_pct", "ours_reduction_pct", "ours_peak_reduction_pct",
+    "inertial_amplitude_deg", "inertial_mean_deg", "inertial_max_abs_deg", "scenario",
+)  # fmt: skip
+
+
+def _csv_value(x: object) -> str:
+    if x is None:
+        return ""
+    if isinstance(x, float):
+        return "nan" if math.isnan(x) else f"{x:.6g}"
+    return str(x)
+
+
 def format_csv(table: dict) -> str:
-    out = ["table,case,angle,column,paper_deg,ours_deg,diff_deg"]
-    out += [
-        f"{c['table']},{c['case']},{c['angle']},{c['column']},{c['paper_deg']},"
-        f"{c['ours_deg']:.6g},{c['diff_deg']:.6g}"
-        for c in table["cells"]
-    ]
+    """One line per cell: the paper's value, ours as half p-p and as peak, offset, rms,
+    reductions (half p-p and peak) and the inertial statistics."""
+    out = [",".join(CSV_FIELDS)]
+    for c in table["cells"]:
+        flat = dict(c)
+        for k, v in c.get("inertial", {}).items():
+            flat[f"inertial_{k}_deg"] = v
+        out.append(",".join(_csv_value(flat.get(k)) for k in CSV_FIELDS))
     return "\n".join(out)
 
 
