@@ -5,6 +5,7 @@ gateway.plc and gateway.virtual_rig."""
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 from pathlib import Path
@@ -36,8 +37,9 @@ Serve the Exudyn rig model as a Modbus TCP PLC for hardware-in-the-loop tests.
 The ShipMotion FMU (the rig condition's roll/pitch) drives the crane model in its rig
 configuration (payload sbp: slender beam in the ASPD; regular: compact payload on the hook),
 advanced in real time (plant step --step on absolute deadlines). The register map's input
-registers carry the sensors (swing angles and rates, tension measurements, hoist length) and a
-heartbeat counter incremented every plant step; its output registers take the tension
+registers carry the sensors (swing angles and rates, tension measurements, hoist length, the
+crane-base IMU: ship roll, pitch and their rates from the ShipMotion FMU) and a heartbeat
+counter incremented every plant step; its output registers take the tension
 commands and the gateway's fault register. Every plant step is logged (time, commands
 received and applied, fault register, angles, tensions) to --log.
 
@@ -221,8 +223,9 @@ def _cmd_gateway(args: argparse.Namespace) -> int:
                 f"refusing to load the FMU: {exc} (validate it with `mtaps validate`, or "
                 "--allow-unvalidated for bench work)"
             ) from None
+        what = f"{record.model} {record.mode}, " if record.model else ""
         print(
-            f"validated: {fmu_path} sha256 {record.fmu_sha256[:16]}… ({args.record}, "
+            f"validated: {fmu_path} sha256 {record.fmu_sha256[:16]}… ({what}{args.record}, "
             f"{record.created_utc})",
             flush=True,
         )
@@ -237,8 +240,16 @@ def _cmd_gateway(args: argparse.Namespace) -> int:
         {n: p.unit for n, p in fmu.outputs.items()},
         fmu.parameters,
     )
+    sample_time = fmu.parameters.get("sample_time")
+    if sample_time is not None and not math.isclose(sample_time, 1.0 / args.rate, rel_tol=1e-9):
+        problems.append(
+            f"--rate {args.rate:g} Hz: {fmu_path.name} steps only at its sample_time "
+            f"{sample_time:g} s (its deployed start value; {1.0 / sample_time:g} Hz)"
+        )
     if problems:
-        raise UsageError("register map does not fit the FMU:\n  " + "\n  ".join(problems))
+        raise UsageError(
+            "the FMU does not fit the register map or the rate:\n  " + "\n  ".join(problems)
+        )
     for w in warnings:
         print(f"mtaps gateway: warning: {w}", file=sys.stderr)
     try:

@@ -80,13 +80,21 @@ def bind_map(
 ) -> tuple[list[OutputSpec], list[str], list[str]]:
     """Check the map against an FMU (names and units of its inputs/outputs, its F_s/delta
     parameters) -> (output specs, problems, warnings). `fmu_inputs`/`fmu_outputs` map each
-    variable name to its unit."""
+    variable name to its unit.
+
+    Every FMU input needs a register (an FMU input left at its start value would control on a
+    fake measurement). A map input the FMU has no input for is still read and watched by the
+    watchdog (finite, in range), only not passed on: the rig's map names every sensor the PLC
+    has, and each controller FMU reads the ones it uses (a warning says which)."""
     problems: list[str] = []
     warnings: list[str] = []
     where = regmap.path
     for reg in regmap.inputs:
         if reg.name not in fmu_inputs:
-            problems.append(f"{where}: inputs.{reg.name}: the FMU has no input {reg.name!r}")
+            warnings.append(
+                f"register {reg.name!r} ({where}: inputs.{reg.name}) is watched but not passed: "
+                "the FMU has no such input"
+            )
         elif fmu_inputs[reg.name] and fmu_inputs[reg.name] != reg.si_unit:
             problems.append(
                 f"{where}: inputs.{reg.name}.unit: {reg.unit!r} is {reg.si_unit}, "
@@ -95,7 +103,10 @@ def bind_map(
     mapped_in = {r.name for r in regmap.inputs}
     for name in fmu_inputs:
         if name not in mapped_in:
-            warnings.append(f"FMU input {name!r} has no register: it keeps its start value")
+            problems.append(
+                f"{where}: inputs: no register for the FMU's input {name!r} (it would run on "
+                "its start value, not a measurement)"
+            )
     specs = []
     mapped_out = {r.name for r in regmap.outputs}
     for name in fmu_outputs:
@@ -278,6 +289,8 @@ class Gateway:
         m = self.codec.map
         self._inputs = list(m.inputs)
         self._input_names = [r.name for r in self._inputs]
+        # what the FMU reads; every map input is watched (bind_map: the FMU may use a subset)
+        self._fed = [n for n in self._input_names if n in controller.fmu.inputs]
         self._output_names = [s.register.name for s in specs]
         self._safe = {s.register.name: s.safe for s in specs}
         self._timeout = m.plc_heartbeat.timeout_s
@@ -341,7 +354,7 @@ class Gateway:
             bits |= B["fmu_error"]
         out = None
         if bits == 0 and values is not None:
-            out = self.controller.step(k * period, period, values)
+            out = self.controller.step(k * period, period, {n: values[n] for n in self._fed})
             if out is None:
                 bits |= B["fmu_error"]
                 self._next_fmu_retry = t_read + self.cfg.fmu_retry_s

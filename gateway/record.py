@@ -44,6 +44,8 @@ class Record:
     rig_sha256: str
     created_utc: str
     mtaps_version: str
+    model: str = ""  # the FMU's model identifier, e.g. MtapsController, MtapsPositioner
+    mode: str = ""  # the controller mode the checks ran, e.g. tension_law, positioning
 
     @property
     def passed(self) -> bool:
@@ -62,8 +64,16 @@ def sha256_file(path: Path | str) -> str:
     return h.hexdigest()
 
 
-def make_record(fmu: Path | str, checks: list[CheckResult], rig_file: Path | str) -> Record:
-    """A record for the FMU's current bytes; the verdict is "pass" only if every check passed."""
+def make_record(
+    fmu: Path | str,
+    checks: list[CheckResult],
+    rig_file: Path | str,
+    model: str = "",
+    mode: str = "",
+) -> Record:
+    """A record for the FMU's current bytes; the verdict is "pass" only if every check passed.
+    `model` and `mode` name what was validated (the FMU's model identifier and the mode its
+    closed-loop checks ran in)."""
     try:
         version = metadata.version("mtaps")
     except metadata.PackageNotFoundError:
@@ -77,6 +87,8 @@ def make_record(fmu: Path | str, checks: list[CheckResult], rig_file: Path | str
         rig_sha256=sha256_file(rig_file),
         created_utc=datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         mtaps_version=version,
+        model=model,
+        mode=mode,
     )
 
 
@@ -110,8 +122,13 @@ def load_record(path: Path | str) -> Record:
         raise RecordError(f"{path}: not a validation record (format {data.get('format')!r})")
     try:
         checks = tuple(CheckResult(**c) for c in data["checks"])
+        optional = {"model", "mode"}  # absent from records written before issue 10
         return Record(
-            **{k: data[k] for k in Record.__dataclass_fields__ if k != "checks"},
+            **{
+                k: data[k] if k not in optional else str(data.get(k, ""))
+                for k in Record.__dataclass_fields__
+                if k != "checks"
+            },
             checks=checks,
         )
     except (KeyError, TypeError) as exc:

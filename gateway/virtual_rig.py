@@ -7,8 +7,9 @@ one `multiprocessing.Array` under its lock; the server's request hook copies sen
 out of it on a read and command registers into it on a write.
 
 Per plant step the rig reads the command registers, applies them to the winches, steps the
-plant, writes the sensor registers (encoders, tilt sensor, load cells, hoist length) and
-increments the PLC heartbeat; every step is logged (time, the commands received and applied,
+plant, writes the sensor registers (encoders, tilt sensor, load cells, hoist length, and the
+crane-base IMU: the ShipMotion FMU's roll, pitch and their rates) and increments the PLC
+heartbeat; every step is logged (time, the commands received and applied,
 the gateway's fault register, angles, tensions).
 
 No command: while no gateway has written the command block within `command_timeout` seconds
@@ -39,6 +40,8 @@ CONDITIONS = {1: "rig_condition_1", 2: "rig_condition_2"}
 PAYLOADS = {"sbp": ("aspd", "sbp"), "regular": ("hook", "regular")}  # payload -> (suspension, kind)
 LOG_SENSORS = ("theta1", "psi1", "theta2", "psi2", "hoist_length")
 MEAS = tuple(f"tension_meas_{j}" for j in range(1, 5))
+#: the crane-base IMU: ShipMotion outputs served as sensor registers (the ship's attitude)
+IMU = ("roll", "pitch", "roll_dot", "pitch_dot")
 CMDS = tuple(f"tension_cmd_{j}" for j in range(1, 5))
 
 
@@ -109,22 +112,31 @@ class RigPlant:
         setup = {"taglines": 1 if taglines else 0}
         setup.update({f"tension_0_{j}": self.pretension[j - 1] for j in range(1, 5)})
         self.crane.setup(0.0, setup)
-        self.outputs = self.crane.get_outputs()
+        self.outputs = self._sensors()
         self.t = 0.0
 
     def _ship_inputs(self) -> dict[str, float]:
         keys = ("roll", "roll_dot", "roll_ddot", "pitch", "pitch_dot", "pitch_ddot")
         return {k: self._ship_out[k] for k in keys}
 
+    def _sensors(self) -> dict[str, float]:
+        """Everything the rig measures: the crane's sensors and the crane-base IMU."""
+        return {**self.crane.get_outputs(), **{k: self._ship_out[k] for k in IMU}}
+
+    @property
+    def sensor_names(self) -> list[str]:
+        return sorted(self.outputs)
+
     def step(self, t: float, h: float, commands: Sequence[float]) -> dict[str, float]:
-        """Advance from t to t + h with the winches following `commands` (N)."""
+        """Advance from t to t + h with the winches following `commands` (N); the sensors at
+        t + h (the IMU reads the ship's state at the same instant as the crane's sensors)."""
         values = self._ship_inputs()
         values.update(zip(CMDS, commands, strict=True))
         self.crane.set_inputs(values)
         self.ship.do_step(t, h)
         self.crane.do_step(t, h)
         self._ship_out = self.ship.get_outputs()
-        self.outputs = self.crane.get_outputs()
+        self.outputs = self._sensors()
         self.t = t + h
         return self.outputs
 
@@ -254,12 +266,12 @@ class VirtualRig:
         if missing:
             raise ValueError(f"{m.path}: no command register for {', '.join(missing)}")
         self.plant = RigPlant(cfg.ship_fmu, cfg.condition, cfg.payload, cfg.taglines)
-        unknown = sorted(known - set(self.plant.crane.outputs))
+        unknown = sorted(known - set(self.plant.outputs))
         if unknown:
             self.plant.terminate()
             raise ValueError(
                 f"{m.path}: the rig has no sensor for input(s) {', '.join(unknown)} "
-                f"(it measures {', '.join(sorted(self.plant.crane.outputs))})"
+                f"(it measures {', '.join(self.plant.sensor_names)})"
             )
 
     def stop(self) -> None:

@@ -457,13 +457,26 @@ def test_bad_map_lists_every_problem(controller_fmu, tmp_path):
 
 
 def test_map_that_does_not_fit_the_fmu(controller_fmu, tmp_path):
-    bad = tmp_path / "extra.toml"
-    bad.write_text(
+    """An FMU input without a register is refused (it would run on its start value)."""
+    text = MAP.read_text()
+    start = text.index("[inputs.pitch_dot]")
+    bad = tmp_path / "no_imu_rate.toml"
+    bad.write_text(text[:start] + text[text.index("[outputs.tension_cmd_1]") :])
+    r = _gateway_now(tmp_path, controller_fmu, "--allow-unvalidated", "--map", bad)
+    assert r.returncode == 2, r.stderr
+    assert "no register for the FMU's input 'pitch_dot'" in r.stderr, r.stderr
+    assert not (tmp_path / "gw.csv").exists()
+
+
+def test_register_the_fmu_does_not_read_is_only_watched(controller_fmu, tmp_path):
+    """A sensor register the FMU has no input for runs, with a warning naming it."""
+    extra = tmp_path / "extra.toml"
+    extra.write_text(
         MAP.read_text() + '\n[inputs.wind_speed]\nregister = 40\ntype = "float32"\nunit = "m"\n'
     )
-    r = _gateway_now(tmp_path, controller_fmu, "--allow-unvalidated", "--map", bad)
-    assert r.returncode == 2
-    assert "inputs.wind_speed" in r.stderr and "no input" in r.stderr, r.stderr
+    r = _gateway_now(tmp_path, controller_fmu, "--allow-unvalidated", "--map", extra)
+    assert r.returncode == 0, r.stderr
+    assert "'wind_speed'" in r.stderr and "watched but not passed" in r.stderr, r.stderr
 
 
 def test_help_explains():

@@ -37,7 +37,7 @@ type = "float32"
 unit = "N"
 """
 
-FMU_INPUTS = {"theta1": "rad", "tension_meas_1": "N", "psi1": "rad"}
+FMU_INPUTS = {"theta1": "rad", "tension_meas_1": "N"}
 FMU_OUTPUTS = {"tension_cmd_1": "N", "fault": ""}
 FMU_PARAMS = {"F_s_1": 30.0, "delta_1": 15.0}
 
@@ -50,12 +50,71 @@ def write(tmp_path: Path, text: str, name: str = "map.toml") -> Path:
 
 def test_shipped_map_loads_and_fits_one_read_and_one_write():
     m = load_map(DEFAULT_MAP)
-    assert m.read_span == (0, 28)
+    assert m.read_span == (0, 36)
     assert m.write_span == (100, 10)
     assert {r.name for r in m.inputs} >= {"theta1", "psi1", "tension_meas_4", "hoist_length"}
     assert [r.name for r in m.outputs] == [f"tension_cmd_{j}" for j in range(1, 5)]
     theta1 = m.input("theta1")
     assert theta1.unit == "deg" and theta1.max == pytest.approx(math.radians(45.0))
+
+
+def test_shipped_map_has_the_crane_base_imu_in_degrees():
+    """Ship roll, pitch and rates: deg and deg/s at the PLC, SI (rad, rad/s) after the map."""
+    m = load_map(DEFAULT_MAP)
+    for name, unit, limit in (
+        ("roll", "deg", 30.0),
+        ("pitch", "deg", 30.0),
+        ("roll_dot", "deg/s", 100.0),
+        ("pitch_dot", "deg/s", 100.0),
+    ):
+        reg = m.input(name)
+        assert (reg.unit, reg.type) == (unit, "float32")
+        assert reg.si_unit == ("rad" if unit == "deg" else "rad/s")
+        assert (reg.min, reg.max) == pytest.approx((-math.radians(limit), math.radians(limit)))
+    c = Codec(m)
+    regs = [0] * c.read_count
+    c.encode_into(regs, m.input("pitch_dot"), c.read_address, math.radians(2.5))
+    # the PLC holds degrees per second: the float32 in the registers is 2.5
+    i = m.input("pitch_dot").address - c.read_address
+    assert struct.unpack(">f", struct.pack(">HH", *regs[i : i + 2]))[0] == pytest.approx(2.5)
+    assert c.read_inputs(regs)[0]["pitch_dot"] == pytest.approx(math.radians(2.5), rel=1e-6)
+
+
+def _spec_ports(model: str) -> tuple[dict[str, str], dict[str, str], dict[str, float | None]]:
+    """Inputs, outputs (name -> unit) and parameter start values of a controller FMU's spec."""
+    from fmus.build import FMUS_DIR
+    from fmus.spec import load_spec
+
+    spec = load_spec(FMUS_DIR / model / "variables.toml")
+    ins = {v.name: v.unit or "" for v in spec.variables if v.causality == "input"}
+    outs = {v.name: v.unit or "" for v in spec.variables if v.causality == "output"}
+    params = {
+        v.name: None if v.start is None else float(v.start)
+        for v in spec.variables
+        if v.causality == "parameter"
+    }
+    return ins, outs, params
+
+
+@pytest.mark.parametrize("model", ["controller", "positioner"])
+def test_one_map_fits_both_controller_fmus(model):
+    """The shipped map binds to MtapsController and MtapsPositioner (their specs): every FMU
+    input has a register, units agree, every command gets its band and safe value."""
+    from fmus.build import FMUS_DIR
+
+    if not (FMUS_DIR / model / "variables.toml").is_file():
+        pytest.fail(f"fmus/{model}/variables.toml missing")
+    ins, outs, params = _spec_ports(model)
+    assert {"roll", "pitch", "roll_dot", "pitch_dot"} <= set(ins)
+    specs, problems, warnings = bind_map(load_map(DEFAULT_MAP), ins, outs, params)
+    assert problems == []
+    assert [s.register.name for s in specs] == [f"tension_cmd_{j}" for j in range(1, 5)]
+    for s in specs:
+        j = s.register.name.removeprefix("tension_cmd_")
+        fs, delta = params[f"F_s_{j}"], params[f"delta_{j}"]
+        assert (s.lo, s.hi, s.safe) == (fs - delta, fs + delta, fs)
+    watched_only = {w.split("'")[1] for w in warnings}
+    assert watched_only == set(r.name for r in load_map(DEFAULT_MAP).inputs) - set(ins)
 
 
 def test_codec_round_trip_and_units(tmp_path):
@@ -158,10 +217,23 @@ def test_band_is_fmu_band_intersected_with_map(tmp_path):
     assert not problems
     (s,) = specs
     assert (s.lo, s.hi, s.safe) == (15.0, 45.0, 30.0)
-    assert any("psi1" in w for w in warnings)  # unmapped input keeps its start value
+    assert warnings == []
     m = load_map(write(tmp_path, MINIMAL + "min = 20.0\nmax = 80.0\n", "narrow.toml"))
     (s,) = bind_map(m, FMU_INPUTS, FMU_OUTPUTS, FMU_PARAMS)[0]
     assert (s.lo, s.hi) == (20.0, 45.0)
+
+
+def test_fmu_input_without_register_is_refused_and_extra_register_only_watched(tmp_path):
+    """An FMU input with no register would run on its start value: refused. A register the
+    FMU has no input for is read and watched, not passed: a warning naming it."""
+    m = load_map(write(tmp_path, MINIMAL))
+    _, problems, _ = bind_map(m, {**FMU_INPUTS, "roll": "rad"}, FMU_OUTPUTS, FMU_PARAMS)
+    assert len(problems) == 1 and "no register for the FMU's input 'roll'" in problems[0]
+    assert problems[0].startswith(str(m.path))
+    fewer = {k: v for k, v in FMU_INPUTS.items() if k != "tension_meas_1"}
+    _, problems, warnings = bind_map(m, fewer, FMU_OUTPUTS, FMU_PARAMS)
+    assert problems == []
+    assert len(warnings) == 1 and "'tension_meas_1'" in warnings[0] and "watched" in warnings[0]
 
 
 def test_binding_problems(tmp_path):
@@ -173,7 +245,7 @@ def test_binding_problems(tmp_path):
     outputs = {**FMU_OUTPUTS, "tension_cmd_2": "N"}
     _, problems, _ = bind_map(m, FMU_INPUTS, outputs, FMU_PARAMS)
     text = "\n".join(problems)
-    assert "inputs.wind: the FMU has no input" in text
+    assert "no register for the FMU's input 'theta1'" in text  # mapped as "wind" instead
     assert "inputs.tension_meas_1.unit" in text
     assert "no register for the FMU's tension_cmd_2" in text
     assert "do not overlap" in text
