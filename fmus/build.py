@@ -101,7 +101,10 @@ def build_fmu(model_dir: Path, out_dir: Path) -> BuiltFmu:
     spec_path = model_dir / "variables.toml"
     spec = load_spec(spec_path)
     sources = _source_files(model_dir)
-    guid = compute_guid(spec_path, sources)
+    # The deployed start values are part of the interface: they change the GUID and travel
+    # inside the FMU with the sources.
+    extra = [spec.defaults_path] if spec.defaults_path is not None else []
+    guid = compute_guid(spec_path, sources + extra)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
 
@@ -112,6 +115,8 @@ def build_fmu(model_dir: Path, out_dir: Path) -> BuiltFmu:
         for src in sources:
             shutil.copy2(src, src_dir / src.name)
         shutil.copy2(spec_path, src_dir / "variables.toml")
+        for path in extra:
+            shutil.copy2(path, src_dir / path.name)
         (src_dir / "model_vars.h").write_text(vr_header(spec, guid))
         (unzip / "modelDescription.xml").write_text(model_description_xml(spec, guid))
 

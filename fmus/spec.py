@@ -4,6 +4,13 @@ Each FMU folder holds a ``variables.toml``. Both the XML an importer reads and t
 ``model_vars.h`` the C code compiles against are generated here from that one file, so
 value references, start values and ranges cannot drift apart (the Reference-FMUs idea).
 Value references are the 0-based positions of the variables in the spec.
+
+Arrays (``[[arrays]]``, after every scalar) expand to structured, 1-based scalar names
+("Ac[3,5]") with contiguous, row-major value references; the header gives the C code each
+array's base reference and dimensions so it loops instead of naming elements. A
+``defaults = "defaults.toml"`` entry in ``[model]`` overrides start values from a flat
+``"name" = value`` file (the format ``mtaps design-controller`` writes), so a design can be
+deployed as the FMU's own start values without touching the spec.
 """
 
 from __future__ import annotations
@@ -13,7 +20,7 @@ import math
 import tomllib
 import uuid
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 # Unit name -> (SI base-unit exponents, [(display unit, factor)]). Degrees appear only
@@ -41,6 +48,8 @@ _VARIABILITIES = {
     "local": ("continuous", "discrete"),
 }
 _KEYS = {"name", "type", "causality", "variability", "unit", "start", "min", "max", "description"}
+_ARRAY_KEYS = _KEYS | {"shape"}
+MAX_ARRAY_ELEMENTS = 65536
 
 
 class SpecError(ValueError):
@@ -68,6 +77,32 @@ class Variable:
 
 
 @dataclass(frozen=True)
+class ArraySpec:
+    """An array variable: its elements are the scalars base_vr .. base_vr + size - 1."""
+
+    name: str
+    shape: tuple[int, ...]
+    base_vr: int
+    type: str
+    causality: str
+
+    @property
+    def size(self) -> int:
+        return math.prod(self.shape)
+
+    def element_names(self) -> list[str]:
+        """Structured 1-based names in row-major (value-reference) order."""
+        return [f"{self.name}[{','.join(map(str, idx))}]" for idx in _indices(self.shape)]
+
+
+def _indices(shape: tuple[int, ...]) -> list[tuple[int, ...]]:
+    out: list[tuple[int, ...]] = [()]
+    for n in shape:
+        out = [(*idx, k) for idx in out for k in range(1, n + 1)]
+    return out
+
+
+@dataclass(frozen=True)
 class FmuSpec:
     name: str
     description: str
@@ -76,6 +111,12 @@ class FmuSpec:
     variables: tuple[Variable, ...]
     outputs_depend_on_inputs: bool
     default_experiment: dict[str, float] = field(default_factory=dict)
+    arrays: tuple[ArraySpec, ...] = ()
+    defaults_path: Path | None = None
+
+    @property
+    def naming_convention(self) -> str:
+        return "structured" if self.arrays else "flat"
 
     def vr(self, name: str) -> int:
         """Value reference of a variable (its position in the spec)."""
@@ -86,6 +127,158 @@ class FmuSpec:
 
     def by_causality(self, causality: str) -> list[Variable]:
         return [v for v in self.variables if v.causality == causality]
+
+
+def _check_entry(entry: dict, where: str, problems: list[str], is_array: bool) -> Variable | None:
+    """One [[variables]] or [[arrays]] entry -> a template Variable (None if unusable)."""
+    unknown = set(entry) - (_ARRAY_KEYS if is_array else _KEYS)
+    if unknown:
+        problems.append(f"{where}: unknown keys {sorted(unknown)}")
+    name = entry.get("name")
+    if not isinstance(name, str) or not name.isidentifier():
+        problems.append(f"{where}: name must be a C identifier")
+        return None
+    vtype = entry.get("type", "Real")
+    causality = entry.get("causality")
+    variability = entry.get("variability")
+    if vtype not in _TYPES:
+        problems.append(f"{where}: type must be one of {_TYPES}")
+    if causality not in _CAUSALITIES:
+        problems.append(f"{where}: causality must be one of {_CAUSALITIES}")
+        return None
+    if variability not in _VARIABILITIES[causality]:
+        problems.append(
+            f"{where}: variability of a {causality} must be one of {_VARIABILITIES[causality]}"
+        )
+    if vtype == "Integer" and variability == "continuous":
+        problems.append(f"{where}: an Integer cannot be continuous")
+    unit = entry.get("unit")
+    if unit is not None and (unit not in UNITS or vtype != "Real"):
+        problems.append(f"{where}: unit '{unit}' unknown (known: {sorted(UNITS)}) or not Real")
+    start = entry.get("start")
+    if causality in ("parameter", "input") and start is None:
+        problems.append(f"{where}: a {causality} needs a start value")
+    if causality in ("output", "local") and start is not None:
+        problems.append(f"{where}: {causality}s are calculated and take no start value")
+    keys = ("min", "max") if is_array and isinstance(start, list) else ("min", "max", "start")
+    for bound in keys:
+        value = entry.get(bound)
+        if value is not None and not _finite_number(value):
+            problems.append(f"{where}: {bound} must be a finite number")
+    lo, hi = entry.get("min"), entry.get("max")
+    return Variable(
+        name=name,
+        type=vtype,
+        causality=causality,
+        variability=variability,
+        description=entry.get("description", ""),
+        unit=unit,
+        start=float(start) if _finite_number(start) else None,
+        min=None if lo is None else float(lo),
+        max=None if hi is None else float(hi),
+    )
+
+
+def _finite_number(value: object) -> bool:
+    return not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
+
+
+def _range_problem(var: Variable, value: float) -> str | None:
+    if var.min is not None and value < var.min:
+        return f"start {value} below min {var.min}"
+    if var.max is not None and value > var.max:
+        return f"start {value} above max {var.max}"
+    if var.type == "Integer" and value != int(value):
+        return f"start {value} of an Integer is not a whole number"
+    return None
+
+
+def _array_starts(start: object, shape: tuple[int, ...], where: str, problems: list[str]):
+    """A scalar start for every element, or a nested list of the array's shape (row-major)."""
+    n = math.prod(shape)
+    if not isinstance(start, list):
+        return [start] * n
+    flat: list[object] = []
+
+    def walk(value: object, depth: int) -> bool:
+        if depth == len(shape):
+            flat.append(value)
+            return not isinstance(value, list)
+        return (
+            isinstance(value, list)
+            and len(value) == shape[depth]
+            and all(walk(v, depth + 1) for v in value)
+        )
+
+    if not walk(start, 0) or not all(_finite_number(v) for v in flat):
+        problems.append(f"{where}: start must be a finite number or a nested list of shape {shape}")
+        return [None] * n
+    return flat
+
+
+def _expand_array(
+    entry: dict, where: str, problems: list[str], base_vr: int
+) -> tuple[ArraySpec | None, list[Variable]]:
+    template = _check_entry(entry, where, problems, is_array=True)
+    shape = entry.get("shape")
+    if (
+        not isinstance(shape, list)
+        or not shape
+        or not all(isinstance(n, int) and not isinstance(n, bool) and n > 0 for n in shape)
+    ):
+        problems.append(f"{where}: shape must be a list of positive integers, e.g. [32, 20]")
+        return None, []
+    shape_t = tuple(shape)
+    if math.prod(shape_t) > MAX_ARRAY_ELEMENTS:
+        problems.append(f"{where}: {math.prod(shape_t)} elements, more than {MAX_ARRAY_ELEMENTS}")
+        return None, []
+    if template is None:
+        return None, []
+    array = ArraySpec(template.name, shape_t, base_vr, template.type, template.causality)
+    starts = _array_starts(entry.get("start"), shape_t, where, problems)
+    elements = []
+    for elem_name, start in zip(array.element_names(), starts, strict=True):
+        var = replace(template, name=elem_name, start=None if start is None else float(start))
+        if var.start is not None:
+            issue = _range_problem(var, var.start)
+            if issue:
+                problems.append(f"{where}: {elem_name}: {issue}")
+        elements.append(var)
+    return array, elements
+
+
+def _apply_defaults(
+    variables: list[Variable], defaults_path: Path, problems: list[str]
+) -> list[Variable]:
+    """Start values from a flat "name" = value file; every bad entry is a problem."""
+    if not defaults_path.is_file():
+        problems.append(f"[model].defaults: file {defaults_path} not found")
+        return variables
+    try:
+        raw = tomllib.loads(defaults_path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        problems.append(f"{defaults_path}: not valid TOML: {exc}")
+        return variables
+    index = {v.name: k for k, v in enumerate(variables)}
+    out = list(variables)
+    for name, value in raw.items():
+        where = f"{defaults_path}: {name!r}"
+        if name not in index:
+            problems.append(f"{where}: no such variable")
+            continue
+        var = out[index[name]]
+        if var.causality not in ("parameter", "input"):
+            problems.append(f"{where}: {var.causality}s take no start value")
+            continue
+        if not _finite_number(value):
+            problems.append(f"{where}: must be a finite number, got {value!r}")
+            continue
+        issue = _range_problem(var, float(value))
+        if issue:
+            problems.append(f"{where}: {issue}")
+            continue
+        out[index[name]] = replace(var, start=float(value))
+    return out
 
 
 def load_spec(path: Path) -> FmuSpec:
@@ -101,60 +294,35 @@ def load_spec(path: Path) -> FmuSpec:
     seen: set[str] = set()
     for k, entry in enumerate(raw.get("variables", [])):
         where = f"variables[{k}] ({entry.get('name', '?')})"
-        unknown = set(entry) - _KEYS
-        if unknown:
-            problems.append(f"{where}: unknown keys {sorted(unknown)}")
-        name = entry.get("name")
-        if not name or not name.isidentifier():
-            problems.append(f"{where}: name must be a C identifier")
+        var = _check_entry(entry, where, problems, is_array=False)
+        if var is None:
             continue
-        if name in seen:
+        if var.name in seen:
             problems.append(f"{where}: duplicate name")
-        seen.add(name)
-        vtype = entry.get("type", "Real")
-        causality = entry.get("causality")
-        variability = entry.get("variability")
-        if vtype not in _TYPES:
-            problems.append(f"{where}: type must be one of {_TYPES}")
-        if causality not in _CAUSALITIES:
-            problems.append(f"{where}: causality must be one of {_CAUSALITIES}")
+        seen.add(var.name)
+        if var.start is not None and _finite_number(entry.get("start")):
+            issue = _range_problem(var, var.start)
+            if issue:
+                problems.append(f"{where}: {issue}")
+        variables.append(var)
+    arrays: list[ArraySpec] = []
+    for k, entry in enumerate(raw.get("arrays", [])):
+        where = f"arrays[{k}] ({entry.get('name', '?')})"
+        array, elements = _expand_array(entry, where, problems, len(variables))
+        if array is None:
             continue
-        if variability not in _VARIABILITIES[causality]:
-            problems.append(
-                f"{where}: variability of a {causality} must be one of {_VARIABILITIES[causality]}"
-            )
-        if vtype == "Integer" and variability == "continuous":
-            problems.append(f"{where}: an Integer cannot be continuous")
-        unit = entry.get("unit")
-        if unit is not None and (unit not in UNITS or vtype != "Real"):
-            problems.append(f"{where}: unit '{unit}' unknown (known: {sorted(UNITS)}) or not Real")
-        start = entry.get("start")
-        if causality in ("parameter", "input") and start is None:
-            problems.append(f"{where}: a {causality} needs a start value")
-        if causality == "output" and start is not None:
-            problems.append(f"{where}: outputs are calculated and take no start value")
-        for bound in ("min", "max", "start"):
-            value = entry.get(bound)
-            if value is not None and not (isinstance(value, int | float) and math.isfinite(value)):
-                problems.append(f"{where}: {bound} must be a finite number")
-        lo, hi = entry.get("min"), entry.get("max")
-        if start is not None and lo is not None and start < lo:
-            problems.append(f"{where}: start {start} below min {lo}")
-        if start is not None and hi is not None and start > hi:
-            problems.append(f"{where}: start {start} above max {hi}")
-        variables.append(
-            Variable(
-                name=name,
-                type=vtype,
-                causality=causality,
-                variability=variability,
-                description=entry.get("description", ""),
-                unit=unit,
-                start=None if start is None else float(start),
-                min=None if lo is None else float(lo),
-                max=None if hi is None else float(hi),
-            )
-        )
+        if array.name in seen:
+            problems.append(f"{where}: duplicate name")
+        seen.add(array.name)
+        arrays.append(array)
+        variables.extend(elements)
+    defaults_path = None
+    if "defaults" in model:
+        if not isinstance(model["defaults"], str) or not model["defaults"]:
+            problems.append("[model].defaults: must be a file name")
+        else:
+            defaults_path = path.parent / model["defaults"]
+            variables = _apply_defaults(variables, defaults_path, problems)
     if problems:
         raise SpecError(f"{path}: " + "; ".join(problems))
     return FmuSpec(
@@ -165,6 +333,8 @@ def load_spec(path: Path) -> FmuSpec:
         variables=tuple(variables),
         outputs_depend_on_inputs=bool(model.get("outputs_depend_on_inputs", True)),
         default_experiment={k: float(v) for k, v in model.get("default_experiment", {}).items()},
+        arrays=tuple(arrays),
+        defaults_path=defaults_path,
     )
 
 
@@ -193,7 +363,7 @@ def model_description_xml(spec: FmuSpec, guid: str) -> str:
             "description": spec.description,
             "version": spec.version,
             "generationTool": "mtaps fmus/spec.py",
-            "variableNamingConvention": "flat",
+            "variableNamingConvention": spec.naming_convention,
             "numberOfEventIndicators": "0",
         },
     )
@@ -307,9 +477,22 @@ def vr_header(spec: FmuSpec, guid: str) -> str:
         f"#define N_VARIABLES {len(spec.variables)}",
         "",
     ]
+    in_array = {a.base_vr + k for a in spec.arrays for k in range(a.size)}
     for vr, var in enumerate(spec.variables):
+        if vr in in_array:
+            continue
         unit = f" [{var.unit}]" if var.unit else ""
         lines.append(f"#define VR_{var.name} {vr} /* {var.type} {var.causality}{unit} */")
+    for a in spec.arrays:
+        dims = ",".join(map(str, a.shape))
+        lines.append(
+            f"#define VR_{a.name} {a.base_vr} /* base of {a.type} {a.causality} "
+            f"{a.name}[{dims}], row-major, element [i,j] (1-based) at "
+            f"VR_{a.name} + (i-1)*DIM_{a.name}_2 + (j-1) */"
+        )
+        for d, n in enumerate(a.shape, 1):
+            lines.append(f"#define DIM_{a.name}_{d} {n}")
+        lines.append(f"#define N_{a.name} {a.size}")
     lines += [
         "",
         "#ifdef CORE_VARIABLE_TABLE",

@@ -16,7 +16,7 @@ from fmpy.validation import validate_fmu
 
 from fmus.build import build_fmu, model_dirs
 
-NAMES = ["MtapsController", "ShipMotion"]
+NAMES = ["MtapsController", "MtapsPositioner", "ShipMotion"]
 
 # Every function of the FMI 2.0 standard (common, Model Exchange, Co-Simulation).
 FMI2_FUNCTIONS = """
@@ -120,7 +120,24 @@ def test_header_and_model_description_agree(fmu_dir, name):
         header = zf.read("sources/model_vars.h").decode()
     md = read_model_description(str(path))
     macros = dict(re.findall(r"#define VR_(\w+) (\d+)", header))
-    assert {v.name: str(v.valueReference) for v in md.modelVariables} == macros
+    dims = {(a, int(d)): int(n) for a, d, n in re.findall(r"#define DIM_(\w+)_(\d) (\d+)", header)}
+    expected = {}
+    for v in md.modelVariables:
+        array, _, index = v.name.partition("[")
+        if not index:
+            expected[v.name] = str(v.valueReference)
+            continue
+        # an array element: contiguous, row-major from the array's base VR
+        idx = [int(k) for k in index.rstrip("]").split(",")]
+        offset = 0
+        for d, i in enumerate(idx, 1):
+            assert 1 <= i <= dims[(array, d)]
+            offset = offset * dims[(array, d)] + (i - 1)
+        assert v.valueReference == int(macros[array]) + offset, v.name
+        expected.setdefault(array, macros[array])
+    assert expected == macros
+    if dims:
+        assert md.variableNamingConvention == "structured"
     assert f'#define MODEL_GUID "{md.guid}"' in header
     for v in md.modelVariables:
         if v.type == "Real" and v.unit == "rad":
@@ -142,6 +159,30 @@ def test_model_structure_lists_every_output(fmu_dir):
     inputs = {v.name for v in md.modelVariables if v.causality == "input"}
     for unknown in md.outputs:  # the controller is direct feedthrough from every input
         assert {d.name for d in unknown.dependencies} == inputs
+
+
+def test_positioner_outputs_depend_on_no_input(fmu_dir):
+    """Strictly proper: a Jacobi master sees one step of delay, as the design assumes."""
+    md = read_model_description(str(fmu_dir / "MtapsPositioner.fmu"))
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    assert [u.variable for u in md.outputs] == outputs
+    assert [v.name for v in outputs] == [f"tension_cmd_{j}" for j in range(1, 5)] + ["fault"]
+    for unknown in md.outputs:
+        assert unknown.dependencies == []
+
+
+def test_both_controllers_have_the_imu_inputs(fmu_dir):
+    """One register map fits both: the positioner's 16 inputs are all MtapsController inputs."""
+    names = {}
+    for fmu in ("MtapsController", "MtapsPositioner"):
+        md = read_model_description(str(fmu_dir / f"{fmu}.fmu"))
+        names[fmu] = [v.name for v in md.modelVariables if v.causality == "input"]
+    assert names["MtapsPositioner"] == [
+        "theta1", "psi1", "theta2", "psi2", "theta1_dot", "psi1_dot", "theta2_dot", "psi2_dot",
+        "roll", "pitch", "roll_dot", "pitch_dot",
+        "tension_meas_1", "tension_meas_2", "tension_meas_3", "tension_meas_4",
+    ]  # fmt: skip
+    assert set(names["MtapsPositioner"]) <= set(names["MtapsController"])
 
 
 @pytest.mark.parametrize("name", NAMES)

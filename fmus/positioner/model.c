@@ -1,0 +1,151 @@
+/*
+ * MtapsPositioner: a linear discrete-time controller that positions and damps (issue 10).
+ *
+ * Measurement y (16): theta1, psi1, theta2, psi2 and their rates (crane frame, Eq. 10),
+ * ship roll, pitch and their rates (IMU on the crane base), tension_meas_1..4. With the
+ * state x (nx <= NX_MAX elements of the local array x) the law per communication step k is
+ *
+ *   u_k     = clamp(u0 + Cc x_k, F_s - delta, F_s + delta)     (output during step k)
+ *   x_{k+1} = Ac x_k + Bc [y_k - y0; u_k - u0]
+ *
+ * The outputs depend on x only (strictly proper): a Jacobi master applies u_{k+1}, computed
+ * from y_k, one step later, which the design (mtaps design-controller) models. The update
+ * uses the clamped command u_k, the tension actually asked for, so an estimator or integral
+ * state inside (Ac, Bc) sees the saturation and does not wind up.
+ *
+ * Faults: an input that is non-finite or outside the credible ranges (angle_max for the six
+ * angles, rate_max for the six rates, [tension_meas_min, tension_meas_max]) at a step, or a
+ * state update that is not finite, sets fault = 1, resets x to 0 and commands every tagline's
+ * pretension F_s until the next step with valid inputs. The decision is made in doStep, so it
+ * is part of the state and the outputs still do not depend on the inputs directly.
+ *
+ * Everything lives in ModelValues (x included), so fmi2Get/SetFMUstate capture it; doStep
+ * works on two stack arrays and never allocates. Every loop is bounded by nx.
+ */
+#include <math.h>
+
+#include "fmi2_core.h"
+
+#define NX_MAX DIM_x_1
+#define NY 16
+#define NU 4
+#define NE (NY + NU) /* columns of Bc */
+
+#if DIM_Ac_1 != NX_MAX || DIM_Ac_2 != NX_MAX || DIM_Bc_1 != NX_MAX || DIM_Bc_2 != NE || \
+    DIM_Cc_1 != NU || DIM_Cc_2 != NX_MAX || DIM_y0_1 != NY || DIM_u0_1 != NU
+#error "variables.toml: array shapes do not match the law"
+#endif
+
+#define AC(i, j) R(VR_Ac + (unsigned)(i) * DIM_Ac_2 + (unsigned)(j))
+#define BC(i, j) R(VR_Bc + (unsigned)(i) * DIM_Bc_2 + (unsigned)(j))
+#define CC(i, j) R(VR_Cc + (unsigned)(i) * DIM_Cc_2 + (unsigned)(j))
+#define X(i) R(VR_x + (unsigned)(i))
+
+static const unsigned Y[NY] = {
+    VR_theta1,     VR_psi1,       VR_theta2,     VR_psi2,       VR_theta1_dot, VR_psi1_dot,
+    VR_theta2_dot, VR_psi2_dot,   VR_roll,       VR_pitch,      VR_roll_dot,   VR_pitch_dot,
+    VR_tension_meas_1, VR_tension_meas_2, VR_tension_meas_3, VR_tension_meas_4};
+static const unsigned CMD[NU] = {VR_tension_cmd_1, VR_tension_cmd_2, VR_tension_cmd_3,
+                                 VR_tension_cmd_4};
+static const unsigned FS[NU] = {VR_F_s_1, VR_F_s_2, VR_F_s_3, VR_F_s_4};
+static const unsigned DELTA[NU] = {VR_delta_1, VR_delta_2, VR_delta_3, VR_delta_4};
+
+/* Positions in y of the angles and of the rates (the tensions are the last NU). */
+static const int ANGLES[6] = {0, 1, 2, 3, 8, 9};
+static const int RATES[6] = {4, 5, 6, 7, 10, 11};
+
+static double clamp(double x, double lo, double hi) {
+    if (!(x >= lo)) return lo; /* also maps NaN into the band, never outside it */
+    return x > hi ? hi : x;
+}
+
+/* The states in use, kept inside [0, NX_MAX] even before the parameter check has run. */
+static int states(const ModelInstance *m) {
+    const int n = I(VR_nx);
+    return n < 0 ? 0 : (n > NX_MAX ? NX_MAX : n);
+}
+
+const char *model_check_parameters(const ModelInstance *m) {
+    int j;
+    if (I(VR_nx) < 0 || I(VR_nx) > NX_MAX)
+        return "nx must be in 0..32 (the controller has 32 state slots)";
+    if (!(R(VR_sample_time) > 0.0)) return "sample_time must be > 0";
+    for (j = 0; j < NU; ++j)
+        if (R(DELTA[j]) > R(FS[j])) return "delta_j > F_s_j: a band would reach below zero";
+    if (!(R(VR_tension_meas_max) > R(VR_tension_meas_min)))
+        return "tension_meas_max must exceed tension_meas_min";
+    return 0;
+}
+
+/* All inputs finite and credible? (Comparisons written so that NaN fails them.) */
+static int inputs_valid(const ModelInstance *m) {
+    const double amax = R(VR_angle_max), rmax = R(VR_rate_max);
+    const double tmin = R(VR_tension_meas_min), tmax = R(VR_tension_meas_max);
+    int k;
+    for (k = 0; k < 6; ++k) {
+        if (!(fabs(R(Y[ANGLES[k]])) <= amax)) return 0;
+        if (!(fabs(R(Y[RATES[k]])) <= rmax)) return 0;
+    }
+    for (k = 0; k < NU; ++k) {
+        const double t = R(Y[NY - NU + k]);
+        if (!(t >= tmin && t <= tmax)) return 0;
+    }
+    return 1;
+}
+
+void model_calculate(ModelInstance *m) {
+    const int n = states(m);
+    int j, i;
+    for (j = 0; j < NU; ++j) {
+        const double lo = R(FS[j]) - R(DELTA[j]), hi = R(FS[j]) + R(DELTA[j]);
+        double u = R(VR_u0 + (unsigned)j);
+        for (i = 0; i < n; ++i) u += CC(j, i) * X(i);
+        R(CMD[j]) = I(VR_fault) ? R(FS[j]) : clamp(isfinite(u) ? u : R(FS[j]), lo, hi);
+    }
+}
+
+static void reset_state(ModelInstance *m) {
+    int i;
+    for (i = 0; i < NX_MAX; ++i) X(i) = 0.0;
+}
+
+int model_step(ModelInstance *m, double t, double h) {
+    const double ts = R(VR_sample_time);
+    const int n = states(m);
+    double e[NE], xn[NX_MAX];
+    int i, k, ok = 1;
+    if (!(fabs(h - ts) <= 1e-9 * ts)) {
+        core_log(m, fmi2Error,
+                 "fmi2DoStep: step size h = %.17g s at t = %g s differs from sample_time = %.17g s "
+                 "(the controller is designed for one sample time)",
+                 h, t, ts);
+        return 1;
+    }
+    if (!inputs_valid(m)) {
+        if (!I(VR_fault))
+            core_log(m, fmi2Warning, "t = %g s: non-finite or implausible input: fault, x reset, F_s commanded", t);
+        I(VR_fault) = 1;
+        reset_state(m);
+        return 0;
+    }
+    /* e = [y - y0; u - u0] with u the command output during this step (already clamped). */
+    for (k = 0; k < NY; ++k) e[k] = R(Y[k]) - R(VR_y0 + (unsigned)k);
+    for (k = 0; k < NU; ++k) e[NY + k] = R(CMD[k]) - R(VR_u0 + (unsigned)k);
+    for (i = 0; i < n; ++i) {
+        double s = 0.0;
+        for (k = 0; k < n; ++k) s += AC(i, k) * X(k);
+        for (k = 0; k < NE; ++k) s += BC(i, k) * e[k];
+        xn[i] = s;
+        ok &= isfinite(s) != 0;
+    }
+    if (!ok) {
+        if (!I(VR_fault))
+            core_log(m, fmi2Warning, "t = %g s: controller state not finite: fault, x reset, F_s commanded", t);
+        I(VR_fault) = 1;
+        reset_state(m);
+        return 0;
+    }
+    for (i = 0; i < n; ++i) X(i) = xn[i];
+    I(VR_fault) = 0;
+    return 0;
+}
