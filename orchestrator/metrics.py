@@ -139,7 +139,8 @@ def compute_metrics(
     """metrics.json content (the keys of docs/design.md section 7).
 
     `slew` (rad) is the crane's slew angle of the plant parameters; the ship's attitude comes
-    from the series (`ship.roll`, `ship.pitch`; taken as 0 if the run has no ship).
+    from the series (`ship.roll`, `ship.pitch`; taken as 0 if the run has no ship). Without a
+    beam (both crane-frame beam angles identically 0) the inertial beam angles are 0 as well.
     """
     t = np.asarray(series["time"], dtype=float)
     w = window_mask(t, window_s)
@@ -152,13 +153,13 @@ def compute_metrics(
     pitch = np.asarray(series.get(f"{ship}.pitch", zero), dtype=float)
     inertial: dict = {}
     for body in ("1", "2"):
-        th, ps = inertial_angles(
+        th, ps = (
             np.asarray(series[f"{crane}.theta{body}"]),
             np.asarray(series[f"{crane}.psi{body}"]),
-            roll,
-            pitch,
-            slew,
         )
+        if body == "1" or np.any(th != 0) or np.any(ps != 0):
+            # no beam (a regular payload): the crane reports 0 for both beam angles; keep 0
+            th, ps = inertial_angles(th, ps, roll, pitch, slew)
         inertial[f"theta{body}"] = angle_stats_deg(th[w])
         inertial[f"psi{body}"] = angle_stats_deg(ps[w])
     out["angles_inertial_deg"] = {a: inertial[a] for a in angles}

@@ -82,10 +82,11 @@ def test_pitched_crane_and_a_rope_fixed_in_the_crane_frame():
 
 def test_compute_metrics_reports_both_frames():
     """The ship rolls 4 deg sinusoidally. A rope that hangs plumb: in the crane frame psi1
-    swings +-4 deg; against a non-tilting vertical it does not move. A beam that stays along
-    the crane's -z: the other way round."""
+    swings +-4 deg; against a non-tilting vertical it does not move. A beam held at a fixed
+    crane-frame psi2 = 1 mrad: the other way round (two rotations about x add: inertial
+    psi2 = psi2 - roll exactly). Without a beam (both beam angles 0) its inertial angles are 0."""
     t = np.arange(12001) * 0.01  # 120 s
-    roll = np.radians(4.0) * np.sin(2 * np.pi * t / 8.0)
+    roll = np.radians(4.0) * np.sin(2 * np.pi * t / 6.0)  # whole periods in the window
     zero = np.zeros_like(t)
     series = {
         "time": t, "ship.roll": roll, "ship.pitch": zero,
@@ -100,12 +101,14 @@ def test_compute_metrics_reports_both_frames():
     ]  # fmt: skip
     assert out["angles_deg"]["psi1"]["amplitude"] == pytest.approx(4.0, abs=1e-6)
     assert out["angles_deg"]["psi1"]["rms"] == pytest.approx(4.0 / math.sqrt(2), rel=1e-3)
-    for a in ("theta1", "psi1", "theta2"):
+    for a in m.ANGLES:
         for stat in ("amplitude", "mean", "max_abs", "rms"):
             assert out["angles_inertial_deg"][a][stat] == pytest.approx(0.0, abs=1e-9), (a, stat)
-    # the beam, fixed along the crane's -z, tilts with the ship: inertial psi2 = -roll
-    assert out["angles_inertial_deg"]["psi2"]["amplitude"] == pytest.approx(4.0, abs=1e-6)
-    assert out["angles_deg"]["psi2"]["amplitude"] == 0.0
+    series["crane.psi2"] = zero + 1e-3
+    beam = m.compute_metrics(series, window_s=60.0, band_deg=0.5)["angles_inertial_deg"]["psi2"]
+    assert beam["amplitude"] == pytest.approx(4.0, abs=1e-6)
+    assert beam["mean"] == pytest.approx(math.degrees(1e-3), abs=1e-6)  # roll's mean is 0
+    assert beam["max_abs"] == pytest.approx(4.0 + math.degrees(1e-3), abs=1e-6)
 
 
 def test_square_path_area_and_degenerate_paths():
