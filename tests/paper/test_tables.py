@@ -2,6 +2,11 @@
 
 Slow: runs each paper scenario for 120 s of simulated time on a 2-worker Dask LocalCluster.
 
+Every reduction claim is judged twice: on half peak-to-peak (the oscillation; test names
+"reduces", ...) and on peak |angle| (max_abs, which also sees an offset from the target; test
+names "..._peak"). A controller that halves the oscillation but pushes the payload off target
+has not reduced the swing an engineer checks against a limit.
+
 Where our physics disagrees with a paper claim, the case is listed in
 scenarios/known_deviations.toml with the measured numbers and the reason; the test for it is
 then an expected failure (strict: if it starts to pass, the entry must go).
@@ -19,13 +24,15 @@ import pytest
 
 from orchestrator.run import controller_params, plant_params
 from orchestrator.scenario import load_scenario
-from orchestrator.tables import load_paper
+from orchestrator.tables import EXTRA, load_paper
 from tests.conftest import run_mtaps
 
 REPO = Path(__file__).resolve().parents[2]
 PAPER = load_paper()
 DEVIATIONS = tomllib.loads((REPO / "scenarios" / "known_deviations.toml").read_text())
 BEAM = ("theta2", "psi2")
+#: the statistic each claim is judged on: test-name suffix -> key of a reduction in tables.json
+METRICS = {"": "ours_pct", "_peak": "ours_peak_pct"}
 
 
 def known(test: str, **key: object) -> list[pytest.MarkDecorator]:
@@ -37,13 +44,17 @@ def known(test: str, **key: object) -> list[pytest.MarkDecorator]:
 
 
 def case_params(test: str, pairs: list[tuple]) -> list:
+    """(table, case, column, metric key) per pair and per statistic; `test` + suffix names the
+    known deviation (e.g. "reduces" on half p-p, "reduces_peak" on peak |angle|)."""
     names = ("table", "case", "column")
     return [
         pytest.param(
-            *p, id="-".join(map(str, p)), marks=known(test, **dict(zip(names, p, strict=True)))
+            *p, key, id="-".join(map(str, p)) + suffix,
+            marks=known(test + suffix, **dict(zip(names, p, strict=True))),
         )
         for p in pairs
-    ]
+        for suffix, key in METRICS.items()
+    ]  # fmt: skip
 
 
 CONTROLLED_CASES = sorted(
@@ -75,39 +86,47 @@ def _case(table: dict, number: int, case: str, column: str) -> dict:
 def test_every_cell_has_a_scenario_that_produces_it(tables):
     _, table = tables
     n_values = sum(len(r.values) for r in PAPER)
-    assert len(table["cells"]) == n_values == 52
-    for cell in table["cells"]:
+    paper_cells = [c for c in table["cells"] if c["column"] not in EXTRA]
+    assert len(paper_cells) == n_values == 52
+    for cell in paper_cells:
         assert cell["scenario"], cell
-        assert math.isfinite(cell["ours_deg"]), cell  # the run finished
-
-
-@pytest.mark.parametrize(("number", "case", "column"), case_params("reduces", CONTROLLED_CASES))
-def test_control_reduces_every_angle(tables, number, case, column):
-    e = _case(tables[1], number, case, column)
-    ratios = {a: round(v["ours_pct"], 1) for a, v in e["angles"].items()}
-    assert all(v > 0 for v in ratios.values()), ratios
+        assert math.isfinite(cell["ours_amplitude_deg"]), cell  # the run finished
+        assert cell["ours_max_abs_deg"] >= cell["ours_amplitude_deg"] - 1e-9, cell
+        assert abs(cell["ours_mean_deg"]) <= cell["ours_max_abs_deg"], cell
 
 
 @pytest.mark.parametrize(
-    ("number", "case", "column"),
+    ("number", "case", "column", "key"), case_params("reduces", CONTROLLED_CASES)
+)
+def test_control_reduces_every_angle(tables, number, case, column, key):
+    e = _case(tables[1], number, case, column)
+    ratios = {a: round(v[key], 1) for a, v in e["angles"].items()}
+    offsets = {a: round(v["ours_mean_deg"], 2) for a, v in e["angles"].items()}
+    assert all(v > 0 for v in ratios.values()), f"{key} {ratios}, offsets/deg {offsets}"
+
+
+@pytest.mark.parametrize(
+    ("number", "case", "column", "key"),
     case_params("mtaps_beats_mtas", [(2, "sea_state_4", "mtaps"), (2, "sea_state_5", "mtaps")]),
 )
-def test_mtaps_reduces_the_beam_angles_more_than_mtas(tables, number, case, column):
+def test_mtaps_reduces_the_beam_angles_more_than_mtas(tables, number, case, column, key):
     mtaps = _case(tables[1], number, case, "mtaps")["angles"]
     mtas = _case(tables[1], number, case, "mtas")["angles"]
-    got = {a: (round(mtas[a]["ours_pct"], 1), round(mtaps[a]["ours_pct"], 1)) for a in BEAM}
-    assert all(b > a for a, b in got.values()), f"(MTAS %, MTAPS %) per angle: {got}"
+    got = {a: (round(mtas[a][key], 1), round(mtaps[a][key], 1)) for a in BEAM}
+    assert all(b > a for a, b in got.values()), f"(MTAS %, MTAPS %) {key} per angle: {got}"
 
 
 @pytest.mark.parametrize(
-    ("number", "case", "column"),
+    ("number", "case", "column", "key"),
     case_params("nftsmc_at_least_mtaps", [(3, "sea_state_5", "nftsmc")]),
 )
-def test_nftsmc_reduces_the_beam_angles_at_least_as_much_as_mtaps(tables, number, case, column):
+def test_nftsmc_reduces_the_beam_angles_at_least_as_much_as_mtaps(
+    tables, number, case, column, key
+):
     nft = _case(tables[1], number, case, "nftsmc")["angles"]
     mtaps = _case(tables[1], number, case, "mtaps")["angles"]
-    got = {a: (round(mtaps[a]["ours_pct"], 1), round(nft[a]["ours_pct"], 1)) for a in BEAM}
-    assert all(b >= a for a, b in got.values()), f"(MTAPS %, NFTSMC %) per angle: {got}"
+    got = {a: (round(mtaps[a][key], 1), round(nft[a][key], 1)) for a in BEAM}
+    assert all(b >= a for a, b in got.values()), f"(MTAPS %, NFTSMC %) {key} per angle: {got}"
 
 
 @pytest.mark.parametrize(
@@ -127,8 +146,11 @@ def test_uncontrolled_rig_amplitude_within_25_percent_of_the_paper(tables, numbe
         c for c in tables[1]["cells"]
         if (c["table"], c["case"], c["angle"], c["column"]) == (number, case, angle, "without")
     )  # fmt: skip
-    error = cell["ours_deg"] / cell["paper_deg"] - 1
-    assert abs(error) <= 0.25, f"ours {cell['ours_deg']:.2f} deg, paper {cell['paper_deg']}"
+    error = cell["ours_amplitude_deg"] / cell["paper_deg"] - 1
+    assert abs(error) <= 0.25, (
+        f"ours {cell['ours_amplitude_deg']:.2f} deg half p-p "
+        f"(peak {cell['ours_max_abs_deg']:.2f}), paper {cell['paper_deg']}"
+    )
 
 
 def test_no_commanded_or_measured_tension_leaves_its_band(tables, fmu_dir):
