@@ -39,7 +39,8 @@ def known(test: str, **key: object) -> list[pytest.MarkDecorator]:
     """An xfail mark if scenarios/known_deviations.toml lists this case for this test."""
     for d in DEVIATIONS.get("deviation", []):
         if d["test"] == test and all(d.get(k) == v for k, v in key.items()):
-            return [pytest.mark.xfail(strict=True, reason=f"known deviation: {d['reason']}")]
+            why = " ".join(f"measured {d.get('measured', '?')}; {d['reason']}".split())
+            return [pytest.mark.xfail(strict=True, reason=f"known deviation: {why}")]
     return []
 
 
