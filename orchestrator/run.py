@@ -27,7 +27,7 @@ from orchestrator.component import StepError
 from orchestrator.fmu import FmuComponent
 from orchestrator.master import Master
 from orchestrator.metrics import compute_metrics
-from orchestrator.scenario import CONTROLLER_MODES, Check, Scenario
+from orchestrator.scenario import CONTROLLER_MODES, POSITIONING, Check, Scenario
 from orchestrator.sensors import SensorChannel
 
 REPO = Path(__file__).resolve().parents[1]
@@ -187,8 +187,21 @@ def build_master(sc: Scenario, observers: list) -> tuple[Master, dict[str, dict[
     ship = FmuComponent(sc.ship_fmu, "ship")
     controller = FmuComponent(sc.controller_fmu, "controller")
     crane = ExudynCrane(p, "crane")
-    cparams = controller_params(p, sc.controller_params)
-    cparams["mode"] = CONTROLLER_MODES[sc.controller_mode]
+    # Every controller FMU gets the plant's bands and fault thresholds; the positioner has
+    # none of MtapsController's geometry, masses or gains (its design is in its parameters).
+    cparams = {
+        k: v
+        for k, v in controller_params(p, sc.controller_params).items()
+        if k in controller.parameters
+    }
+    if sc.controller_mode != POSITIONING:
+        cparams["mode"] = CONTROLLER_MODES[sc.controller_mode]
+    else:
+        # A design linearises about every tagline at its pretension (u0 = F_s): unless the
+        # design says otherwise, the operating point follows the bands in force (the
+        # full-scale bands are not the rig's deployed ones).
+        for j in range(1, 5):
+            cparams.setdefault(f"u0[{j}]", cparams[f"F_s_{j}"])
     pretension = [cparams[f"F_s_{j}"] for j in range(1, 5)]
     crane_setup = {"taglines": 1 if sc.taglines else 0, **sc.initial}
     crane_setup.update({f"tension_0_{j}": pretension[j - 1] for j in range(1, 5)})
@@ -297,6 +310,11 @@ def _write_manifest(sc: Scenario, out_dir: Path, result: RunResult) -> None:
         "paper_ref": sc.paper_ref,
         "git_commit": _git_commit(),
         "fmus": {f.name: _sha256(f) for f in (sc.ship_fmu, sc.controller_fmu)},
+        "controller_params_file": (
+            {"path": str(sc.controller_params_file), "sha256": _sha256(sc.controller_params_file)}
+            if sc.controller_params_file is not None
+            else None
+        ),
         "python": sys.version.split()[0],
         "platform": platform.platform(),
         "packages": versions,

@@ -60,13 +60,26 @@ SHIP_PRESETS: dict[str, dict[str, float]] = {
 MAX_STOP_S = 1.0e6  # about 11.6 days of simulated time
 MIN_STEP_S = 1.0e-6
 MAX_STEPS = 2.0e7  # every step is recorded: ~200 MB per 10 signals at this size
+#: MtapsController's `mode` parameter per scenario mode.
 CONTROLLER_MODES = {"off": 0, "tension_law": 1, "nftsmc": 2}
+#: The scenario mode that runs MtapsPositioner.fmu as the controller component (issue 10).
+POSITIONING = "positioning"
+MODES = (*CONTROLLER_MODES, POSITIONING)
+#: The default controller FMU per mode (in the FMU directory).
+CONTROLLER_FMUS = {
+    **{m: "MtapsController.fmu" for m in CONTROLLER_MODES},
+    POSITIONING: "MtapsPositioner.fmu",
+}
 CRANE_ANGLES = ("theta1", "psi1", "theta2", "psi2")
 
 # ---- the default wiring ----------------------------------------------------------------
 SHIP_TO_CRANE = [
     (f"ship.{s}", f"crane.{s}")
     for s in ("roll", "roll_dot", "roll_ddot", "pitch", "pitch_dot", "pitch_ddot")
+]
+#: The crane base's IMU: both controller FMUs read the ship's attitude and rates.
+SHIP_TO_CONTROLLER = [
+    (f"ship.{s}", f"controller.{s}") for s in ("roll", "pitch", "roll_dot", "pitch_dot")
 ]
 CRANE_TO_CONTROLLER = (
     [(f"crane.{a}", f"controller.{a}") for a in CRANE_ANGLES]
@@ -77,7 +90,9 @@ CRANE_TO_CONTROLLER = (
 CONTROLLER_TO_CRANE = [
     (f"controller.tension_cmd_{j}", f"crane.tension_cmd_{j}") for j in range(1, 5)
 ]
-DEFAULT_WIRING = SHIP_TO_CRANE + CRANE_TO_CONTROLLER + CONTROLLER_TO_CRANE
+#: A default connection into a controller input that the controller FMU lacks (the
+#: positioner has no hoist_length) is left out; a [[connections]] entry is always checked.
+DEFAULT_WIRING = SHIP_TO_CRANE + SHIP_TO_CONTROLLER + CRANE_TO_CONTROLLER + CONTROLLER_TO_CRANE
 
 
 class ScenarioError(ValueError):
@@ -128,6 +143,8 @@ class Scenario:
     #: where the paper reports this run: {"table": 4, "case": "...", "column": "mtaps"}
     paper: dict[str, Any] | None = None
     sha256: str = ""
+    #: [controller].params_file (already merged into controller_params), for the manifest
+    controller_params_file: Path | None = None
 
     @property
     def n_steps(self) -> int:
@@ -302,28 +319,51 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
     ship = _ship(r, r.table(raw, "ship", ""), problems)
 
     ctrl = r.table(raw, "controller", "")
-    r.keys(ctrl, {"mode", "params", "fmu"}, "[controller].")
-    mode = r.choice(ctrl, "mode", "[controller].", list(CONTROLLER_MODES), "tension_law")
+    r.keys(ctrl, {"mode", "params", "fmu", "params_file"}, "[controller].")
+    mode = r.choice(ctrl, "mode", "[controller].", list(MODES), "tension_law")
     cparams = r.table(ctrl, "params", "[controller].")
     for k, v in cparams.items():
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(float(v)):
+        if not _finite(v):
             problems.append(f"[controller.params].{k}: must be a finite number, got {v!r}")
+    file_params, params_file = _params_file(r, ctrl, path, problems)
 
     fmu_dir = Path(fmu_dir)
     ship_table = raw.get("ship", {}) if isinstance(raw.get("ship", {}), dict) else {}
     fmus = {
         "ship": _fmu_path(r, ship_table, "[ship].", path, fmu_dir / "ShipMotion.fmu"),
-        "controller": _fmu_path(r, ctrl, "[controller].", path, fmu_dir / "MtapsController.fmu"),
+        "controller": _fmu_path(r, ctrl, "[controller].", path, fmu_dir / CONTROLLER_FMUS[mode]),
     }
     known_ports = _known_ports(fmus, problems)
     if known_ports is not None:
         ctrl_params = known_ports["controller.parameters"]
+        model = known_ports["controller.model"]
         for k in cparams:
             if k not in ctrl_params:
                 problems.append(
-                    f"[controller.params].{k}: MtapsController has no such parameter"
+                    f"[controller.params].{k}: {model} has no such parameter"
                     f"{_closest(k, ctrl_params)}"
                 )
+        for k in file_params:
+            if k not in ctrl_params:
+                problems.append(
+                    f"[controller].params_file: {params_file}: {k}: {model} has no such "
+                    f"parameter{_closest(k, ctrl_params)}"
+                )
+        needs = "nx" if mode == POSITIONING else "mode"
+        if needs not in ctrl_params:
+            problems.append(
+                f"[controller].mode: {mode!r} needs a controller FMU with a '{needs}' parameter "
+                f"({CONTROLLER_FMUS[mode]}); {fmus['controller']} ({model}) has none"
+            )
+        elif mode == POSITIONING and step is not None:
+            ts = {**known_ports["controller.starts"], **file_params, **cparams}.get("sample_time")
+            if _finite(ts) and abs(float(ts) - step) > 1e-9 * step:
+                problems.append(
+                    f"[time].step: {step} s differs from the positioner's sample_time {ts} s "
+                    "(its design holds for one sample time; set [time].step or use a design "
+                    "for this step)"
+                )
+    merged_params = {**file_params, **cparams}  # explicit [controller.params] win
 
     paper = _paper(r, raw.get("paper"), problems)
     sensors, seed = _sensors(r, r.table(raw, "sensors", ""), problems, step or 0.01)
@@ -351,7 +391,7 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
         taglines=bool(taglines_flag) and mode != "off",
         ship=ship,
         controller_mode=mode,
-        controller_params={k: float(v) for k, v in cparams.items()},
+        controller_params={k: float(v) for k, v in merged_params.items()},
         ship_fmu=fmus["ship"],
         controller_fmu=fmus["controller"],
         sensors=sensors,
@@ -360,11 +400,54 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
         checks=checks,
         connections=connections,
         paper=paper,
-        sha256=hashlib.sha256(json.dumps(raw, sort_keys=True, default=str).encode()).hexdigest(),
+        sha256=_digest(raw, file_params if params_file is not None else None),
+        controller_params_file=params_file,
     )
 
 
-PAPER_COLUMNS = ("without", "mtas", "mtaps", "nftsmc")
+PAPER_COLUMNS = ("without", "mtas", "mtaps", "nftsmc", "positioning")
+
+
+def _finite(v: Any) -> bool:
+    return not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(float(v))
+
+
+def _digest(raw: dict, file_params: dict | None) -> str:
+    """sha256 of the scenario's tables, and of its params_file's content when it has one."""
+    content: Any = raw if file_params is None else {"scenario": raw, "params_file": file_params}
+    return hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _params_file(
+    r: _Reader, ctrl: dict, scenario: Path, problems: list[str]
+) -> tuple[dict[str, float], Path | None]:
+    """[controller].params_file: flat name = value pairs (e.g. `mtaps design-controller`'s
+    controller_params.toml), relative to the scenario file."""
+    if "params_file" not in ctrl:
+        return {}, None
+    name = r.string(ctrl, "params_file", "[controller].", "")
+    if not name:
+        if isinstance(ctrl["params_file"], str):
+            problems.append("[controller].params_file: must name a file")
+        return {}, None
+    file = scenario.parent / name
+    if not file.is_file():
+        problems.append(f"[controller].params_file: {file} not found")
+        return {}, file
+    try:
+        raw = tomllib.loads(file.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        problems.append(f"[controller].params_file: {file} is not valid TOML: {exc}")
+        return {}, file
+    out = {}
+    for k, v in raw.items():
+        if not _finite(v):
+            problems.append(
+                f"[controller].params_file: {file}: {k}: must be a finite number, got {v!r}"
+            )
+        else:
+            out[k] = float(v)
+    return out, file
 
 
 def _paper(r: _Reader, table: Any, problems: list[str]) -> dict[str, Any] | None:
@@ -546,20 +629,21 @@ def _checks(items: Any, problems: list[str]) -> list[Check]:
     return out
 
 
-def _known_ports(fmus: dict[str, Path], problems: list[str]) -> dict[str, set[str]] | None:
-    """Ports of every component, read from the FMUs' model descriptions."""
+def _known_ports(fmus: dict[str, Path], problems: list[str]) -> dict[str, Any] | None:
+    """Ports of every component, read from the FMUs' model descriptions (with each FMU's
+    model name and parameter start values under "<comp>.model" and "<comp>.starts")."""
     from fmpy import read_model_description
 
     from exudyn_model.component import _inputs, _outputs
 
-    ports: dict[str, set[str]] = {"crane.inputs": set(_inputs()), "crane.outputs": set(_outputs())}
+    ports: dict[str, Any] = {"crane.inputs": set(_inputs()), "crane.outputs": set(_outputs())}
     ok = True
     for comp, f in fmus.items():
         where = "[ship].fmu" if comp == "ship" else "[controller].fmu"
         if not f.is_file():
             hint = (
                 "build the FMUs: `mtaps build-fmus --out DIR`, then pass --fmus DIR"
-                if f.name in ("ShipMotion.fmu", "MtapsController.fmu")
+                if f.name in ("ShipMotion.fmu", "MtapsController.fmu", "MtapsPositioner.fmu")
                 else "check the path"
             )
             problems.append(f"{where}: FMU file {f} not found ({hint})")
@@ -576,14 +660,26 @@ def _known_ports(fmus: dict[str, Path], problems: list[str]) -> dict[str, set[st
         ports[f"{comp}.parameters"] = {
             v.name for v in md.modelVariables if v.causality == "parameter"
         }
+        ports[f"{comp}.model"] = md.modelName
+        ports[f"{comp}.starts"] = {
+            v.name: float(v.start)
+            for v in md.modelVariables
+            if v.causality == "parameter" and v.start is not None
+        }
     return ports if ok else None
 
 
 def _connections(
-    items: Any, problems: list[str], ports: dict[str, set[str]] | None, taglines: bool
+    items: Any, problems: list[str], ports: dict[str, Any] | None, taglines: bool
 ) -> list[Connection]:
     """Default wiring with the scenario's [[connections]] applied (source "" disconnects)."""
-    wiring = {target: source for source, target in DEFAULT_WIRING}
+    wiring = {
+        target: source
+        for source, target in DEFAULT_WIRING
+        if ports is None
+        or not target.startswith("controller.")
+        or target.partition(".")[2] in ports["controller.inputs"]
+    }
     if not isinstance(items, list):
         problems.append("connections: must be an array of tables ([[connections]])")
         items = []
@@ -623,7 +719,7 @@ def _connections(
 
 
 def _check_port(
-    signal: str, kind: str, ports: dict[str, set[str]], problems: list[str], what: str
+    signal: str, kind: str, ports: dict[str, Any], problems: list[str], what: str
 ) -> None:
     comp, _, port = signal.partition(".")
     key = f"{comp}.{kind}"

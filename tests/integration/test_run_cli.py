@@ -252,3 +252,43 @@ def test_bad_scenario_exits_2_naming_the_problem(tmp_path, fmus, name):
     assert str(local) in proc.stderr  # names the file
     assert "Traceback" not in proc.stderr
     assert not (tmp_path / "out" / "timeseries.csv").exists()
+
+
+POS_MODE = 'mode = "positioning"'
+
+
+def test_positioning_mode_runs_end_to_end(tmp_path, fmus):
+    """mode = "positioning" runs MtapsPositioner with a params_file: its commands follow the
+    design (here a 1-state law on theta1) inside the bands, and the manifest names both."""
+    (tmp_path / "design.toml").write_text(
+        '"nx" = 1\n"Ac[1,1]" = 0.5\n"Bc[1,1]" = 1.0\n"Cc[1,1]" = 200.0\n"Cc[2,1]" = 1.0\n'
+    )
+    extra = '[controller.params]\n"Cc[2,1]" = -200.0\n'  # explicit params win over the file
+    path = write(tmp_path, name="pos", stop=3.0, window=2.0, mode="positioning", extra=extra)
+    path.write_text(path.read_text().replace(POS_MODE, POS_MODE + '\nparams_file = "design.toml"'))
+    out = tmp_path / "out"
+    proc = run_mtaps("run", path, "--out", out, "--fmus", fmus, "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert "MtapsPositioner.fmu" in manifest["fmus"] and manifest["completed"]
+    assert manifest["controller_params_file"]["path"].endswith("design.toml")
+    data = pd.read_csv(out / "timeseries.csv")
+    cmd1, cmd2 = data["controller.tension_cmd_1"], data["controller.tension_cmd_2"]
+    assert (data["controller.fault"] == 0).all()
+    assert cmd1.between(15.0, 45.0).all() and cmd1.std() > 0.1  # the law acts, inside the band
+    assert cmd2.between(13.0, 37.0).all() and cmd2.std() > 0.1
+    # u2 - u0_2 = -200 x = -(u1 - u0_1): the [controller.params] value, not the file's 1.0
+    inside = (cmd1 - 30.0).abs() < 11.9
+    assert ((cmd2 - 25.0)[inside] + (cmd1 - 30.0)[inside]).abs().max() < 1e-9
+    assert data["controller.tension_cmd_3"].eq(25.0).all()  # untouched rows stay at u0 = F_s
+
+
+def test_positioning_with_missing_params_file_is_exit_2(tmp_path, fmus):
+    text = SCENARIO.format(
+        name="p", stop=1.0, window=1.0, algorithm="jacobi", mode="positioning", extra=""
+    )
+    path = tmp_path / "p.toml"
+    path.write_text(text.replace(POS_MODE, POS_MODE + '\nparams_file = "d.toml"'))
+    proc = run_mtaps("run", path, "--out", tmp_path / "out", "--fmus", fmus)
+    assert proc.returncode == 2
+    assert f"[controller].params_file: {tmp_path / 'd.toml'} not found" in proc.stderr

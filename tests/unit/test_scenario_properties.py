@@ -100,3 +100,103 @@ def test_unknown_keys_in_every_table_are_named(tmp_path, fmu_dir):
     text = str(err.value)
     for key in ("[time].whatever", "[plant].who", "[ship].foo", "[controller].bar"):
         assert key in text
+
+
+POSITIONING = """
+[time]
+stop = 2.0
+step = 0.01
+[plant]
+config = "rig"
+[controller]
+mode = "positioning"
+params_file = "design.toml"
+{extra}
+"""
+
+PARAM_NAMES = st.sampled_from(
+    ["nx", "Ac[1,1]", "Bc[32,20]", "Cc[4,32]", "y0[16]", "u0[1]", "F_s_1", "delta_4",
+     "sample_time", "Ac[33,1]", "y0[0]", "K", "mode", "hoist_length", "x[1]", "tension_cmd_1"]
+)  # fmt: skip
+
+
+@settings(
+    max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(key=PARAM_NAMES, value=VALUES)
+def test_any_params_file_entry_is_merged_or_named(tmp_path, fmu_dir, key, value):
+    """A params_file entry is either a positioner parameter (merged as a float) or a problem
+    naming the file and the key; never another exception."""
+    (tmp_path / "design.toml").write_text(f'"{key}" = {toml_value(value)}\n')
+    path = tmp_path / "p.toml"
+    path.write_text(POSITIONING.format(extra=""))
+    try:
+        sc = load_scenario(path, fmu_dir)
+    except ScenarioError as err:
+        assert err.problems
+        for problem in err.problems:
+            named = "design.toml" in problem and (key in problem or "not valid TOML" in problem)
+            assert named or "[time].step" in problem
+        return
+    assert sc.controller_fmu.name == "MtapsPositioner.fmu"
+    assert sc.controller_params == {key: float(value)}
+    assert key not in ("K", "mode", "hoist_length", "x[1]", "tension_cmd_1", "Ac[33,1]", "y0[0]")
+
+
+def _controller_wiring(sc) -> dict[str, str]:
+    return {c.target: c.source for c in sc.connections if c.target.startswith("controller.")}
+
+
+def test_positioning_uses_the_positioner_with_the_imu_wired(tmp_path, fmu_dir):
+    (tmp_path / "design.toml").write_text('"nx" = 2\n"Cc[1,1]" = 3.0\n')
+    path = tmp_path / "p.toml"
+    path.write_text(POSITIONING.format(extra='[controller.params]\n"Cc[1,1]" = 4.0\n'))
+    sc = load_scenario(path, fmu_dir)
+    assert sc.controller_fmu == fmu_dir / "MtapsPositioner.fmu"
+    assert sc.controller_params == {"nx": 2.0, "Cc[1,1]": 4.0}  # explicit params win
+    assert sc.controller_params_file == tmp_path / "design.toml"
+    wiring = _controller_wiring(sc)
+    for s in ("roll", "pitch", "roll_dot", "pitch_dot"):
+        assert wiring[f"controller.{s}"] == f"ship.{s}"
+    assert wiring["controller.theta1"] == "crane.theta1"
+    assert "controller.hoist_length" not in wiring  # the positioner has no such input
+    assert len(wiring) == 16
+    # MtapsController gets the same IMU wiring (unused by its modes) and the hoist length.
+    path.write_text('[time]\nstop = 2.0\n[plant]\nconfig = "rig"\n')
+    wiring = _controller_wiring(load_scenario(path, fmu_dir))
+    assert wiring["controller.pitch_dot"] == "ship.pitch_dot"
+    assert wiring["controller.hoist_length"] == "crane.hoist_length" and len(wiring) == 17
+
+
+def test_params_file_changes_the_digest(tmp_path, fmu_dir):
+    (tmp_path / "design.toml").write_text('"nx" = 2\n')
+    path = tmp_path / "p.toml"
+    path.write_text(POSITIONING.format(extra=""))
+    first = load_scenario(path, fmu_dir).digest()
+    (tmp_path / "design.toml").write_text('"nx" = 3\n')
+    assert load_scenario(path, fmu_dir).digest() != first
+
+
+@pytest.mark.parametrize(
+    "design,extra,message",
+    [
+        (None, "", "[controller].params_file: {dir}/design.toml not found"),
+        ("nx = [1\n", "", "design.toml is not valid TOML"),
+        ('"K" = 1.0\n', "", "design.toml: K: MtapsPositioner has no such parameter"),
+        ('"nx" = 1\n', "[controller.params]\nB = 2.0\n", "[controller.params].B: MtapsPositioner"),
+        ('"sample_time" = 0.02\n', "", "[time].step: 0.01 s differs from the positioner's"),
+        (
+            '"nx" = 1\n',
+            'fmu = "{fmus}/MtapsController.fmu"\n',
+            "needs a controller FMU with a 'nx'",
+        ),
+    ],
+)
+def test_bad_positioning_scenario_names_file_and_key(tmp_path, fmu_dir, design, extra, message):
+    if design is not None:
+        (tmp_path / "design.toml").write_text(design)
+    path = tmp_path / "p.toml"
+    path.write_text(POSITIONING.format(extra=extra.format(fmus=fmu_dir)))
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path, fmu_dir)
+    assert message.format(dir=tmp_path) in str(err.value), str(err.value)
