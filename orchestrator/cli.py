@@ -119,7 +119,7 @@ def _cmd_tables(args: argparse.Namespace) -> int:
         progress=sys.stderr.isatty(),
         scheduler=args.scheduler,
     )
-    # {case or (table, case): {angle: amplitude_deg}}: the bound column, if computed
+    # {case or (table, case): {angle: amplitude_deg or {amplitude, mean, max_abs}}}: the bound
     bounds: dict | None = None
     table = tables.compare(scenarios, results, tables.load_paper(), bounds)
     deviations = tables.load_deviations(Path(args.scenarios).parent / "known_deviations.toml")

@@ -132,11 +132,20 @@ def _ratio(controlled: float, uncontrolled: float) -> float:
     return 100 * reduction_ratio(controlled, uncontrolled)
 
 
-def _bound_for(bounds: Mapping | None, number: int, case: str) -> Mapping[str, float] | None:
-    """The bound's amplitudes for a case: keyed (table, case) or by the case name alone."""
+def _bound_for(bounds: Mapping | None, number: int, case: str) -> dict | None:
+    """The bound of a case, keyed (table, case) or by the case name alone, as run metrics:
+    {"angles_deg": {angle: stats}}. A value per angle is the amplitude (deg) or a mapping of
+    the statistics (amplitude, and optionally mean, max_abs)."""
     if not bounds:
         return None
-    return bounds.get((number, case), bounds.get(case))
+    bound = bounds.get((number, case), bounds.get(case))
+    if bound is None:
+        return None
+    stats = {
+        a: ({"amplitude": float(v)} if isinstance(v, int | float) else {**v})
+        for a, v in bound.items()
+    }
+    return {"angles_deg": stats}
 
 
 def _cell(
@@ -184,8 +193,9 @@ def compare(
     Every cell carries our half p-p (`ours_amplitude_deg`), peak |angle| (`ours_max_abs_deg`)
     and offset (`ours_mean_deg`), and the reductions of the first two. Beside the paper's
     columns: runs of scenarios with `[paper] column = "positioning"` (no paper value), and,
-    if `bounds` is given ({case or (table, case): {angle: amplitude_deg}}, e.g. from
-    orchestrator.bound), a "bound" column, its reductions against our uncontrolled run.
+    if `bounds` is given ({case or (table, case): {angle: amplitude_deg, or {"amplitude",
+    "mean", "max_abs"}}}, e.g. from orchestrator.bound), a "bound" column, its reductions
+    against our uncontrolled run.
     """
     by_cell = {(s.paper["table"], s.paper["case"], s.paper["column"]): s.name for s in scenarios}
     uncontrolled = {(r.case, r.angle): r.values.get("without") for r in paper if r.table == 2}
@@ -226,11 +236,10 @@ def compare(
                 )
             )  # fmt: skip
         bound = _bound_for(bounds, row.table, row.case)
-        if bound is not None and row.angle in bound:
-            m = {"angles_deg": {row.angle: {"amplitude": float(bound[row.angle])}}}
+        if bound is not None and row.angle in bound["angles_deg"]:
             cells.append(
                 _cell(
-                    row.table, row.case, row.angle, "bound", math.nan, None, m, base_m,
+                    row.table, row.case, row.angle, "bound", math.nan, None, bound, base_m,
                     math.nan, "best any controller can reach in the bands (mtaps bound)",
                 )
             )  # fmt: skip
@@ -254,7 +263,7 @@ def compare(
             elif column == "bound":
                 if bound is None or not any(r.pendulum for r in rows):
                     continue
-                m = {"angles_deg": {a: {"amplitude": float(v)} for a, v in bound.items()}}
+                m = bound
             else:
                 name = by_cell.get((row.table, row.case, column))
                 m = results.get(name) if name else None

@@ -131,6 +131,12 @@ def test_positioning_and_bound_columns_beside_the_papers():
     t2 = compare(scs, results, PAPER, bounds={(4, "c"): {"theta1": 2.0}, "c": {"theta1": 0.2}})
     cell = next(c for c in t2["cells"] if c["column"] == "bound")
     assert cell["ours_amplitude_deg"] == 2.0 and cell["ours_reduction_pct"] == 50.0
+    # a bound with its statistics: peak and offset shown, peak reduction computed
+    t3 = compare(scs, results, PAPER, bounds={"c": {"theta1": {"amplitude": 0.2, "mean": 0.1,
+                                                            "max_abs": 0.4}}})  # fmt: skip
+    cell = next(c for c in t3["cells"] if c["column"] == "bound")
+    assert (cell["ours_max_abs_deg"], cell["ours_mean_deg"]) == (0.4, 0.1)
+    assert cell["ours_peak_reduction_pct"] == 90.0  # 1 - 0.4/4
     md = format_md(t, results)
     assert "| c | theta1 | positioning | — | 0.40 | — | 0.60 | — | 0.20 | 90.0 | 85.0 |" in md
 
