@@ -24,7 +24,7 @@ import pytest
 
 from orchestrator.run import controller_params, plant_params
 from orchestrator.scenario import load_scenario
-from orchestrator.tables import EXTRA, load_paper
+from orchestrator.tables import CONTROLLED, EXTRA, load_paper
 from tests.conftest import run_mtaps
 
 REPO = Path(__file__).resolve().parents[2]
@@ -171,8 +171,8 @@ def test_no_commanded_or_measured_tension_leaves_its_band(tables, fmu_dir):
             meas = ts[f"crane.tension_meas_{j}"].iloc[1:]  # winches start at pretension
             assert cmd.between(lo - tol, hi + tol).all(), (sc.name, j, cmd.min(), cmd.max())
             assert meas.between(lo - tol, hi + tol).all(), (sc.name, j, meas.min(), meas.max())
-        checked += 1
-    assert checked == 10  # Table 2: 4, Table 3: 3, Table 4: 2, Table 5: 1
+        checked += sc.paper.get("column") in CONTROLLED  # positioning runs are checked too
+    assert checked == 10  # the paper's columns: Table 2: 4, Table 3: 3, Table 4: 2, Table 5: 1
 
 
 def test_comparison_figures_are_written(tables):
