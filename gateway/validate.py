@@ -3,11 +3,14 @@
 Says whether a controller FMU is fit for the rig a rig file describes (by default the paper's
 rig, gateway/data/paper_rig.toml, where every threshold is given with its reason):
 
-- static: FMI validation (fmpy and fmutool), the interface of fmus/controller/variables.toml
-  (names, causality, type, units), every fmi2* function exported, sources inside the FMU;
-- closed loop on the Exudyn rig model, each case with and without control: swing reduction,
-  every commanded and measured tension inside its band, no slack tagline;
-- robustness: sensor noise, sensor delay, a stuck sensor and a NaN burst;
+- static: FMI validation (fmpy and fmutool), the interface of the FMU's own spec
+  (fmus/controller or fmus/positioner variables.toml, by its model identifier: names,
+  causality, type, units), every fmi2* function exported, sources inside the FMU, its
+  deployed start values (and a positioner's sample_time against the rig's loop period);
+- closed loop on the Exudyn rig model, each case with and without control (the ship motion
+  wired into the controller's IMU inputs): swing reduction, mean offsets, every commanded and
+  measured tension inside its band, no slack tagline;
+- robustness: sensor noise, sensor delay, a stuck sensor, a NaN burst and a detuned sea;
 - determinism (two runs bit-identical) and timing (p99 and worst-case step time over 1e5
   steps), with the commands of those steps checked against the bands (open loop).
 
@@ -31,6 +34,8 @@ from gateway.record import RECORD_NAME, CheckResult, make_record, write_record
 from gateway.validation.closed_loop import (
     RunOutcome,
     check_determinism,
+    check_detuned,
+    check_mean_offset,
     check_no_slack,
     check_robust,
     check_swing_reduction,
@@ -46,7 +51,7 @@ from gateway.validation.report import (
     write_reports,
 )
 from gateway.validation.results import CHECKS, Validation, _result
-from gateway.validation.rigfile import Rig
+from gateway.validation.rigfile import SECTIONS, Rig
 from gateway.validation.static_checks import (
     check_deployed_parameters,
     check_exports,
@@ -54,6 +59,8 @@ from gateway.validation.static_checks import (
     check_fmutool,
     check_interface,
     check_sources,
+    fmu_model,
+    sample_time_problem,
 )
 from gateway.validation.timing import check_open_loop_bands, check_timing, timed_steps
 
@@ -74,6 +81,7 @@ def dynamic_checks(rig: Rig, runs: Mapping[str, RunOutcome]) -> list[Callable[[]
     c0 = rig.cases[rig.determinism_case].slug
     return [
         lambda: check_swing_reduction(rig, runs),
+        lambda: check_mean_offset(rig, runs),
         lambda: check_tension_bands(rig, runs),
         lambda: check_no_slack(rig, runs),
         lambda: check_robust("robust_noise", ["noise"], rig, runs, "sensor noise"),
@@ -82,6 +90,7 @@ def dynamic_checks(rig: Rig, runs: Mapping[str, RunOutcome]) -> list[Callable[[]
         lambda: check_robust(
             "robust_nan_burst", ["nan_burst"], rig, runs, "NaN burst, fault raised and cleared"
         ),
+        lambda: check_detuned(rig, runs),
         lambda: check_determinism(runs[f"{c0}/noise"], runs["determinism/repeat"]),
     ]
 
@@ -106,10 +115,17 @@ def validate(
     workers: int = 2,
     say: Callable[[str], None] = print,
 ) -> Validation:
-    """Run every check on `fmu` against `rig`, write the report and the record into out_dir."""
+    """Run every check on `fmu` against `rig`, write the report and the record into out_dir.
+
+    The FMU's model identifier picks how the rig file applies (Rig.for_model: [controller]
+    for MtapsController, [positioner] for MtapsPositioner); an FMU of another model fails the
+    interface check and is not simulated."""
     t_start = time.perf_counter()
     fmu, out_dir, fmu_dir = Path(fmu).resolve(), Path(out_dir), Path(fmu_dir).resolve()
     checks: list[CheckResult] = []
+    model = fmu_model(fmu)
+    if model in SECTIONS:  # otherwise the interface check fails: not a controller mtaps knows
+        rig = rig.for_model(model)
 
     def done(result: CheckResult) -> None:
         result = dataclasses.replace(result, measured=_json_safe(result.measured))
@@ -119,6 +135,10 @@ def validate(
     for name, make in zip(CHECKS, static_checks(fmu, rig), strict=False):
         done(guarded(name, make))
     drivable = all(c.passed for c in checks if c.name in ("interface", "exports"))
+    reason = "the FMU cannot be driven (interface/exports)"
+    step_issue = sample_time_problem(fmu, rig) if drivable else None
+    if step_issue:
+        drivable, reason = False, step_issue
     runs: dict[str, RunOutcome] = {}
     if drivable:
         specs = run_specs(rig)
@@ -133,12 +153,10 @@ def validate(
         done(check_timing(steps, rig))
         done(check_open_loop_bands(steps, rig))
     else:
-        for result in not_run(
-            CHECKS[len(checks) :], "the FMU cannot be driven (interface/exports)"
-        ):
+        for result in not_run(CHECKS[len(checks) :], reason):
             done(result)
     out_dir.mkdir(parents=True, exist_ok=True)
-    record = make_record(fmu, checks, rig.path)
+    record = make_record(fmu, checks, rig.path, model=model, mode=rig.mode)
     v = Validation(fmu, rig, checks, record, out_dir)
     v.files.append(write_record(record, out_dir / RECORD_NAME))
     v.files += write_plots(rig, runs, out_dir)

@@ -59,6 +59,20 @@ class RunSpec:
     sensors: dict[str, dict[str, float]] = field(default_factory=dict)
     events: tuple[dict[str, Any], ...] = ()
     dropout: Disturbance | None = None
+    ship: dict[str, float] = field(default_factory=dict)  # [ship] overrides of the preset
+
+
+#: the crane-base IMU: ShipMotion outputs wired into the controller inputs of the same name
+IMU = ("roll", "pitch", "roll_dot", "pitch_dot")
+
+
+def imu_connections(fmu: Path) -> list[dict[str, str]]:
+    """[[connections]] ship.<s> -> controller.<s> for each IMU input the FMU has: the closed
+    loop feeds the controller the measured ship motion, as the rig's IMU does."""
+    from fmpy import read_model_description
+
+    inputs = {v.name for v in read_model_description(str(fmu)).modelVariables}
+    return [{"source": f"ship.{s}", "target": f"controller.{s}"} for s in IMU if s in inputs]
 
 
 def build_scenario(spec: RunSpec, rig: Rig, fmu: Path, fmu_dir: Path) -> Scenario:
@@ -67,20 +81,34 @@ def build_scenario(spec: RunSpec, rig: Rig, fmu: Path, fmu_dir: Path) -> Scenari
     from orchestrator.sensors import SensorSpec
 
     case = spec.case
+    plant: dict[str, Any] = {
+        "config": "rig",
+        "payload": case.payload,
+        "suspension": case.suspension,
+    }
+    if spec.controlled:
+        mode = rig.mode
+    elif rig.mode in ("tension_law", "nftsmc"):
+        mode = "off"  # MtapsController's mode 0 with the taglines detached
+    else:
+        # an FMU without an "off" mode runs, but the taglines are detached: its commands act
+        # on nothing, so the run is the same uncontrolled baseline
+        mode, plant["taglines"] = rig.mode, False
     raw: dict[str, Any] = {
         "name": spec.key,
         "description": f"mtaps validate: {case.label}",
         "time": {"stop": rig.stop_s, "step": rig.step_s},
         "evaluation": {"window_s": rig.window_s},
-        "plant": {"config": "rig", "payload": case.payload, "suspension": case.suspension},
-        "ship": {"preset": case.condition},
+        "plant": plant,
+        "ship": {"preset": case.condition, **spec.ship},
         "controller": {
-            "mode": rig.mode if spec.controlled else "off",
+            "mode": mode,
             "fmu": str(Path(fmu).resolve()),
             "params": {**rig.band_params(), **rig.controller_params},
         },
         "sensors": {"seed": rig.noise_seed, **spec.sensors},
         "events": list(spec.events),
+        "connections": imu_connections(fmu),
     }
     sc = parse_scenario(raw, rig.path, fmu_dir)
     if spec.dropout is None:
@@ -162,9 +190,28 @@ def run_specs(rig: Rig) -> list[RunSpec]:
         ]
         specs.append(RunSpec(f"{c}/dropout", case, True, dropout=rig.dropout))
         specs.append(RunSpec(f"{c}/nan_burst", case, True, events=nan_events))
+    for case in detuned_cases(rig):
+        ship = detuned_ship(case, rig)
+        specs += [
+            RunSpec(f"{case.slug}/detuned_off", case, False, ship=ship),
+            RunSpec(f"{case.slug}/detuned_on", case, True, ship=ship),
+        ]
     first = rig.cases[rig.determinism_case]
     specs.append(RunSpec("determinism/repeat", first, True, _sensor_table(rig, noise=True)))
     return specs
+
+
+def detuned_cases(rig: Rig) -> list[Case]:
+    return [rig.cases[k] for k in rig.detuned.cases] if rig.detuned else []
+
+
+def detuned_ship(case: Case, rig: Rig) -> dict[str, float]:
+    """[ship] overrides: the case's preset with both periods x period_factor (s)."""
+    from orchestrator.scenario import SHIP_PRESETS
+
+    preset = SHIP_PRESETS[case.condition]
+    f = rig.detuned.period_factor
+    return {k: round(preset[k] * f, 9) for k in ("roll_period", "pitch_period")}
 
 
 def _worker_context() -> multiprocessing.context.BaseContext:
@@ -451,6 +498,107 @@ def check_robust(
         f"{what}: stable (swing <= {worst:.2f} x uncontrolled), bands held",
         runs=measured,
     )
+
+
+def means(series: Mapping[str, np.ndarray], angles: Sequence[str], window_s: float) -> dict:
+    """Mean (the offset from the crane-frame vertical, rad) of each angle over the window."""
+    from orchestrator.metrics import window_mask
+
+    w = window_mask(series["time"], window_s)
+    return {a: float(np.mean(np.asarray(series[f"crane.{a}"])[w])) for a in angles}
+
+
+def check_mean_offset(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult:
+    """Positioning: |mean| of the offset angles over the window with control, in every
+    controlled case and detuned sea, against rig.max_mean_offset. Without a gate for this
+    controller the offsets are measured and reported only (the check passes)."""
+    keys = [(case, "", case.label) for case in rig.cases]
+    keys += [(c, "detuned_", f"{c.label} detuned") for c in detuned_cases(rig)]
+    problems, measured = [], {}
+    gate = rig.max_mean_offset
+    worst = 0.0
+    for case, kind, tag in keys:
+        run, off = runs[f"{case.slug}/{kind}on"], runs[f"{case.slug}/{kind}off"]
+        angles = [a for a in rig.offset_angles if a in case.angles]
+        if not run.ok:
+            problems.append(f"{tag}: {run.key} failed: {run.error}")
+            continue
+        m_on = means(run.series, angles, rig.window_s)
+        m_off = means(off.series, angles, rig.window_s) if off.ok else {}
+        measured[tag] = {"mean_on_deg": _deg(m_on), "mean_off_deg": _deg(m_off)}
+        worst = max([worst, *(abs(v) for v in m_on.values())])
+        if gate is not None:
+            problems += [
+                f"{tag}: {a} mean {math.degrees(v):+.2f} deg, |mean| > {math.degrees(gate):.2f} deg"
+                for a, v in m_on.items()
+                if not abs(v) <= gate
+            ]
+    what = (
+        f"<= {math.degrees(gate):.2f} deg"
+        if gate is not None
+        else f"not gated for {rig.mode}, reported"
+    )
+    return _result(
+        "mean_offset",
+        problems,
+        f"largest |mean| of {'/'.join(rig.offset_angles)} with control "
+        f"{math.degrees(worst):.2f} deg ({what})",
+        runs=measured,
+        max_mean_offset_deg=None if gate is None else math.degrees(gate),
+    )
+
+
+def check_detuned(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult:
+    """A sea the design did not see (periods x period_factor): stable (every angle at most
+    max_swing_ratio x uncontrolled in the same sea), bands held, no slack, fault never raised,
+    and a case average reduction of at least detuned.min_average_reduction. The loss against
+    the design sea's reduction is measured and reported."""
+    cases = detuned_cases(rig)
+    if not cases:
+        return _result("robust_detuned_sea", [], "no detuned sea in the rig file", runs={})
+    problems, measured = [], {}
+    for case in cases:
+        on, off = runs[f"{case.slug}/detuned_on"], runs[f"{case.slug}/detuned_off"]
+        tag = case.label
+        found, figures = robust_problems(case, on, off, rig, burst=False)
+        problems += [f"{tag}: {p}" for p in found]
+        if on.ok and off.ok:
+            red = case_reduction(
+                amplitudes(on.series, case.angles, rig.window_s),
+                amplitudes(off.series, case.angles, rig.window_s),
+            )
+            avg = float(np.mean(list(red.values())))
+            if not avg >= rig.detuned.min_average_reduction:
+                problems.append(
+                    f"{tag}: average reduction {avg:.1%} < {rig.detuned.min_average_reduction:.0%}"
+                )
+            figures["reduction"] = {a: round(r, 4) for a, r in red.items()}
+            figures["average_reduction"] = round(avg, 4)
+            design = _design_reduction(case, rig, runs)
+            figures["design_sea_average_reduction"] = design
+            figures["loss_points"] = None if design is None else round(100 * (design - avg), 2)
+        figures["ship"] = detuned_ship(case, rig)
+        measured[tag] = figures
+    losses = [f"{k} {v['average_reduction']:.0%}" for k, v in measured.items() if "reduction" in v]
+    return _result(
+        "robust_detuned_sea",
+        problems,
+        f"ship periods x {rig.detuned.period_factor:g}: stable, bands held, average reduction "
+        f"{', '.join(losses)} (>= {rig.detuned.min_average_reduction:.0%})",
+        runs=measured,
+        period_factor=rig.detuned.period_factor,
+    )
+
+
+def _design_reduction(case: Case, rig: Rig, runs: Mapping[str, RunOutcome]) -> float | None:
+    on, off = runs.get(f"{case.slug}/on"), runs.get(f"{case.slug}/off")
+    if on is None or off is None or not (on.ok and off.ok):
+        return None
+    red = case_reduction(
+        amplitudes(on.series, case.angles, rig.window_s),
+        amplitudes(off.series, case.angles, rig.window_s),
+    )
+    return round(float(np.mean(list(red.values()))), 4)
 
 
 def check_determinism(a: RunOutcome, b: RunOutcome) -> CheckResult:

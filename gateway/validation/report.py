@@ -76,10 +76,38 @@ def robust_table(checks: Sequence[CheckResult]) -> str:
     ]
     for c in checks:
         for tag, f in c.measured.get("runs", {}).items():
-            if f:
+            if f and "max_swing_ratio" in f:
                 ratio = _fmt(f["max_swing_ratio"], ".3f")
                 transient = _fmt(f.get("transient_swing_ratio"), ".3f")
                 lines.append(f"| {c.name} | {tag} | {ratio} | {transient} | {f['fault_samples']} |")
+    return "\n".join(lines)
+
+
+def offset_table(check: CheckResult) -> str:
+    """Per controlled run: the mean (offset from the crane-frame vertical) with and without
+    control of each gated angle."""
+    lines = ["| run | angle | mean without / deg | mean with / deg |", "| --- | --- | --- | --- |"]
+    for tag, f in check.measured.get("runs", {}).items():
+        for a, on in f["mean_on_deg"].items():
+            off = f["mean_off_deg"].get(a)
+            lines.append(f"| {tag} | {a} | {_fmt(off, '+.3f')} | {_fmt(on, '+.3f')} |")
+    return "\n".join(lines)
+
+
+def detuned_table(check: CheckResult) -> str:
+    lines = [
+        "| case | ship periods roll / pitch, s | reduction | design-sea reduction | loss, points "
+        "| max swing / uncontrolled |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for tag, f in check.measured.get("runs", {}).items():
+        ship = f.get("ship", {})
+        periods = f"{_fmt(ship.get('roll_period'), 'g')} / {_fmt(ship.get('pitch_period'), 'g')}"
+        lines.append(
+            f"| {tag} | {periods} | {_fmt(f.get('average_reduction'), '.1%')} "
+            f"| {_fmt(f.get('design_sea_average_reduction'), '.1%')} "
+            f"| {_fmt(f.get('loss_points'), '.1f')} | {_fmt(f.get('max_swing_ratio'), '.3f')} |"
+        )
     return "\n".join(lines)
 
 
@@ -96,6 +124,8 @@ def report_markdown(v: Validation) -> str:
         f"# Controller FMU validation: {verdict}",
         "",
         f"- FMU: `{rec.fmu}` (sha256 `{rec.fmu_sha256}`)",
+        f"- validated as: {rec.model or '?'}, mode {rec.mode or '?'}; cases: "
+        + ", ".join(c.label for c in rig.cases),
         f"- rig file: `{rec.rig_file}` ({rig.name}, sha256 `{rec.rig_sha256[:16]}…`)",
         f"- created {rec.created_utc}, mtaps {rec.mtaps_version}, {v.wall_s:.0f} s",
         f"- failed: {', '.join(rec.failed_checks) or 'none'}",
@@ -116,6 +146,21 @@ def report_markdown(v: Validation) -> str:
             "",
             reduction_table(by_name["swing_reduction"]),
         ]
+    if "mean_offset" in by_name and by_name["mean_offset"].measured.get("runs"):
+        gate = by_name["mean_offset"].measured.get("max_mean_offset_deg")
+        rule = (
+            f"Gate: |mean| <= {gate:.2f} deg with control."
+            if gate is not None
+            else f"Not gated for {rig.mode} (reported only)."
+        )
+        parts += [
+            "",
+            "## Offsets (mean over the window, crane frame)",
+            "",
+            rule,
+            "",
+            offset_table(by_name["mean_offset"]),
+        ]
     if "tension_bands" in by_name and by_name["tension_bands"].measured.get("cases"):
         parts += [
             "",
@@ -126,6 +171,17 @@ def report_markdown(v: Validation) -> str:
     robust = [by_name[n] for n in CHECKS if n.startswith("robust_") and n in by_name]
     if any(c.measured.get("runs") for c in robust):
         parts += ["", "## Robustness", "", robust_table(robust)]
+    detuned = by_name.get("robust_detuned_sea")
+    if detuned is not None and detuned.measured.get("runs"):
+        parts += [
+            "",
+            "## Detuned sea",
+            "",
+            f"Ship periods x {detuned.measured.get('period_factor')} against the preset; "
+            "reduction against the uncontrolled run in the same sea.",
+            "",
+            detuned_table(detuned),
+        ]
     if "timing" in by_name and "wall_p99_s" in by_name["timing"].measured:
         t = by_name["timing"].measured
         parts += [
@@ -178,6 +234,8 @@ def report_json(v: Validation) -> dict:
             "rig_sha256": rec.rig_sha256,
             "created_utc": rec.created_utc,
             "mtaps_version": rec.mtaps_version,
+            "model": rec.model,
+            "mode": rec.mode,
             "wall_s": round(v.wall_s, 2),
             "checks": [dataclasses.asdict(c) for c in v.checks],
             "files": [f.name for f in v.files],

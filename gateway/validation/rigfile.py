@@ -8,6 +8,7 @@ default, with every threshold's reason).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from collections.abc import Sequence
@@ -53,6 +54,36 @@ class Disturbance:
     duration_s: float
 
 
+#: controller FMU model identifier -> the rig file's table that says how to validate it
+SECTIONS = {"MtapsController": "controller", "MtapsPositioner": "positioner"}
+#: the orchestrator's [controller] modes each table may name (the first is the default)
+SECTION_MODES = {"controller": ("tension_law", "nftsmc"), "positioner": ("positioning",)}
+
+
+@dataclass(frozen=True)
+class ControllerSetup:
+    """How one controller FMU model is validated on this rig: the mode its closed-loop runs
+    use, the parameters set into it (besides the bands), the payloads its design is for, and
+    the optional mean-offset gate."""
+
+    section: str
+    mode: str
+    params: dict[str, float]
+    payloads: tuple[str, ...] = ()  # empty: every case
+    max_mean_offset: float | None = None  # rad
+    offset_angles: tuple[str, ...] = ("theta1", "psi1")
+
+
+@dataclass(frozen=True)
+class DetunedSea:
+    """Cases re-run in a sea whose periods are period_factor x their preset's (a sea the
+    controller was not designed for)."""
+
+    cases: tuple[int, ...]  # indices into Rig.cases
+    period_factor: float
+    min_average_reduction: float
+
+
 @dataclass(frozen=True)
 class Rig:
     path: Path
@@ -84,6 +115,49 @@ class Rig:
     recheck_repeats: int
     p99_budget_s: float
     max_budget_s: float
+    detuned: DetunedSea | None = None
+    setups: dict[str, ControllerSetup] | None = None  # section -> setup
+    model: str = "MtapsController"  # the FMU model this Rig is narrowed to (for_model)
+    max_mean_offset: float | None = None  # rad; None: offsets reported, not gated
+    offset_angles: tuple[str, ...] = ("theta1", "psi1")
+
+    def for_model(self, model: str) -> Rig:
+        """This rig as it applies to one controller FMU model: the mode, parameters, cases and
+        offset gate of its table ([controller] or [positioner]). ValidationInputError for a
+        model the rig file does not know."""
+        section = SECTIONS.get(model)
+        if section is None:
+            raise ValidationInputError(
+                f"{model!r} is not a controller FMU this rig file validates "
+                f"(known: {', '.join(SECTIONS)})"
+            )
+        setup = (self.setups or {}).get(section) or ControllerSetup(
+            section, SECTION_MODES[section][0], {}
+        )
+        keep = [
+            k for k, c in enumerate(self.cases) if not setup.payloads or c.payload in setup.payloads
+        ]
+        if not keep:
+            raise ValidationInputError(
+                f"rig file {self.path}: [{section}].payloads {list(setup.payloads)} matches no case"
+            )
+        remap = {old: new for new, old in enumerate(keep)}
+        detuned = self.detuned
+        if detuned is not None:
+            detuned = dataclasses.replace(
+                detuned, cases=tuple(remap[k] for k in detuned.cases if k in remap)
+            )
+        return dataclasses.replace(
+            self,
+            cases=tuple(self.cases[k] for k in keep),
+            mode=setup.mode,
+            controller_params=dict(setup.params),
+            determinism_case=remap.get(self.determinism_case, 0),
+            detuned=detuned,
+            model=model,
+            max_mean_offset=setup.max_mean_offset,
+            offset_angles=setup.offset_angles,
+        )
 
     def band(self, j: int) -> tuple[float, float]:
         """[F_s - delta, F_s + delta] of tagline j (0-based), N."""
@@ -198,7 +272,7 @@ def _parse_rig(raw: dict, path: Path, problems: list[str]) -> Rig:
         raw,
         "",
         problems,
-        {"name", "description", "run", "cases", "controller", "bands", "swing"}
+        {"name", "description", "run", "cases", "controller", "positioner", "bands", "swing"}
         | {"robustness", "determinism", "timing"},
     )
     run = _Fields(raw.get("run"), "run", problems, {"step_s", "stop_s", "window_s"})
@@ -209,9 +283,9 @@ def _parse_rig(raw: dict, path: Path, problems: list[str]) -> Rig:
     if window > stop:
         problems.append(f"[run].window_s: {window} s is longer than the run ({stop} s)")
     cases = _parse_cases(raw.get("cases"), problems)
-    ctrl = _Fields(raw.get("controller"), "controller", problems, {"mode", "params"})
-    mode = ctrl.string("mode", "tension_law", ("tension_law", "nftsmc"))
-    cparams = _parse_params(ctrl.table.get("params", {}), problems)
+    setups = {
+        section: _parse_setup(raw.get(section, {}), section, problems) for section in SECTION_MODES
+    }
     bands = _Fields(
         raw.get("bands"), "bands", problems, {"F_s", "delta", "tolerance_N"} | {"min_tension_N"}
     )
@@ -226,7 +300,7 @@ def _parse_rig(raw: dict, path: Path, problems: list[str]) -> Rig:
         "robustness",
         problems,
         {"max_swing_ratio", "recovery_s", "noise_seed", "delays_steps", "fault_latency_steps"}
-        | {"noise", "dropout", "nan_burst"},
+        | {"noise", "dropout", "nan_burst", "detuned_sea"},
     )
     delays = rob.items("delays_steps", int)
     if any(d < 1 for d in delays):
@@ -248,8 +322,8 @@ def _parse_rig(raw: dict, path: Path, problems: list[str]) -> Rig:
         stop_s=stop,
         window_s=window,
         cases=cases,
-        mode=mode,
-        controller_params=cparams,
+        mode=setups["controller"].mode,
+        controller_params=dict(setups["controller"].params),
         F_s=F_s,
         delta=delta,
         band_tolerance=bands.number("tolerance_N", 0.0, lo=0.0),
@@ -271,6 +345,10 @@ def _parse_rig(raw: dict, path: Path, problems: list[str]) -> Rig:
         recheck_repeats=timing.integer("recheck_repeats", 5, lo=1),
         p99_budget_s=timing.number("p99_budget_s", positive=True),
         max_budget_s=timing.number("max_budget_s", positive=True),
+        detuned=_parse_detuned(rob.table.get("detuned_sea"), len(cases), problems),
+        setups=setups,
+        max_mean_offset=setups["controller"].max_mean_offset,
+        offset_angles=setups["controller"].offset_angles,
     )
     for d, where in ((rig.dropout, "dropout"), (rig.nan_burst, "nan_burst")):
         if d.start_s + d.duration_s + rig.recovery_s >= stop:
@@ -310,9 +388,60 @@ def _parse_cases(items: Any, problems: list[str]) -> tuple[Case, ...]:
     return tuple(cases)
 
 
-def _parse_params(table: Any, problems: list[str]) -> dict[str, float]:
+def _parse_setup(table: Any, section: str, problems: list[str]) -> ControllerSetup:
+    """[controller] (MtapsController) or [positioner] (MtapsPositioner)."""
+    from exudyn_model.params import PAYLOADS
+
+    f = _Fields(
+        table,
+        section,
+        problems,
+        {"mode", "params", "payloads", "max_mean_offset", "offset_angles"},
+    )
+    modes = SECTION_MODES[section]
+    mode = f.string("mode", modes[0], modes)
+    payloads = f.items("payloads", str) if "payloads" in f.table else ()
+    if any(p not in PAYLOADS for p in payloads):
+        problems.append(f"[{section}].payloads: each one of {', '.join(PAYLOADS)}")
+    angles = f.items("offset_angles", str) if "offset_angles" in f.table else ("theta1", "psi1")
+    if any(a not in ANGLES for a in angles):
+        problems.append(f"[{section}].offset_angles: each one of {', '.join(ANGLES)}")
+    offset = f.number("max_mean_offset", positive=True) if "max_mean_offset" in f.table else None
+    return ControllerSetup(
+        section=section,
+        mode=mode,
+        params=_parse_params(f.table.get("params", {}), f"{section}.params", problems),
+        payloads=payloads,
+        max_mean_offset=offset,
+        offset_angles=angles,
+    )
+
+
+def _parse_detuned(table: Any, n_cases: int, problems: list[str]) -> DetunedSea | None:
+    if table is None:
+        return None
+    f = _Fields(
+        table,
+        "robustness.detuned_sea",
+        problems,
+        {"cases", "period_factor", "min_average_reduction"},
+    )
+    cases = f.items("cases", int)
+    if any(not 0 <= k < n_cases for k in cases):
+        problems.append(f"[robustness.detuned_sea].cases: indices into [[cases]], 0..{n_cases - 1}")
+    factor = f.number("period_factor", positive=True)
+    if factor == 1.0:
+        problems.append("[robustness.detuned_sea].period_factor: 1.0 is the design sea itself")
+    return DetunedSea(
+        cases=tuple(cases),
+        period_factor=factor,
+        min_average_reduction=f.number("min_average_reduction", 0.0),
+    )
+
+
+def _parse_params(table: Any, where: str, problems: list[str]) -> dict[str, float]:
     if not isinstance(table, dict):
-        problems.append("[controller.params]: must be a table")
+        problems.append(f"[{where}]: must be a table")
         return {}
     out = {}
     for key, value in table.items():
@@ -321,7 +450,7 @@ def _parse_params(table: Any, problems: list[str]) -> dict[str, float]:
             or not isinstance(value, int | float)
             or not math.isfinite(value)
         ):
-            problems.append(f"[controller.params].{key}: must be a finite number, got {value!r}")
+            problems.append(f"[{where}].{key}: must be a finite number, got {value!r}")
         else:
             out[key] = float(value)
     return out

@@ -1,6 +1,8 @@
 """Static checks of a controller FMU file, without simulating it: FMI validation (fmpy and
-fmutool), the interface of fmus/controller/variables.toml, every fmi2* function exported, and
-the C sources inside the FMU; and check_fmu_file, the precondition that it is an FMU at all.
+fmutool), the interface of the FMU's own spec (fmus/controller or fmus/positioner
+variables.toml, picked by its model identifier), every fmi2* function exported, the C sources
+inside the FMU, its deployed start values; and check_fmu_file, the precondition that it is an
+FMU at all.
 
 Kept apart because these read the file only: they decide whether the FMU can be driven at all
 before any simulation is started.
@@ -20,7 +22,7 @@ from pathlib import Path
 
 from gateway.record import CheckResult
 from gateway.validation.results import _result
-from gateway.validation.rigfile import Rig, ValidationInputError
+from gateway.validation.rigfile import Case, Rig, ValidationInputError
 
 
 def check_fmu_file(path: Path | str) -> Path:
@@ -79,15 +81,35 @@ def check_fmutool(fmu: Path) -> CheckResult:
     return _result("fmutool_check", problems, "compliant with FMI-2.0, no semantic error")
 
 
-def required_variables() -> list:
-    """The controller interface from fmus/controller/variables.toml: every input and output,
-    and every parameter the orchestrator or the rig sets (so it cannot drift from the spec)."""
+#: controller FMU model identifier -> its source folder under fmus/ (its variables.toml)
+SPEC_DIRS = {"MtapsController": "controller", "MtapsPositioner": "positioner"}
+
+
+def fmu_model(fmu: Path) -> str:
+    """The FMU's model identifier (Co-Simulation), or its modelName; "" if unreadable."""
+    from fmpy import read_model_description
+
+    try:
+        md = read_model_description(str(fmu))
+    except Exception:  # the interface check reports an unreadable description
+        return ""
+    return md.coSimulation.modelIdentifier if md.coSimulation else md.modelName
+
+
+def required_variables(model: str = "MtapsController") -> list:
+    """The interface of the FMU's own spec (fmus/<folder>/variables.toml), so it cannot drift.
+
+    MtapsController: every input and output, and every parameter the orchestrator or the rig
+    sets. MtapsPositioner: every input, output and parameter (its matrices included: the
+    gateway deploys all of them as the FMU's start values)."""
     from exudyn_model.configs import CONFIGS
     from fmus.build import FMUS_DIR
     from fmus.spec import load_spec
     from orchestrator.run import default_controller_params
 
-    spec = load_spec(FMUS_DIR / "controller" / "variables.toml")
+    spec = load_spec(FMUS_DIR / SPEC_DIRS[model] / "variables.toml")
+    if model != "MtapsController":
+        return [v for v in spec.variables if v.causality in ("input", "output", "parameter")]
     set_by_us = set(default_controller_params(CONFIGS["rig"]())) | {"mode"}
     return [
         v
@@ -98,7 +120,8 @@ def required_variables() -> list:
 
 
 def check_interface(fmu: Path) -> CheckResult:
-    """FMI 2.0 Co-Simulation, and each required variable with its causality, type and unit."""
+    """FMI 2.0 Co-Simulation, a controller model mtaps knows (by its model identifier), and
+    each variable its spec requires with its causality, type and unit."""
     from fmpy import read_model_description
 
     try:
@@ -110,8 +133,15 @@ def check_interface(fmu: Path) -> CheckResult:
         problems.append(f"fmiVersion is {md.fmiVersion!r}, not '2.0'")
     if md.coSimulation is None:
         problems.append("no Co-Simulation interface")
+    model = md.coSimulation.modelIdentifier if md.coSimulation else md.modelName
+    if model not in SPEC_DIRS:
+        problems.append(
+            f"model {model!r} is not a controller FMU of mtaps ({', '.join(SPEC_DIRS)}): "
+            "no spec to judge its interface by"
+        )
+        return _result("interface", problems, "")
     have = {v.name: v for v in md.modelVariables}
-    required = required_variables()
+    required = required_variables(model)
     for var in required:
         got = have.get(var.name)
         if got is None:
@@ -125,7 +155,12 @@ def check_interface(fmu: Path) -> CheckResult:
             if want != found:
                 problems.append(f"{var.name}: {what} {found!r}, expected {want!r}")
     return _result(
-        "interface", problems, f"{len(required)} required variables present", required=len(required)
+        "interface",
+        problems,
+        f"{model}: {len(required)} required variables of fmus/{SPEC_DIRS[model]}/variables.toml "
+        "present",
+        required=len(required),
+        model=model,
     )
 
 
@@ -205,25 +240,51 @@ DEPLOYED = (
 )  # fmt: skip
 
 
+def start_values(fmu: Path) -> dict[str, float]:
+    """Every parameter's start value in the FMU's modelDescription.xml (what the gateway,
+    which sets no parameter, deploys)."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu))
+    return {
+        v.name: float(v.start)
+        for v in md.modelVariables
+        if v.causality == "parameter" and v.start is not None
+    }
+
+
+def sample_time_problem(fmu: Path, rig: Rig) -> str | None:
+    """An FMU with a sample_time (MtapsPositioner) refuses any other step: it must be the
+    rig's loop period, or every closed-loop step and the gateway's every cycle would fail."""
+    ts = start_values(fmu).get("sample_time")
+    if ts is None or abs(ts - rig.step_s) <= 1e-9 * rig.step_s:
+        return None
+    return (
+        f"sample_time: the FMU steps only at {ts:g} s ({1 / ts:g} Hz), the rig's loop runs at "
+        f"{rig.step_s:g} s ({1 / rig.step_s:g} Hz): rebuild it from a design for "
+        f"{rig.step_s:g} s"
+    )
+
+
 def check_deployed_parameters(fmu: Path, rig: Rig) -> CheckResult:
     """The gateway runs the FMU with its own start values (it sets no parameter), so those
-    must be the ones the closed-loop checks used: the rig file's mode, bands and parameters
-    over the rig plant's defaults and the gain rule. Otherwise the record would vouch for a
-    configuration the rig never runs. Compared to 0.01 % (the spec rounds B to 480.94)."""
-    import math
+    must be the ones the closed-loop checks used. Otherwise the record would vouch for a
+    configuration the rig never runs. Compared to 0.01 % (the spec rounds B to 480.94).
 
-    from fmpy import read_model_description
+    MtapsController: the rig file's mode, bands and parameters over the rig plant's defaults
+    and the gain rule. MtapsPositioner: its sample_time is the rig's loop period, and every
+    parameter the closed-loop runs set (the bands, [positioner.params]) is its start value;
+    everything else (fault thresholds, nx, y0, u0, Ac, Bc, Cc) the runs take from the FMU's
+    start values as the gateway does, so the design they judge is the deployed one."""
+    if rig.mode == "positioning":
+        return _deployed_positioner(fmu, rig)
+    import math
 
     from exudyn_model.configs import rig as rig_config
     from orchestrator.run import controller_params
     from orchestrator.scenario import CONTROLLER_MODES
 
-    md = read_model_description(str(fmu))
-    start = {
-        v.name: float(v.start)
-        for v in md.modelVariables
-        if v.causality == "parameter" and v.start is not None
-    }
+    start = start_values(fmu)
     problems: list[str] = []
     for case in rig.cases:
         used = controller_params(
@@ -247,4 +308,55 @@ def check_deployed_parameters(fmu: Path, rig: Rig) -> CheckResult:
         f"the FMU's start values are the validated {rig.mode} parameters "
         f"({len(DEPLOYED)} compared)",
         compared=list(DEPLOYED),
+    )
+
+
+def positioner_run_params(rig: Rig, case: Case, fmu_parameters: set[str]) -> dict[str, float]:
+    """The parameters a closed-loop run sets into MtapsPositioner, as orchestrator.run's
+    build_master does: the plant's defaults (bands, fault thresholds) with the rig's bands and
+    [positioner.params] over them, those the FMU has."""
+    from exudyn_model.configs import rig as rig_config
+    from orchestrator.run import controller_params
+
+    used = controller_params(
+        rig_config(case.suspension, case.payload),
+        {**rig.band_params(), **rig.controller_params},
+    )
+    return {k: v for k, v in used.items() if k in fmu_parameters}
+
+
+def _deployed_positioner(fmu: Path, rig: Rig) -> CheckResult:
+    import math
+
+    start = start_values(fmu)
+    problems: list[str] = []
+    issue = sample_time_problem(fmu, rig)
+    if issue:
+        problems.append(issue)
+    used: dict[str, float] = {}
+    for case in rig.cases:
+        for name, value in positioner_run_params(rig, case, set(start)).items():
+            used[name] = value
+            if not math.isclose(start[name], value, rel_tol=1e-4, abs_tol=1e-9):
+                text = (
+                    f"{name}: the gateway deploys {start[name]:g} (the FMU's start value), "
+                    f"the closed-loop checks used {value:g}"
+                )
+                if text not in problems:
+                    problems.append(text)
+    nx = int(start.get("nx", 0))
+    design = [n for n in start if n.split("[")[0] in ("y0", "u0", "Ac", "Bc", "Cc")]
+    nonzero = sum(1 for n in design if start[n] != 0.0)
+    return _result(
+        "deployed_parameters",
+        problems,
+        f"sample_time {start.get('sample_time', math.nan):g} s = the rig's loop period; "
+        f"{len(used)} parameters set by the runs are the FMU's start values; the design "
+        f"(nx = {nx}, {nonzero} of {len(design)} y0/u0/Ac/Bc/Cc entries non-zero) is the "
+        "FMU's own, as deployed",
+        compared=sorted(used),
+        nx=nx,
+        design_entries=len(design),
+        design_nonzero=nonzero,
+        sample_time_s=start.get("sample_time"),
     )

@@ -26,10 +26,14 @@ from gateway.validation.rigfile import Rig
 from gateway.validation.signals import ANGLES, N_TAGLINES, RATES, TENSIONS
 
 
-def timing_inputs(names: Sequence[str], steps: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def timing_inputs(
+    names: Sequence[str], steps: int, seed: int, unchecked: Sequence[str] = ()
+) -> tuple[np.ndarray, np.ndarray]:
     """Varied inputs for the timing loop: credible rig values (angles +-0.5 rad, rates +-3
-    rad/s, tensions 0-60 N, hoist 0.8-1.6 m), and every 50th step one input NaN or +-inf.
-    Returns the inputs (steps x inputs) and which steps carry a non-finite input."""
+    rad/s, ship roll/pitch +-0.3 rad and rates +-1 rad/s, tensions 0-60 N, hoist 0.8-1.6 m),
+    and every 50th step one input NaN or +-inf (never one of `unchecked`, inputs the FMU does
+    not use and so does not fault on). Returns the inputs (steps x inputs) and which steps
+    carry a non-finite input."""
     rng = np.random.default_rng(seed)
     lo = np.array([_input_range(n)[0] for n in names])
     hi = np.array([_input_range(n)[1] for n in names])
@@ -37,7 +41,8 @@ def timing_inputs(names: Sequence[str], steps: int, seed: int) -> tuple[np.ndarr
     bad = np.zeros(steps, dtype=bool)
     bad[25::50] = True
     rows = np.nonzero(bad)[0]
-    cols = rng.integers(0, len(names), rows.size)
+    checked = np.array([k for k, n in enumerate(names) if n not in unchecked])
+    cols = checked[rng.integers(0, checked.size, rows.size)]
     x[rows, cols] = rng.choice([math.nan, math.inf, -math.inf], rows.size)
     return x, bad
 
@@ -47,11 +52,24 @@ def _input_range(name: str) -> tuple[float, float]:
         return -0.5, 0.5
     if name in RATES:
         return -3.0, 3.0
+    if name in SHIP_ANGLES:
+        return -0.3, 0.3
+    if name in SHIP_RATES:
+        return -1.0, 1.0
     if name in TENSIONS:
         return 0.0, 60.0
     if name == "hoist_length":
         return 0.8, 1.6
     return 0.0, 0.0  # an input we do not know: hold it at zero
+
+
+SHIP_ANGLES = ("roll", "pitch")
+SHIP_RATES = ("roll_dot", "pitch_dot")
+#: MtapsController's modes 0-2 neither use nor fault-check the IMU (the gateway's watchdog
+#: still refuses a non-finite register), so non-finite values go into its other inputs only
+UNCHECKED = {"MtapsController": (*SHIP_ANGLES, *SHIP_RATES)}
+#: the positioner is timed at its largest state (the per-step cost grows with nx only)
+NX_MAX = 32
 
 
 def measure_steps(fmu: Path, params: Mapping[str, float], rig: Rig) -> dict[str, np.ndarray]:
@@ -69,7 +87,8 @@ def measure_steps(fmu: Path, params: Mapping[str, float], rig: Rig) -> dict[str,
     comp.setup(0.0, params)
     try:
         names = list(comp.inputs)
-        x, bad = timing_inputs(names, rig.timing_steps, rig.timing_seed)
+        unchecked = UNCHECKED.get(rig.model, ())
+        x, bad = timing_inputs(names, rig.timing_steps, rig.timing_seed, unchecked)
         ins, outs = comp.input_buffers(), comp.output_buffers()
         targets = [ins[n] for n in names]
         cmd_bufs = [outs[f"tension_cmd_{j}"] for j in range(1, N_TAGLINES + 1)]
@@ -122,12 +141,33 @@ def _timed_step(
     return t1 - t0, c1 - c0
 
 
+def synthetic_design(seed: int, nx: int = NX_MAX) -> dict[str, float]:
+    """A dense positioner design with every one of its nx states in use: a stable Ac
+    (spectral norm 0.95), Bc and Cc so large that the commands often hit their band edges.
+    Timing it bounds the step time of any design the FMU can carry (its loops run over nx
+    and the 20 measurement columns, with no data-dependent branch), and it drives the clamp
+    harder than a tuned design does."""
+    rng = np.random.default_rng(seed)
+    a = rng.standard_normal((nx, nx))
+    a *= 0.95 / np.linalg.norm(a, 2)
+    b = 0.05 * rng.standard_normal((nx, 20))
+    c = 40.0 * rng.standard_normal((4, nx))
+    out: dict[str, float] = {"nx": nx}
+    out.update({f"Ac[{i + 1},{j + 1}]": float(a[i, j]) for i in range(nx) for j in range(nx)})
+    out.update({f"Bc[{i + 1},{j + 1}]": float(b[i, j]) for i in range(nx) for j in range(20)})
+    out.update({f"Cc[{i + 1},{j + 1}]": float(c[i, j]) for i in range(4) for j in range(nx)})
+    return out
+
+
 def timing_params(rig: Rig) -> dict[str, float]:
-    """The parameters the closed-loop runs give the FMU (first case's plant)."""
+    """The parameters the closed-loop runs give the FMU (first case's plant); for the
+    positioner its bands over a synthetic full design (synthetic_design)."""
     from exudyn_model.configs import CONFIGS
     from orchestrator.run import default_controller_params
     from orchestrator.scenario import CONTROLLER_MODES
 
+    if rig.mode == "positioning":
+        return {**synthetic_design(rig.timing_seed), **rig.band_params(), **rig.controller_params}
     case = rig.cases[0]
     params = default_controller_params(CONFIGS["rig"](case.suspension, case.payload))
     params.update(rig.band_params())
@@ -148,7 +188,8 @@ def timed_steps(fmu: Path, rig: Rig) -> dict[str, Any]:
 
 
 def check_timing(steps: Mapping[str, Any], rig: Rig) -> CheckResult:
-    """p99 and repeatable worst-case wall-clock step time against the rig's loop budget."""
+    """p99 and repeatable worst-case wall-clock step time against the rig's loop budget (the
+    positioner with all NX_MAX states in use)."""
     if "error" in steps:
         return _result("timing", [steps["error"]], "")
     wall, cpu = steps["wall_ns"] * 1e-9, steps["cpu_ns"] * 1e-9
@@ -171,8 +212,11 @@ def check_timing(steps: Mapping[str, Any], rig: Rig) -> CheckResult:
         problems.append(f"p99 {_us(figures['wall_p99_s'])} > budget {_us(rig.p99_budget_s)}")
     if not worst <= rig.max_budget_s:
         problems.append(f"worst case {_us(worst)} > budget {_us(rig.max_budget_s)}")
+    if rig.mode == "positioning":
+        figures["nx"] = NX_MAX
+    at = f"nx = {NX_MAX}: " if rig.mode == "positioning" else ""
     detail = (
-        f"p99 {_us(figures['wall_p99_s'])} (<= {_us(rig.p99_budget_s)}), worst case "
+        f"{at}p99 {_us(figures['wall_p99_s'])} (<= {_us(rig.p99_budget_s)}), worst case "
         f"{_us(worst)} (<= {_us(rig.max_budget_s)}; single-sample max {_us(figures['wall_max_s'])}"
         f" wall, {_us(figures['cpu_max_s'])} CPU) over {wall.size} steps"
     )

@@ -3,6 +3,7 @@ the real sources, bad input; and the threshold and report logic on small synthet
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -75,7 +76,10 @@ def quick_rig_text() -> str:
     text = untimed(DEFAULT_RIG.read_text())
     text, n_cases = re.subn(r"\[\[cases\]\].*?(?=\n\[controller\])", ONE_CASE, text, flags=re.S)
     text, n_steps = re.subn(r"(?m)^steps = 100000$", "steps = 5000", text)
-    assert n_cases == 1 and n_steps == 1, "paper_rig.toml changed shape: update quick_rig_text"
+    text, n_detuned = re.subn(r"(?m)^cases = \[0, 1\]", "cases = [0]", text)
+    assert n_cases == 1 and n_steps == 1 and n_detuned == 1, (
+        "paper_rig.toml changed shape: update quick_rig_text"
+    )
     return text
 
 
@@ -373,3 +377,217 @@ def test_deployed_parameters_must_be_the_validated_ones(fmu_dir: Path):
     other = dataclasses.replace(rig, controller_params={"B": 100.0})
     result = check_deployed_parameters(fmu, other)
     assert not result.passed and "B: the gateway deploys 480.94" in result.detail
+
+
+# ---- MtapsPositioner: its own spec, its own table of the rig file --------------------------------
+
+# Checks the deployed positioner fails on the paper's rig, honestly (see the report for the
+# measured figures). While fmus/positioner/defaults.toml holds the placeholder (nx = 0: it
+# commands the pretensions u0 = F_s, no control), every closed-loop swing check fails.
+POSITIONER_KNOWN_FAILURES: set[str] = {
+    "swing_reduction",
+    "mean_offset",
+    "robust_noise",
+    "robust_delay",
+    "robust_dropout",
+    "robust_nan_burst",
+    "robust_detuned_sea",
+}
+
+
+def positioner_rig_text() -> str:
+    """The paper's rig, condition 1 with the beam only (the design's plant) and its detuned
+    sea, 5000 timing steps, untimed budgets."""
+    text = untimed(DEFAULT_RIG.read_text())
+    one = ONE_CASE.replace("rig_condition_2", "rig_condition_1")
+    text, n_cases = re.subn(r"\[\[cases\]\].*?(?=\n\[controller\])", one, text, flags=re.S)
+    text, n_steps = re.subn(r"(?m)^steps = 100000$", "steps = 5000", text)
+    text, n_detuned = re.subn(r"(?m)^cases = \[0, 1\]", "cases = [0]", text)
+    assert n_cases == n_steps == n_detuned == 1, "paper_rig.toml changed shape"
+    return text
+
+
+@pytest.fixture(scope="module")
+def positioner_validation(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory):
+    out = tmp_path_factory.mktemp("validate_positioner")
+    rig = out / "positioner_rig.toml"
+    rig.write_text(positioner_rig_text())
+    fmu = fmu_dir / "MtapsPositioner.fmu"
+    proc = run_mtaps("validate", fmu, "--rig", rig, "--out", out, "--fmus", fmu_dir)
+    return proc, out, fmu
+
+
+def test_positioner_is_validated_against_its_own_spec_and_table(positioner_validation):
+    proc, out, _ = positioner_validation
+    record = load_record(out / RECORD_NAME)
+    assert (record.model, record.mode) == ("MtapsPositioner", "positioning")
+    assert "(MtapsPositioner, mode positioning)" in proc.stdout
+    checks = {c.name: c for c in record.checks}
+    assert [c.name for c in record.checks] == list(CHECKS)
+    static = ("fmi_validation", "fmutool_check", "interface", "exports", "sources")
+    assert all(checks[n].passed for n in (*static, "deployed_parameters")), proc.stdout
+    assert "fmus/positioner/variables.toml" in checks["interface"].detail
+    assert checks["interface"].measured["required"] > 1800  # the matrices are part of it
+    assert "sample_time 0.01 s" in checks["deployed_parameters"].detail
+    assert set(record.failed_checks) == POSITIONER_KNOWN_FAILURES, proc.stdout
+    assert proc.returncode == (1 if POSITIONER_KNOWN_FAILURES else 0), proc.stderr
+    # the design sea and its detuned twin were run; the offsets are gated for the positioner
+    detuned = checks["robust_detuned_sea"].measured["runs"]["condition_1/sbp"]
+    assert detuned["ship"] == {"roll_period": 6.6, "pitch_period": 11.0}
+    offsets = checks["mean_offset"].measured
+    assert set(offsets["runs"]) == {"condition_1/sbp", "condition_1/sbp detuned"}
+    assert offsets["max_mean_offset_deg"] == pytest.approx(0.5)
+    # every command inside its band, whatever the design does to the swing
+    assert checks["tension_bands"].passed and checks["no_slack"].passed
+    timing = checks["timing"].measured
+    assert timing["nx"] == 32 and timing["steps"] == 5000
+    assert checks["open_loop_bands"].passed and checks["determinism"].passed
+    print("\n" + verdict_table(record.checks))
+
+
+def test_positioner_runs_see_the_ship_motion(fmu_dir: Path):
+    """Every closed-loop run of the positioner feeds ship roll, pitch and rates into its IMU
+    inputs, and the uncontrolled baseline has the taglines detached."""
+    from gateway.validation.closed_loop import build_scenario, run_specs
+
+    rig = load_rig(DEFAULT_RIG).for_model("MtapsPositioner")
+    fmu = fmu_dir / "MtapsPositioner.fmu"
+    for spec in run_specs(rig):
+        sc = build_scenario(spec, rig, fmu, fmu_dir)
+        wired = {c.target: c.source for c in sc.connections}
+        for s in ("roll", "pitch", "roll_dot", "pitch_dot"):
+            assert wired[f"controller.{s}"] == f"ship.{s}", spec.key
+        assert sc.controller_mode == "positioning" and sc.controller_fmu == fmu
+        assert sc.taglines == spec.controlled, spec.key
+        assert sc.payload == "sbp"
+
+
+def test_positioner_with_another_sample_time_is_refused(fmu_dir: Path, tmp_path: Path):
+    """A rig whose loop runs at 50 Hz: the positioner (designed for 10 ms) fails
+    deployed_parameters naming sample_time, and nothing is simulated."""
+    rig = tmp_path / "rig_50hz.toml"
+    text = positioner_rig_text().replace("step_s = 0.01", "step_s = 0.02")
+    rig.write_text(text)
+    out = tmp_path / "out"
+    fmu = fmu_dir / "MtapsPositioner.fmu"
+    proc = run_mtaps("validate", fmu, "--rig", rig, "--out", out, "--fmus", fmu_dir)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    checks = {c.name: c for c in load_record(out / RECORD_NAME).checks}
+    assert not checks["deployed_parameters"].passed
+    assert (
+        "sample_time: the FMU steps only at 0.01 s (100 Hz)" in checks["deployed_parameters"].detail
+    )
+    assert "0.02 s (50 Hz)" in checks["deployed_parameters"].detail
+    for name in CHECKS[CHECKS.index("swing_reduction") :]:
+        assert not checks[name].passed and checks[name].detail.startswith("not run: sample_time")
+    assert "simulating" not in proc.stdout
+
+
+def test_an_fmu_that_is_no_controller_fails_the_interface(fmu_dir: Path, tmp_path: Path):
+    proc = run_mtaps("validate", fmu_dir / "ShipMotion.fmu", "--out", tmp_path, "--fmus", fmu_dir)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    checks = {c.name: c for c in load_record(tmp_path / RECORD_NAME).checks}
+    assert "'ShipMotion' is not a controller FMU of mtaps" in checks["interface"].detail
+    assert checks["swing_reduction"].detail.startswith("not run")
+
+
+# ---- the rig file's tables per controller, the detuned sea, offsets (no simulation) --------------
+
+
+def test_rig_file_applies_per_controller_model(rig):
+    ctrl = rig.for_model("MtapsController")
+    assert ctrl.mode == "tension_law" and ctrl.max_mean_offset is None
+    assert [c.label for c in ctrl.cases] == [c.label for c in rig.cases]
+    assert ctrl.detuned.cases == (0, 1) and ctrl.detuned.period_factor == 1.1
+    pos = rig.for_model("MtapsPositioner")
+    assert pos.mode == "positioning" and pos.model == "MtapsPositioner"
+    assert [c.label for c in pos.cases] == ["condition_1/sbp", "condition_2/sbp"]
+    assert pos.detuned.cases == (0,)  # condition 1 with the beam; the hook case does not apply
+    assert pos.max_mean_offset == pytest.approx(math.radians(0.5), rel=1e-6)
+    assert pos.offset_angles == ("theta1", "psi1")
+    with pytest.raises(ValidationInputError, match="ShipMotion"):
+        rig.for_model("ShipMotion")
+
+
+def test_detuned_sea_runs_and_ship(rig):
+    from gateway.validation.closed_loop import detuned_ship, run_specs
+
+    ctrl = rig.for_model("MtapsController")
+    keys = [s.key for s in run_specs(ctrl)]
+    assert keys.count("condition_1_sbp/detuned_on") == 1
+    assert "condition_1_regular/detuned_off" in keys and "condition_2_sbp/detuned_on" not in keys
+    assert detuned_ship(ctrl.cases[0], ctrl) == {"roll_period": 6.6, "pitch_period": 11.0}
+    assert len(keys) == 4 * 7 + 2 * 2 + 1
+
+
+def test_rig_file_table_problems_name_their_keys(tmp_path):
+    path = tmp_path / "rig.toml"
+    path.write_text(
+        quick_rig_text()
+        .replace('payloads = ["sbp"]', 'payloads = ["piano"]')
+        .replace('mode = "positioning"', 'mode = "tension_law"')
+        .replace("period_factor = 1.1", "period_factor = 1.0")
+        .replace("cases = [0]", "cases = [3]")
+    )
+    with pytest.raises(ValidationInputError) as info:
+        load_rig(path)
+    text = str(info.value)
+    for phrase in (
+        "[positioner].payloads",
+        "[positioner].mode: bad value 'tension_law'",
+        "[robustness.detuned_sea].period_factor",
+        "[robustness.detuned_sea].cases",
+    ):
+        assert phrase in text, text
+
+
+def _offset_runs(theta1_on: float, off: float = 0.0) -> dict[str, RunOutcome]:
+    t = np.arange(0.0, 36.01, 0.01)
+    wave = np.radians(2.0) * np.sin(2 * np.pi * t / 6.0)
+
+    def series(mean: float) -> dict[str, np.ndarray]:
+        return {"time": t, "crane.theta1": mean + wave, "crane.psi1": 0.5 * wave}
+
+    runs = {}
+    for slug in ("condition_1_sbp", "condition_2_sbp"):
+        runs[f"{slug}/on"] = RunOutcome(f"{slug}/on", series(theta1_on))
+        runs[f"{slug}/off"] = RunOutcome(f"{slug}/off", series(off))
+    runs["condition_1_sbp/detuned_on"] = RunOutcome("d_on", series(theta1_on))
+    runs["condition_1_sbp/detuned_off"] = RunOutcome("d_off", series(off))
+    return runs
+
+
+def test_mean_offset_logic(rig):
+    from gateway.validation.closed_loop import check_mean_offset
+
+    pos = rig.for_model("MtapsPositioner")
+    ok = check_mean_offset(pos, _offset_runs(math.radians(0.3)))
+    assert ok.passed, ok.detail
+    assert ok.measured["runs"]["condition_1/sbp"]["mean_on_deg"]["theta1"] == pytest.approx(
+        0.3, abs=2e-3
+    )
+    bad = check_mean_offset(pos, _offset_runs(math.radians(-0.7)))
+    assert not bad.passed
+    assert len(bad.measured["problems"]) == 3  # two cases and the detuned sea, theta1 only
+    assert "theta1 mean -0.70 deg" in bad.detail
+    # the tension law is not gated: the same offsets are reported, the check passes
+    ctrl = dataclasses.replace(pos, mode="tension_law", max_mean_offset=None)
+    reported = check_mean_offset(ctrl, _offset_runs(math.radians(6.0)))
+    assert reported.passed and "not gated for tension_law" in reported.detail
+    assert "6.00 deg" in reported.detail
+
+
+def test_record_names_model_and_mode_and_reads_old_records(tmp_path, fmu_dir: Path):
+    from gateway.record import make_record, write_record
+
+    fmu = fmu_dir / "MtapsPositioner.fmu"
+    rec = make_record(
+        fmu, [CheckResult("x", True, "ok")], DEFAULT_RIG, "MtapsPositioner", "positioning"
+    )
+    path = write_record(rec, tmp_path / RECORD_NAME)
+    back = load_record(path)
+    assert (back.model, back.mode) == ("MtapsPositioner", "positioning")
+    data = json.loads(path.read_text())
+    del data["model"], data["mode"]  # a record written before issue 10
+    path.write_text(json.dumps(data))
+    assert load_record(path).model == "" and load_record(path).passed
