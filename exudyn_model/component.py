@@ -69,7 +69,9 @@ def angles_and_rates(
 
 class ExudynCrane:
     """The crane as a Component. Parameters for `setup`: initial swing angles `theta1_0`,
-    `psi1_0`, `theta2_0`, `psi2_0` (rad, crane frame), `taglines` (1 attached, 0 none),
+    `psi1_0` (the rope), `theta2_0`, `psi2_0` (the beam; in the ASPD the beam starts straight
+    in its clamp, so these tilt the whole ASPD + beam; rad, crane frame; see build_crane),
+    `taglines` (1 attached, 0 none),
     `tension_0` or `tension_0_1..4` (initial winch tensions, N) and `sea_fastened` (1: the hook is
     held rigidly to the jib, as for transport)."""
 

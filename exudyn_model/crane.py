@@ -188,7 +188,13 @@ def build_crane(
 ) -> CraneHandles:
     """Add the crane to `mbs` (not yet assembled), swinging at `angles` (crane frame).
 
-    `sea_fastened` holds the hook rigidly to the jib (a payload secured for transport)."""
+    `angles` = (theta1, psi1, theta2, psi2): the rope D-P1 starts at (theta1, psi1). The beam
+    starts at (theta2, psi2): under a hook (MTAS) on its spherical joint; in the ASPD (MTAPS) the
+    beam always starts straight in the clamp, so the whole ASPD + beam hangs from the hoist pin
+    at (theta2, psi2) while the rope keeps (theta1, psi1) (giving only theta2 releases the rigid
+    ASPD + beam at that angle under a rope still at theta1 = 0). The clamp's rest pose is that
+    straight beam, whatever the initial angles. An ASPD without a beam hangs in line with the
+    rope. `sea_fastened` holds the hook rigidly to the jib (a payload secured for transport)."""
     p, g = params, params.geometry
     grav = p.gravity
     keep: list = []
@@ -227,8 +233,11 @@ def build_crane(
     else:
         w = p.hook.platform_half_width
         hoist_local = np.array([0.0, 0.0, w])  # hoist at the top of the ASPD
-        # ASPD body hanging in line with the rope; its CoM P1 sits w below the hoist end.
-        body_att = _beam_attitude(st["rope_dir"], att)
+        # ASPD body hanging from the hoist pin; its CoM P1 sits w below the hoist end. With a
+        # beam, the ASPD + beam start as one straight rigid body at the beam's initial angle
+        # (the clamp holds the beam straight); without one, in line with the rope.
+        body_dir = st["beam_dir"] if p.payload.kind == "sbp" else st["rope_dir"]
+        body_att = _beam_attitude(body_dir, att)
         centre = st["hoist_end"] - body_att @ hoist_local
         n_hook = _add_rigid_node(mbs, st, centre, body_att)
         mass = p.hook.mass + lumped
@@ -307,12 +316,9 @@ def build_crane(
             )
             mbs.AddObject(ObjectJointSpherical(markerNumbers=[m_beam_seat, m_top]))
         else:
-            # The clamp holds the beam's pose relative to the ASPD at t0: the beam-side marker
-            # frame is rotated so that both marker frames coincide then.
-            rel = body_att.T @ beam_att
-            m_top = mbs.AddMarker(
-                MarkerBodyRigid(bodyNumber=o_beam, localHT=exu.HT(rel.T, [0.0, 0.0, L2]))
-            )
+            # The clamp's rest pose is the straight beam: beam axis along the ASPD's -z axis
+            # (both marker frames coincide when the beam is straight in the clamp, as at t0).
+            m_top = mbs.AddMarker(MarkerBodyRigid(bodyNumber=o_beam, localPosition=[0.0, 0.0, L2]))
             mbs.AddObject(ObjectJointSpherical(markerNumbers=[m_beam_seat, m_top]))
             kg, dg = p.gripper.stiffness, p.gripper.damping
             stiff = np.zeros((6, 6))
