@@ -10,6 +10,10 @@ highest rate with misses < 0.1 % per load. Figures only, no assertions.
     python bench/gateway_loop.py [--duration 10] [--rates 100 250 500 1000] [--fmus build/fmus]
     python bench/gateway_loop.py --rates 100 --loads busy --duration 600   # the 10-min target
     python bench/gateway_loop.py --rt-priority 50   # both under SCHED_FIFO (root/CAP_SYS_NICE)
+    python bench/gateway_loop.py --fmu MtapsPositioner --rates 100   # the positioner (nx states)
+
+An FMU with a sample_time parameter (MtapsPositioner) runs only at 1 / sample_time (the gateway
+refuses any other rate); the other rates are skipped with a note.
 """
 
 from __future__ import annotations
@@ -91,6 +95,21 @@ def run_one(
         rig.wait(30)
 
 
+def _rates_for(fmu: Path, rates: list[float]) -> list[float]:
+    """The requested rates the FMU can run at: all of them, or only 1 / sample_time."""
+    from fmpy import read_model_description
+
+    starts = {v.name: v.start for v in read_model_description(str(fmu)).modelVariables}
+    if starts.get("sample_time") is None:
+        return rates
+    fixed = 1.0 / float(starts["sample_time"])
+    keep = [r for r in rates if abs(r - fixed) <= 1e-9 * fixed]
+    skipped = [f"{r:g}" for r in rates if r not in keep]
+    if skipped:
+        print(f"{fmu.name} steps only at {fixed:g} Hz (its sample_time): skipping {skipped} Hz")
+    return keep
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--duration", type=float, default=10.0, help="seconds per run (10)")
@@ -98,16 +117,26 @@ def main() -> None:
     ap.add_argument("--loads", nargs="+", choices=("idle", "busy"), default=["idle", "busy"])
     ap.add_argument("--fmus", type=Path, default=REPO / "build" / "fmus")
     ap.add_argument(
+        "--fmu",
+        default="MtapsController",
+        choices=("MtapsController", "MtapsPositioner"),
+        help="the controller FMU in --fmus (MtapsController)",
+    )
+    ap.add_argument(
         "--rt-priority",
         type=int,
         metavar="N",
         help="run gateway and rig-sim under SCHED_FIFO priority N (needs root/CAP_SYS_NICE)",
     )
     args = ap.parse_args()
-    fmu = args.fmus / "MtapsController.fmu"
+    fmu = args.fmus / f"{args.fmu}.fmu"
+    rates = _rates_for(fmu, args.rates)
     rt = [] if args.rt_priority is None else ["--rt-priority", str(args.rt_priority)]
     sched = f"SCHED_FIFO {args.rt_priority}" if rt else "normal scheduling"
-    print(f"gateway loop on loopback, {os.cpu_count()} cores, {args.duration:g} s per run, {sched}")
+    print(
+        f"gateway loop ({fmu.name}) on loopback, {os.cpu_count()} cores, "
+        f"{args.duration:g} s per run, {sched}"
+    )
     print(f"(load average before: {os.getloadavg()[0]:.2f})")
     head = (
         f"{'rate':>6} {'load':>5} | {'latency p50/p99/max us':>24} | "
@@ -119,7 +148,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         for load in args.loads:
             best[load] = None
-            for rate in args.rates:
+            for rate in rates:
                 s = run_one(fmu, args.fmus, rate, args.duration, load == "busy", Path(d), rt)
                 lat, jit = s["latency_s"], s["jitter_s"]
                 us = 1e6

@@ -273,7 +273,8 @@ def check_deployed_parameters(fmu: Path, rig: Rig) -> CheckResult:
 
     MtapsController: the rig file's mode, bands and parameters over the rig plant's defaults
     and the gain rule. MtapsPositioner: its sample_time is the rig's loop period, and every
-    parameter the closed-loop runs set (the bands, [positioner.params]) is its start value;
+    parameter the closed-loop runs set (bands, fault thresholds, u0, [positioner.params]) is
+    its start value;
     everything else (fault thresholds, nx, y0, u0, Ac, Bc, Cc) the runs take from the FMU's
     start values as the gateway does, so the design they judge is the deployed one."""
     if rig.mode == "positioning":
@@ -314,7 +315,8 @@ def check_deployed_parameters(fmu: Path, rig: Rig) -> CheckResult:
 def positioner_run_params(rig: Rig, case: Case, fmu_parameters: set[str]) -> dict[str, float]:
     """The parameters a closed-loop run sets into MtapsPositioner, as orchestrator.run's
     build_master does: the plant's defaults (bands, fault thresholds) with the rig's bands and
-    [positioner.params] over them, those the FMU has."""
+    [positioner.params] over them, those the FMU has, and the operating point u0 = F_s unless
+    the parameters set u0."""
     from exudyn_model.configs import rig as rig_config
     from orchestrator.run import controller_params
 
@@ -322,7 +324,10 @@ def positioner_run_params(rig: Rig, case: Case, fmu_parameters: set[str]) -> dic
         rig_config(case.suspension, case.payload),
         {**rig.band_params(), **rig.controller_params},
     )
-    return {k: v for k, v in used.items() if k in fmu_parameters}
+    out = {k: v for k, v in used.items() if k in fmu_parameters}
+    for j in range(1, 5):
+        out.setdefault(f"u0[{j}]", out[f"F_s_{j}"])
+    return out
 
 
 def _deployed_positioner(fmu: Path, rig: Rig) -> CheckResult:

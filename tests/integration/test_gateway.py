@@ -224,6 +224,108 @@ def test_hil_control_reduces_swing_and_keeps_bands(validated_fmu, tmp_path):
     print(_output(tmp_path, "gw").strip().splitlines()[-2])
 
 
+# ---- hardware in the loop: the positioner --------------------------------------------------------
+
+
+def _means(rig: pd.DataFrame, lo: float, hi: float) -> dict[str, float]:
+    """Mean (offset from the crane-frame vertical) of theta1 and psi1 over [lo, hi), deg."""
+    w = rig[(rig.t >= lo) & (rig.t < hi)]
+    return {a: float(np.degrees(w[a].mean())) for a in ("theta1", "psi1")}
+
+
+@pytest.fixture(scope="module")
+def positioner_hil(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """MtapsPositioner.fmu (with a passing record for its bytes) through `mtaps gateway`
+    against `mtaps rig-sim` (condition 1, beam in the ASPD) for 20 s (+2 s), beside a rig-sim
+    with the taglines detached (the uncontrolled baseline validate judges against)."""
+    from fmpy import read_model_description
+
+    tmp = tmp_path_factory.mktemp("hil_positioner")
+    fmu = tmp / "MtapsPositioner.fmu"
+    shutil.copyfile(fmu_dir / "MtapsPositioner.fmu", fmu)
+    check = CheckResult("test", True, "written by the gateway test")
+    record = write_record(make_record(fmu, [check], MAP), tmp / "validation-record.json")
+    starts = {v.name: v.start for v in read_model_description(str(fmu)).modelVariables}
+    p_ctrl, p_free = _free_port(), _free_port()
+    rig_args = ("--condition", 1, "--payload", "sbp", "--duration", HIL_S + 2.0)
+    free = _start_rig(tmp, "rig_free", p_free, *rig_args, "--no-taglines")
+    gw = _start_gateway(tmp, fmu, p_ctrl, "--record", record)
+    try:
+        ctrl = _start_rig(tmp, "rig_ctrl", p_ctrl, *rig_args)
+        assert ctrl.wait(90) == 0, _output(tmp, "rig_ctrl")
+        assert free.wait(90) == 0, _output(tmp, "rig_free")
+    finally:
+        assert _stop(gw) == 0, _output(tmp, "gw")
+        _stop(free)
+    rig = pd.read_csv(tmp / "rig_ctrl.csv")
+    base = pd.read_csv(tmp / "rig_free.csv")
+    window = (HIL_S - 8.0, HIL_S + 2.0)
+    amp_ctrl, amp_free = _amplitudes(rig, *window), _amplitudes(base, *window)
+    under = rig[rig.t >= 2.0]
+    out = {
+        "rig": rig,
+        "gw_out": _output(tmp, "gw"),
+        "gw": pd.read_csv(tmp / "gw.csv"),
+        "share": float((under.source == 1).mean()),
+        "amp_ctrl": amp_ctrl,
+        "amp_free": amp_free,
+        "reduction": {a: 1.0 - amp_ctrl[a] / amp_free[a] for a in amp_ctrl},
+        "mean_ctrl": _means(rig, *window),
+        "mean_free": _means(base, *window),
+        "nx": int(starts["nx"]),
+        "window": window,
+    }
+    red = ", ".join(
+        f"{a} {amp_ctrl[a]:.2f} vs {amp_free[a]:.2f} deg ({100 * r:.0f} %)"
+        for a, r in out["reduction"].items()
+    )
+    print(
+        f"\nHIL positioner (nx = {out['nx']}), plant time {window[0]:.0f}..{window[1]:.0f} s, "
+        f"{100 * out['share']:.1f} % under gateway command: {red}; average reduction "
+        f"{100 * np.mean(list(out['reduction'].values())):.1f} %; mean theta1/psi1 "
+        f"{out['mean_ctrl']['theta1']:+.2f}/{out['mean_ctrl']['psi1']:+.2f} deg "
+        f"(detached {out['mean_free']['theta1']:+.2f}/{out['mean_free']['psi1']:+.2f} deg)"
+    )
+    print(out["gw_out"].strip().splitlines()[-2])
+    return out
+
+
+def test_hil_positioner_keeps_every_command_in_band(positioner_hil):
+    """The positioner through the gateway: it ran validated, under command most of the time,
+    and every tension the rig received and applied is inside its band."""
+    run = positioner_hil
+    assert "validated:" in run["gw_out"]
+    assert "watched but not passed" in run["gw_out"]  # hoist_length: the positioner has none
+    assert run["share"] > 0.75, f"the gateway commanded only {100 * run['share']:.0f} % of the run"
+    _assert_in_bands(run["rig"], "received")
+    _assert_in_bands(run["rig"], "applied")
+    healthy = run["gw"][run["gw"].fault == 0]
+    assert len(healthy) > 0.75 * len(run["gw"][run["gw"].t >= 2.0])
+    assert (healthy.fmu_fault == 0).all()
+
+
+def test_hil_positioner_reduces_swing_and_holds_position(positioner_hil, request):
+    """Against the rig with the taglines detached, over the same plant-time window: the swing
+    average reduction at least the rig file's deployment gate (15 %), no angle worse by more
+    than 5 %, and theta1/psi1 within 0.5 deg of the crane-frame vertical on average (the
+    tension law alone leaves theta1 about 6 deg off)."""
+    run = positioner_hil
+    if run["nx"] == 0:
+        request.applymarker(
+            pytest.mark.xfail(
+                strict=True,
+                reason="fmus/positioner/defaults.toml is the placeholder (nx = 0: it commands "
+                "the pretensions, no control), so the swing grows and theta1 hangs ~6 deg off",
+            )
+        )
+    avg = float(np.mean(list(run["reduction"].values())))
+    assert avg >= 0.15, f"average reduction {100 * avg:.1f} % < 15 %: {run['reduction']}"
+    for a in run["amp_ctrl"]:
+        assert run["amp_ctrl"][a] < 1.05 * run["amp_free"][a], f"{a} grew: {run['reduction']}"
+    for a, m in run["mean_ctrl"].items():
+        assert abs(m) <= 0.5, f"{a} mean {m:+.2f} deg (|mean| > 0.5 deg)"
+
+
 # ---- faults: NaN sensor, frozen heartbeat, FMU error --------------------------------------------
 
 T_NAN, T_FREEZE, T_FMU, T_INJ = 6.0, 9.0, 12.0, 0.5  # plant times of the injections, duration

@@ -591,3 +591,19 @@ def test_record_names_model_and_mode_and_reads_old_records(tmp_path, fmu_dir: Pa
     del data["model"], data["mode"]  # a record written before issue 10
     path.write_text(json.dumps(data))
     assert load_record(path).model == "" and load_record(path).passed
+
+
+def test_positioner_deployed_parameters_must_be_the_validated_ones(fmu_dir: Path):
+    """A rig file that deploys another design entry than the FMU carries fails, naming it."""
+    from gateway.validation.static_checks import check_deployed_parameters, start_values
+
+    rig = load_rig(DEFAULT_RIG).for_model("MtapsPositioner")
+    fmu = fmu_dir / "MtapsPositioner.fmu"
+    result = check_deployed_parameters(fmu, rig)
+    assert result.passed, result.detail
+    assert {"F_s_1", "delta_4", "u0[1]", "tension_meas_min"} <= set(result.measured["compared"])
+    deployed = start_values(fmu)["Cc[1,1]"]
+    other = dataclasses.replace(rig, controller_params={"Cc[1,1]": deployed + 1.0})
+    result = check_deployed_parameters(fmu, other)
+    assert not result.passed
+    assert f"Cc[1,1]: the gateway deploys {deployed:g}" in result.detail
