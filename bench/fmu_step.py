@@ -6,6 +6,10 @@ functions with preallocated arrays (what orchestrator/fmu.py will use), and thro
 native C host that dlopens the FMU binary (bench/harness.c, 1e6 steps). Figures are printed
 as microseconds per step and as ratios to the native host measured in the same run.
 
+MtapsPositioner runs at its largest size, nx = 32 with every entry of Ac (32x32), Bc (32x20)
+and Cc (4x32) non-zero (a stable, deterministic set), its sample_time set to the bench's 1 ms
+step; its native step time is also printed as a ratio to MtapsController's (mode 1).
+
     python bench/fmu_step.py [--fmus build/fmus] [--steps 1000000]
 """
 
@@ -35,6 +39,28 @@ def io_lists(md) -> tuple[list, list, list]:
     return inputs, reals, ints
 
 
+H = 1e-3  # the bench's communication step
+
+
+def positioner_params(nx: int = 32) -> dict[str, float]:
+    """Every matrix entry of an nx-state positioner in use; spectral radius of Ac < 1."""
+    params: dict[str, float] = {"nx": nx, "sample_time": H}
+    for i in range(1, nx + 1):
+        for j in range(1, nx + 1):
+            params[f"Ac[{i},{j}]"] = (0.5 if i == j else 0.0) + 0.01 * (
+                ((i * 7 + j * 3) % 11) - 5
+            ) / nx
+        for j in range(1, 21):
+            params[f"Bc[{i},{j}]"] = 0.01 * (((i * j) % 7) - 3) + 0.001
+        for j in range(1, 5):
+            params[f"Cc[{j},{i}]"] = 0.1 * (((i + j) % 5) - 2) + 0.01
+    return params
+
+
+def bench_params(md) -> dict[str, float]:
+    return positioner_params() if md.modelName == "MtapsPositioner" else {}
+
+
 def input_values(k: int, n: int) -> list[float]:
     vals = [0.01 * ((k + j) % 37) - 0.18 for j in range(n)]
     if n:
@@ -53,6 +79,12 @@ def open_slave(path: Path) -> tuple[FMU2Slave, object, str]:
     )
     slave.instantiate()
     slave.setupExperiment(startTime=0.0)
+    vrs = {v.name: v for v in md.modelVariables}
+    for name, value in bench_params(md).items():
+        if vrs[name].type == "Integer":
+            slave.setInteger([vrs[name].valueReference], [int(value)])
+        else:
+            slave.setReal([vrs[name].valueReference], [float(value)])
     slave.enterInitializationMode()
     slave.exitInitializationMode()
     return slave, md, unzip
@@ -69,7 +101,7 @@ def bench_fmu2slave(path: Path, steps: int) -> float:
     for k in range(steps):
         if vin:
             slave.setReal(vin, values[k % 64])
-        slave.doStep(k * 1e-3, 1e-3)
+        slave.doStep(k * H, H)
         slave.getReal(vout)
         if vint:
             slave.getInteger(vint)
@@ -105,7 +137,7 @@ def bench_ctypes(path: Path, steps: int) -> float:
     for k in range(steps):
         if n_in:
             set_real(c, vin, size_in, buf_in[k % 64])
-        if do_step(c, k * 1e-3, 1e-3, 1) != 0:
+        if do_step(c, k * H, H, 1) != 0:
             raise RuntimeError("doStep failed")
         get_real(c, vout, size_out, buf_out)
         if n_int:
@@ -118,6 +150,7 @@ def bench_ctypes(path: Path, steps: int) -> float:
 
 
 def bench_native(path: Path, steps: int, workdir: Path) -> float:
+    """Native host: ns per step -> us; refuses a run in which the FMU faulted."""
     exe = workdir / "harness"
     if not exe.exists():
         cc = shutil.which("cc") or shutil.which("gcc")
@@ -153,8 +186,18 @@ def bench_native(path: Path, steps: int, workdir: Path) -> float:
         str(len(ints)),
         *[str(v.valueReference) for v in ints],
     ]
+    params = bench_params(md)
+    if params:
+        vrs = {v.name: v for v in md.modelVariables}
+        reals = [(vrs[n].valueReference, v) for n, v in params.items() if vrs[n].type == "Real"]
+        ints_p = [(vrs[n].valueReference, v) for n, v in params.items() if vrs[n].type != "Real"]
+        args += [repr(H), str(len(reals))]
+        args += [x for vr, v in reals for x in (str(vr), repr(float(v)))]
+        args += [str(len(ints_p))] + [x for vr, v in ints_p for x in (str(vr), str(int(v)))]
     out = subprocess.run(args, capture_output=True, text=True, check=True).stdout.split()
     shutil.rmtree(unzip, ignore_errors=True)
+    if int(out[2]) != 0:
+        raise RuntimeError(f"{md.modelName} faulted in {out[2]} bench steps: not a valid timing")
     return float(out[0]) / 1000.0
 
 
@@ -170,10 +213,12 @@ def main() -> None:
         f"python steps {args.python_steps:,}"
     )
     print(f"{'FMU':16s} {'FMU2Slave':>12s} {'ctypes':>12s} {'native C':>12s}   ratios to native")
+    native_of: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for name in ("MtapsController", "ShipMotion"):
+        for name in ("MtapsController", "MtapsPositioner", "ShipMotion"):
             path = fmus / f"{name}.fmu"
             native = bench_native(path, args.steps, Path(tmp))
+            native_of[name] = native
             slave = bench_fmu2slave(path, args.python_steps)
             raw = bench_ctypes(path, args.python_steps)
             print(
@@ -182,6 +227,12 @@ def main() -> None:
                 f"FMU2Slave/ctypes {slave / raw:.1f}x"
             )
     print("target: controller step under 1 us in the native host")
+    ratio = native_of["MtapsPositioner"] / native_of["MtapsController"]
+    print(
+        f"MtapsPositioner (nx = 32) native step {native_of['MtapsPositioner']:.3f} us "
+        f"= {ratio:.2f}x MtapsController's {native_of['MtapsController']:.3f} us "
+        "(target: under 2 us)"
+    )
 
 
 if __name__ == "__main__":

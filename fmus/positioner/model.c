@@ -95,12 +95,19 @@ static int inputs_valid(const ModelInstance *m) {
 
 void model_calculate(ModelInstance *m) {
     const int n = states(m);
+    double u[NU];
     int j, i;
+    for (j = 0; j < NU; ++j) u[j] = R(VR_u0 + (unsigned)j);
+    for (i = 0; i < n; ++i) { /* the four sums side by side, each in state order */
+        const double xi = X(i);
+        u[0] += CC(0, i) * xi;
+        u[1] += CC(1, i) * xi;
+        u[2] += CC(2, i) * xi;
+        u[3] += CC(3, i) * xi;
+    }
     for (j = 0; j < NU; ++j) {
         const double lo = R(FS[j]) - R(DELTA[j]), hi = R(FS[j]) + R(DELTA[j]);
-        double u = R(VR_u0 + (unsigned)j);
-        for (i = 0; i < n; ++i) u += CC(j, i) * X(i);
-        R(CMD[j]) = I(VR_fault) ? R(FS[j]) : clamp(isfinite(u) ? u : R(FS[j]), lo, hi);
+        R(CMD[j]) = I(VR_fault) ? R(FS[j]) : clamp(isfinite(u[j]) ? u[j] : R(FS[j]), lo, hi);
     }
 }
 
@@ -131,13 +138,34 @@ int model_step(ModelInstance *m, double t, double h) {
     /* e = [y - y0; u - u0] with u the command output during this step (already clamped). */
     for (k = 0; k < NY; ++k) e[k] = R(Y[k]) - R(VR_y0 + (unsigned)k);
     for (k = 0; k < NU; ++k) e[NY + k] = R(CMD[k]) - R(VR_u0 + (unsigned)k);
-    for (i = 0; i < n; ++i) {
+    /* Four rows at a time: four independent sums keep the adder busy (one sum alone waits
+     * on each add's latency); every row still adds its terms in column order, so the result
+     * is the same as the plain row-by-row loop's. */
+    for (i = 0; i + 4 <= n; i += 4) {
+        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+        for (k = 0; k < n; ++k) {
+            const double xk = X(k);
+            s0 += AC(i, k) * xk;
+            s1 += AC(i + 1, k) * xk;
+            s2 += AC(i + 2, k) * xk;
+            s3 += AC(i + 3, k) * xk;
+        }
+        for (k = 0; k < NE; ++k) {
+            const double ek = e[k];
+            s0 += BC(i, k) * ek;
+            s1 += BC(i + 1, k) * ek;
+            s2 += BC(i + 2, k) * ek;
+            s3 += BC(i + 3, k) * ek;
+        }
+        xn[i] = s0, xn[i + 1] = s1, xn[i + 2] = s2, xn[i + 3] = s3;
+    }
+    for (; i < n; ++i) {
         double s = 0.0;
         for (k = 0; k < n; ++k) s += AC(i, k) * X(k);
         for (k = 0; k < NE; ++k) s += BC(i, k) * e[k];
         xn[i] = s;
-        ok &= isfinite(s) != 0;
     }
+    for (i = 0; i < n; ++i) ok &= isfinite(xn[i]) != 0;
     if (!ok) {
         if (!I(VR_fault))
             core_log(m, fmi2Warning, "t = %g s: controller state not finite: fault, x reset, F_s commanded", t);

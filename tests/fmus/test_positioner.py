@@ -259,6 +259,63 @@ def test_full_size_controller_steps(pos):
     assert all(math.isfinite(v) for v in x) and len({round(v, 12) for v in x}) > 4
 
 
+def reference_law(params: dict, inputs: list[dict], n: int) -> list[tuple]:
+    """The law written out plainly in Python (row by row, terms in column order)."""
+    P = {k: float(v) for k, v in params.items()}
+
+    def g(name: str) -> float:
+        return P.get(name, 0.0)
+
+    x = [0.0] * n
+    rows = []
+    for y_in in inputs:
+        u = []
+        for j in range(1, 5):
+            v = g(f"u0[{j}]") + sum(g(f"Cc[{j},{i}]") * x[i - 1] for i in range(1, n + 1))
+            u.append(min(max(v, F_S[j - 1] - DELTA[j - 1]), F_S[j - 1] + DELTA[j - 1]))
+        y = [y_in.get(name, 0.0) for name in INPUTS]
+        e = [y[k] - g(f"y0[{k + 1}]") for k in range(16)] + [
+            u[j] - g(f"u0[{j + 1}]") for j in range(4)
+        ]
+        x = [
+            sum(g(f"Ac[{i},{k}]") * x[k - 1] for k in range(1, n + 1))
+            + sum(g(f"Bc[{i},{k}]") * e[k - 1] for k in range(1, 21))
+            for i in range(1, n + 1)
+        ]
+        rows.append(tuple(x))
+    return rows
+
+
+@pytest.mark.parametrize("n", [4, 7, 32])
+def test_blocked_rows_match_the_plain_law(pos, n):
+    """model.c sums four rows side by side; any nx (a block and a remainder) gives the plain
+    law's states."""
+    params = {"nx": n, **{f"u0[{j}]": F_S[j - 1] for j in range(1, 5)}}
+    for i in range(1, n + 1):
+        for k in range(1, n + 1):
+            params[f"Ac[{i},{k}]"] = ((3 * i + 5 * k) % 13 - 6) / (8.0 * n)
+        for k in range(1, 21):
+            params[f"Bc[{i},{k}]"] = ((i * k) % 9 - 4) / 16.0
+        for j in range(1, 5):
+            params[f"Cc[{j},{i}]"] = ((i + 2 * j) % 7 - 3) / 2.0
+    params["y0[13]"] = 30.0
+    inputs = [
+        {name: 0.01 * (((k + 3) * (m + 1)) % 11 - 5) for m, name in enumerate(INPUTS[:12])}
+        | {"tension_meas_1": 30.0 + k}
+        for k in range(8)
+    ]
+    fmu = pos(params)
+    got = []
+    for k, y in enumerate(inputs):
+        fmu.set(**y)
+        fmu.slave.doStep(k * TS, TS)
+        assert fmu.get("fault") == [0]
+        got.append(states(fmu, n))
+    for a, b in zip(got, reference_law(params, inputs, n), strict=True):
+        assert a == pytest.approx(b, rel=1e-12, abs=1e-12)
+    assert max(abs(v) for v in got[-1]) > 0.1
+
+
 # ---- property: the bands hold for any inputs and any matrices ------------------------------
 
 REALS = st.floats(allow_nan=True, allow_infinity=True)
