@@ -432,3 +432,24 @@ def test_libcosim_runs_the_positioner_like_fmpy(ship_fmu, positioner_fmu, open_f
     assert worst <= 1e-9  # libcosim keeps time in integer ns: round-off only
     assert len({tuple(round(v, 6) for v in r) for r in cs}) > 100  # the law acts
     assert any(r[0] in (15.0, 45.0) for r in cs)  # and the clamp too
+
+
+def test_mtaps_controller_ignores_its_imu_inputs(controller_fmu, open_fmu):
+    """MtapsController has the same IMU inputs (one register map for both FMUs); modes 0-2
+    neither use them nor fault on them, so every earlier result is unchanged."""
+    rows = []
+    imus = [
+        {},
+        {"roll": 0.3, "pitch": -0.2, "roll_dot": 1.0, "pitch_dot": -2.0},
+        {"roll": math.nan, "pitch": math.inf, "roll_dot": 1e9, "pitch_dot": -math.nan},
+    ]
+    for imu in imus:
+        for mode in (1, 2):
+            fmu = open_fmu(controller_fmu).initialize({"mode": mode})
+            fmu.set(theta1=0.05, theta1_dot=0.2, psi1_dot=-0.1, hoist_length=1.2, **imu)
+            fmu.set(**{f"tension_meas_{j}": 28.0 for j in range(1, 5)})
+            fmu.slave.doStep(0.0, TS)
+            rows.append((mode, outputs(fmu), fmu.get("fault")[0]))
+            fmu.close()
+    assert rows[0:2] == rows[2:4] == rows[4:6]
+    assert all(fault == 0 for _, _, fault in rows) and rows[0][1] != (30.0, 25.0, 25.0, 30.0)
