@@ -1,0 +1,747 @@
+"""`mtaps design-controller`: MtapsPositioner parameters for a scenario (issue 10).
+
+The positioner is a strictly proper discrete LTI law (fmus/positioner):
+    u_k = clamp(u0 + Cc xc_k),   xc_{k+1} = Ac xc_k + Bc [y_k - y0; u_k - u0]
+at the scenario's step h, with u_k the (clamped) command applied during step k. In the Jacobi
+master the command output after step k-1 acts on [t_k, t_{k+1}] while y_k is the crane's output
+at t_k: a predictor form, u_k depends on y up to y_{k-1}. The design below models exactly that.
+
+What it is made of, and why:
+1. **Operating point (positioning).** The pretensions alone pull the hook off vertical (rig:
+   ~6 deg toward F). The DC tensions u0 are chosen, jointly with the periodic feedforward of 3.,
+   so that the linear model's static theta1 = psi1 = 0 (the target; a small slack with a heavy
+   penalty if the bands cannot do it), and the plant is linearised again about that point
+   (`exudyn_model.linear.linearize` with the tensions u0: a few fixed-point passes).
+2. **Plant model.** The linear plant (exudyn_model/linear.py) discretised with a zero-order
+   hold at h (tension commands are held over the step; the winch lag is a state).
+3. **Feedforward from the measured ship motion.** For each of the scenario's roll and pitch
+   frequencies the periodic steady state that a sinusoidal command can reach is optimal for
+   the average reduction (half p-p of each angle against the uncontrolled forced amplitude)
+   with every tension inside its band minus a reserve for the feedback (`band_reserve`): a
+   small linear programme (HiGHS) over the command phasors, |.| as a 48-sided polygon. The
+   resulting command and plant state are linear in the measured (roll, roll_dot) and
+   (pitch, pitch_dot) (output regulation: x_ss = Pi w, u_ss = Gamma w, w the measured ship
+   state, predicted one step ahead by the harmonic oscillator at the design period). Off the
+   design period the same gains act on the measured signal, so the feedforward follows the sea
+   it measures: its gain and phase are those of the design frequency.
+4. **Feedback.** An LQR (scipy DARE) on the deviation x - Pi w of the plant state from the
+   feedforward's steady state, with integral action on theta1 and psi1 (the mean offset).
+   Weights by rule: angles by 1 / (uncontrolled amplitude)^2, rates by 1 / (omega_n * that)^2
+   at a tenth of that weight, integrals by `integral_weight`; commands by Bryson,
+   rho / (band reserve)^2, rho scaled so that the least-damped closed-loop mode has damping
+   ratio `target_damping` (bisection). The feedback's job is the transients and the
+   mismatch off the design sea; the feedforward holds the steady state.
+5. **Estimator.** A steady-state Kalman predictor (scipy DARE) from the measured angles,
+   rates and tensions (the ASPD's yaw is not measured), with the measured ship motion as known
+   input (its accelerations by the backward difference of the measured rates, one state each).
+   Process noise: generalized accelerations `process_noise` times g / L1 (rad/s^2) and winch
+   tensions 1 % of the band; measurement noise 0.05 deg, 0.2 deg/s, 0.1 % of F_s. The clamped
+   command u_applied is what the estimator sees: anti-windup.
+
+Controller state (nx): plant estimate (2 nq + 4), two integrators, the previous ship
+measurement (4): 20 with the ASPD, 12 with a regular payload on the hook. The design is
+evaluated on the discrete linear model with the clamp (design.json `predicted`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.linalg import expm, solve_discrete_are
+from scipy.optimize import linprog
+
+from exudyn_model.linear import LinearPlant, frequency_response, linearize, ship_phasor
+from exudyn_model.params import CraneParams
+
+#: measurement vector of the positioner (interface 4), 0-based indices
+Y_FMU = (
+    "theta1",
+    "psi1",
+    "theta2",
+    "psi2",
+    "theta1_dot",
+    "psi1_dot",
+    "theta2_dot",
+    "psi2_dot",
+    "roll",
+    "pitch",
+    "roll_dot",
+    "pitch_dot",
+    "tension_meas_1",
+    "tension_meas_2",
+    "tension_meas_3",
+    "tension_meas_4",
+)
+#: plant output rows (linear.Y_NAMES, 12) -> positioner inputs
+PLANT_TO_FMU = (0, 1, 2, 3, 4, 5, 6, 7, 12, 13, 14, 15)
+SHIP_FMU = (8, 9, 10, 11)  # roll, pitch, roll_dot, pitch_dot
+NX_MAX = 32
+ANGLES = ("theta1", "psi1", "theta2", "psi2")
+
+
+class DesignError(ValueError):
+    """A scenario the design cannot serve (calm sea, no taglines, too many states, ...)."""
+
+
+@dataclass(frozen=True)
+class DesignSettings:
+    """The design's stated rules (see the module docstring)."""
+
+    #: fraction of each band's half width kept free of the feedforward, for the feedback
+    band_reserve: float = 0.15
+    #: closed-loop damping ratio of the least-damped mode (sets the LQR command weight)
+    target_damping: float = 0.1
+    #: integral weight relative to the angle weight, per s^2
+    integral_weight: float = 0.05
+    #: process noise of the estimator, fraction of g / L1 as rad/s^2
+    process_noise: float = 0.01
+    #: static theta1/psi1 offset the operating point may keep, deg (the target is 0; the
+    #: mean offsets must stay under 0.5 deg)
+    offset_tolerance_deg: float = 0.25
+    #: penalty on a static offset beyond the tolerance the bands cannot remove, per rad
+    #: (objective units: 1 = 100 points of average reduction)
+    offset_penalty: float = 1.0e4
+    #: penalty on using the feedback's reserve, per delta: positioning may use the whole band
+    reserve_penalty: float = 10.0
+    #: polygon sides approximating |phasor| in the LP
+    polygon: int = 48
+    #: fixed-point passes: linearise, optimise the operating point, repeat
+    passes: int = 3
+
+
+@dataclass
+class Design:
+    """A positioner design: the FMU parameters and what the design predicts."""
+
+    params: dict[str, float]
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+# ---- small linear-algebra helpers ---------------------------------------------------------
+
+
+def zoh(plant: LinearPlant, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Phi, Gamma_u, Gamma_d of the plant under a zero-order hold at h."""
+    n, m, q = plant.A.shape[0], plant.B.shape[1], plant.E.shape[1]
+    big = np.zeros((n + m + q, n + m + q))
+    big[:n, :n] = plant.A
+    big[:n, n : n + m] = plant.B
+    big[:n, n + m :] = plant.E
+    e = expm(big * h)
+    return e[:n, :n], e[:n, n : n + m], e[:n, n + m :]
+
+
+def oscillator(omega: float, h: float) -> np.ndarray:
+    """Transition of (r, r_dot) of a harmonic r = a sin(omega t + p) over h."""
+    c, s = math.cos(omega * h), math.sin(omega * h)
+    return np.array([[c, s / omega], [-omega * s, c]])
+
+
+def _dc_gain(plant: LinearPlant) -> np.ndarray:
+    """(12, 4) static output change per tension command change."""
+    return -plant.C @ np.linalg.solve(plant.A, plant.B) + plant.D_u
+
+
+def _angle_rows(params: CraneParams) -> list[int]:
+    """Angles a design acts on: theta2/psi2 only with a slender beam."""
+    return [0, 1, 2, 3] if params.payload.kind == "sbp" else [0, 1]
+
+
+# ---- the ship and the uncontrolled reference ----------------------------------------------
+
+
+def ship_components(ship: Mapping[str, float]) -> list[tuple[int, float, float, float]]:
+    """(axis 0 roll / 1 pitch, amplitude, omega, phase) of every moving axis."""
+    out = []
+    for axis, name in enumerate(("roll", "pitch")):
+        amp = float(ship.get(f"{name}_amplitude", 0.0))
+        if amp > 0:
+            out.append(
+                (
+                    axis,
+                    amp,
+                    2 * math.pi / float(ship[f"{name}_period"]),
+                    ship.get(f"{name}_phase", 0.0),
+                )
+            )
+    return out
+
+
+def forced_amplitudes(plant: LinearPlant, ship: Mapping[str, float]) -> np.ndarray:
+    """Per angle, the sum over roll and pitch of the forced harmonic amplitudes (rad)."""
+    out = np.zeros(4)
+    for axis, amp, w, _ in ship_components(ship):
+        _, g_d = frequency_response(plant, w)
+        out += np.abs(g_d[:4] @ ship_phasor(w)[axis]) * amp
+    return out
+
+
+# ---- 1 + 3: the operating point and the periodic feedforward -------------------------------
+
+
+def _sampled_response(
+    plant: LinearPlant, phi: np.ndarray, gam_u: np.ndarray, w: float, h: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """State phasors at the sampling instants: per unit held command (n, 4) and per unit
+    continuous ship input column (n, 6)."""
+    n = phi.shape[0]
+    z = np.exp(1j * w * h)
+    xu = np.linalg.solve(z * np.eye(n) - phi, gam_u)
+    xd = np.linalg.solve(1j * w * np.eye(n) - plant.A, plant.E)
+    return xu, xd
+
+
+def optimise_periodic(
+    plant: LinearPlant,
+    phi: np.ndarray,
+    gam_u: np.ndarray,
+    h: float,
+    ship: Mapping[str, float],
+    unc: np.ndarray,
+    rows: Sequence[int],
+    settings: DesignSettings,
+    fixed_dc: bool = False,
+) -> dict[str, Any]:
+    """The LP of step 3 (and 1): DC change of the commands dc (4) and one command phasor per
+    ship frequency, minimising the mean over `rows` of (sum of harmonic amplitudes) / unc,
+    every tension inside F_s +- (1 - band_reserve) delta, static theta1 = psi1 = 0 (slack
+    penalised). Returns dc, phasors per component, predicted amplitudes."""
+    comps = ship_components(ship)
+    nf, na = len(comps), len(rows)
+    K = settings.polygon
+    phis = np.linspace(0.0, 2 * math.pi, K, endpoint=False)
+    rot = np.exp(-1j * phis)
+    # variable layout
+    i_dc = 0
+    i_u = 4  # per component: 4 real, 4 imag
+    i_a = i_u + 8 * nf  # per component, per angle
+    i_b = i_a + nf * na  # per component, per tagline
+    i_s = i_b + 4 * nf  # offset slacks (theta1, psi1): |offset| <= tol + s
+    i_e = i_s + 2  # reserve excess per tagline
+    nv = i_e + 4
+    c = np.zeros(nv)
+    for f in range(nf):
+        for k, r in enumerate(rows):
+            c[i_a + f * na + k] = 1.0 / (unc[r] * na)
+    c[i_s : i_s + 2] = settings.offset_penalty
+    c[i_e : i_e + 4] = settings.reserve_penalty / plant.delta
+    a_ub, b_ub = [], []
+    for f, (axis, amp, w, phase) in enumerate(comps):
+        xu, xd = _sampled_response(plant, phi, gam_u, w, h)
+        d = ship_phasor(w)[axis] * amp * np.exp(1j * phase)
+        g_u, y_d = plant.C @ xu, plant.C @ (xd @ d)
+        for k, r in enumerate(rows):
+            ge = np.outer(rot, g_u[r])  # (K, 4)
+            blk = np.zeros((K, nv))
+            blk[:, i_u + 8 * f : i_u + 8 * f + 4] = ge.real
+            blk[:, i_u + 8 * f + 4 : i_u + 8 * f + 8] = -ge.imag
+            blk[:, i_a + f * na + k] = -1.0
+            a_ub.append(blk)
+            b_ub.append(-(y_d[r] * rot).real)
+        for j in range(4):
+            blk = np.zeros((K, nv))
+            blk[:, i_u + 8 * f + j] = rot.real
+            blk[:, i_u + 8 * f + 4 + j] = -rot.imag
+            blk[:, i_b + 4 * f + j] = -1.0
+            a_ub.append(blk)
+            b_ub.append(np.zeros(K))
+    cs = 1.0 / math.cos(math.pi / K)
+    avail = (1.0 - settings.band_reserve) * plant.delta
+    off = plant.u0 - plant.F_s  # the linearisation point's offset from the band centre
+    for j in range(4):
+        for sign in (1.0, -1.0):
+            # soft: the DC + the harmonics within F_s +- (1 - reserve) delta, excess e_j
+            row = np.zeros(nv)
+            row[i_dc + j] = sign
+            for f in range(nf):
+                row[i_b + 4 * f + j] = cs
+            row[i_e + j] = -1.0
+            a_ub.append(row[None, :])
+            b_ub.append(np.array([avail[j] - sign * off[j]]))
+            # hard: the DC within the whole band, the harmonics within it too
+            row = row.copy()
+            row[i_e + j] = 0.0
+            a_ub.append(row[None, :])
+            b_ub.append(np.array([plant.delta[j] - sign * off[j]]))
+    g0 = _dc_gain(plant)
+    tol = math.radians(settings.offset_tolerance_deg)
+    for k in range(2):  # |y0 + G0 dc| <= tol + s for theta1, psi1
+        for sign in (1.0, -1.0):
+            row = np.zeros(nv)
+            row[i_dc : i_dc + 4] = sign * g0[k]
+            row[i_s + k] = -1.0
+            a_ub.append(row[None, :])
+            b_ub.append(np.array([tol - sign * plant.y0[k]]))
+    bounds = [(None, None)] * (i_a) + [(0, None)] * (nv - i_a)
+    if fixed_dc:
+        bounds[:4] = [(0.0, 0.0)] * 4
+    res = linprog(c, A_ub=np.vstack(a_ub), b_ub=np.concatenate(b_ub), bounds=bounds, method="highs")
+    if res.status != 0:
+        raise DesignError(f"feedforward LP failed: {res.message}")
+    x = res.x
+    phasors = [
+        x[i_u + 8 * f : i_u + 8 * f + 4] + 1j * x[i_u + 8 * f + 4 : i_u + 8 * f + 8]
+        for f in range(nf)
+    ]
+    amps = np.zeros(4)
+    for f in range(nf):
+        for k, r in enumerate(rows):
+            amps[r] += x[i_a + f * na + k]
+    return {
+        "dc": x[:4].copy(),
+        "phasors": phasors,
+        "amplitudes": amps,
+        "offset_slack": x[i_s : i_s + 2].copy(),
+        "objective": float(res.fun),
+    }
+
+
+# ---- 4 + 5: regulator and estimator -------------------------------------------------------
+
+
+def _dlqr(phi: np.ndarray, gam: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    p = solve_discrete_are(phi, gam, q, r)
+    return np.linalg.solve(r + gam.T @ p @ gam, gam.T @ p @ phi)
+
+
+def _min_damping(eig: np.ndarray, h: float) -> float:
+    """Least damping ratio of the discrete eigenvalues' continuous equivalents (oscillatory
+    modes only, |Im s| > 0.05 rad/s)."""
+    s = np.log(eig.astype(complex)) / h
+    osc = s[np.abs(s.imag) > 0.05]
+    if osc.size == 0:
+        return 1.0
+    return float(np.min(-osc.real / np.abs(osc)))
+
+
+def _visible_damping(phi_cl: np.ndarray, c_ang: np.ndarray, nq: int, h: float) -> float:
+    """Least damping ratio over the oscillatory closed-loop modes that show in the angles
+    (|angles| / |generalized coordinates| of the mode >= 0.1): a mode the taglines can
+    neither move nor see (the ASPD's yaw, ~1e-3) must not drive the weights."""
+    eig, vec = np.linalg.eig(phi_cl)
+    part = np.linalg.norm(c_ang @ vec, axis=0) / np.maximum(
+        np.linalg.norm(vec[:nq], axis=0), 1e-300
+    )
+    keep = part >= 0.1
+    return _min_damping(eig[keep], h)
+
+
+@dataclass
+class _Loop:
+    k_x: np.ndarray
+    k_z: np.ndarray
+    rho: float
+    poles: np.ndarray
+
+
+def regulator(
+    plant: LinearPlant,
+    phi: np.ndarray,
+    gam_u: np.ndarray,
+    h: float,
+    unc: np.ndarray,
+    rows: Sequence[int],
+    settings: DesignSettings,
+) -> _Loop:
+    """LQR on [x; z] (z: integrals of theta1, psi1), weights by the stated rule, rho by
+    bisection on the least closed-loop damping ratio."""
+    n = phi.shape[0]
+    c_ang = plant.C[:4]
+    c_rate = plant.C[4:8]
+    omega_n = math.sqrt(plant.params.gravity / plant.params.hoist.length)
+    q = np.zeros((n + 2, n + 2))
+    for r in rows:
+        wgt = 1.0 / unc[r] ** 2
+        q[:n, :n] += wgt * np.outer(c_ang[r], c_ang[r])
+        q[:n, :n] += 0.1 * wgt / omega_n**2 * np.outer(c_rate[r], c_rate[r])
+    for k in range(2):
+        q[n + k, n + k] = settings.integral_weight / unc[k] ** 2
+    q += 1e-9 * np.eye(n + 2) * np.trace(q) / (n + 2)
+    phi_a = np.zeros((n + 2, n + 2))
+    phi_a[:n, :n] = phi
+    phi_a[n:, :n] = h * c_ang[:2]
+    phi_a[n:, n:] = np.eye(2)
+    gam_a = np.vstack([gam_u, np.zeros((2, 4))])
+    r0 = np.diag(1.0 / (settings.band_reserve * plant.delta) ** 2)
+
+    def solve(rho: float) -> tuple[np.ndarray, float, np.ndarray]:
+        k = _dlqr(phi_a, gam_a, q, rho * r0)
+        cl = phi_a - gam_a @ k
+        c_ang_a = np.hstack([c_ang, np.zeros((4, 2))])
+        return k, _visible_damping(cl, c_ang_a, (n - 4) // 2, h), np.linalg.eigvals(cl)
+
+    lo, hi = -8.0, 8.0  # log10 rho: small rho = strong feedback = more damping
+    k_hi, z_hi, _ = solve(10**lo)
+    if z_hi < settings.target_damping:
+        lo_rho = 10**lo
+        k, zeta, eig = k_hi, z_hi, solve(lo_rho)[2]
+        return _Loop(k[:, :n], k[:, n:], lo_rho, eig)
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        _, zeta, _ = solve(10**mid)
+        if zeta >= settings.target_damping:
+            lo = mid
+        else:
+            hi = mid
+    k, zeta, eig = solve(10**lo)
+    return _Loop(k[:, :n], k[:, n:], 10**lo, eig)
+
+
+def estimator(
+    plant: LinearPlant, phi: np.ndarray, h: float, settings: DesignSettings
+) -> tuple[np.ndarray, np.ndarray]:
+    """Steady-state Kalman predictor gain L (n, 12) on the plant outputs; closed-loop poles."""
+    n = phi.shape[0]
+    nq = (n - 4) // 2
+    p = plant.params
+    acc = settings.process_noise * p.gravity / p.hoist.length
+    w = np.zeros((n, n))
+    for i in range(nq):
+        w[nq + i, nq + i] = (acc * h) ** 2
+    for j in range(4):
+        w[2 * nq + j, 2 * nq + j] = (0.01 * plant.delta[j]) ** 2
+    w += 1e-12 * np.eye(n)
+    sig = np.array(
+        [math.radians(0.05)] * 4 + [math.radians(0.2)] * 4 + list(1e-3 * np.maximum(plant.F_s, 1.0))
+    )
+    c = plant.C.copy()
+    rows = [i for i in range(12) if np.any(c[i] != 0)]
+    c = c[rows]
+    v = np.diag(sig[rows] ** 2)
+    s = solve_discrete_are(phi.T, c.T, w, v)
+    l_sub = phi @ s @ c.T @ np.linalg.inv(c @ s @ c.T + v)
+    gain = np.zeros((n, 12))
+    gain[:, rows] = l_sub
+    return gain, np.linalg.eigvals(phi - gain @ plant.C)
+
+
+# ---- assembly --------------------------------------------------------------------------------
+
+
+def _ship_maps(
+    plant: LinearPlant,
+    phi: np.ndarray,
+    gam_u: np.ndarray,
+    h: float,
+    ship: Mapping[str, float],
+    phasors: Sequence[np.ndarray],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pi (n, 4) and Gamma (4, 4) on w = (roll, pitch, roll_dot, pitch_dot): the feedforward's
+    steady state x_ss = Pi w and command u_ss = Gamma w at the design frequencies; and the
+    one-step predictor W (4, 4) of w."""
+    n = phi.shape[0]
+    pi = np.zeros((n, 4))
+    gam = np.zeros((4, 4))
+    pred = np.eye(4)
+    for f, (axis, amp, w, phase) in enumerate(ship_components(ship)):
+        xu, xd = _sampled_response(plant, phi, gam_u, w, h)
+        d = ship_phasor(w)[axis] * amp * np.exp(1j * phase)
+        rphasor = d[axis]  # the roll (or pitch) phasor itself
+        x_per = (xu @ phasors[f] + xd @ d) / rphasor  # state phasor per unit angle phasor
+        u_per = phasors[f] / rphasor
+        # Re(c z) with r = Re z, r_dot = Re(j w z):  = Re(c) r + Im(c) / w * r_dot
+        pi[:, axis] = x_per.real
+        pi[:, 2 + axis] = x_per.imag / w
+        gam[:, axis] = u_per.real
+        gam[:, 2 + axis] = u_per.imag / w
+        o = oscillator(w, h)
+        idx = [axis, 2 + axis]
+        pred[np.ix_(idx, idx)] = o
+    return pi, gam, pred
+
+
+def assemble(
+    plant: LinearPlant,
+    phi: np.ndarray,
+    gam_u: np.ndarray,
+    gam_d: np.ndarray,
+    h: float,
+    loop: _Loop,
+    gain_l: np.ndarray,
+    pi: np.ndarray,
+    gam_ff: np.ndarray,
+    pred: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Ac, Bc (20 inputs), Cc of xc = [x_hat (n); z (2); w_prev (4)]."""
+    n = phi.shape[0]
+    nx = n + 6
+    iz, iw = n, n + 2
+    ac = np.zeros((nx, nx))
+    bc = np.zeros((nx, 20))
+    cc = np.zeros((4, nx))
+    # output: u - u0 = Gamma w_k - Kx (x_hat - Pi w_k) - Kz z, w_k = pred w_prev
+    cc[:, :n] = -loop.k_x
+    cc[:, iz:iw] = -loop.k_z
+    cc[:, iw:] = (gam_ff + loop.k_x @ pi) @ pred
+    # ship input to the plant model over step k: d at mid-step from (w_k, w_prev)
+    # roll_ddot ~ (roll_dot_k - roll_dot_prev) / h; mid-step: r + r_dot h/2, r_dot + r_ddot h/2
+    m_cur = np.zeros((6, 4))  # d_mid per w_k
+    m_prev = np.zeros((6, 4))  # d_mid per w_prev
+    for a in range(2):
+        m_cur[a, a] = 1.0
+        m_cur[a, 2 + a] = 0.5 * h
+        m_cur[2 + a, 2 + a] = 1.5
+        m_prev[2 + a, 2 + a] = -0.5
+        m_cur[4 + a, 2 + a] = 1.0 / h
+        m_prev[4 + a, 2 + a] = -1.0 / h
+    # x_hat' = Phi x_hat + Gu (u - u0) + Gd d_mid + L (y - y0 - C x_hat)
+    ac[:n, :n] = phi - gain_l @ plant.C
+    ac[:n, iw:] = gam_d @ m_prev
+    for i, col in enumerate(PLANT_TO_FMU):
+        bc[:n, col] = gain_l[:, i]
+    for a, col in enumerate(SHIP_FMU):
+        bc[:n, col] += (gam_d @ m_cur)[:, a]
+    bc[:n, 16:20] = gam_u
+    # integrators: z' = z + h (theta1 - y0), psi1 likewise
+    ac[iz:iw, iz:iw] = np.eye(2)
+    bc[iz, 0] = h
+    bc[iz + 1, 1] = h
+    # previous ship measurement
+    for a, col in enumerate(SHIP_FMU):
+        bc[iw + a, col] = 1.0
+    return ac, bc, cc
+
+
+def design(
+    params: CraneParams,
+    ship: Mapping[str, float],
+    h: float,
+    F_s: Sequence[float],
+    delta: Sequence[float],
+    settings: DesignSettings | None = None,
+) -> Design:
+    """The positioner for `params` under the regular sea `ship` at step h, bands F_s +- delta."""
+    settings = settings or DesignSettings()
+    F_s = np.asarray(F_s, dtype=float)
+    delta = np.asarray(delta, dtype=float)
+    if not ship_components(ship):
+        raise DesignError("calm sea: the feedforward needs a roll or a pitch amplitude > 0")
+    if np.any(F_s - delta <= 0):
+        raise DesignError(f"bands F_s - delta must stay > 0 (no slack line): {F_s - delta}")
+    rows = _angle_rows(params)
+    unc = forced_amplitudes(linearize(params, np.zeros(4), delta), ship)
+    u_op = F_s.copy()
+    for _ in range(settings.passes):
+        plant = _bands(linearize(params, u_op, delta), F_s, delta)
+        phi, gam_u, gam_d = zoh(plant, h)
+        opt = optimise_periodic(plant, phi, gam_u, h, ship, unc, rows, settings)
+        u_op = u_op + opt["dc"]
+    plant = _bands(linearize(params, u_op, delta), F_s, delta)
+    phi, gam_u, gam_d = zoh(plant, h)
+    opt = optimise_periodic(plant, phi, gam_u, h, ship, unc, rows, settings, fixed_dc=True)
+    loop = regulator(plant, phi, gam_u, h, unc, rows, settings)
+    gain_l, est_poles = estimator(plant, phi, h, settings)
+    pi, gam_ff, pred = _ship_maps(plant, phi, gam_u, h, ship, opt["phasors"])
+    ac, bc, cc = assemble(plant, phi, gam_u, gam_d, h, loop, gain_l, pi, gam_ff, pred)
+    nx = ac.shape[0]
+    if nx > NX_MAX:
+        raise DesignError(f"{nx} controller states, the positioner holds {NX_MAX}")
+    y0 = np.zeros(16)
+    for i, col in enumerate(PLANT_TO_FMU):
+        y0[col] = plant.y0[i]
+    out: dict[str, float] = {"sample_time": float(h), "nx": float(nx)}
+    for j in range(4):
+        out[f"F_s_{j + 1}"] = float(F_s[j])
+        out[f"delta_{j + 1}"] = float(delta[j])
+        out[f"u0[{j + 1}]"] = float(u_op[j])
+    for i in range(16):
+        out[f"y0[{i + 1}]"] = float(y0[i])
+    for i in range(nx):
+        for k in range(nx):
+            if ac[i, k] != 0.0:
+                out[f"Ac[{i + 1},{k + 1}]"] = float(ac[i, k])
+        for k in range(20):
+            if bc[i, k] != 0.0:
+                out[f"Bc[{i + 1},{k + 1}]"] = float(bc[i, k])
+    for j in range(4):
+        for k in range(nx):
+            if cc[j, k] != 0.0:
+                out[f"Cc[{j + 1},{k + 1}]"] = float(cc[j, k])
+    closed = np.linalg.eigvals(
+        np.block([[phi, np.zeros((phi.shape[0], 2))], [h * plant.C[:2], np.eye(2)]])
+        - np.vstack([gam_u, np.zeros((2, 4))]) @ np.hstack([loop.k_x, loop.k_z])
+    )
+    info = {
+        "settings": asdict(settings),
+        "step_s": h,
+        "nx": nx,
+        "states": list(plant.x_names)
+        + ["int_theta1", "int_psi1"]
+        + [f"prev_{Y_FMU[c]}" for c in SHIP_FMU],
+        "angles": [ANGLES[r] for r in rows],
+        "F_s": F_s.tolist(),
+        "delta": delta.tolist(),
+        "u0": u_op.tolist(),
+        "y0_deg": np.degrees(plant.y0[:4]).tolist(),
+        "pretension_offset_deg": np.degrees(linearize(params, F_s, delta).y0[:4]).tolist(),
+        "uncontrolled_forced_amplitude_deg": np.degrees(unc).tolist(),
+        "feedforward": {
+            "phasors_N": [
+                {
+                    "axis": ("roll", "pitch")[a],
+                    "omega_rad_s": w,
+                    "abs": np.abs(u).tolist(),
+                    "arg_rad": np.angle(u).tolist(),
+                }
+                for (a, _, w, _), u in zip(ship_components(ship), opt["phasors"], strict=True)
+            ],
+            "predicted_amplitude_deg": np.degrees(opt["amplitudes"]).tolist(),
+            "predicted_reduction": [float(1 - opt["amplitudes"][r] / unc[r]) for r in rows],
+            "predicted_average_reduction": float(
+                np.mean([1 - opt["amplitudes"][r] / unc[r] for r in rows])
+            ),
+            "band_used_N": (np.abs(u_op - F_s) + sum(np.abs(u) for u in opt["phasors"])).tolist(),
+        },
+        "lqr": {
+            "rho": loop.rho,
+            "closed_loop_poles": _poles(closed, h),
+            "least_damping": _min_damping(closed, h),
+        },
+        "kalman": {"poles": _poles(est_poles, h), "least_damping": _min_damping(est_poles, h)},
+        "open_loop_poles": _poles(np.linalg.eigvals(phi), h),
+    }
+    return Design(params=out, info=info)
+
+
+def _bands(plant: LinearPlant, F_s: np.ndarray, delta: np.ndarray) -> LinearPlant:
+    """The plant linearised at other tensions than F_s, with the scenario's bands restored."""
+    import dataclasses
+
+    return dataclasses.replace(plant, F_s=F_s.copy(), delta=delta.copy())
+
+
+def _poles(eig: np.ndarray, h: float) -> list[dict[str, float]]:
+    """Discrete poles as continuous frequency (Hz) and damping ratio, sorted by frequency."""
+    s = np.log(eig.astype(complex)) / h
+    out = []
+    for z in sorted(s, key=lambda v: (abs(v), v.imag)):
+        if z.imag < -1e-9:
+            continue
+        mag = abs(z)
+        out.append(
+            {
+                "freq_hz": float(mag / (2 * math.pi)),
+                "damping": float(-z.real / mag) if mag > 0 else 1.0,
+            }
+        )
+    return out
+
+
+# ---- the design's own evaluation on the discrete linear model ------------------------------
+
+
+def simulate(
+    design_: Design,
+    params: CraneParams,
+    ship: Mapping[str, float],
+    h: float,
+    stop: float = 120.0,
+    window: float = 60.0,
+    taglines: bool = True,
+) -> dict[str, Any]:
+    """The discrete linear plant (linearised at the design's u0) in closed loop with the
+    positioner law, clamp included, from the vertical start at tensions F_s that `mtaps run`
+    uses; per angle half p-p, mean, peak (deg) over the last `window` s and band-edge
+    fractions. taglines=False: the uncontrolled run (taglines detached)."""
+    p = design_.params
+    F_s = np.array([p[f"F_s_{j}"] for j in range(1, 5)])
+    delta = np.array([p[f"delta_{j}"] for j in range(1, 5)])
+    u0 = np.array([p[f"u0[{j}]"] for j in range(1, 5)]) if taglines else np.zeros(4)
+    plant = linearize(params, u0, delta)
+    phi, gam_u, gam_d = zoh(plant, h)
+    n = phi.shape[0]
+    nq = (n - 4) // 2
+    ac, bc, cc, y0 = matrices(p)
+    steps = round(stop / h)
+    # start: vertical, at rest in the crane frame, winches at F_s (0 detached)
+    x = np.zeros(n)
+    x[:nq] = -plant.q0
+    x[2 * nq :] = (F_s if taglines else np.zeros(4)) - u0
+    xc = np.zeros(ac.shape[0])
+    t = np.arange(steps + 1) * h
+    comps = ship_components(ship)
+
+    def ship_at(tt: float) -> np.ndarray:
+        d = np.zeros(6)
+        for axis, amp, w, ph in comps:
+            d[axis] = amp * math.sin(w * tt + ph)
+            d[2 + axis] = amp * w * math.cos(w * tt + ph)
+            d[4 + axis] = -amp * w * w * math.sin(w * tt + ph)
+        return d
+
+    ys = np.zeros((steps + 1, 4))
+    us = np.zeros((steps + 1, 4))
+    lo, hi = F_s - delta, F_s + delta
+    for k in range(steps + 1):
+        d = ship_at(t[k])
+        y = plant.C @ x + plant.y0
+        ys[k] = y[:4]
+        if taglines:
+            u = np.clip(u0 + cc @ xc, lo, hi)
+        else:
+            u = np.zeros(4)
+        us[k] = u
+        if k == steps:
+            break
+        meas = np.zeros(16)
+        meas[list(PLANT_TO_FMU)] = y
+        meas[list(SHIP_FMU)] = d[:4]
+        xc = ac @ xc + bc @ np.concatenate([meas - y0, u - u0])
+        x = phi @ x + gam_u @ (u - u0) + gam_d @ ship_at(t[k] + 0.5 * h)
+    w = t >= t[-1] - window - 1e-9
+    yw = np.degrees(ys[w])
+    edge = np.mean((us[w] <= lo + 1e-9) | (us[w] >= hi - 1e-9), axis=0) if taglines else np.zeros(4)
+    return {
+        "amplitude_deg": (0.5 * (yw.max(0) - yw.min(0))).tolist(),
+        "mean_deg": yw.mean(0).tolist(),
+        "max_abs_deg": np.abs(yw).max(0).tolist(),
+        "band_edge_fraction": edge.tolist(),
+    }
+
+
+def matrices(p: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Ac, Bc, Cc (nx used) and y0 (16) from flat positioner parameters."""
+    nx = int(p["nx"])
+    ac, bc, cc = np.zeros((nx, nx)), np.zeros((nx, 20)), np.zeros((4, nx))
+    for key, value in p.items():
+        if "[" not in key:
+            continue
+        name, idx = key[:-1].split("[")
+        ij = [int(v) - 1 for v in idx.split(",")]
+        if name == "Ac":
+            ac[ij[0], ij[1]] = value
+        elif name == "Bc":
+            bc[ij[0], ij[1]] = value
+        elif name == "Cc":
+            cc[ij[0], ij[1]] = value
+    y0 = np.array([p.get(f"y0[{i}]", 0.0) for i in range(1, 17)])
+    return ac, bc, cc, y0
+
+
+# ---- files ----------------------------------------------------------------------------------
+
+
+def params_toml(params: Mapping[str, float], header: str) -> str:
+    """Flat "name" = value TOML (repr floats: reading it back gives the same numbers)."""
+    lines = [f"# {line}" if line else "#" for line in header.splitlines()]
+    for key, value in params.items():
+        if key == "nx":
+            lines.append(f'"{key}" = {int(value)}')
+        else:
+            lines.append(f'"{key}" = {float(value)!r}')
+    return "\n".join(lines) + "\n"
+
+
+def write_design(d: Design, out: Path, header: str) -> tuple[Path, Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    toml = out / "controller_params.toml"
+    toml.write_text(params_toml(d.params, header))
+    js = out / "design.json"
+    js.write_text(json.dumps(d.info, indent=2))
+    return toml, js
