@@ -343,12 +343,17 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
                     f"[controller.params].{k}: {model} has no such parameter"
                     f"{_closest(k, ctrl_params)}"
                 )
+            elif _finite(cparams[k]):
+                _check_range(k, cparams[k], known_ports, f"[controller.params].{k}", problems)
         for k in file_params:
             if k not in ctrl_params:
                 problems.append(
                     f"[controller].params_file: {params_file}: {k}: {model} has no such "
                     f"parameter{_closest(k, ctrl_params)}"
                 )
+            elif k not in cparams:
+                where = f"[controller].params_file: {params_file}: {k}"
+                _check_range(k, file_params[k], known_ports, where, problems)
         needs = "nx" if mode == POSITIONING else "mode"
         if needs not in ctrl_params:
             problems.append(
@@ -410,6 +415,22 @@ PAPER_COLUMNS = ("without", "mtas", "mtaps", "nftsmc", "positioning")
 
 def _finite(v: Any) -> bool:
     return not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(float(v))
+
+
+def _check_range(
+    name: str, value: float, ports: dict[str, Any], where: str, problems: list[str]
+) -> None:
+    """A controller parameter the FMU would refuse at set-up: outside its declared range, a
+    fraction for an Integer, or (the positioner's nx) more states than it has slots for."""
+    kind, lo, hi = ports["controller.ranges"][name]
+    if name == "nx" and "nx" in ports["controller.ranges"]:
+        lo, hi = 0.0, float(ports["controller.state_slots"])
+    value = float(value)
+    if kind == "Integer" and value != int(value):
+        problems.append(f"{where}: {ports['controller.model']}'s {name} is an Integer, got {value}")
+    elif (lo is not None and value < lo) or (hi is not None and value > hi):
+        shown = f"[{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
+        problems.append(f"{where}: {value:g} is outside {ports['controller.model']}'s {shown}")
 
 
 def _digest(raw: dict, file_params: dict | None) -> str:
@@ -661,6 +682,18 @@ def _known_ports(fmus: dict[str, Path], problems: list[str]) -> dict[str, Any] |
             v.name for v in md.modelVariables if v.causality == "parameter"
         }
         ports[f"{comp}.model"] = md.modelName
+        ports[f"{comp}.ranges"] = {
+            v.name: (
+                v.type,
+                None if v.min is None else float(v.min),
+                None if v.max is None else float(v.max),
+            )
+            for v in md.modelVariables
+            if v.causality == "parameter"
+        }
+        ports[f"{comp}.state_slots"] = sum(
+            1 for v in md.modelVariables if v.causality == "local" and v.name.startswith("x[")
+        )
         ports[f"{comp}.starts"] = {
             v.name: float(v.start)
             for v in md.modelVariables

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json as _json
 import math
+import re
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -200,3 +201,25 @@ def test_bad_positioning_scenario_names_file_and_key(tmp_path, fmu_dir, design, 
     with pytest.raises(ScenarioError) as err:
         load_scenario(path, fmu_dir)
     assert message.format(dir=tmp_path) in str(err.value), str(err.value)
+
+
+@pytest.mark.parametrize(
+    "design,message",
+    [
+        ('"nx" = 33\n', "design.toml: nx: 33 is outside MtapsPositioner's [0.0, 32.0]"),
+        ('"nx" = 1.5\n', "design.toml: nx: MtapsPositioner's nx is an Integer, got 1.5"),
+        ('"F_s_1" = -1.0\n', "design.toml: F_s_1: -1 is outside MtapsPositioner's [0.0,"),
+    ],
+)
+def test_params_the_fmu_would_refuse_are_scenario_errors(tmp_path, fmu_dir, design, message):
+    """Caught at load (exit 2, file and key named), not as an FMU set-up failure mid-run."""
+    (tmp_path / "design.toml").write_text(design)
+    path = tmp_path / "p.toml"
+    path.write_text(POSITIONING.format(extra=""))
+    with pytest.raises(ScenarioError, match=re.escape(message)):
+        load_scenario(path, fmu_dir)
+    path.write_text(POSITIONING.format(extra="[controller.params]\n" + design))
+    with pytest.raises(
+        ScenarioError, match=re.escape("[controller.params]." + design.split('"')[1] + ":")
+    ):
+        load_scenario(path, fmu_dir)
