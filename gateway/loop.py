@@ -13,8 +13,11 @@ PLC heartbeat has not changed for its timeout, a read or write failed (it keeps 
 a non-finite or out-of-range input, an FMU error (the FMU is re-instantiated every
 `fmu_retry_s` until it steps again), a fault flagged by the FMU itself, a non-finite FMU
 output. After a fault it holds the safe state for `recover_cycles` healthy cycles (bit
-RECOVERING) before commanding again. Every commanded tension is clamped to its band on the
-gateway side too, whatever the FMU returns.
+RECOVERING) before commanding again. A stateful FMU (local variables: MtapsPositioner) that
+a fault keeps from stepping for more than `state_reset_s` is re-instantiated once during the
+fault (its state x = 0, as its own fault handling does), so it never resumes from a state
+far behind the plant. Every commanded
+tension is clamped to its band on the gateway side too, whatever the FMU returns.
 """
 
 from __future__ import annotations
@@ -213,6 +216,10 @@ class LoopConfig:
     fmu_retry_s: float = 0.5
     reconnect_s: float = 0.05
     spin_s: float = 0.0002
+    # A stateful FMU not stepped for longer than this (a fault) is re-instantiated: a gap of a
+    # few cycles (a single failed write) is one its estimator rides out, a longer one leaves
+    # its state behind the plant. 50 ms: the paper rig's heartbeat timeout, 5 cycles at 100 Hz.
+    state_reset_s: float = 0.05
 
 
 class CycleLog:
@@ -305,6 +312,15 @@ class Gateway:
         self._t = 0.0
         self.reconnects = 0
         self.fmu_resets = 0
+        # A stateful FMU (one with local variables: MtapsPositioner's estimator and feedforward
+        # states) that a fault keeps from stepping for more than cfg.state_reset_s holds a
+        # state of the past; it is re-instantiated once (state x = 0, as its own fault
+        # handling does) while the safe state holds, so it never resumes from that state.
+        self._stateful = any(v.causality == "local" for v in controller.fmu.md.modelVariables)
+        self._stepped = False  # stepped since its last (re-)instantiation
+        self._last_step = 0  # the cycle it was last stepped in
+        self._k = 0
+        self.state_resets = 0
         self.clamped = 0
         self.first_fault: dict[str, float] = {}
 
@@ -353,7 +369,9 @@ class Gateway:
         if not self.controller.ok:
             bits |= B["fmu_error"]
         out = None
+        self._k = k
         if bits == 0 and values is not None:
+            self._stepped, self._last_step = True, k
             out = self.controller.step(k * period, period, {n: values[n] for n in self._fed})
             if out is None:
                 bits |= B["fmu_error"]
@@ -401,11 +419,23 @@ class Gateway:
             self._write_failed = False
 
     def _maintain(self, now: float) -> None:
-        """Slow work after the outputs are out: re-instantiate a failed FMU."""
+        """Slow work after the outputs are out: re-instantiate a failed FMU, or a stateful one
+        a fault has kept from stepping for more than state_reset_s (once per gap)."""
         if not self.controller.ok and now >= self._next_fmu_retry:
             self._next_fmu_retry = now + self.cfg.fmu_retry_s
             if self.controller.reset(self._t):
                 self.fmu_resets += 1
+                self._stepped = False
+        elif (
+            self._stateful
+            and self._stepped
+            and (self._k - self._last_step) * self.period > self.cfg.state_reset_s
+        ):
+            self._stepped = False
+            if self.controller.reset(self._t):
+                self.state_resets += 1
+            else:
+                self._next_fmu_retry = now + self.cfg.fmu_retry_s
 
     # ---- the loop --------------------------------------------------------------------------
 
@@ -498,6 +528,7 @@ class Gateway:
             "first_fault_s": self.first_fault,
             "reconnects": self.reconnects,
             "fmu_resets": self.fmu_resets,
+            "state_resets": self.state_resets,
             "clamped_commands": self.clamped,
         }
         if self.cfg.log is not None:
@@ -518,5 +549,6 @@ def format_summary(s: dict) -> str:
         f"(+{s['skipped_slots']} skipped slots, {100 * s['miss_rate']:.3f} %); "
         f"fault cycles {s['fault_cycles']} in {s['fault_episodes']} episode(s); "
         f"reconnects {s['reconnects']}; FMU resets {s['fmu_resets']}; "
+        f"state resets {s.get('state_resets', 0)}; "
         f"clamped commands {s['clamped_commands']}"
     )

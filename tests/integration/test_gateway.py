@@ -10,6 +10,7 @@ first rig step after that cycle's write must see the raised fault register.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -174,6 +175,7 @@ def validated_fmu(controller_fmu: Path, tmp_path_factory: pytest.TempPathFactory
 
 
 HIL_S = 20.0
+T_POS_FREEZE = 3.0  # plant time of the heartbeat freeze in the positioner's HIL run
 
 
 def test_hil_control_reduces_swing_and_keeps_bands(validated_fmu, tmp_path):
@@ -237,7 +239,9 @@ def _means(rig: pd.DataFrame, lo: float, hi: float) -> dict[str, float]:
 def positioner_hil(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> dict:
     """MtapsPositioner.fmu (with a passing record for its bytes) through `mtaps gateway`
     against `mtaps rig-sim` (condition 1, beam in the ASPD) for 20 s (+2 s), beside a rig-sim
-    with the taglines detached (the uncontrolled baseline validate judges against)."""
+    with the taglines detached (the uncontrolled baseline validate judges against). The PLC
+    heartbeat freezes for 0.3 s at 3 s, long before the judged window: the gateway's safe
+    state, and the stateful positioner re-instantiated before it commands again."""
     from fmpy import read_model_description
 
     tmp = tmp_path_factory.mktemp("hil_positioner")
@@ -251,7 +255,8 @@ def positioner_hil(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> d
     free = _start_rig(tmp, "rig_free", p_free, *rig_args, "--no-taglines")
     gw = _start_gateway(tmp, fmu, p_ctrl, "--record", record)
     try:
-        ctrl = _start_rig(tmp, "rig_ctrl", p_ctrl, *rig_args)
+        freeze = ("--inject", f"heartbeat=freeze@{T_POS_FREEZE}+0.3")
+        ctrl = _start_rig(tmp, "rig_ctrl", p_ctrl, *rig_args, *freeze)
         assert ctrl.wait(90) == 0, _output(tmp, "rig_ctrl")
         assert free.wait(90) == 0, _output(tmp, "rig_free")
     finally:
@@ -274,6 +279,7 @@ def positioner_hil(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> d
         "mean_free": _means(base, *window),
         "nx": int(starts["nx"]),
         "window": window,
+        "summary": json.loads((tmp / "gw.summary.json").read_text()),
     }
     red = ", ".join(
         f"{a} {amp_ctrl[a]:.2f} vs {amp_free[a]:.2f} deg ({100 * r:.0f} %)"
@@ -302,6 +308,29 @@ def test_hil_positioner_keeps_every_command_in_band(positioner_hil):
     healthy = run["gw"][run["gw"].fault == 0]
     assert len(healthy) > 0.75 * len(run["gw"][run["gw"].t >= 2.0])
     assert (healthy.fmu_fault == 0).all()
+
+
+def test_hil_positioner_state_is_reset_after_a_fault(positioner_hil):
+    """The frozen heartbeat: safe state, and the positioner re-instantiated once for a gap of
+    more than 50 ms without a step (not once per faulted cycle, not for a single failed
+    write), then commanding again."""
+    run = positioner_hil
+    gw, summary = run["gw"], run["summary"]
+    stale = gw[gw.fault & FAULT_BITS["heartbeat_stale"] != 0]
+    assert len(stale), "the frozen heartbeat was not flagged"
+    assert stale.apply(_is_safe, axis=1).all()
+    # gaps between steps (it steps in healthy and RECOVERING cycles) longer than 50 ms, after
+    # a first step (the start-up before the rig serves is none); the last one may be cut off
+    # by the end of the run before its reset
+    stepped = ((gw.fault & ~FAULT_BITS["recovering"]) == 0).to_numpy()
+    t_step = gw.t.to_numpy()[stepped]
+    gaps = int(np.count_nonzero(np.diff(t_step) > 0.05 + 1e-9))
+    freeze_gap = np.diff(t_step).max()
+    assert freeze_gap >= 0.25, f"the freeze left no gap of 0.3 s (longest {freeze_gap:.2f} s)"
+    assert 1 <= summary["state_resets"] <= gaps + 1, (summary, gaps)
+    assert summary["fmu_resets"] == 0, summary
+    after = gw[(gw.k > stale.k.max()) & (gw.fault == 0)]
+    assert len(after) > 100, "not commanding again after the fault"
 
 
 def test_hil_positioner_reduces_swing_and_holds_position(positioner_hil, request):
