@@ -29,6 +29,26 @@ INPUTS = [
     "tension_meas_1", "tension_meas_2", "tension_meas_3", "tension_meas_4",
 ]  # fmt: skip
 
+
+def _zeros(name: str, rows: int, cols: int | None = None) -> dict[str, float]:
+    if cols is None:
+        return {f"{name}[{i}]": 0.0 for i in range(1, rows + 1)}
+    return {f"{name}[{i},{j}]": 0.0 for i in range(1, rows + 1) for j in range(1, cols + 1)}
+
+
+# Every test starts from this, not from the deployed design in defaults.toml (which changes
+# whenever the rig is redesigned): no state in use, zero matrices, u0 = F_s, the rig's bands.
+BASE = {
+    **_zeros("y0", 16), **_zeros("Ac", 32, 32), **_zeros("Bc", 32, 20), **_zeros("Cc", 4, 32),
+    **{f"u0[{j}]": F_S[j - 1] for j in range(1, 5)},
+    **{f"F_s_{j}": F_S[j - 1] for j in range(1, 5)},
+    **{f"delta_{j}": DELTA[j - 1] for j in range(1, 5)},
+    "nx": 0, "sample_time": TS,
+    # the fault thresholds the BAD cases below cross (MtapsController's defaults)
+    "angle_max": math.pi / 3, "rate_max": 10.0,
+    "tension_meas_min": -10.0, "tension_meas_max": 1.0e6,
+}  # fmt: skip
+
 # The hand-computed case: two states, a few non-zero entries, each column kind used once.
 HAND = {
     "nx": 2,
@@ -74,8 +94,10 @@ def positioner_fmu(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> P
 
 @pytest.fixture
 def pos(positioner_fmu, open_fmu):
+    """An initialised positioner: BASE, then the test's parameters."""
+
     def make(params: dict | None = None):
-        return open_fmu(positioner_fmu).initialize(params)
+        return open_fmu(positioner_fmu).initialize({**BASE, **(params or {})})
 
     return make
 
@@ -98,8 +120,8 @@ def test_deployed_start_values_are_defaults_toml(positioner_fmu):
     assert md.variableNamingConvention == "structured"
 
 
-def test_deployed_defaults_run_inside_the_bands_without_fault(pos):
-    fmu = pos()
+def test_deployed_defaults_run_inside_the_bands_without_fault(positioner_fmu, open_fmu):
+    fmu = open_fmu(positioner_fmu).initialize()
     for k in range(20):
         fmu.set(theta1=0.01 * math.sin(k), roll=0.05, tension_meas_1=30.0, tension_meas_4=30.0)
         fmu.slave.doStep(k * TS, TS)
@@ -214,7 +236,7 @@ def test_fmu_state_round_trip_mid_run(pos, positioner_fmu, open_fmu):
     assert run_on(fmu, 2) == first
     fmu.slave.freeFMUstate(saved)
     # a fresh instance continues from the serialized state identically
-    other = open_fmu(positioner_fmu, "other").initialize(HAND)
+    other = open_fmu(positioner_fmu, "other").initialize({**BASE, **HAND})
     state = other.slave.deSerializeFMUstate(blob)
     other.slave.setFMUstate(state)
     other.slave.freeFMUstate(state)
@@ -226,7 +248,7 @@ def test_fmu_state_round_trip_mid_run(pos, positioner_fmu, open_fmu):
 def test_nx_limits_checked_when_initialization_ends(positioner_fmu, open_fmu, nx, ok):
     fmu = open_fmu(positioner_fmu).instantiate()
     fmu.slave.setupExperiment(startTime=0.0)
-    fmu.set(nx=nx)  # accepted here: the check is the model's, at exitInitializationMode
+    fmu.set(**{**BASE, "nx": nx})  # accepted here: the model checks it when init ends
     fmu.slave.enterInitializationMode()
     if ok:
         fmu.slave.exitInitializationMode()
@@ -347,7 +369,7 @@ def test_every_command_stays_in_its_band(shared, nx, a, b, c, u0, ys):
     fmu = shared
     fmu.slave.reset()
     fmu.slave.setupExperiment(startTime=0.0)
-    params = {"nx": nx}
+    params = {**BASE, "nx": nx}
     for i in range(3):
         for j in range(3):
             params[f"Ac[{i + 1},{j + 1}]"] = a[3 * i + j]
@@ -402,7 +424,7 @@ def test_libcosim_runs_the_positioner_like_fmpy(ship_fmu, positioner_fmu, open_f
     )
     for name, value in SHIP.items():
         assert execution.real_initial_value(ship, vr_ship[name], value)
-    for name, value in IMU_LAW.items():
+    for name, value in {**BASE, **IMU_LAW}.items():
         if name == "nx":
             assert execution.integer_initial_value(ctrl, vr_pos[name], value)
         else:
@@ -417,7 +439,7 @@ def test_libcosim_runs_the_positioner_like_fmpy(ship_fmu, positioner_fmu, open_f
         cs.append(observer.last_real_values(ctrl, [vr_pos[n] for n in CMD]))
 
     s = open_fmu(ship_fmu, "ship").initialize(SHIP)
-    p = open_fmu(positioner_fmu, "pos").initialize(IMU_LAW)
+    p = open_fmu(positioner_fmu, "pos").initialize({**BASE, **IMU_LAW})
     history = [s.get(*IMU)]
     fm = []
     for k in range(300):
