@@ -196,12 +196,6 @@ def build_master(sc: Scenario, observers: list) -> tuple[Master, dict[str, dict[
     }
     if sc.controller_mode != POSITIONING:
         cparams["mode"] = CONTROLLER_MODES[sc.controller_mode]
-    else:
-        # A design linearises about every tagline at its pretension (u0 = F_s): unless the
-        # design says otherwise, the operating point follows the bands in force (the
-        # full-scale bands are not the rig's deployed ones).
-        for j in range(1, 5):
-            cparams.setdefault(f"u0[{j}]", cparams[f"F_s_{j}"])
     pretension = [cparams[f"F_s_{j}"] for j in range(1, 5)]
     crane_setup = {"taglines": 1 if sc.taglines else 0, **sc.initial}
     crane_setup.update({f"tension_0_{j}": pretension[j - 1] for j in range(1, 5)})

@@ -369,6 +369,12 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
                     "for this step)"
                 )
     merged_params = {**file_params, **cparams}  # explicit [controller.params] win
+    if mode == POSITIONING and params_file is not None and known_ports is not None:
+        # A design file is a whole design: the vector and matrix entries it leaves out are 0,
+        # not the deployed design's (design-controller writes only the non-zero entries).
+        design = ("y0[", "u0[", "Ac[", "Bc[", "Cc[")
+        zeros = {k: 0.0 for k in known_ports["controller.parameters"] if k.startswith(design)}
+        merged_params = {**zeros, **merged_params}
 
     paper = _paper(r, raw.get("paper"), problems)
     sensors, seed = _sensors(r, r.table(raw, "sensors", ""), problems, step or 0.01)
@@ -443,7 +449,8 @@ def _params_file(
     r: _Reader, ctrl: dict, scenario: Path, problems: list[str]
 ) -> tuple[dict[str, float], Path | None]:
     """[controller].params_file: flat name = value pairs (e.g. `mtaps design-controller`'s
-    controller_params.toml), relative to the scenario file."""
+    controller_params.toml), relative to the scenario file. For the positioner it is a whole
+    design: the y0/u0/Ac/Bc/Cc entries it leaves out are 0 (see parse_scenario)."""
     if "params_file" not in ctrl:
         return {}, None
     name = r.string(ctrl, "params_file", "[controller].", "")

@@ -140,8 +140,17 @@ def test_any_params_file_entry_is_merged_or_named(tmp_path, fmu_dir, key, value)
             assert named or "[time].step" in problem
         return
     assert sc.controller_fmu.name == "MtapsPositioner.fmu"
-    assert sc.controller_params == {key: float(value)}
+    assert sc.controller_params[key] == float(value)
+    assert all(v == 0.0 and k.startswith(DESIGN) for k, v in others(sc.controller_params, key))
     assert key not in ("K", "mode", "hoist_length", "x[1]", "tension_cmd_1", "Ac[33,1]", "y0[0]")
+
+
+DESIGN = ("y0[", "u0[", "Ac[", "Bc[", "Cc[")
+N_DESIGN = 16 + 4 + 32 * 32 + 32 * 20 + 4 * 32
+
+
+def others(params: dict, *keys: str) -> list[tuple[str, float]]:
+    return [(k, v) for k, v in params.items() if k not in keys]
 
 
 def _controller_wiring(sc) -> dict[str, str]:
@@ -154,7 +163,11 @@ def test_positioning_uses_the_positioner_with_the_imu_wired(tmp_path, fmu_dir):
     path.write_text(POSITIONING.format(extra='[controller.params]\n"Cc[1,1]" = 4.0\n'))
     sc = load_scenario(path, fmu_dir)
     assert sc.controller_fmu == fmu_dir / "MtapsPositioner.fmu"
-    assert sc.controller_params == {"nx": 2.0, "Cc[1,1]": 4.0}  # explicit params win
+    assert sc.controller_params["nx"] == 2.0
+    assert sc.controller_params["Cc[1,1]"] == 4.0  # explicit params win
+    # a design file is a whole design: every entry it leaves out is 0, not the deployed one's
+    assert len(sc.controller_params) == N_DESIGN + 1
+    assert all(v == 0.0 for k, v in others(sc.controller_params, "nx", "Cc[1,1]"))
     assert sc.controller_params_file == tmp_path / "design.toml"
     wiring = _controller_wiring(sc)
     for s in ("roll", "pitch", "roll_dot", "pitch_dot"):
