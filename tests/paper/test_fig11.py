@@ -23,12 +23,17 @@ KNOWN = [d for d in DEVIATIONS.get("deviation", []) if d["test"] == "fig11_trend
 
 
 @pytest.fixture(scope="module")
-def sweep(tmp_path_factory, fmu_dir):
+def sweep_dir(tmp_path_factory, fmu_dir) -> Path:
     out = tmp_path_factory.mktemp("fig11")
     proc = run_mtaps("sweep", SWEEP, "--out", out, "--workers", "2", "--fmus", fmu_dir)
     assert proc.returncode == 0, proc.stderr  # every point ran
     assert (out / "sweep.png").stat().st_size > 10_000
-    return pd.read_csv(out / "sweep.csv")
+    return out
+
+
+@pytest.fixture(scope="module")
+def sweep(sweep_dir):
+    return pd.read_csv(sweep_dir / "sweep.csv")
 
 
 def _stability(rows: pd.DataFrame, beam: float, suspension: str) -> float:
@@ -41,6 +46,19 @@ def _stability(rows: pd.DataFrame, beam: float, suspension: str) -> float:
 
 def test_sweep_covers_both_suspensions_at_every_length(sweep):
     assert len(sweep) == 10 and set(sweep["plant.suspension"]) == {"hook", "aspd"}
+
+
+def test_aspd_runs_start_the_beam_straight_in_the_clamp(sweep, sweep_dir):
+    """Every MTAPS point starts with the beam at the 15 deg initial angle under a vertical rope
+    (ASPD + beam tilted as one body, tests/integration/test_aspd_initial_pose.py), and the 5 t
+    beam never slips in the clamp. Before the beam started straight, the clamp held it bent by
+    15 deg and every MTAPS point here slipped (4e-5 to 0.22 rad)."""
+    for i in sweep.index[sweep["plant.suspension"] == "aspd"]:
+        ts = pd.read_csv(sweep_dir / f"point_{i:03d}" / "timeseries.csv")
+        first = ts.iloc[0]
+        assert math.degrees(first["crane.theta2"]) == pytest.approx(15.0, abs=0.05), i
+        assert abs(math.degrees(first["crane.theta1"])) < 0.05, i
+        assert ts["crane.gripper_slip"].iloc[-1] == 0.0, i
 
 
 @pytest.mark.xfail(
