@@ -155,7 +155,7 @@ class _Model:
 
     def _pose_aspd(self, q: np.ndarray) -> _Config:
         pin = self.D + self.L1 * _swing(q[0], q[1])
-        rot = Rotation.from_rotvec(q[2:5]).as_matrix()
+        rot = _rotvec(q[2:5])
         com = pin - rot @ self.pin
         points = [(self.m1, com)]
         rotations = [(self.I_aspd, rot)]
@@ -175,7 +175,16 @@ def _axis_rotation(a: np.ndarray) -> np.ndarray:
     angle = math.atan2(s, float(down @ a))
     if s < 1e-15:
         return np.eye(3)
-    return Rotation.from_rotvec(axis / s * angle).as_matrix()
+    return _rotvec(axis / s * angle)
+
+
+def _rotvec(v: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a rotation vector (Rodrigues)."""
+    a = math.sqrt(float(v @ v))
+    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    if a < 1e-8:  # series: I + K + K^2 / 2
+        return np.eye(3) + k + 0.5 * k @ k
+    return np.eye(3) + math.sin(a) / a * k + (1.0 - math.cos(a)) / (a * a) * (k @ k)
 
 
 def _jac(f: Callable[[np.ndarray], np.ndarray], q: np.ndarray, eps: float = 1e-6) -> np.ndarray:
@@ -227,8 +236,7 @@ def _potential(model: _Model, q: np.ndarray, F_s: np.ndarray) -> float:
 def _generalized_force(model: _Model, q: np.ndarray, F_s: np.ndarray) -> np.ndarray:
     """-dV/dq from the point Jacobians (gravity and pretensions), ship at rest."""
     gvec = _gravity_crane(model.p.gravity, model.p.geometry.slew, 0.0, 0.0)
-    jp = _point_jacobians(model, q)
-    ja = _attach_jacobians(model, q)
+    jp, ja = _pose_jacobians(model, q)
     cfg = model.pose(q)
     out = sum(m * J.T @ gvec for (m, _), J in zip(cfg.points, jp, strict=True))
     for f, a, x, J in zip(F_s, model.anchors, cfg.attach, ja, strict=True):
@@ -237,13 +245,18 @@ def _generalized_force(model: _Model, q: np.ndarray, F_s: np.ndarray) -> np.ndar
     return np.asarray(out, dtype=float)
 
 
-def _point_jacobians(model: _Model, q: np.ndarray) -> list[np.ndarray]:
-    n_pts = len(model.pose(q).points)
-    return [_jac(lambda z, i=i: model.pose(z).points[i][1], q) for i in range(n_pts)]
+def _pose_jacobians(model: _Model, q: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Jacobians (3, n) of every mass point and every tagline attachment, one pass."""
+    cfg = model.pose(q)
+    n_pts = len(cfg.points)
 
+    def flat(z: np.ndarray) -> np.ndarray:
+        c = model.pose(z)
+        return np.concatenate([x for _, x in c.points] + list(c.attach))
 
-def _attach_jacobians(model: _Model, q: np.ndarray) -> list[np.ndarray]:
-    return [_jac(lambda z, j=j: model.pose(z).attach[j], q) for j in range(4)]
+    j = _jac(flat, q)
+    blocks = [j[3 * i : 3 * i + 3] for i in range(n_pts + 4)]
+    return blocks[:n_pts], blocks[n_pts:]
 
 
 def equilibrium(params: CraneParams, F_s: Sequence[float]) -> np.ndarray:
@@ -271,7 +284,7 @@ def _equilibrium(model: _Model, F_s: np.ndarray) -> np.ndarray:
         except np.linalg.LinAlgError:
             break
         q = q + dq
-        if np.max(np.abs(dq)) < 1e-13:
+        if np.max(np.abs(dq)) < 1e-11:
             break
     return q
 
@@ -286,8 +299,7 @@ def linearize(params: CraneParams, F_s: Sequence[float], delta: Sequence[float])
     n = model.n
     q0 = _equilibrium(model, F_s)
     cfg = model.pose(q0)
-    jp = _point_jacobians(model, q0)
-    ja = _attach_jacobians(model, q0)
+    jp, ja = _pose_jacobians(model, q0)
     jw = [_rotation_jacobian(model, q0, i) for i in range(len(cfg.rotations))]
     inertia_w = [rot @ ib @ rot.T for ib, rot in cfg.rotations]
 
