@@ -94,7 +94,7 @@ class DesignSettings:
     """The design's stated rules (see the module docstring)."""
 
     #: fraction of each band's half width kept free of the feedforward, for the feedback
-    band_reserve: float = 0.15
+    band_reserve: float = 0.0
     #: closed-loop damping ratio of the least-damped mode (sets the LQR command weight)
     target_damping: float = 0.1
     #: integral weight relative to the angle weight, per s^2
@@ -109,6 +109,8 @@ class DesignSettings:
     offset_penalty: float = 1.0e4
     #: penalty on using the feedback's reserve, per delta: positioning may use the whole band
     reserve_penalty: float = 10.0
+    #: LQR command weight rho, if given (else by the damping rule)
+    rho: float | None = None
     #: polygon sides approximating |phasor| in the LP
     polygon: int = 48
     #: fixed-point passes: linearise, optimise the operating point, repeat
@@ -264,9 +266,9 @@ def optimise_periodic(
             row[i_e + j] = -1.0
             a_ub.append(row[None, :])
             b_ub.append(np.array([avail[j] - sign * off[j]]))
-            # hard: the DC within the whole band, the harmonics within it too
-            row = row.copy()
-            row[i_e + j] = 0.0
+            # hard: the DC alone within the whole band
+            row = np.zeros(nv)
+            row[i_dc + j] = sign
             a_ub.append(row[None, :])
             b_ub.append(np.array([plant.delta[j] - sign * off[j]]))
     g0 = _dc_gain(plant)
@@ -338,6 +340,8 @@ class _Loop:
     k_z: np.ndarray
     rho: float
     poles: np.ndarray
+    least_damping: float = 0.0
+    damping_goal: float = 0.0
 
 
 def regulator(
@@ -368,7 +372,7 @@ def regulator(
     phi_a[n:, :n] = h * c_ang[:2]
     phi_a[n:, n:] = np.eye(2)
     gam_a = np.vstack([gam_u, np.zeros((2, 4))])
-    r0 = np.diag(1.0 / (settings.band_reserve * plant.delta) ** 2)
+    r0 = np.diag(1.0 / plant.delta**2)
 
     def solve(rho: float) -> tuple[np.ndarray, float, np.ndarray]:
         k = _dlqr(phi_a, gam_a, q, rho * r0)
@@ -376,21 +380,28 @@ def regulator(
         c_ang_a = np.hstack([c_ang, np.zeros((4, 2))])
         return k, _visible_damping(cl, c_ang_a, (n - 4) // 2, h), np.linalg.eigvals(cl)
 
-    lo, hi = -8.0, 8.0  # log10 rho: small rho = strong feedback = more damping
-    k_hi, z_hi, _ = solve(10**lo)
-    if z_hi < settings.target_damping:
-        lo_rho = 10**lo
-        k, zeta, eig = k_hi, z_hi, solve(lo_rho)[2]
-        return _Loop(k[:, :n], k[:, n:], lo_rho, eig)
-    for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        _, zeta, _ = solve(10**mid)
-        if zeta >= settings.target_damping:
-            lo = mid
-        else:
-            hi = mid
+    # log10 rho on a grid (small rho: strong feedback): the largest rho whose least damping
+    # reaches the target, or, where no rho does (a mode the bands cannot damp much), 90 % of
+    # the best damping any rho on the grid gives; then bisection between grid points.
+    if settings.rho is not None:
+        k, zeta, eig = solve(settings.rho)
+        return _Loop(k[:, :n], k[:, n:], settings.rho, eig, zeta, zeta)
+    grid = np.arange(-6.0, 6.01, 0.5)
+    zetas = np.array([solve(10**g)[1] for g in grid])
+    goal = min(settings.target_damping, 0.9 * float(zetas.max()))
+    ok = np.nonzero(zetas >= goal)[0]
+    i = int(ok.max())
+    lo = grid[i]
+    if i + 1 < grid.size:
+        hi = grid[i + 1]
+        for _ in range(20):
+            mid = 0.5 * (lo + hi)
+            if solve(10**mid)[1] >= goal:
+                lo = mid
+            else:
+                hi = mid
     k, zeta, eig = solve(10**lo)
-    return _Loop(k[:, :n], k[:, n:], 10**lo, eig)
+    return _Loop(k[:, :n], k[:, n:], 10**lo, eig, zeta, goal)
 
 
 def estimator(
@@ -601,7 +612,8 @@ def design(
         "lqr": {
             "rho": loop.rho,
             "closed_loop_poles": _poles(closed, h),
-            "least_damping": _min_damping(closed, h),
+            "least_damping_visible": loop.least_damping,
+            "damping_goal": loop.damping_goal,
         },
         "kalman": {"poles": _poles(est_poles, h), "least_damping": _min_damping(est_poles, h)},
         "open_loop_poles": _poles(np.linalg.eigvals(phi), h),
