@@ -1,8 +1,10 @@
-"""Fig. 11's claim on our runs: the ASPD shortens the stability time most when the beam is long
-relative to the hoist rope (L = L1/L2 small).
+"""Fig. 11's and Fig. 12's claims on our runs: the ASPD shortens the stability time most when
+the beam is long relative to the hoist rope (L = L1/L2 small, Fig. 11) and when the beam is heavy
+relative to the ASPD (R = m1/m2 small, Fig. 12).
 
-Slow: runs the real sweep file scenarios/sweeps/fig11_ss4_L_decreasing.toml (10 full-scale
-runs) through `mtaps sweep` on a 2-worker Dask LocalCluster.
+Slow: runs the real sweep files scenarios/sweeps/fig11_ss4_L_decreasing.toml and
+fig12_ss4_R_decreasing.toml (10 full-scale runs each) through `mtaps sweep` on a 2-worker Dask
+LocalCluster.
 """
 
 from __future__ import annotations
@@ -18,8 +20,10 @@ from tests.conftest import run_mtaps
 
 REPO = Path(__file__).resolve().parents[2]
 SWEEP = REPO / "scenarios" / "sweeps" / "fig11_ss4_L_decreasing.toml"
+SWEEP12 = REPO / "scenarios" / "sweeps" / "fig12_ss4_R_decreasing.toml"
 DEVIATIONS = tomllib.loads((REPO / "scenarios" / "known_deviations.toml").read_text())
 KNOWN = [d for d in DEVIATIONS.get("deviation", []) if d["test"] == "fig11_trend"]
+KNOWN12 = [d for d in DEVIATIONS.get("deviation", []) if d["test"] == "fig12_trend"]
 
 
 @pytest.fixture(scope="module")
@@ -36,12 +40,20 @@ def sweep(sweep_dir):
     return pd.read_csv(sweep_dir / "sweep.csv")
 
 
-def _stability(rows: pd.DataFrame, beam: float, suspension: str) -> float:
-    row = rows[
-        (rows["plant.params.payload.length"] == beam) & (rows["plant.suspension"] == suspension)
-    ]
-    value = float(row["stability_time_s"].iloc[0])
-    return math.inf if math.isnan(value) else value  # never settled
+@pytest.fixture(scope="module")
+def sweep12(tmp_path_factory, fmu_dir) -> pd.DataFrame:
+    out = tmp_path_factory.mktemp("fig12")
+    proc = run_mtaps("sweep", SWEEP12, "--out", out, "--workers", "2", "--fmus", fmu_dir)
+    assert proc.returncode == 0, proc.stderr  # every point ran
+    return pd.read_csv(out / "sweep.csv")
+
+
+def _stability(
+    rows: pd.DataFrame, value: float, suspension: str, key: str = "plant.params.payload.length"
+) -> float:
+    row = rows[(rows[key] == value) & (rows["plant.suspension"] == suspension)]
+    t = float(row["stability_time_s"].iloc[0])
+    return math.inf if math.isnan(t) else t  # never settled
 
 
 def test_sweep_covers_both_suspensions_at_every_length(sweep):
@@ -73,3 +85,20 @@ def test_aspd_shortens_stability_time_most_for_a_long_beam(sweep):
     figures = {b: (_stability(sweep, b, "hook"), _stability(sweep, b, "aspd")) for b in beams}
     assert gain[beams[-1]] > 0, f"(MTAS, MTAPS) stability time per beam length: {figures}"
     assert gain[beams[-1]] > gain[beams[0]], f"(MTAS, MTAPS) per beam length: {figures}"
+
+
+@pytest.mark.xfail(
+    bool(KNOWN12),
+    strict=True,
+    reason=f"known deviation: {KNOWN12[0]['reason']}" if KNOWN12 else "",
+)
+def test_aspd_shortens_stability_time_most_for_a_heavy_beam(sweep12):
+    key = "plant.params.payload.mass"
+    masses = sorted(set(sweep12[key]))  # R = 3 t / m2 decreasing
+    figures = {
+        m: (_stability(sweep12, m, "hook", key), _stability(sweep12, m, "aspd", key))
+        for m in masses
+    }
+    gain = {m: 0.0 if h == a else h - a for m, (h, a) in figures.items()}
+    assert gain[masses[-1]] > 0, f"(MTAS, MTAPS) stability time per beam mass: {figures}"
+    assert gain[masses[-1]] > gain[masses[0]], f"(MTAS, MTAPS) per beam mass: {figures}"
