@@ -75,6 +75,23 @@ def imu_connections(fmu: Path) -> list[dict[str, str]]:
     return [{"source": f"ship.{s}", "target": f"controller.{s}"} for s in IMU if s in inputs]
 
 
+def run_params(rig: Rig, fmu: Path) -> dict[str, float]:
+    """[controller.params] of every run: the rig's bands and the table's parameters; for the
+    positioner also its deployed operating point u0 (its start values), which the
+    orchestrator would otherwise set to F_s: the gateway runs the FMU on its start values,
+    so the runs must too."""
+    params = {**rig.band_params(), **rig.controller_params}
+    if rig.mode == "positioning":
+        from gateway.validation.static_checks import start_values
+
+        start = start_values(fmu)
+        for j in range(1, 5):
+            name = f"u0[{j}]"
+            if name in start:
+                params.setdefault(name, start[name])
+    return params
+
+
 def build_scenario(spec: RunSpec, rig: Rig, fmu: Path, fmu_dir: Path) -> Scenario:
     """The run as a scenario dict, through parse_scenario with the FMU under test."""
     from orchestrator.scenario import parse_scenario
@@ -104,7 +121,7 @@ def build_scenario(spec: RunSpec, rig: Rig, fmu: Path, fmu_dir: Path) -> Scenari
         "controller": {
             "mode": mode,
             "fmu": str(Path(fmu).resolve()),
-            "params": {**rig.band_params(), **rig.controller_params},
+            "params": run_params(rig, fmu),
         },
         "sensors": {"seed": rig.noise_seed, **spec.sensors},
         "events": list(spec.events),
@@ -501,36 +518,80 @@ def check_robust(
 
 
 def means(series: Mapping[str, np.ndarray], angles: Sequence[str], window_s: float) -> dict:
-    """Mean (the offset from the crane-frame vertical, rad) of each angle over the window."""
+    """Plain mean of each angle over the window, rad (metrics.json's `mean`)."""
     from orchestrator.metrics import window_mask
 
     w = window_mask(series["time"], window_s)
     return {a: float(np.mean(np.asarray(series[f"crane.{a}"])[w])) for a in angles}
 
 
+def offset_fit(t: np.ndarray, x: np.ndarray, periods: Sequence[float]) -> float:
+    """The offset of a swing signal: the constant of a least-squares fit of a constant plus a
+    sine and cosine at each ship period. A plain mean over a window that is not a whole
+    number of every ship period carries a part of the swing (rig condition 1 over 24 s: 2.4
+    pitch periods, up to 0.3 deg on theta1 uncontrolled); the fit removes it."""
+    t = np.asarray(t, dtype=float) - float(t[0])
+    cols = [np.ones_like(t)]
+    for period in periods:
+        w = 2.0 * math.pi / period
+        cols += [np.cos(w * t), np.sin(w * t)]
+    coef, *_ = np.linalg.lstsq(np.column_stack(cols), np.asarray(x, dtype=float), rcond=None)
+    return float(coef[0])
+
+
+def offsets(
+    series: Mapping[str, np.ndarray], angles: Sequence[str], window_s: float, periods: Sequence
+) -> dict:
+    """offset_fit of each angle over the window, rad."""
+    from orchestrator.metrics import window_mask
+
+    t = np.asarray(series["time"])
+    w = window_mask(t, window_s)
+    return {a: offset_fit(t[w], np.asarray(series[f"crane.{a}"])[w], periods) for a in angles}
+
+
+def ship_periods(case: Case, ship: Mapping[str, float] | None = None) -> tuple[float, float]:
+    """Roll and pitch period of a case's sea (its preset, or the detuned overrides), s."""
+    from orchestrator.scenario import SHIP_PRESETS
+
+    sea = {**SHIP_PRESETS[case.condition], **(ship or {})}
+    return sea["roll_period"], sea["pitch_period"]
+
+
 def check_mean_offset(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult:
-    """Positioning: |mean| of the offset angles over the window with control, in every
-    controlled case and detuned sea, against rig.max_mean_offset. Without a gate for this
-    controller the offsets are measured and reported only (the check passes)."""
-    keys = [(case, "", case.label) for case in rig.cases]
-    keys += [(c, "detuned_", f"{c.label} detuned") for c in detuned_cases(rig)]
+    """Positioning: the offset of theta1 and psi1 (crane frame) with control, in every
+    controlled case and detuned sea, against rig.max_mean_offset. The offset is the constant
+    of offset_fit over the window (the ship's harmonics removed); the plain mean is reported
+    beside it. Without a gate for this controller the offsets are reported only (pass)."""
+    keys = [(case, "", case.label, None) for case in rig.cases]
+    keys += [
+        (c, "detuned_", f"{c.label} detuned", detuned_ship(c, rig)) for c in detuned_cases(rig)
+    ]
     problems, measured = [], {}
     gate = rig.max_mean_offset
     worst = 0.0
-    for case, kind, tag in keys:
+    for case, kind, tag, ship in keys:
         run, off = runs[f"{case.slug}/{kind}on"], runs[f"{case.slug}/{kind}off"]
         angles = [a for a in rig.offset_angles if a in case.angles]
         if not run.ok:
             problems.append(f"{tag}: {run.key} failed: {run.error}")
             continue
-        m_on = means(run.series, angles, rig.window_s)
-        m_off = means(off.series, angles, rig.window_s) if off.ok else {}
-        measured[tag] = {"mean_on_deg": _deg(m_on), "mean_off_deg": _deg(m_off)}
-        worst = max([worst, *(abs(v) for v in m_on.values())])
+        periods = ship_periods(case, ship)
+        o_on = offsets(run.series, angles, rig.window_s, periods)
+        o_off = offsets(off.series, angles, rig.window_s, periods) if off.ok else {}
+        measured[tag] = {
+            "offset_on_deg": _deg(o_on),
+            "offset_off_deg": _deg(o_off),
+            "mean_on_deg": _deg(means(run.series, angles, rig.window_s)),
+            "mean_off_deg": _deg(means(off.series, angles, rig.window_s)) if off.ok else {},
+            "ship_periods_s": list(periods),
+        }
+        worst = max([worst, *(abs(v) for v in o_on.values())])
         if gate is not None:
             problems += [
-                f"{tag}: {a} mean {math.degrees(v):+.2f} deg, |mean| > {math.degrees(gate):.2f} deg"
-                for a, v in m_on.items()
+                f"{tag}: {a} offset {math.degrees(v):+.2f} deg, |offset| > "
+                f"{math.degrees(gate):.2f} deg"
+                for a, v in o_on.items()
                 if not abs(v) <= gate
             ]
     what = (
@@ -541,7 +602,7 @@ def check_mean_offset(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult:
     return _result(
         "mean_offset",
         problems,
-        f"largest |mean| of {'/'.join(rig.offset_angles)} with control "
+        f"largest |offset| of {'/'.join(rig.offset_angles)} with control "
         f"{math.degrees(worst):.2f} deg ({what})",
         runs=measured,
         max_mean_offset_deg=None if gate is None else math.degrees(gate),

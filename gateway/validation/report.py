@@ -84,13 +84,21 @@ def robust_table(checks: Sequence[CheckResult]) -> str:
 
 
 def offset_table(check: CheckResult) -> str:
-    """Per controlled run: the mean (offset from the crane-frame vertical) with and without
-    control of each gated angle."""
-    lines = ["| run | angle | mean without / deg | mean with / deg |", "| --- | --- | --- | --- |"]
+    """Per controlled run: the offset from the crane-frame vertical (the ship's harmonics
+    fitted out) and the plain window mean, without and with control."""
+    lines = [
+        "| run | angle | offset without / deg | offset with / deg | plain mean without / deg "
+        "| plain mean with / deg |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     for tag, f in check.measured.get("runs", {}).items():
-        for a, on in f["mean_on_deg"].items():
-            off = f["mean_off_deg"].get(a)
-            lines.append(f"| {tag} | {a} | {_fmt(off, '+.3f')} | {_fmt(on, '+.3f')} |")
+        for a, on in f["offset_on_deg"].items():
+            off = f["offset_off_deg"].get(a)
+            m_on, m_off = f["mean_on_deg"].get(a), f["mean_off_deg"].get(a)
+            lines.append(
+                f"| {tag} | {a} | {_fmt(off, '+.3f')} | {_fmt(on, '+.3f')} "
+                f"| {_fmt(m_off, '+.3f')} | {_fmt(m_on, '+.3f')} |"
+            )
     return "\n".join(lines)
 
 
@@ -149,15 +157,18 @@ def report_markdown(v: Validation) -> str:
     if "mean_offset" in by_name and by_name["mean_offset"].measured.get("runs"):
         gate = by_name["mean_offset"].measured.get("max_mean_offset_deg")
         rule = (
-            f"Gate: |mean| <= {gate:.2f} deg with control."
+            f"Gate: |offset| <= {gate:.2f} deg with control."
             if gate is not None
             else f"Not gated for {rig.mode} (reported only)."
         )
         parts += [
             "",
-            "## Offsets (mean over the window, crane frame)",
+            "## Offsets (crane frame, over the window)",
             "",
-            rule,
+            "Offset = the constant of a least-squares fit of a constant plus a sine and cosine "
+            "at each ship period over the window (a plain mean over a window that is not a "
+            "whole number of every ship period keeps part of the swing; it is shown beside). "
+            + rule,
             "",
             offset_table(by_name["mean_offset"]),
         ]

@@ -312,18 +312,17 @@ def check_deployed_parameters(fmu: Path, rig: Rig) -> CheckResult:
     )
 
 
-def positioner_run_params(rig: Rig, case: Case, fmu_parameters: set[str]) -> dict[str, float]:
+def positioner_run_params(rig: Rig, case: Case, fmu: Path) -> dict[str, float]:
     """The parameters a closed-loop run sets into MtapsPositioner, as orchestrator.run's
-    build_master does: the plant's defaults (bands, fault thresholds) with the rig's bands and
-    [positioner.params] over them, those the FMU has, and the operating point u0 = F_s unless
-    the parameters set u0."""
+    build_master does with closed_loop.run_params: the plant's defaults (bands, fault
+    thresholds) with the run's parameters over them, those the FMU has, and the operating
+    point u0 = F_s unless the parameters set u0."""
     from exudyn_model.configs import rig as rig_config
+    from gateway.validation.closed_loop import run_params
     from orchestrator.run import controller_params
 
-    used = controller_params(
-        rig_config(case.suspension, case.payload),
-        {**rig.band_params(), **rig.controller_params},
-    )
+    used = controller_params(rig_config(case.suspension, case.payload), run_params(rig, fmu))
+    fmu_parameters = set(start_values(fmu))
     out = {k: v for k, v in used.items() if k in fmu_parameters}
     for j in range(1, 5):
         out.setdefault(f"u0[{j}]", out[f"F_s_{j}"])
@@ -340,7 +339,7 @@ def _deployed_positioner(fmu: Path, rig: Rig) -> CheckResult:
         problems.append(issue)
     used: dict[str, float] = {}
     for case in rig.cases:
-        for name, value in positioner_run_params(rig, case, set(start)).items():
+        for name, value in positioner_run_params(rig, case, fmu).items():
             used[name] = value
             if not math.isclose(start[name], value, rel_tol=1e-4, abs_tol=1e-9):
                 text = (

@@ -229,10 +229,19 @@ def test_hil_control_reduces_swing_and_keeps_bands(validated_fmu, tmp_path):
 # ---- hardware in the loop: the positioner --------------------------------------------------------
 
 
-def _means(rig: pd.DataFrame, lo: float, hi: float) -> dict[str, float]:
-    """Mean (offset from the crane-frame vertical) of theta1 and psi1 over [lo, hi), deg."""
+def _offsets(rig: pd.DataFrame, lo: float, hi: float) -> dict[str, float]:
+    """Offset from the crane-frame vertical of theta1 and psi1 over [lo, hi), deg: the
+    constant of a fit with the ship's harmonics (rig condition 1: 6 s roll, 10 s pitch), as
+    validate's mean_offset check takes it (a 10 s window is 1.67 roll periods: a plain mean
+    keeps up to a fifth of the swing amplitude)."""
+    from gateway.validation.closed_loop import offset_fit
+
     w = rig[(rig.t >= lo) & (rig.t < hi)]
-    return {a: float(np.degrees(w[a].mean())) for a in ("theta1", "psi1")}
+    t = w.t.to_numpy()
+    return {
+        a: float(np.degrees(offset_fit(t, w[a].to_numpy(), (6.0, 10.0))))
+        for a in ("theta1", "psi1")
+    }
 
 
 @pytest.fixture(scope="module")
@@ -264,7 +273,7 @@ def positioner_hil(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> d
         _stop(free)
     rig = pd.read_csv(tmp / "rig_ctrl.csv")
     base = pd.read_csv(tmp / "rig_free.csv")
-    window = (HIL_S - 8.0, HIL_S + 2.0)
+    window, disturbed = _quiet_window(rig)
     amp_ctrl, amp_free = _amplitudes(rig, *window), _amplitudes(base, *window)
     under = rig[rig.t >= 2.0]
     out = {
@@ -275,10 +284,11 @@ def positioner_hil(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> d
         "amp_ctrl": amp_ctrl,
         "amp_free": amp_free,
         "reduction": {a: 1.0 - amp_ctrl[a] / amp_free[a] for a in amp_ctrl},
-        "mean_ctrl": _means(rig, *window),
-        "mean_free": _means(base, *window),
+        "mean_ctrl": _offsets(rig, *window),
+        "mean_free": _offsets(base, *window),
         "nx": int(starts["nx"]),
         "window": window,
+        "disturbed": disturbed,
         "summary": json.loads((tmp / "gw.summary.json").read_text()),
     }
     red = ", ".join(
@@ -286,14 +296,38 @@ def positioner_hil(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> d
         for a, r in out["reduction"].items()
     )
     print(
-        f"\nHIL positioner (nx = {out['nx']}), plant time {window[0]:.0f}..{window[1]:.0f} s, "
+        f"\nHIL positioner (nx = {out['nx']}), plant time {window[0]:.1f}..{window[1]:.1f} s "
+        f"({disturbed} disturbed rig steps from 3 s before it), "
         f"{100 * out['share']:.1f} % under gateway command: {red}; average reduction "
-        f"{100 * np.mean(list(out['reduction'].values())):.1f} %; mean theta1/psi1 "
+        f"{100 * np.mean(list(out['reduction'].values())):.1f} %; offset theta1/psi1 "
         f"{out['mean_ctrl']['theta1']:+.2f}/{out['mean_ctrl']['psi1']:+.2f} deg "
         f"(detached {out['mean_free']['theta1']:+.2f}/{out['mean_free']['psi1']:+.2f} deg)"
     )
     print(out["gw_out"].strip().splitlines()[-2])
     return out
+
+
+QUIET_BEFORE_S = 3.0  # a safe-state episode's kick on the beam fades within ~3 s
+
+
+def _quiet_window(rig: pd.DataFrame) -> tuple[tuple[float, float], int]:
+    """The judged 10 s of plant time: the latest window ending by HIL_S + 2 s whose span and
+    the QUIET_BEFORE_S before it saw no disturbed rig step (the gateway's fault register
+    raised, i.e. the safe pretensions commanded, or no command at all), starting between 8 s
+    and 12 s. The positioner's operating point (tensions 16/35/35/43 N on the rig) is far from
+    the safe pretensions F_s (30/25/25/30 N), so every safe-state episode a loaded machine
+    causes kicks the beam; those reactions are tested by the fault tests, the control here.
+    If no window is quiet, the last 10 s are judged as they are. Returns the window and the
+    number of disturbed steps in and before it."""
+    late = rig[rig.t >= 2.0]
+    bad_t = late.t[(late.source == 0) | (late.fault_register != 0)].to_numpy()
+    end = HIL_S + 2.0
+    for start in np.arange(end - 10.0, 7.99, -0.5):
+        lo, hi = start - QUIET_BEFORE_S, start + 10.0
+        if not np.any((bad_t >= lo) & (bad_t < hi)):
+            return (float(start), float(hi)), 0
+    lo = end - 10.0
+    return (lo, end), int(np.count_nonzero(bad_t >= lo - QUIET_BEFORE_S))
 
 
 def test_hil_positioner_keeps_every_command_in_band(positioner_hil):
@@ -329,16 +363,21 @@ def test_hil_positioner_state_is_reset_after_a_fault(positioner_hil):
     assert freeze_gap >= 0.25, f"the freeze left no gap of 0.3 s (longest {freeze_gap:.2f} s)"
     assert 1 <= summary["state_resets"] <= gaps + 1, (summary, gaps)
     assert summary["fmu_resets"] == 0, summary
-    after = gw[(gw.k > stale.k.max()) & (gw.fault == 0)]
+    # the freeze's episode: the first flagged run after the gateway had commanded
+    commanded = gw[gw.fault == 0].k.min()
+    first = stale[stale.k > commanded].k.min()
+    run_end = gw[(gw.k > first) & ((gw.fault & FAULT_BITS["heartbeat_stale"]) == 0)].k.min()
+    after = gw[(gw.k > run_end) & (gw.fault == 0)]
     assert len(after) > 100, "not commanding again after the fault"
 
 
 def test_hil_positioner_reduces_swing_and_holds_position(positioner_hil, request):
     """Against the rig with the taglines detached, over the same plant-time window: the swing
     average reduction at least the rig file's deployment gate (15 %), no angle worse by more
-    than 5 %, and theta1/psi1 within 0.5 deg of the crane-frame vertical on average (the
+    than 5 %, and the offsets of theta1/psi1 from the crane-frame vertical within 0.5 deg (the
     tension law alone leaves theta1 about 6 deg off)."""
     run = positioner_hil
+    quiet = f"{run['disturbed']} disturbed rig steps in and 3 s before the judged window"
     if run["nx"] == 0:
         request.applymarker(
             pytest.mark.xfail(
@@ -348,11 +387,13 @@ def test_hil_positioner_reduces_swing_and_holds_position(positioner_hil, request
             )
         )
     avg = float(np.mean(list(run["reduction"].values())))
-    assert avg >= 0.15, f"average reduction {100 * avg:.1f} % < 15 %: {run['reduction']}"
+    assert avg >= 0.15, f"average reduction {100 * avg:.1f} % < 15 %: {run['reduction']}; {quiet}"
     for a in run["amp_ctrl"]:
-        assert run["amp_ctrl"][a] < 1.05 * run["amp_free"][a], f"{a} grew: {run['reduction']}"
+        assert run["amp_ctrl"][a] < 1.05 * run["amp_free"][a], (
+            f"{a} grew: {run['reduction']}; {quiet}"
+        )
     for a, m in run["mean_ctrl"].items():
-        assert abs(m) <= 0.5, f"{a} mean {m:+.2f} deg (|mean| > 0.5 deg)"
+        assert abs(m) <= 0.5, f"{a} offset {m:+.2f} deg (|offset| > 0.5 deg); {quiet}"
 
 
 # ---- faults: NaN sensor, frozen heartbeat, FMU error --------------------------------------------

@@ -542,34 +542,46 @@ def test_rig_file_table_problems_name_their_keys(tmp_path):
 
 
 def _offset_runs(theta1_on: float, off: float = 0.0) -> dict[str, RunOutcome]:
-    t = np.arange(0.0, 36.01, 0.01)
-    wave = np.radians(2.0) * np.sin(2 * np.pi * t / 6.0)
+    """Synthetic runs: theta1 = offset + 3 deg at the pitch period + 1 deg at the roll period,
+    psi1 = 4 deg at the roll period (each case's own sea, the detuned one too)."""
+    from gateway.validation.closed_loop import ship_periods
 
-    def series(mean: float) -> dict[str, np.ndarray]:
-        return {"time": t, "crane.theta1": mean + wave, "crane.psi1": 0.5 * wave}
+    t = np.arange(0.0, 36.005, 0.01)
+    rig = load_rig(DEFAULT_RIG).for_model("MtapsPositioner")
+
+    def series(mean: float, roll: float, pitch: float) -> dict[str, np.ndarray]:
+        wr, wp = 2 * np.pi / roll, 2 * np.pi / pitch
+        theta1 = mean + np.radians(3.0) * np.sin(wp * t) + np.radians(1.0) * np.cos(wr * t)
+        return {"time": t, "crane.theta1": theta1, "crane.psi1": np.radians(4.0) * np.sin(wr * t)}
 
     runs = {}
-    for slug in ("condition_1_sbp", "condition_2_sbp"):
-        runs[f"{slug}/on"] = RunOutcome(f"{slug}/on", series(theta1_on))
-        runs[f"{slug}/off"] = RunOutcome(f"{slug}/off", series(off))
-    runs["condition_1_sbp/detuned_on"] = RunOutcome("d_on", series(theta1_on))
-    runs["condition_1_sbp/detuned_off"] = RunOutcome("d_off", series(off))
+    for case in rig.cases:
+        roll, pitch = ship_periods(case)
+        for kind, mean in (("on", theta1_on), ("off", off)):
+            runs[f"{case.slug}/{kind}"] = RunOutcome(kind, series(mean, roll, pitch))
+    roll, pitch = 6.6, 11.0
+    runs["condition_1_sbp/detuned_on"] = RunOutcome("d_on", series(theta1_on, roll, pitch))
+    runs["condition_1_sbp/detuned_off"] = RunOutcome("d_off", series(off, roll, pitch))
     return runs
 
 
 def test_mean_offset_logic(rig):
+    """The offset is the fitted constant (the ship's harmonics removed), whatever part of a
+    period the window holds; the plain mean is reported beside it and is biased here."""
     from gateway.validation.closed_loop import check_mean_offset
 
     pos = rig.for_model("MtapsPositioner")
     ok = check_mean_offset(pos, _offset_runs(math.radians(0.3)))
     assert ok.passed, ok.detail
-    assert ok.measured["runs"]["condition_1/sbp"]["mean_on_deg"]["theta1"] == pytest.approx(
-        0.3, abs=2e-3
-    )
+    c1 = ok.measured["runs"]["condition_1/sbp"]
+    assert c1["offset_on_deg"]["theta1"] == pytest.approx(0.3, abs=1e-6)
+    assert c1["offset_on_deg"]["psi1"] == pytest.approx(0.0, abs=1e-6)
+    assert abs(c1["mean_on_deg"]["theta1"] - 0.3) > 0.1  # 24 s = 2.4 pitch periods of 10 s
+    assert c1["ship_periods_s"] == [6.0, 10.0]
     bad = check_mean_offset(pos, _offset_runs(math.radians(-0.7)))
     assert not bad.passed
     assert len(bad.measured["problems"]) == 3  # two cases and the detuned sea, theta1 only
-    assert "theta1 mean -0.70 deg" in bad.detail
+    assert "theta1 offset -0.70 deg" in bad.detail
     # the tension law is not gated: the same offsets are reported, the check passes
     ctrl = dataclasses.replace(pos, mode="tension_law", max_mean_offset=None)
     reported = check_mean_offset(ctrl, _offset_runs(math.radians(6.0)))
