@@ -383,8 +383,10 @@ def test_deployed_parameters_must_be_the_validated_ones(fmu_dir: Path):
 
 # Checks the deployed positioner fails on the paper's rig, honestly (see the report for the
 # measured figures). While fmus/positioner/defaults.toml holds the placeholder (nx = 0: it
-# commands the pretensions u0 = F_s, no control), every closed-loop swing check fails.
-POSITIONER_KNOWN_FAILURES: set[str] = {
+# commands the pretensions u0 = F_s, no control), every closed-loop swing check fails; with a
+# design deployed (nx > 0), POSITIONER_DESIGN_FAILURES.
+POSITIONER_DESIGN_FAILURES: set[str] = set()
+POSITIONER_PLACEHOLDER_FAILURES: set[str] = {
     "swing_reduction",
     "mean_offset",
     "robust_noise",
@@ -429,8 +431,10 @@ def test_positioner_is_validated_against_its_own_spec_and_table(positioner_valid
     assert "fmus/positioner/variables.toml" in checks["interface"].detail
     assert checks["interface"].measured["required"] > 1800  # the matrices are part of it
     assert "sample_time 0.01 s" in checks["deployed_parameters"].detail
-    assert set(record.failed_checks) == POSITIONER_KNOWN_FAILURES, proc.stdout
-    assert proc.returncode == (1 if POSITIONER_KNOWN_FAILURES else 0), proc.stderr
+    nx = checks["deployed_parameters"].measured["nx"]
+    known = POSITIONER_DESIGN_FAILURES if nx > 0 else POSITIONER_PLACEHOLDER_FAILURES
+    assert set(record.failed_checks) == known, proc.stdout
+    assert proc.returncode == (1 if known else 0), proc.stderr
     # the design sea and its detuned twin were run; the offsets are gated for the positioner
     detuned = checks["robust_detuned_sea"].measured["runs"]["condition_1/sbp"]
     assert detuned["ship"] == {"roll_period": 6.6, "pitch_period": 11.0}
