@@ -25,6 +25,11 @@ stale, a read or write fails, an input is non-finite or outside the map's range,
 errs; it keeps reconnecting and resumes after a few healthy cycles. Commanded tensions are
 clamped to [F_s - delta, F_s + delta] (the FMU's parameters) and to the map's min/max.
 
+Every input register is read and watched; the FMU gets those it has inputs for (one map fits
+MtapsController and MtapsPositioner), and an FMU input without a register is refused. An FMU
+with a sample_time (MtapsPositioner) runs only at --rate 1 / sample_time; a stateful one that
+a fault kept from stepping for more than 50 ms is re-instantiated before it commands again.
+
 The FMU must match (sha256) a passing validation record written by `mtaps validate`, unless
 --allow-unvalidated is given (for bench work only; logged loudly). It connects to loopback
 unless --plc names another address. SIGINT/SIGTERM stop it cleanly: the safe state is written
