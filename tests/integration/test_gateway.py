@@ -664,3 +664,12 @@ def test_help_explains():
         )
         assert r.returncode == 0
         assert "Modbus TCP" in r.stdout and "pretension" in r.stdout
+
+
+def test_refuses_a_rate_off_the_positioners_sample_time(fmu_dir, tmp_path):
+    """MtapsPositioner steps only at its sample_time (10 ms): --rate 50 is refused at start."""
+    fmu = fmu_dir / "MtapsPositioner.fmu"
+    r = _gateway_now(tmp_path, fmu, "--allow-unvalidated", "--rate", 50)
+    assert r.returncode == 2, r.stderr
+    assert "--rate 50 Hz" in r.stderr and "sample_time 0.01 s" in r.stderr, r.stderr
+    assert not (tmp_path / "gw.csv").exists()
