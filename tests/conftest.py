@@ -45,7 +45,8 @@ def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     prebuilt = os.environ.get("MTAPS_FMU_DIR")
     if prebuilt:
         path = (REPO / prebuilt).resolve() if not Path(prebuilt).is_absolute() else Path(prebuilt)
-        if all((path / f"{n}.fmu").is_file() for n in ("MtapsController", "ShipMotion")):
+        names = ("MtapsController", "MtapsPositioner", "ShipMotion")
+        if all((path / f"{n}.fmu").is_file() for n in names):
             return path
     out = tmp_path_factory.mktemp("fmus")
     build_all(out)

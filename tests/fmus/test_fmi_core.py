@@ -9,7 +9,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2Error
 
 
-@pytest.fixture(params=["MtapsController", "ShipMotion"])
+@pytest.fixture(params=["MtapsController", "MtapsPositioner", "ShipMotion"])
 def any_fmu(request, fmu_dir):
     return fmu_dir / f"{request.param}.fmu"
 

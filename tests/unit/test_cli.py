@@ -34,7 +34,7 @@ def test_unknown_command_is_a_usage_error():
 def test_build_fmus_prints_where_they_went(tmp_path):
     proc = run("build-fmus", "--out", str(tmp_path / "fmus"))
     assert proc.returncode == 0, proc.stderr
-    for name in ("MtapsController", "ShipMotion"):
+    for name in ("MtapsController", "MtapsPositioner", "ShipMotion"):
         path = tmp_path / "fmus" / f"{name}.fmu"
         assert path.is_file()
         assert str(path) in proc.stdout
