@@ -17,20 +17,24 @@ What it is made of, and why:
 3. **Feedforward from the measured ship motion.** For each of the scenario's roll and pitch
    frequencies the periodic steady state that a sinusoidal command can reach is optimal for
    the average reduction (half p-p of each angle against the uncontrolled forced amplitude)
-   with every tension inside its band minus a reserve for the feedback (`band_reserve`): a
-   small linear programme (HiGHS) over the command phasors, |.| as a 48-sided polygon. The
-   resulting command and plant state are linear in the measured (roll, roll_dot) and
-   (pitch, pitch_dot) (output regulation: x_ss = Pi w, u_ss = Gamma w, w the measured ship
-   state, predicted one step ahead by the harmonic oscillator at the design period). Off the
-   design period the same gains act on the measured signal, so the feedforward follows the sea
-   it measures: its gain and phase are those of the design frequency.
-4. **Feedback.** An LQR (scipy DARE) on the deviation x - Pi w of the plant state from the
+   with every tension inside its band (minus `band_reserve`, 0 by default: on the linear
+   closed loop with the clamp a reserve only took authority from the feedforward, e.g. 15 %
+   cost the rig's hook theta1 25 points): a small linear programme (HiGHS) over the command
+   phasors, |.| as a 48-sided polygon. The resulting command and plant state are linear in the
+   measured ship signals (output regulation: x_ref = Pi s, u_ff = Gamma s), s = the previous
+   step's roll, pitch and their rates plus a first-order low-pass of roll and of pitch (corner
+   at the design frequency); Pi and Gamma are fitted by least squares to the optimum re-solved
+   over seas with both periods scaled by 1 +- `robust_band` (10 %), so that the gain and phase
+   follow a sea it was not designed at.
+4. **Feedback.** An LQR (scipy DARE) on the deviation x - Pi s of the plant state from the
    feedforward's steady state, with integral action on theta1 and psi1 (the mean offset).
    Weights by rule: angles by 1 / (uncontrolled amplitude)^2, rates by 1 / (omega_n * that)^2
    at a tenth of that weight, integrals by `integral_weight`; commands by Bryson,
-   rho / (band reserve)^2, rho scaled so that the least-damped closed-loop mode has damping
-   ratio `target_damping` (bisection). The feedback's job is the transients and the
-   mismatch off the design sea; the feedforward holds the steady state.
+   rho / delta^2, rho the largest on a grid whose least-damped closed-loop mode (among the
+   modes that show in the angles) reaches `target_damping` (0.1), or 90 % of the best any rho
+   gives where the bands cannot damp a mode that much (the ASPD's beam at full scale: 0.015).
+   The feedback's job is the transients and the mismatch off the design sea; the feedforward
+   holds the steady state.
 5. **Estimator.** A steady-state Kalman predictor (scipy DARE) from the measured angles,
    rates and tensions (the ASPD's yaw is not measured), with the measured ship motion as known
    input (its accelerations by the backward difference of the measured rates, one state each).
@@ -39,15 +43,16 @@ What it is made of, and why:
    command u_applied is what the estimator sees: anti-windup.
 
 Controller state (nx): plant estimate (2 nq + 4), two integrators, the previous ship
-measurement (4): 20 with the ASPD, 12 with a regular payload on the hook. The design is
-evaluated on the discrete linear model with the clamp (design.json `predicted`).
+measurement (4), two low-pass states: 22 with the ASPD, 16 with a regular payload on the
+hook. The design is evaluated on the discrete linear model with the clamp (design.json
+`predicted`).
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -109,6 +114,9 @@ class DesignSettings:
     offset_penalty: float = 1.0e4
     #: penalty on using the feedback's reserve, per delta: positioning may use the whole band
     reserve_penalty: float = 10.0
+    #: the feedforward is fitted over ship periods scaled by 1 +- robust_band
+    robust_band: float = 0.1
+    robust_points: int = 5
     #: LQR command weight rho, if given (else by the damping rule)
     rho: float | None = None
     #: polygon sides approximating |phasor| in the LP
@@ -441,30 +449,63 @@ def _ship_maps(
     gam_u: np.ndarray,
     h: float,
     ship: Mapping[str, float],
-    phasors: Sequence[np.ndarray],
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pi (n, 4) and Gamma (4, 4) on w = (roll, pitch, roll_dot, pitch_dot): the feedforward's
-    steady state x_ss = Pi w and command u_ss = Gamma w at the design frequencies; and the
-    one-step predictor W (4, 4) of w."""
+    periodic: Callable[[Mapping[str, float]], dict[str, Any]],
+    settings: DesignSettings,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+    """The feedforward as maps of the controller's stored ship signals s = (roll, pitch,
+    roll_dot, pitch_dot at step k-1; v_roll, v_pitch at k, v a first-order low-pass of the
+    angle with its corner at the design frequency): x_ref_k = Pi s (n, 6), u_ff_k = Gamma s
+    (4, 6), and the low-pass poles (2,). Fitted by least squares over the seas with both
+    periods scaled by 1 +- robust_band (the periodic optimum re-solved at each, the operating
+    point kept), so the feedforward follows a sea off the design; the three signals per axis
+    give a gain and phase that vary with the frequency."""
     n = phi.shape[0]
-    pi = np.zeros((n, 4))
-    gam = np.zeros((4, 4))
-    pred = np.eye(4)
-    for f, (axis, amp, w, phase) in enumerate(ship_components(ship)):
-        xu, xd = _sampled_response(plant, phi, gam_u, w, h)
-        d = ship_phasor(w)[axis] * amp * np.exp(1j * phase)
-        rphasor = d[axis]  # the roll (or pitch) phasor itself
-        x_per = (xu @ phasors[f] + xd @ d) / rphasor  # state phasor per unit angle phasor
-        u_per = phasors[f] / rphasor
-        # Re(c z) with r = Re z, r_dot = Re(j w z):  = Re(c) r + Im(c) / w * r_dot
-        pi[:, axis] = x_per.real
-        pi[:, 2 + axis] = x_per.imag / w
-        gam[:, axis] = u_per.real
-        gam[:, 2 + axis] = u_per.imag / w
-        o = oscillator(w, h)
-        idx = [axis, 2 + axis]
-        pred[np.ix_(idx, idx)] = o
-    return pi, gam, pred
+    pi = np.zeros((n, 6))
+    gam = np.zeros((4, 6))
+    poles = np.zeros(2)
+    comps = ship_components(ship)
+    band = settings.robust_band
+    scales = np.linspace(1.0 - band, 1.0 + band, settings.robust_points) if band > 0 else [1.0]
+    weights = [2.0 if abs(s - 1.0) < 1e-12 else 1.0 for s in scales]
+    fits: dict[int, list] = {axis: [] for axis, *_ in comps}
+    for s in scales:
+        sea = dict(ship)
+        for axis, *_ in comps:
+            key = ("roll", "pitch")[axis] + "_period"
+            sea[key] = float(ship[key]) * s
+        opt = periodic(sea)
+        for f, (axis, amp, w, phase) in enumerate(ship_components(sea)):
+            xu, xd = _sampled_response(plant, phi, gam_u, w, h)
+            d = ship_phasor(w)[axis] * amp * np.exp(1j * phase)
+            x_per = (xu @ opt["phasors"][f] + xd @ d) / d[axis]  # per unit angle phasor at k
+            u_per = opt["phasors"][f] / d[axis]
+            fits[axis].append((w, x_per, u_per))
+    info = {}
+    for axis, _, w0, _ in comps:
+        a = math.exp(-w0 * h)
+        poles[axis] = a
+        basis = []
+        for w, _, _ in fits[axis]:
+            lag = np.exp(-1j * w * h)
+            basis.append([lag, 1j * w * lag, (1.0 - a) / (np.exp(1j * w * h) - a)])
+        bm = np.array(basis)  # (S, 3)
+        wt = np.sqrt(np.array(weights))[:, None]
+        lhs = np.vstack([(wt * bm).real, (wt * bm).imag])  # (2S, 3)
+        tx = np.array([x for _, x, _ in fits[axis]])  # (S, n)
+        tu = np.array([u for _, _, u in fits[axis]])  # (S, 4)
+        rhs = np.hstack([tx, tu]) * wt
+        coef = np.linalg.lstsq(lhs, np.vstack([rhs.real, rhs.imag]), rcond=None)[0]  # (3, n+4)
+        cols = [axis, 2 + axis, 4 + axis]
+        pi[:, cols] = coef[:, :n].T
+        gam[:, cols] = coef[:, n:].T
+        fitted = bm @ coef[:, n:]
+        err = np.abs(fitted - tu).max() / max(np.abs(tu).max(), 1e-300)
+        info[("roll", "pitch")[axis]] = {
+            "low_pass_pole": a,
+            "scales": list(map(float, scales)),
+            "command_fit_rel_error": float(err),
+        }
+    return pi, gam, poles, info
 
 
 def assemble(
@@ -477,19 +518,19 @@ def assemble(
     gain_l: np.ndarray,
     pi: np.ndarray,
     gam_ff: np.ndarray,
-    pred: np.ndarray,
+    poles: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Ac, Bc (20 inputs), Cc of xc = [x_hat (n); z (2); w_prev (4)]."""
+    """Ac, Bc (20 inputs), Cc of xc = [x_hat (n); z (2); w_prev (4); v (2)]."""
     n = phi.shape[0]
-    nx = n + 6
-    iz, iw = n, n + 2
+    nx = n + 8
+    iz, iw, iv = n, n + 2, n + 6
     ac = np.zeros((nx, nx))
     bc = np.zeros((nx, 20))
     cc = np.zeros((4, nx))
-    # output: u - u0 = Gamma w_k - Kx (x_hat - Pi w_k) - Kz z, w_k = pred w_prev
+    # output: u - u0 = Gamma s_k - Kx (x_hat - Pi s_k) - Kz z, s_k = (w_prev, v)
     cc[:, :n] = -loop.k_x
     cc[:, iz:iw] = -loop.k_z
-    cc[:, iw:] = (gam_ff + loop.k_x @ pi) @ pred
+    cc[:, iw:] = gam_ff + loop.k_x @ pi
     # ship input to the plant model over step k: d at mid-step from (w_k, w_prev)
     # roll_ddot ~ (roll_dot_k - roll_dot_prev) / h; mid-step: r + r_dot h/2, r_dot + r_ddot h/2
     m_cur = np.zeros((6, 4))  # d_mid per w_k
@@ -503,7 +544,7 @@ def assemble(
         m_prev[4 + a, 2 + a] = -1.0 / h
     # x_hat' = Phi x_hat + Gu (u - u0) + Gd d_mid + L (y - y0 - C x_hat)
     ac[:n, :n] = phi - gain_l @ plant.C
-    ac[:n, iw:] = gam_d @ m_prev
+    ac[:n, iw:iv] = gam_d @ m_prev
     for i, col in enumerate(PLANT_TO_FMU):
         bc[:n, col] = gain_l[:, i]
     for a, col in enumerate(SHIP_FMU):
@@ -516,6 +557,10 @@ def assemble(
     # previous ship measurement
     for a, col in enumerate(SHIP_FMU):
         bc[iw + a, col] = 1.0
+    # low-pass of roll and pitch: v' = a v + (1 - a) angle
+    for a in range(2):
+        ac[iv + a, iv + a] = poles[a]
+        bc[iv + a, SHIP_FMU[a]] = 1.0 - poles[a]
     return ac, bc, cc
 
 
@@ -548,8 +593,18 @@ def design(
     opt = optimise_periodic(plant, phi, gam_u, h, ship, unc, rows, settings, fixed_dc=True)
     loop = regulator(plant, phi, gam_u, h, unc, rows, settings)
     gain_l, est_poles = estimator(plant, phi, h, settings)
-    pi, gam_ff, pred = _ship_maps(plant, phi, gam_u, h, ship, opt["phasors"])
-    ac, bc, cc = assemble(plant, phi, gam_u, gam_d, h, loop, gain_l, pi, gam_ff, pred)
+    pi, gam_ff, lp_poles, ff_fit = _ship_maps(
+        plant,
+        phi,
+        gam_u,
+        h,
+        ship,
+        lambda sea: optimise_periodic(
+            plant, phi, gam_u, h, sea, unc, rows, settings, fixed_dc=True
+        ),
+        settings,
+    )
+    ac, bc, cc = assemble(plant, phi, gam_u, gam_d, h, loop, gain_l, pi, gam_ff, lp_poles)
     nx = ac.shape[0]
     if nx > NX_MAX:
         raise DesignError(f"{nx} controller states, the positioner holds {NX_MAX}")
@@ -584,7 +639,8 @@ def design(
         "nx": nx,
         "states": list(plant.x_names)
         + ["int_theta1", "int_psi1"]
-        + [f"prev_{Y_FMU[c]}" for c in SHIP_FMU],
+        + [f"prev_{Y_FMU[c]}" for c in SHIP_FMU]
+        + ["lowpass_roll", "lowpass_pitch"],
         "angles": [ANGLES[r] for r in rows],
         "F_s": F_s.tolist(),
         "delta": delta.tolist(),
@@ -593,6 +649,7 @@ def design(
         "pretension_offset_deg": np.degrees(linearize(params, F_s, delta).y0[:4]).tolist(),
         "uncontrolled_forced_amplitude_deg": np.degrees(unc).tolist(),
         "feedforward": {
+            "fit": ff_fit,
             "phasors_N": [
                 {
                     "axis": ("roll", "pitch")[a],

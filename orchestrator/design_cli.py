@@ -47,6 +47,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="where the built FMUs are, to check the scenario (default: build/fmus)",
     )
     p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a design rule's value (DesignSettings in orchestrator/controller_design.py), e.g. "
+        "offset_tolerance_deg=10 (no positioning), band_reserve=0.1, target_damping=0.2",
+    )
+    p.add_argument(
         "--no-simulate",
         action="store_true",
         help="skip the closed-loop check on the linear model (design.json 'predicted')",
@@ -54,7 +62,33 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def design_for_scenario(path: Path | str, fmu_dir: Path | str = "build/fmus"):  # noqa: ANN201
+def parse_settings(items: list[str]):  # noqa: ANN201
+    """DesignSettings from NAME=VALUE strings; DesignError naming the bad one."""
+    import dataclasses
+
+    from orchestrator.controller_design import DesignError, DesignSettings
+
+    fields = {f.name: f for f in dataclasses.fields(DesignSettings)}
+    values = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or name not in fields:
+            raise DesignError(
+                f"--set {item!r}: expected NAME=VALUE with NAME one of {sorted(fields)}"
+            )
+        try:
+            value = float(text)
+        except ValueError:
+            raise DesignError(f"--set {item!r}: {text!r} is not a number") from None
+        values[name] = int(value) if name in ("polygon", "passes", "robust_points") else value
+    return DesignSettings(**values)
+
+
+def design_for_scenario(  # noqa: ANN201
+    path: Path | str,
+    fmu_dir: Path | str = "build/fmus",
+    settings=None,  # noqa: ANN001
+):
     """(Design, Scenario, CraneParams) for a scenario file; UsageError-ready ValueErrors."""
     from orchestrator.controller_design import DesignError, design
     from orchestrator.run import controller_params, plant_params
@@ -88,6 +122,7 @@ def design_for_scenario(path: Path | str, fmu_dir: Path | str = "build/fmus"):  
             sc.step,
             [cp[f"F_s_{j}"] for j in range(1, 5)],
             [cp[f"delta_{j}"] for j in range(1, 5)],
+            settings,
         )
     except DesignError as exc:
         raise DesignError(f"{path}: {exc}") from exc
@@ -100,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
     from orchestrator.controller_design import DesignError, simulate, write_design
 
     try:
-        d, sc, p = design_for_scenario(args.scenario, args.fmus)
+        d, sc, p = design_for_scenario(args.scenario, args.fmus, parse_settings(args.set))
     except DesignError as exc:
         raise UsageError(str(exc)) from exc
     if not args.no_simulate:
