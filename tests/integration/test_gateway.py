@@ -344,6 +344,23 @@ def test_hil_positioner_keeps_every_command_in_band(positioner_hil):
     assert (healthy.fmu_fault == 0).all()
 
 
+def test_hil_imu_registers_carry_the_ship_motion(positioner_hil):
+    """The IMU registers: the gateway's roll and pitch inputs (rad, from deg registers) are the
+    rig's ShipMotion roll and pitch of the step that wrote them (matched by the PLC heartbeat,
+    before the heartbeat freeze), to float32 precision; the rates are finite and move."""
+    gw, rig = positioner_hil["gw"], positioner_hil["rig"]
+    beat = gw.plc_heartbeat
+    ok = gw[(gw.fault == 0) & (beat > 0) & (beat < round(T_POS_FREEZE / RIG_STEP) - 1)]
+    step = rig.set_index(np.round(rig.t / RIG_STEP).astype(int))
+    for name in ("roll", "pitch"):
+        ship = step.loc[ok.plc_heartbeat.to_numpy() - 1, name].to_numpy()  # row k: after step k
+        assert len(ship) > 100
+        np.testing.assert_allclose(ok[name].to_numpy(), ship, rtol=0, atol=1e-6)
+    healthy = gw[gw.fault == 0]
+    for name in ("roll_dot", "pitch_dot"):
+        assert np.isfinite(healthy[name]).all() and healthy[name].abs().max() > 1e-3
+
+
 def test_hil_positioner_state_is_reset_after_a_fault(positioner_hil):
     """The frozen heartbeat: safe state, and the positioner re-instantiated once for a gap of
     more than 50 ms without a step (not once per faulted cycle, not for a single failed
