@@ -31,7 +31,7 @@ What it is made of, and why:
    Weights by rule: angles by 1 / (uncontrolled amplitude)^2, rates by 1 / (omega_n * that)^2
    at a tenth of that weight, integrals by `integral_weight`; commands by Bryson,
    rho / delta^2, rho the largest on a grid whose least-damped closed-loop mode (among the
-   modes that show in the angles) reaches `target_damping` (0.1), or 90 % of the best any rho
+   modes that show in the angles) reaches `target_damping` (0.3), or 90 % of the best any rho
    gives where the bands cannot damp a mode that much (the ASPD's beam at full scale: 0.015).
    The feedback's job is the transients and the mismatch off the design sea; the feedforward
    holds the steady state.
@@ -101,7 +101,7 @@ class DesignSettings:
     #: fraction of each band's half width kept free of the feedforward, for the feedback
     band_reserve: float = 0.0
     #: closed-loop damping ratio of the least-damped mode (sets the LQR command weight)
-    target_damping: float = 0.1
+    target_damping: float = 0.3
     #: integral weight relative to the angle weight, per s^2
     integral_weight: float = 0.05
     #: process noise of the estimator, fraction of g / L1 as rad/s^2
