@@ -17,10 +17,11 @@ The design (orchestrator/controller_design.py): the linear plant (exudyn_model/l
 about an operating point whose DC tensions put the hoist rope at theta1 = psi1 = 0 (positioning,
 within 0.25 deg); a zero-order-hold discretisation with the co-simulation's one step of delay;
 a feedforward from the measured roll, pitch and their rates (the periodic optimum of the
-average reduction inside the bands minus a reserve for the feedback, on a linear programme);
+average reduction inside the bands, by a linear programme, fitted over ship periods +-10 %);
 an LQR with integral action on theta1/psi1 on the deviation from that periodic state; a
 steady-state Kalman predictor from the measured angles, rates and tensions fed with the
-clamped command (anti-windup).
+clamped command (anti-windup). --set changes a rule, e.g. offset_tolerance_deg=20 designs
+without positioning (what the bands could do for the swing alone).
 
 Writes DIR/controller_params.toml (flat "name" = value: every MtapsPositioner parameter it
 sets, with the bands F_s_j/delta_j it assumed; use it as [controller] params_file) and
