@@ -668,11 +668,34 @@ def design(
         },
         "lqr": {
             "rho": loop.rho,
+            "weights": {
+                "angle_per_rad2": {ANGLES[r]: float(1.0 / unc[r] ** 2) for r in rows},
+                "rate_factor": "0.1 / omega_n^2 of the angle weight",
+                "omega_n_rad_s": math.sqrt(params.gravity / params.hoist.length),
+                "integral_per_rad2_s2": {
+                    ANGLES[k]: float(settings.integral_weight / unc[k] ** 2) for k in range(2)
+                },
+                "command_per_N2": (loop.rho / delta**2).tolist(),
+            },
             "closed_loop_poles": _poles(closed, h),
             "least_damping_visible": loop.least_damping,
             "damping_goal": loop.damping_goal,
         },
-        "kalman": {"poles": _poles(est_poles, h), "least_damping": _min_damping(est_poles, h)},
+        "kalman": {
+            "process_noise": {
+                "generalized_acceleration_rad_s2": settings.process_noise
+                * params.gravity
+                / params.hoist.length,
+                "winch_tension_N": (0.01 * delta).tolist(),
+            },
+            "measurement_noise": {
+                "angle_deg": 0.05,
+                "rate_deg_s": 0.2,
+                "tension_N": (1e-3 * np.maximum(F_s, 1.0)).tolist(),
+            },
+            "poles": _poles(est_poles, h),
+            "least_damping": _min_damping(est_poles, h),
+        },
         "open_loop_poles": _poles(np.linalg.eigvals(phi), h),
     }
     return Design(params=out, info=info)
