@@ -463,7 +463,6 @@ def test_positioner_runs_see_the_ship_motion(fmu_dir: Path):
             assert wired[f"controller.{s}"] == f"ship.{s}", spec.key
         assert sc.controller_mode == "positioning" and sc.controller_fmu == fmu
         assert sc.taglines == spec.controlled, spec.key
-        assert sc.payload == "sbp"
 
 
 def test_positioner_with_another_sample_time_is_refused(fmu_dir: Path, tmp_path: Path):
@@ -505,12 +504,22 @@ def test_rig_file_applies_per_controller_model(rig):
     assert ctrl.detuned.cases == (0, 1) and ctrl.detuned.period_factor == 1.1
     pos = rig.for_model("MtapsPositioner")
     assert pos.mode == "positioning" and pos.model == "MtapsPositioner"
-    assert [c.label for c in pos.cases] == ["condition_1/sbp", "condition_2/sbp"]
-    assert pos.detuned.cases == (0,)  # condition 1 with the beam; the hook case does not apply
+    assert pos.cases == ctrl.cases and pos.detuned.cases == (0, 1)
     assert pos.max_mean_offset == pytest.approx(math.radians(0.5), rel=1e-6)
     assert pos.offset_angles == ("theta1", "psi1")
     with pytest.raises(ValidationInputError, match="ShipMotion"):
         rig.for_model("ShipMotion")
+    # a rig that only carries the beam restricts the positioner to its design's plant
+    beam = dataclasses.replace(
+        rig,
+        setups={
+            **rig.setups,
+            "positioner": dataclasses.replace(rig.setups["positioner"], payloads=("sbp",)),
+        },
+    )
+    only = beam.for_model("MtapsPositioner")
+    assert [c.label for c in only.cases] == ["condition_1/sbp", "condition_2/sbp"]
+    assert only.detuned.cases == (0,) and only.determinism_case == 0
 
 
 def test_detuned_sea_runs_and_ship(rig):
@@ -528,8 +537,7 @@ def test_rig_file_table_problems_name_their_keys(tmp_path):
     path = tmp_path / "rig.toml"
     path.write_text(
         quick_rig_text()
-        .replace('payloads = ["sbp"]', 'payloads = ["piano"]')
-        .replace('mode = "positioning"', 'mode = "tension_law"')
+        .replace('mode = "positioning"', 'mode = "tension_law"\npayloads = ["piano"]')
         .replace("period_factor = 1.1", "period_factor = 1.0")
         .replace("cases = [0]", "cases = [3]")
     )
