@@ -75,21 +75,10 @@ def imu_connections(fmu: Path) -> list[dict[str, str]]:
     return [{"source": f"ship.{s}", "target": f"controller.{s}"} for s in IMU if s in inputs]
 
 
-def run_params(rig: Rig, fmu: Path) -> dict[str, float]:
-    """[controller.params] of every run: the rig's bands and the table's parameters; for the
-    positioner also its deployed operating point u0 (its start values), which the
-    orchestrator would otherwise set to F_s: the gateway runs the FMU on its start values,
-    so the runs must too."""
-    params = {**rig.band_params(), **rig.controller_params}
-    if rig.mode == "positioning":
-        from gateway.validation.static_checks import start_values
-
-        start = start_values(fmu)
-        for j in range(1, 5):
-            name = f"u0[{j}]"
-            if name in start:
-                params.setdefault(name, start[name])
-    return params
+def run_params(rig: Rig) -> dict[str, float]:
+    """[controller.params] of every run: the rig's bands and the table's parameters (the rest
+    stays at the FMU's start values: for the positioner its design, as the gateway runs it)."""
+    return {**rig.band_params(), **rig.controller_params}
 
 
 def build_scenario(spec: RunSpec, rig: Rig, fmu: Path, fmu_dir: Path) -> Scenario:
@@ -121,7 +110,7 @@ def build_scenario(spec: RunSpec, rig: Rig, fmu: Path, fmu_dir: Path) -> Scenari
         "controller": {
             "mode": mode,
             "fmu": str(Path(fmu).resolve()),
-            "params": run_params(rig, fmu),
+            "params": run_params(rig),
         },
         "sensors": {"seed": rig.noise_seed, **spec.sensors},
         "events": list(spec.events),

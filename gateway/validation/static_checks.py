@@ -273,9 +273,9 @@ def check_deployed_parameters(fmu: Path, rig: Rig) -> CheckResult:
 
     MtapsController: the rig file's mode, bands and parameters over the rig plant's defaults
     and the gain rule. MtapsPositioner: its sample_time is the rig's loop period, and every
-    parameter the closed-loop runs set (bands, fault thresholds, u0, [positioner.params]) is
-    its start value;
-    everything else (fault thresholds, nx, y0, u0, Ac, Bc, Cc) the runs take from the FMU's
+    parameter the closed-loop runs set (bands, fault thresholds, [positioner.params]) is its
+    start value;
+    everything else (nx, y0, u0, Ac, Bc, Cc) the runs take from the FMU's
     start values as the gateway does, so the design they judge is the deployed one."""
     if rig.mode == "positioning":
         return _deployed_positioner(fmu, rig)
@@ -315,18 +315,14 @@ def check_deployed_parameters(fmu: Path, rig: Rig) -> CheckResult:
 def positioner_run_params(rig: Rig, case: Case, fmu: Path) -> dict[str, float]:
     """The parameters a closed-loop run sets into MtapsPositioner, as orchestrator.run's
     build_master does with closed_loop.run_params: the plant's defaults (bands, fault
-    thresholds) with the run's parameters over them, those the FMU has, and the operating
-    point u0 = F_s unless the parameters set u0."""
+    thresholds) with the run's parameters over them, those the FMU has."""
     from exudyn_model.configs import rig as rig_config
     from gateway.validation.closed_loop import run_params
     from orchestrator.run import controller_params
 
-    used = controller_params(rig_config(case.suspension, case.payload), run_params(rig, fmu))
+    used = controller_params(rig_config(case.suspension, case.payload), run_params(rig))
     fmu_parameters = set(start_values(fmu))
-    out = {k: v for k, v in used.items() if k in fmu_parameters}
-    for j in range(1, 5):
-        out.setdefault(f"u0[{j}]", out[f"F_s_{j}"])
-    return out
+    return {k: v for k, v in used.items() if k in fmu_parameters}
 
 
 def _deployed_positioner(fmu: Path, rig: Rig) -> CheckResult:

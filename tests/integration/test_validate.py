@@ -625,7 +625,7 @@ def test_positioner_deployed_parameters_must_be_the_validated_ones(fmu_dir: Path
     fmu = fmu_dir / "MtapsPositioner.fmu"
     result = check_deployed_parameters(fmu, rig)
     assert result.passed, result.detail
-    assert {"F_s_1", "delta_4", "u0[1]", "tension_meas_min"} <= set(result.measured["compared"])
+    assert {"F_s_1", "delta_4", "tension_meas_min"} <= set(result.measured["compared"])
     deployed = start_values(fmu)["Cc[1,1]"]
     other = dataclasses.replace(rig, controller_params={"Cc[1,1]": deployed + 1.0})
     result = check_deployed_parameters(fmu, other)
