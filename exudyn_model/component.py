@@ -218,6 +218,7 @@ class ExudynCrane:
         ss.timeIntegration.verboseMode = 0
         ss.timeIntegration.newton.useModifiedNewton = True
         ss.timeIntegration.newton.relativeTolerance = s.newton_relative_tolerance
+        ss.timeIntegration.newton.absoluteTolerance = self._newton_absolute_tolerance()
         ss.timeIntegration.generalizedAlpha.spectralRadius = s.spectral_radius
         ss.linearSolver.solverType = exu.LinearSolverType.EigenDense
         if self.params.hoist.model == "ancf":
@@ -234,6 +235,26 @@ class ExudynCrane:
         ss.show.statistics = False
         ss.show.computationTime = False
         return ss
+
+    def _newton_absolute_tolerance(self) -> float:
+        """Newton's absolute tolerance on the force residual (N): the relative tolerance times
+        the weight the hoist rope carries.
+
+        Exudyn stops Newton when the residual fell by relativeTolerance from the step's
+        initial residual OR is below absoluteTolerance (default 1e-10 N). A plant at rest
+        starts each step almost in equilibrium: the initial residual is M a (rig hook at
+        theta1 -0.005 deg: 0.007 N), so the relative goal (7e-11 N) is below round-off and only
+        the absolute one can stop Newton. But the stiff rope's force moves in steps of
+        EA/L x ulp(|position|) (rig 9e-11 N, full scale 1.8e-7 N): Newton stalled at 1.3e-10 N,
+        SolveSteps halved the step down to its minimum and the plant failed ("reduction of
+        step size reached minimum step size"; the rig hook with a regular payload at 16.24 s,
+        and 11 of 12 hook plants started at rest, rig and full scale, within 17 s). Relative
+        to the weight (a 1e-8 imbalance of the largest force: rig 1.6e-6 N, full scale 8e-4 N)
+        the goal does not depend on how fast the plant moves and lies far above that
+        round-off (17000x rig, 4400x full scale)."""
+        p = self.params
+        hanging = p.hook.mass + (p.payload.mass if p.payload.kind != "none" else 0.0)
+        return max(1e-10, p.solver.newton_relative_tolerance * hanging * p.gravity)
 
     def _solve_step(self, t0: float, t1: float, t_comm: float) -> None:
         """One implicit step from t0 to t1.
