@@ -24,6 +24,8 @@ SHIP_INPUTS = ("roll", "roll_dot", "roll_ddot", "pitch", "pitch_dot", "pitch_ddo
 _CMD = tuple(f"tension_cmd_{j}" for j in range(1, 5))
 _MEAS = tuple(f"tension_meas_{j}" for j in range(1, 5))
 ANGLES = ("theta1", "psi1", "theta2", "psi2")
+#: a tagline shorter than this fraction of the hoist length is reported as singular
+_SINGULAR_TAGLINE = 0.01
 
 
 def _inputs() -> dict[str, Port]:
@@ -276,10 +278,31 @@ class ExudynCrane:
         if sol.DiscontinuousIteration(mbs, ss):
             sol.FinishStep(mbs, ss)
             return
+        residual = sol.conv.residual  # where Newton stopped on the full step
         mbs.systemData.SetSystemState(saved)
         it.startTime, it.endTime = t0, t1
         if not sol.SolveSteps(mbs, ss):
-            raise StepError(self.name, t_comm, f"Exudyn: {sol.GetErrorString().strip()}")
+            raise StepError(self.name, t_comm, self._failure_message(residual))
+
+    def _failure_message(self, residual: float) -> str:
+        """Exudyn's error and where Newton stopped on the full step against its goals; and, if
+        a tagline has (almost) no length, that it is singular: at its anchor a tagline's pull
+        has no direction."""
+        sol, newton = self._solver, self._ss.timeIntegration.newton
+        msg = (
+            f"Exudyn: {sol.GetErrorString().strip()} (Newton stopped at a residual of"
+            f" {residual:.3g} N on the full step; goal {newton.absoluteTolerance:.3g} N or"
+            f" {newton.relativeTolerance:g} of the step's initial residual)"
+        )
+        lengths = [float(self.mbs.GetObjectOutput(o, OV.Distance)) for o in self._handles.taglines]
+        j = min(range(4), key=lambda i: lengths[i])
+        if self._taglines and lengths[j] < _SINGULAR_TAGLINE * self.params.hoist.length:
+            msg += (
+                f"; singular tagline geometry: tagline {j + 1} (to {'FSNK'[j]}) is"
+                f" {lengths[j]:.3g} m long: its attachment sits at its anchor, where the pull"
+                " has no direction"
+            )
+        return msg
 
     def _place_structure(self, dt: float) -> None:
         """Move the ship + crane structure to its pose `dt` after the step's start (the
