@@ -250,7 +250,7 @@ class ExudynCrane:
         EA/L x ulp(|position|) (rig 9e-11 N, full scale 1.8e-7 N): Newton stalled at 1.3e-10 N,
         SolveSteps halved the step down to its minimum and the plant failed ("reduction of
         step size reached minimum step size"; the rig hook with a regular payload at 16.24 s,
-        and 11 of 12 hook plants started at rest, rig and full scale, within 17 s). Relative
+        and 16 of 16 hook plants started at rest, rig and full scale, within 17 s). Relative
         to the weight (a 1e-8 imbalance of the largest force: rig 1.6e-6 N, full scale 8e-4 N)
         the goal does not depend on how fast the plant moves and lies far above that
         round-off (17000x rig, 4400x full scale)."""
