@@ -309,6 +309,7 @@ def build_parser() -> argparse.ArgumentParser:
     from gateway.commands import add_commands  # validate, gateway, rig-sim (the rig side)
 
     add_commands(sub)
+    __import__("orchestrator.bound_cli").bound_cli.add_parser(sub)  # mtaps bound
     __import__("orchestrator.design_cli").design_cli.add_parser(sub)  # design-controller
     return parser
 
