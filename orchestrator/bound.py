@@ -10,30 +10,34 @@ can be taken T-periodic (the average of the T-shifted copies of an optimal comma
 feasible, since the bands are convex, and no worse, since the objective is convex). So the
 bound is one periodic optimisation over one common period:
 
-- unknowns: the four tension commands as truncated Fourier series of the fundamental
-  omega0 = 2 pi / T, harmonics up to `cutoff_rad_s` (default 25 rad/s: above the pendulum modes,
-  rig 2.9 and full scale about 3 rad/s, and the winch lag's corner, 1/tau = 20 and 5 rad/s);
-  plus, per angle, a max and a min auxiliary;
+- unknowns: the four tension commands as periodic samples `control_dt` apart (default 0.2 s,
+  10 per rig pendulum period), linearly interpolated (so a sample inside the band keeps the
+  whole command inside it: the bands are plain variable bounds); plus, per angle, a max and a
+  min auxiliary;
 - the steady-state response of every angle and every measured (lagged) tension is linear in the
-  Fourier coefficients, through frequency_response(plant, k omega0) at every harmonic k, and the
-  ship's response through the disturbance columns at the roll and pitch harmonics (the linear
-  plant has no intermodulation);
-- constraints at every sample t of a fine grid over the period: each command and each actual
-  tension inside [F_s - delta, F_s + delta], and the winch's rate limit on the actual tension,
-  |dT/dt| <= winch.rate_limit (the Exudyn winch is the same first-order lag, rate limited);
+  samples: the Fourier coefficients of one interpolation hat times frequency_response(plant,
+  k omega0) at every harmonic k of the grid, by inverse FFT, and shifted per sample (a
+  circulant map); the ship's response through the disturbance columns at the roll and pitch
+  harmonics (the linear plant has no intermodulation);
+- constraints: every command inside [F_s - delta, F_s + delta] (bounds); the winch's rate
+  limit on the actual tension, |T(t + 10 ms) - T(t)| <= winch.rate_limit * 10 ms (the Exudyn
+  winch limits each co-simulation step's change); the actual tension is a first-order lag of
+  the command, a positive unit-gain filter, so it stays inside the band by itself (checked);
 - objective: the average over the case's angles (theta1, psi1, and theta2, psi2 with a slender
   beam) of (max - min) / 2 of the angle divided by the uncontrolled half peak-to-peak: the
   tables' reduction ratio, so minimising it maximises the average reduction. A linear
   programme, solved by scipy.optimize.linprog(method="highs").
 
-Sampling. The grid's spacing is `grid_dt` (default 10 ms, the co-simulation step; at least 16
-samples per cycle of the highest harmonic). Constraints are added by cutting planes: the LP
-starts from a coarse uniform subset, the solution is evaluated on the whole grid (by inverse
-FFT), the local maxima of every violated constraint family are added, and this repeats until no
-constraint on the grid is violated by more than 1e-6 of its scale. The result is then evaluated
-on a grid 4x finer: `check.amplitude_rel_error` (how far the grid's max/min fall short of the
-near-continuous ones, relative) and `check.band_violation_N` are reported and tested to be
-below 1 % and 1 % of the smallest delta.
+Sampling. The angles' max and min are constrained on a grid `grid_dt` apart (default 50 ms)
+by cutting planes: the LP starts from a coarse uniform subset of the grid, the solution is
+evaluated on the whole grid, the local maxima of every violated constraint (and their
+neighbours) are added, until nothing on the grid is violated by more than `tol` (1e-3) of its
+scale (the angle's reference amplitude: 0.1 point of reduction; the rate limit). The optimum
+is then re-evaluated on a grid 4x finer with 4x the harmonics: `amplitude_rel_error` (how far
+the grid's half peak-to-peak falls short of the near-continuous one, relative) and
+`band_violation_N` are reported (rig cond. 1: 0.4 % and 1 mN). The command basis was checked on
+a hand-checkable plant (tests/unit/test_bound_lp.py): samples 0.05 s and 0.1 s apart held, and
+0.2 s apart interpolated, give the same bound within 0.1 point.
 
 Uncontrolled reference (the denominator). By default the same metric the tables use: the
 Exudyn run of the scenario's "without" case (taglines detached, same plant and ship, the
@@ -383,6 +387,9 @@ def solve_periodic(
         "amplitude_rel_error": max(
             (a4 - a) / max(a4, 1e-12) for a, a4 in zip(amp, amp4, strict=True)
         ),
+        # the same shortfall in points of reduction (relative to the reference amplitude):
+        # meaningful where the bound amplitude itself is near zero
+        "reduction_error": max((a4 - a) / ref for a, a4, ref in zip(amp, amp4, scale, strict=True)),
         "band_violation_N": max(
             0.0, float(np.max(np.maximum(ten4 - hi_t[:, None], lo_t[:, None] - ten4)))
         ),
@@ -750,7 +757,8 @@ def format_md(result: BoundResult) -> str:
         f"held commands per tagline, {lp['control_dt_s'] * 1000:.0f} ms), {lp['rows']} rows after "
         f"{lp['rounds']} cutting-plane rounds, {lp['solve_s']:.1f} s (linearisation "
         f"{lp['linearize_s']:.1f} s); on a 4x finer grid the amplitudes are within "
-        f"{100 * lp['amplitude_rel_error']:.2f} % and the tensions within "
+        f"{100 * lp['amplitude_rel_error']:.2f} % ({100 * lp['reduction_error']:.2f} points of "
+        f"reduction) and the tensions within "
         f"{lp['band_violation_N']:.3g} N of the bands; peak winch rate "
         f"{lp['rate_max_N_s']:.3g} N/s.",
     ]
