@@ -81,7 +81,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 f"{target / 'timeseries.csv'}",
                 file=sys.stderr,
             )
-            status = max(status, EXIT_CHECK_FAILED)
+            status = max(status, EXIT_USAGE if res.setup_failed else EXIT_CHECK_FAILED)
             continue
         print(_summary(sc.name, res.metrics))
         for failure in res.failed_checks:

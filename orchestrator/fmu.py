@@ -10,6 +10,7 @@ becomes a StepError carrying the FMU's own log lines.
 from __future__ import annotations
 
 import ctypes
+import difflib
 import math
 import shutil
 from collections import deque
@@ -35,6 +36,13 @@ _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
 class FmuError(RuntimeError):
     """An FMU that cannot be loaded or initialised (bad file, parameter, GUID...)."""
+
+
+def _no_such_parameter(name: str, fmu: FmuComponent) -> str:
+    """One line naming the closest parameters (an FMU may have thousands: never list them all)."""
+    close = difflib.get_close_matches(name, list(fmu.parameters), n=5, cutoff=0.5)
+    hint = f"did you mean {', '.join(close)}?" if close else "none is close"
+    return f"no parameter {name!r} in {fmu.path.name} ({len(fmu.parameters)} parameters; {hint})"
 
 
 class FmuComponent:
@@ -76,10 +84,7 @@ class FmuComponent:
     def setup(self, t0: float, params: Mapping[str, float]) -> None:
         unknown = [k for k in params if k not in self.parameters]
         if unknown:
-            raise FmuError(
-                f"{self.name}: no parameter {unknown[0]!r} in {self.path.name} "
-                f"(parameters: {', '.join(sorted(self.parameters))})"
-            )
+            raise FmuError(f"{self.name}: {_no_such_parameter(unknown[0], self)}")
         self._unzip = extract(str(self.path))
         self._slave = FMU2Slave(
             guid=self.md.guid,

@@ -24,7 +24,7 @@ from exudyn_model.component import ExudynCrane
 from exudyn_model.configs import CONFIGS
 from exudyn_model.params import CraneParams, override
 from orchestrator.component import StepError
-from orchestrator.fmu import FmuComponent
+from orchestrator.fmu import FmuComponent, FmuError
 from orchestrator.master import Master
 from orchestrator.metrics import compute_metrics
 from orchestrator.scenario import CONTROLLER_MODES, POSITIONING, Check, Scenario
@@ -168,8 +168,10 @@ class RunResult:
     out_dir: Path
     metrics: dict | None
     failed_checks: list[str] = field(default_factory=list)
-    error: StepError | None = None
+    error: StepError | FmuError | None = None
     steps_done: int = 0
+    #: the error came while setting the components up (a bad FMU or parameter: an input error)
+    setup_failed: bool = False
 
 
 def controller_params(p: CraneParams, overrides: Mapping[str, float]) -> dict[str, float]:
@@ -251,6 +253,9 @@ def run_scenario(
             master.step()
     except StepError as exc:
         result.error = exc
+    except FmuError as exc:  # an FMU that cannot be set up (file, parameter): an input error
+        result.error = exc
+        result.setup_failed = True
     finally:
         bar.close()
         result.steps_done = master.k

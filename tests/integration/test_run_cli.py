@@ -294,3 +294,30 @@ def test_positioning_with_missing_params_file_is_exit_2(tmp_path, fmus):
     proc = run_mtaps("run", path, "--out", tmp_path / "out", "--fmus", fmus)
     assert proc.returncode == 2
     assert f"[controller].params_file: {tmp_path / 'd.toml'} not found" in proc.stderr
+
+
+def test_fmu_that_cannot_be_set_up_is_exit_2_without_traceback(tmp_path, fmus):
+    """An FMU whose modelDescription GUID does not match its binary fails at instantiation:
+    one line naming the component and the cause, exit 2 (an input error), no traceback."""
+    import zipfile
+
+    src = fmus / "MtapsController.fmu"
+    bad = tmp_path / "MtapsController.fmu"
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            if item.filename == "modelDescription.xml":
+                text = data.decode()
+                start = text.index('guid="') + len('guid="')
+                end = text.index('"', start)
+                zero = "{00000000-0000-0000-0000-000000000000}"
+                data = (text[:start] + zero + text[end:]).encode()
+            zout.writestr(item, data)
+    path = write(tmp_path)
+    path.write_text(path.read_text().replace('[controller]\n', f'[controller]\nfmu = "{bad}"\n'))
+    out = tmp_path / "out"
+    proc = run_mtaps("run", path, "--out", out, "--fmus", fmus, "--quiet")
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert "controller: initialisation failed" in proc.stderr
+    assert (out / "manifest.json").is_file()
