@@ -45,7 +45,8 @@ def test_bound_is_never_below_the_measured_eq51_run(fmu_dir: Path, tmp_path: Pat
 
 
 def test_rig_baseline_near_the_feasibility_study(fmu_dir: Path) -> None:
-    """The issue's study: 78.1 % on rig cond. 1 (ASPD + beam). Ours: 78.1 % (default basis)."""
+    """The issue's study: 78.1 % on rig cond. 1 (ASPD + beam). Ours: 78.1 % with the default
+    0.2 s basis, 78.0 % with this 0.4 s one; Eq. 51 measured 34.8 %."""
     r = compute_bound(RIG_ASPD, {}, fmu_dir=fmu_dir, settings=COARSE)
     assert 100 * r.average_reduction == pytest.approx(78.1, abs=3.0)
     assert r.summary["lp"]["amplitude_rel_error"] < 0.01
