@@ -38,7 +38,9 @@ def _cmd_bound(args: argparse.Namespace) -> int:
             fmu_dir=args.fmus,
         )
     except BoundError as exc:
-        raise UsageError(f"{args.scenario}: {exc}") from None
+        text = str(exc)
+        where = "" if text.startswith(args.scenario) else f"{args.scenario}: "
+        raise UsageError(where + text) from None
     text = result.to_json() if args.format == "json" else format_md(result)
     print(text)
     if args.out is not None:
