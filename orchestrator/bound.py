@@ -48,6 +48,13 @@ figure comparable with `mtaps tables`, the second is free of the linearisation's
 uncontrolled amplitude. The pretension-only response (every command at F_s) is reported for
 comparison; with zero band width the bound is exactly that.
 
+What it leaves out: the co-simulation's one-step delay (a periodic command can be issued a step
+early, so it costs a periodic optimum nothing), and whatever the linear model leaves out
+(gripper slip, the Exudyn plant's roll x pitch intermodulation and other nonlinear terms,
+exudyn_model/linear.py). A controller must also find the optimum causally from measurements;
+the bound assumes the whole periodic command is known, so no controller does better on the
+linear plant.
+
 Reported per angle: uncontrolled amplitude (Exudyn, linear), pretension-only amplitude, bound
 amplitude (deg), reduction, the optimum's mean offset (operating point + the periodic mean) and
 peak |angle|; per tagline the fraction of the period the command spends at a band edge.
