@@ -571,9 +571,11 @@ def _offset_runs(theta1_on: float, off: float = 0.0) -> dict[str, RunOutcome]:
         roll, pitch = ship_periods(case)
         for kind, mean in (("on", theta1_on), ("off", off)):
             runs[f"{case.slug}/{kind}"] = RunOutcome(kind, series(mean, roll, pitch))
-    roll, pitch = 6.6, 11.0
-    runs["condition_1_sbp/detuned_on"] = RunOutcome("d_on", series(theta1_on, roll, pitch))
-    runs["condition_1_sbp/detuned_off"] = RunOutcome("d_off", series(off, roll, pitch))
+    for k in rig.detuned.cases:
+        case = rig.cases[k]
+        roll, pitch = 1.1 * np.array(ship_periods(case))
+        for kind, mean in (("on", theta1_on), ("off", off)):
+            runs[f"{case.slug}/detuned_{kind}"] = RunOutcome(kind, series(mean, roll, pitch))
     return runs
 
 
@@ -592,7 +594,8 @@ def test_mean_offset_logic(rig):
     assert c1["ship_periods_s"] == [6.0, 10.0]
     bad = check_mean_offset(pos, _offset_runs(math.radians(-0.7)))
     assert not bad.passed
-    assert len(bad.measured["problems"]) == 3  # two cases and the detuned sea, theta1 only
+    # every case and detuned sea, theta1 only
+    assert len(bad.measured["problems"]) == len(pos.cases) + len(pos.detuned.cases)
     assert "theta1 offset -0.70 deg" in bad.detail
     # the tension law is not gated: the same offsets are reported, the check passes
     ctrl = dataclasses.replace(pos, mode="tension_law", max_mean_offset=None)
