@@ -539,6 +539,7 @@ def exudyn_uncontrolled(sc: Any) -> dict[str, float]:
     """Half peak-to-peak (rad) of every angle in the Exudyn run of the scenario's "without"
     case: taglines detached, controller off, same plant, ship, [time] and window."""
     from orchestrator.run import run_scenario
+    from orchestrator.scenario import CONTROLLER_FMUS
 
     key = json.dumps(
         [
@@ -558,8 +559,17 @@ def exudyn_uncontrolled(sc: Any) -> dict[str, float]:
         default=str,
     )
     if key not in _REFERENCE_CACHE:
+        # The "without" case runs MtapsController off whatever the scenario's controller is
+        # (a positioning scenario names MtapsPositioner.fmu, which has no `mode`).
         without = dataclasses.replace(
-            sc, controller_mode="off", taglines=False, events=[], checks=[], sensors={}
+            sc,
+            controller_mode="off",
+            controller_fmu=sc.controller_fmu.with_name(CONTROLLER_FMUS["off"]),
+            controller_params={},
+            taglines=False,
+            events=[],
+            checks=[],
+            sensors={},
         )
         with tempfile.TemporaryDirectory(prefix="mtaps-bound-") as tmp:
             res = run_scenario(without, Path(tmp), progress=False)
