@@ -55,6 +55,13 @@ exudyn_model/linear.py). A controller must also find the optimum causally from m
 the bound assumes the whole periodic command is known, so no controller does better on the
 linear plant.
 
+Positioning (`max_offset_deg`, CLI --max-offset-deg). The optimum above keeps whatever mean
+offset suits it (rig cond. 1: theta1 +2.68 deg, the pretensions' pull); a positioning controller
+must also hold the mean of theta1 and psi1 near the crane-frame vertical, which costs damping
+authority. With max_offset_deg = X the mean over the period of theta1 and of psi1 (absolute:
+the operating point y0 plus the commands' DC response; the ship adds no mean) is held in
+[-X, +X]: 4 more rows, linear in the commands. The fair reference for a positioning controller.
+
 Reported per angle: uncontrolled amplitude (Exudyn, linear), pretension-only amplitude, bound
 amplitude (deg), reduction, the optimum's mean offset (operating point + the periodic mean) and
 peak |angle|; per tagline the fraction of the period the command spends at a band edge.
@@ -169,6 +176,10 @@ class LPSettings:
     #: local maxima added per violated constraint family per round
     add_per_round: int = 100
     method: str = "highs"
+    #: if set, the mean over the period of theta1 and of psi1 (absolute, crane frame: operating
+    #: point included) is held within +-max_offset_deg, the positioning controller's requirement;
+    #: None: no constraint on the offset, deg
+    max_offset_deg: float | None = None
     #: print each round's size and time to stderr
     verbose: bool = False
 
@@ -261,6 +272,32 @@ class _Responses:
         return np.fft.irfft(np.sum(np.fft.rfft(kernel) * np.fft.rfft(up), axis=0), self.n)
 
 
+def _offset_infeasible(
+    resp: _Responses,
+    y0: np.ndarray,
+    u0: np.ndarray,
+    lo_t: np.ndarray,
+    hi_t: np.ndarray,
+    m: int,
+    settings: LPSettings,
+) -> str:
+    """The message for a max_offset_deg the bands cannot reach: each mean's reachable range."""
+    ranges = []
+    for a in ("theta1", "psi1"):
+        o = ANGLE_INDEX[a]
+        g = resp.impulse[o].mean(axis=1) * m  # DC gain of a constant command, rad/N
+        mean0 = y0[o] + float(np.mean(resp.base[o]))
+        ends = (lo_t - u0) * g, (hi_t - u0) * g
+        lo = mean0 + float(np.sum(np.minimum(*ends)))
+        hi = mean0 + float(np.sum(np.maximum(*ends)))
+        ranges.append(f"{a} {math.degrees(lo):+.3f}..{math.degrees(hi):+.3f} deg")
+    return (
+        f"max_offset_deg={settings.max_offset_deg:g}: infeasible, the bands cannot hold the mean "
+        f"of theta1 and psi1 within +-{settings.max_offset_deg:g} deg (reachable means, each on "
+        f"its own: {', '.join(ranges)})"
+    )
+
+
 def solve_periodic(
     response: FrequencyResponse,
     y0: np.ndarray,
@@ -318,6 +355,23 @@ def solve_periodic(
             families.append(
                 (resp.impulse_rate[o], resp.base_rate[o], -rate_limit, rate_limit, rate_limit, None)
             )
+    # The positioning requirement: |mean of theta1|, |mean of psi1| <= X. The mean over the
+    # period is y0 + the ship's mean (0: harmonics k >= 1 only) + the DC response to the
+    # commands: every sample of tagline j adds mean(kernel_j), whatever its position (circulant).
+    A_pos, b_pos = np.zeros((0, n_var)), np.zeros(0)
+    if settings.max_offset_deg is not None:
+        X = float(settings.max_offset_deg)
+        if not (math.isfinite(X) and X >= 0):
+            raise BoundError(f"max_offset_deg must be finite and >= 0, got {X!r}")
+        X_rad, pos_scale = math.radians(X), math.radians(1.0)
+        rows, rhs = [], []
+        for o in (ANGLE_INDEX["theta1"], ANGLE_INDEX["psi1"]):
+            g = np.zeros(n_var)
+            g[:n_u] = np.repeat(resp.impulse[o].mean(axis=1), m) * vs[:n_u] / pos_scale
+            mean0 = (y0[o] + float(np.mean(resp.base[o]))) / pos_scale
+            rows += [g, -g]  # mean0 + g z <= X  and  -(mean0 + g z) <= X
+            rhs += [X_rad / pos_scale - mean0, X_rad / pos_scale + mean0]
+        A_pos, b_pos = np.vstack(rows), np.array(rhs)
     # start: every angle on a coarse uniform subset; tensions and rates only once violated
     start = np.arange(0, n, max(1, n // 150))
     active = [set(start.tolist()) if f[5] is not None else set() for f in families]
@@ -339,7 +393,7 @@ def solve_periodic(
             else:
                 A_rows += [R, -R]
                 b_rows += [upper / fscale - b, b - lower / fscale]
-        A_ub, b_ub = np.vstack(A_rows), np.concatenate(b_rows)
+        A_ub, b_ub = np.vstack([*A_rows, A_pos]), np.concatenate([*b_rows, b_pos])
         t_lp = time.perf_counter()
         res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=bounds, method=settings.method)
         for fallback in ("highs-ipm", "highs-ds"):
@@ -352,6 +406,8 @@ def solve_periodic(
                 f"{res.message[:40]}, {time.perf_counter() - t_lp:.2f} s",
                 file=sys.stderr,
             )
+        if res.status == 2 and settings.max_offset_deg is not None:
+            raise BoundError(_offset_infeasible(resp, y0, u0, lo_t, hi_t, m, settings))
         if res.status != 0:
             raise BoundError(f"the bound's LP failed: {res.message}")
         x = res.x * vs
@@ -713,6 +769,13 @@ def compute_bound(
             "pretension_reduction": avg("pretension_reduction"),
         },
         "taglines": taglines,
+        "offset_constraint": {
+            "applied": settings.max_offset_deg is not None,
+            "max_offset_deg": settings.max_offset_deg,
+            # the optimum's means over the period (crane frame, operating point included)
+            "theta1_mean_deg": deg(float(np.mean(opt.angles["theta1"]))),
+            "psi1_mean_deg": deg(float(np.mean(opt.angles["psi1"]))),
+        },
         "lp": {
             "status": opt.status,
             "command_samples_per_tagline": opt.samples,
@@ -768,6 +831,14 @@ def format_md(result: BoundResult) -> str:
             f"{f(t['tension_min_N'], 1)}..{f(t['tension_max_N'], 1)} |"
         )
     lp = s["lp"]
+    oc = s.get("offset_constraint", {})
+    if oc.get("applied"):
+        lines += [
+            "",
+            f"Positioning: the means of theta1 and psi1 held within +-{oc['max_offset_deg']:g} "
+            f"deg (optimum: theta1 {oc['theta1_mean_deg']:+.3f}, psi1 {oc['psi1_mean_deg']:+.3f} "
+            "deg).",
+        ]
     lines += [
         "",
         f"LP ({lp['status']}): {lp['variables']} variables ({lp['command_samples_per_tagline']} "

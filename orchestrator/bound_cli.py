@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -28,7 +29,13 @@ def _cmd_bound(args: argparse.Namespace) -> int:
         raise UsageError(f"--control-dt must be > 0, got {args.control_dt}")
     if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
         raise UsageError(f"--out {args.out}: exists and is not a directory")
-    settings = LPSettings(control_dt=args.control_dt, verbose=args.verbose)
+    if args.max_offset_deg is not None and not (
+        math.isfinite(args.max_offset_deg) and args.max_offset_deg >= 0
+    ):
+        raise UsageError(f"--max-offset-deg must be finite and >= 0, got {args.max_offset_deg}")
+    settings = LPSettings(
+        control_dt=args.control_dt, max_offset_deg=args.max_offset_deg, verbose=args.verbose
+    )
     try:
         result = compute_bound(
             args.scenario,
@@ -89,6 +96,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default=0.2,
         metavar="S",
         help="spacing of the command samples (linearly interpolated), default 0.2 s",
+    )
+    p.add_argument(
+        "--max-offset-deg",
+        type=float,
+        default=None,
+        metavar="X",
+        help="positioning: also hold the mean over the period of theta1 and psi1 (crane frame, "
+        "operating point included) within +-X deg, as the positioning controller must "
+        "(default: no constraint on the offset)",
     )
     p.add_argument("--verbose", action="store_true", help="print each LP round")
     p.add_argument(

@@ -150,3 +150,56 @@ def test_rate_limit_binds_when_tight() -> None:
     tight = _solve(2.0, rate=5.0)
     assert tight.check["rate_max_N_s"] <= 5.0 * 1.05
     assert tight.objective >= free.objective - 1e-9
+
+
+# ---- the positioning requirement (max_offset_deg) ------------------------------------------------
+#: operating point off vertical, as the pretensions' pull leaves the rig's hook: theta1 +1.72
+#: deg, psi1 -1.15 deg; the DC gain of a constant tension difference T_a - T_b is beta rad/N, so
+#: centring theta1 needs T1 - T4 = -3 N on average and psi1 T2 - T3 = +2 N
+Y0_OFF = np.concatenate([[0.03, -0.02], np.zeros(6), F_S])
+
+
+def _solve_offset(delta: float, max_offset_deg: float | None):
+    settings = LPSettings(control_dt=0.4, grid_dt=0.1, max_offset_deg=max_offset_deg)
+    return solve_periodic(
+        _response,
+        Y0_OFF,
+        F_S,
+        F_S,
+        [delta] * 4,
+        ship_harmonics(SHIP),
+        ["theta1", "psi1"],
+        {"theta1": 1.0, "psi1": 1.0},
+        rate_limit=500.0,
+        settings=settings,
+    )
+
+
+def test_a_loose_offset_limit_changes_nothing() -> None:
+    free = _solve_offset(2.0, None)
+    loose = _solve_offset(2.0, 100.0)
+    assert math.degrees(abs(np.mean(free.angles["theta1"]))) > 1.0  # the offset is really there
+    assert loose.status == "optimal"
+    assert loose.objective == pytest.approx(free.objective, rel=1e-6, abs=1e-9)
+
+
+def test_zero_offset_centres_the_means_at_a_cost() -> None:
+    free = _solve_offset(2.0, None)
+    centred = _solve_offset(2.0, 0.0)
+    assert centred.status == "optimal"
+    for a in ("theta1", "psi1"):
+        assert abs(math.degrees(np.mean(centred.angles[a]))) < 1e-6
+    # holding the mean uses band the swing would otherwise have: the bound is no better (the
+    # LP minimises the ratio, so a larger objective is a smaller reduction)
+    assert centred.objective >= free.objective - 1e-9
+    # the average command difference is the one the DC gain asks for
+    assert np.mean(centred.command[0] - centred.command[3]) == pytest.approx(-3.0, abs=1e-3)
+    assert np.mean(centred.command[1] - centred.command[2]) == pytest.approx(2.0, abs=1e-3)
+
+
+def test_an_unreachable_offset_is_a_clear_error() -> None:
+    # delta = 1 N gives T1 - T4 >= -2 N: theta1's mean cannot go below 0.03 - 0.02 rad
+    with pytest.raises(BoundError, match=r"max_offset_deg=0\.1: infeasible.*theta1 \+0\.573"):
+        _solve_offset(1.0, 0.1)
+    with pytest.raises(BoundError, match="must be finite and >= 0"):
+        _solve_offset(1.0, -1.0)
