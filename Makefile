@@ -27,7 +27,7 @@ setup: $(FMU_STAMP)
 demo: setup
 	$(MTAPS) run scenarios/rig/condition_1_regular_off.toml scenarios/rig/condition_1_regular_mtas.toml \
 		--out results/demo --plot --fmus $(FMU_DIR)
-	$(MTAPS) tables --out results/tables --fmus $(FMU_DIR)
+	$(MTAPS) tables --out results/tables --fmus $(FMU_DIR) --bound
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

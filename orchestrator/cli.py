@@ -119,8 +119,7 @@ def _cmd_tables(args: argparse.Namespace) -> int:
         progress=sys.stderr.isatty(),
         scheduler=args.scheduler,
     )
-    # {case or (table, case): {angle: amplitude_deg or {amplitude, mean, max_abs}}}: the bound
-    bounds: dict | None = None
+    bounds = _table_bounds(scenarios, Path(args.fmus), args.workers) if args.bound else None
     table = tables.compare(scenarios, results, tables.load_paper(), bounds)
     deviations = tables.load_deviations(Path(args.scenarios).parent / "known_deviations.toml")
     text = {
@@ -145,6 +144,40 @@ def _cmd_tables(args: argparse.Namespace) -> int:
             plot_compare(dirs, target)
     failed = [n for n, r in results.items() if isinstance(r, str)]
     return EXIT_CHECK_FAILED if failed else EXIT_OK
+
+
+def _bound_of(path: str, fmu_dir: str) -> dict[str, dict[str, float]]:
+    """One case's bound as table statistics per angle (runs in a worker process)."""
+    from orchestrator.bound import LPSettings, compute_bound
+
+    result = compute_bound(path, {}, settings=LPSettings(control_dt=0.4), fmu_dir=fmu_dir)
+    return {
+        a: {"amplitude": e["bound_deg"], "mean": e["mean_deg"], "max_abs": e["max_abs_deg"]}
+        for a, e in result.summary["angles"].items()
+    }
+
+
+def _table_bounds(scenarios: list, fmu_dir: Path, workers: int) -> dict:
+    """The bound (`mtaps bound`, 0.4 s command samples) of every case that has a positioning
+    scenario, on that scenario's plant and bands: {(table, case): {angle: statistics}}."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from orchestrator.bound import BoundError
+
+    picks = {
+        (sc.paper["table"], sc.paper["case"]): str(sc.path)
+        for sc in scenarios
+        if sc.paper["column"] == "positioning"
+    }
+    out: dict = {}
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {key: pool.submit(_bound_of, path, str(fmu_dir)) for key, path in picks.items()}
+        for key, future in sorted(futures.items()):
+            try:
+                out[key] = future.result()
+            except BoundError as exc:  # a case without a periodic sea: no bound, say why
+                print(f"mtaps tables: no bound for table {key[0]} {key[1]}: {exc}", file=sys.stderr)
+    return out
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -287,6 +320,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="where the paper scenarios are (default: scenarios/paper)",
     )
     _add_fmus_option(p)
+    p.add_argument(
+        "--bound",
+        action="store_true",
+        help="also compute `mtaps bound` (the best average reduction any controller reaches "
+        "inside the bands) for every case with a positioning scenario and show it as a "
+        "column; adds about a minute per full-scale case",
+    )
     p.set_defaults(func=_cmd_tables)
 
     p = sub.add_parser(
