@@ -92,3 +92,42 @@ def test_overrides_reach_the_plant_and_bands(fmu_dir: Path) -> None:
     assert not math.isclose(a["uncontrolled_linear_deg"], b["uncontrolled_linear_deg"])
     with pytest.raises(BoundError, match="unknown key"):
         compute_bound(RIG_HOOK, {"nonsense": 1}, settings=COARSE, fmu_dir=fmu_dir)
+
+
+def test_max_offset_holds_the_means_at_a_cost(tmp_path: Path, fmu_dir: Path) -> None:
+    """--max-offset-deg (the positioning requirement): the optimum's means of theta1 and psi1
+    within +-X, reported in bound.json, and the bound no better than without it."""
+    free = compute_bound(RIG_ASPD, {}, reference="linear", settings=COARSE, fmu_dir=fmu_dir)
+    assert free.summary["offset_constraint"]["applied"] is False
+    assert abs(free.summary["angles"]["theta1"]["mean_deg"]) > 0.5  # the pretensions' pull
+    res = run_mtaps(
+        "bound",
+        RIG_ASPD,
+        "--reference",
+        "linear",
+        "--control-dt",
+        "1.0",
+        "--max-offset-deg",
+        "0.5",
+        "--out",
+        tmp_path,
+        "--fmus",
+        fmu_dir,
+        timeout=300,
+    )
+    assert res.returncode == 0, res.stderr
+    assert "Positioning: the means of theta1 and psi1 held within +-0.5 deg" in res.stdout
+    data = json.loads((tmp_path / "bound.json").read_text())
+    oc = data["offset_constraint"]
+    assert oc["applied"] is True and oc["max_offset_deg"] == 0.5
+    for a in ("theta1", "psi1"):
+        assert abs(oc[f"{a}_mean_deg"]) <= 0.5 + 1e-6
+        assert oc[f"{a}_mean_deg"] == pytest.approx(data["angles"][a]["mean_deg"])
+    assert data["average"]["reduction_linear"] <= free.summary["average"]["reduction_linear"] + 1e-6
+
+
+def test_bad_max_offset_exits_2(fmu_dir: Path) -> None:
+    res = run_mtaps("bound", RIG_ASPD, "--max-offset-deg", "nan", "--fmus", fmu_dir, timeout=120)
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert "--max-offset-deg must be finite and >= 0" in res.stderr
+    assert "Traceback" not in res.stderr
