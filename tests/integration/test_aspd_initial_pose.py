@@ -18,7 +18,11 @@ from scipy.optimize import fsolve
 from exudyn_model.component import ExudynCrane
 from exudyn_model.configs import full_scale, rig
 from exudyn_model.params import CraneParams, override
-from tests.integration.test_crane_physics import double_pendulum_modes, period, run
+from tests.integration.test_crane_physics import (
+    assert_mode_frequency,
+    double_pendulum_modes,
+    run,
+)
 
 OV = exu.OutputVariableType
 
@@ -140,13 +144,7 @@ def test_aspd_and_beam_swing_as_one_rigid_body_on_the_rope(mode):
     i_pin = m1 * (r1 * r1 + w * w) + m2 * ((2 * L2) ** 2 / 12 + r * r / 4 + (2 * w + L2) ** 2)
     # A massless rope link and one rigid body: the hook + beam model with m1 = 0.
     omegas, vecs = double_pendulum_modes(0.0, m, p.hoist.length, l_c, i_pin - m * l_c**2, p.gravity)
-    shape = vecs[:, mode] / np.max(np.abs(vecs[:, mode])) * math.radians(1.0)
-    crane = ExudynCrane(p)
-    crane.setup(0.0, {"theta1_0": shape[0], "theta2_0": shape[1], "taglines": 0})
-    h = 0.005 if mode == 1 else 0.01
-    out = run(crane, 6 * 2 * math.pi / omegas[mode], h=h)
-    measured = 2 * math.pi / period(out["theta1"], h)
-    assert abs(measured / omegas[mode] - 1) < 0.01, (measured, omegas)
+    assert_mode_frequency(p, omegas, vecs, mode)
 
 
 # ---- tagline_drop: the torque arm of the taglines' horizontal components -------------------

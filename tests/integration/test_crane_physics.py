@@ -17,7 +17,7 @@ from exudyn.itemInterface import (
 from exudyn_model.component import ExudynCrane
 from exudyn_model.configs import rig
 from exudyn_model.crane import add_rope
-from exudyn_model.params import override
+from exudyn_model.params import CraneParams, override
 from orchestrator.component import StepError
 
 G = 9.81
@@ -65,6 +65,17 @@ def double_pendulum_modes(m1: float, m2: float, L1: float, L2: float, I_cm: floa
     return np.sqrt(w2[order]), vecs[:, order]
 
 
+def assert_mode_frequency(p: CraneParams, omegas: np.ndarray, vecs: np.ndarray, mode: int) -> None:
+    """Start the plant in a mode shape (1 deg) and check its period against the mode's."""
+    shape = vecs[:, mode] / np.max(np.abs(vecs[:, mode])) * math.radians(1.0)
+    crane = ExudynCrane(p)
+    crane.setup(0.0, {"theta1_0": shape[0], "theta2_0": shape[1], "taglines": 0})
+    h = 0.005 if mode == 1 else 0.01
+    out = run(crane, 6 * 2 * math.pi / omegas[mode], h=h)
+    measured = 2 * math.pi / period(out["theta1"], h)
+    assert abs(measured / omegas[mode] - 1) < 0.01, (measured, omegas)
+
+
 @pytest.mark.parametrize("mode", [0, 1])
 def test_double_pendulum_frequencies(mode):
     p = override(rig("hook", "sbp"), {"damping_ratio": 0.0})
@@ -77,13 +88,7 @@ def test_double_pendulum_frequencies(mode):
     )
     I_cm = m2 * (2 * L2) ** 2 / 12 + m2 * r * r / 4
     omegas, vecs = double_pendulum_modes(m1, m2, L1, L2, I_cm, p.gravity)
-    shape = vecs[:, mode] / np.max(np.abs(vecs[:, mode])) * math.radians(1.0)
-    crane = ExudynCrane(p)
-    crane.setup(0.0, {"theta1_0": shape[0], "theta2_0": shape[1], "taglines": 0})
-    h = 0.005 if mode == 1 else 0.01
-    out = run(crane, 6 * 2 * math.pi / omegas[mode], h=h)
-    measured = 2 * math.pi / period(out["theta1"], h)
-    assert abs(measured / omegas[mode] - 1) < 0.01, (measured, omegas)
+    assert_mode_frequency(p, omegas, vecs, mode)
 
 
 def _energy(crane: ExudynCrane) -> float:
