@@ -23,7 +23,8 @@ $(FMU_STAMP): $(STAMP) $(FMU_SOURCES)
 setup: $(FMU_STAMP)
 
 # The paper's Table 4, condition 1 (rig, regular payload), without and with the tension law,
-# then every paper scenario so far side by side with the paper's tables.
+# then every paper scenario side by side with the paper's tables, with the positioning
+# controller's column and the bound (mtaps bound) of every case that has one.
 demo: setup
 	$(MTAPS) run scenarios/rig/condition_1_regular_off.toml scenarios/rig/condition_1_regular_mtas.toml \
 		--out results/demo --plot --fmus $(FMU_DIR)
