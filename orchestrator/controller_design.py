@@ -61,31 +61,22 @@ import numpy as np
 from scipy.linalg import expm, solve_discrete_are
 from scipy.optimize import linprog
 
-from exudyn_model.linear import LinearPlant, frequency_response, linearize, ship_phasor
+from exudyn_model.linear import (
+    D_NAMES,
+    Y_NAMES,
+    LinearPlant,
+    frequency_response,
+    linearize,
+    ship_phasor,
+)
 from exudyn_model.params import CraneParams
 
-#: measurement vector of the positioner (interface 4), 0-based indices
-Y_FMU = (
-    "theta1",
-    "psi1",
-    "theta2",
-    "psi2",
-    "theta1_dot",
-    "psi1_dot",
-    "theta2_dot",
-    "psi2_dot",
-    "roll",
-    "pitch",
-    "roll_dot",
-    "pitch_dot",
-    "tension_meas_1",
-    "tension_meas_2",
-    "tension_meas_3",
-    "tension_meas_4",
-)
+#: measurement vector of the positioner (interface 4): the plant's 8 angles and rates, the
+#: ship IMU (the first four ship signals), the 4 tensions; derived so the orders cannot drift
+Y_FMU = (*Y_NAMES[:8], *D_NAMES[:4], *Y_NAMES[8:])
 #: plant output rows (linear.Y_NAMES, 12) -> positioner inputs
-PLANT_TO_FMU = (0, 1, 2, 3, 4, 5, 6, 7, 12, 13, 14, 15)
-SHIP_FMU = (8, 9, 10, 11)  # roll, pitch, roll_dot, pitch_dot
+PLANT_TO_FMU = tuple(Y_FMU.index(name) for name in Y_NAMES)
+SHIP_FMU = tuple(Y_FMU.index(name) for name in D_NAMES[:4])  # roll, pitch, roll_dot, pitch_dot
 NX_MAX = 32
 ANGLES = ("theta1", "psi1", "theta2", "psi2")
 
