@@ -12,13 +12,13 @@ from __future__ import annotations
 import ctypes
 import difflib
 import math
-import shutil
+import os
 from collections import deque
 from collections.abc import Mapping
 from ctypes import byref
 from pathlib import Path
 
-from fmpy import calloc, extract, free, read_model_description
+from fmpy import calloc, free
 from fmpy.fmi2 import (
     FMU2Slave,
     fmi2CallbackAllocateMemoryTYPE,
@@ -29,13 +29,10 @@ from fmpy.fmi2 import (
 from fmpy.logging import addLoggerProxy
 
 from orchestrator.component import Port, StepError
+from orchestrator.fmu_archive import FmuArchive, FmuError, one_line
 
 FMI2_WARNING = 1
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
-
-
-class FmuError(RuntimeError):
-    """An FMU that cannot be loaded or initialised (bad file, parameter, GUID...)."""
 
 
 def _no_such_parameter(name: str, fmu: FmuComponent) -> str:
@@ -48,18 +45,19 @@ def _no_such_parameter(name: str, fmu: FmuComponent) -> str:
 class FmuComponent:
     """One FMU instance. Ports are the FMU's inputs and outputs (Real and Integer)."""
 
-    def __init__(self, path: Path, name: str) -> None:
-        path = Path(path)
-        if not path.is_file():
-            raise FmuError(f"{name}: FMU file {path} does not exist (run `mtaps build-fmus`)")
+    def __init__(self, source: Path | str | FmuArchive, name: str) -> None:
+        """`source`: an open FmuArchive (the caller closes it) or a path (this component
+        opens its own archive, vetted and read once, and closes it in terminate())."""
+        if isinstance(source, FmuArchive):
+            self._arc, self._own_archive = source, False
+        else:
+            self._arc, self._own_archive = FmuArchive.open(source, name=name), True
         self.name = name
-        self.path = path
-        try:
-            self.md = read_model_description(str(path))
-        except Exception as exc:  # fmpy raises several kinds for a broken archive
-            raise FmuError(f"{name}: {path} is not a valid FMU: {exc}") from exc
+        self.path = self._arc.path
+        self.md = self._arc.model_description
         if self.md.coSimulation is None:
-            raise FmuError(f"{name}: {path} has no Co-Simulation interface")
+            self._close_own_archive()
+            raise FmuError(f"{name}: {self.path} has no Co-Simulation interface")
         self._vars = {v.name: v for v in self.md.modelVariables}
         self.inputs = {
             v.name: Port(v.name, v.unit or "", _start(v), v.description or "")
@@ -76,39 +74,75 @@ class FmuComponent:
         }
         self.log: deque[str] = deque(maxlen=50)
         self._slave: FMU2Slave | None = None
-        self._unzip: str | None = None
+        self._unzip: Path | None = None
         self._pending: dict[str, float] = {}  # inputs set before setup
+
+    @property
+    def archive(self) -> FmuArchive:
+        """The vetted archive this component loads from (its sha256 is what runs)."""
+        return self._arc
 
     # ---- Component protocol ----------------------------------------------------------
 
     def setup(self, t0: float, params: Mapping[str, float]) -> None:
+        """Instantiate from a fresh private extraction, set `params`, initialise. Any
+        failure is one FmuError line (name, file, cause, FMU log) and leaves nothing
+        behind: the instance freed, the folder removed, an archive of our own closed."""
+        if self._slave is not None or self._unzip is not None:
+            self.terminate()  # set up again: the previous instance goes first
         unknown = [k for k in params if k not in self.parameters]
         if unknown:
+            self._close_own_archive()
             raise FmuError(f"{self.name}: {_no_such_parameter(unknown[0], self)}")
-        self._unzip = extract(str(self.path))
-        self._slave = FMU2Slave(
-            guid=self.md.guid,
-            unzipDirectory=self._unzip,
-            modelIdentifier=self.md.coSimulation.modelIdentifier,
-            instanceName=self.name,
-        )
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(self._callbacks))
+        if self._own_archive and self._arc.closed:  # set up again after terminate()
+            self._arc = self._arc.reopen()
+        self.log.clear()
+        stage = "extraction"
         try:
+            self._unzip = self._arc.extract()
+            library = self._arc.library_path(self._unzip)
+            stage = "loading the library"
+            cwd = os.getcwd()
+            try:
+                self._slave = FMU2Slave(
+                    guid=self.md.guid,
+                    unzipDirectory=str(self._unzip),
+                    modelIdentifier=self.md.coSimulation.modelIdentifier,
+                    instanceName=self.name,
+                    libraryPath=str(library),
+                )
+            finally:
+                os.chdir(cwd)  # fmpy leaves the library folder as cwd if loading fails
+            self._callbacks = fmi2CallbackFunctions()
+            self._callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
+            self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            addLoggerProxy(byref(self._callbacks))
+            stage = "fmi2Instantiate"
             self._slave.instantiate(callbacks=self._callbacks)
+            stage = "fmi2SetupExperiment"
             self._slave.setupExperiment(startTime=t0)
             for key, value in params.items():
+                stage = f"setting {key} = {value}"
                 self._set_variable(key, value)
+            stage = "initialisation"
             self._slave.enterInitializationMode()
             self._slave.exitInitializationMode()
+            stage = "reading the initial outputs"
+            self._bind_hot_path()
         except Exception as exc:
+            self._release()
+            self._close_own_archive()
+            if isinstance(exc, FmuError) and stage == "extraction":
+                raise
+            cause = exc.cause if isinstance(exc, StepError) else exc
             raise FmuError(
-                f"{self.name}: initialisation failed: {exc}; FMU log: {self._log_text()}"
+                one_line(
+                    f"{self.name}: {self.path}: {stage} failed: {cause}; "
+                    f"FMU log: {self._log_text()}",
+                    limit=1200,
+                )
             ) from exc
-        self._bind_hot_path()
 
     def set_inputs(self, values: Mapping[str, float]) -> None:
         if self._slave is None:  # before setup: remember, apply once the arrays exist
@@ -170,13 +204,16 @@ class FmuComponent:
         return bufs
 
     def terminate(self) -> None:
-        if self._slave is not None:
-            try:
+        """End the instance (safe after a failed or no setup, and twice); the extraction
+        folder goes, and an archive this component opened itself is closed."""
+        try:
+            if self._slave is not None and getattr(self._slave, "component", None):
                 self._slave.terminate()
+        finally:
+            try:
+                self._release()
             finally:
-                self._slave.freeInstance()
-                self._slave = None
-                shutil.rmtree(self._unzip, ignore_errors=True)
+                self._close_own_archive()
 
     # ---- events and parameters ----------------------------------------------------------
 
@@ -191,8 +228,30 @@ class FmuComponent:
 
     # ---- internals -----------------------------------------------------------------------
 
+    def _release(self) -> None:
+        """Free the instance and the library and remove the extraction folder (each step
+        runs even if the one before raised)."""
+        slave, self._slave = self._slave, None
+        self._lib = None
+        try:
+            if slave is not None:
+                if getattr(slave, "component", None):
+                    slave.freeInstance()  # fmi2FreeInstance, then the library
+                else:
+                    slave.freeLibrary()
+        finally:
+            if self._unzip is not None:
+                self._arc.remove(self._unzip)
+                self._unzip = None
+
+    def _close_own_archive(self) -> None:
+        if self._own_archive:
+            self._arc.close()
+
     def _logger(self, env, instance, status, category, message) -> None:  # noqa: ANN001
-        self.log.append(f"[{_STATUS[status] if 0 <= status < 6 else status}] {message.decode()}")
+        self.log.append(
+            f"[{_STATUS[status] if 0 <= status < 6 else status}] {message.decode(errors='replace')}"
+        )
 
     def _log_text(self) -> str:
         return " | ".join(self.log) or "(no messages)"
