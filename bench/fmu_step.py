@@ -24,8 +24,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+
+from orchestrator.fmu_archive import FmuArchive
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -68,14 +69,17 @@ def input_values(k: int, n: int) -> list[float]:
     return vals
 
 
-def open_slave(path: Path) -> tuple[FMU2Slave, object, str]:
-    md = read_model_description(str(path))
-    unzip = extract(str(path))
+def open_slave(path: Path) -> tuple[FMU2Slave, object, FmuArchive]:
+    """An initialised FMU2Slave loaded through the vetted loader (close the archive after)."""
+    arc = FmuArchive.open(path, name="bench")
+    md = arc.model_description
+    unzip = arc.extract()
     slave = FMU2Slave(
         guid=md.guid,
-        unzipDirectory=unzip,
+        unzipDirectory=str(unzip),
         modelIdentifier=md.coSimulation.modelIdentifier,
         instanceName="bench",
+        libraryPath=str(arc.library_path(unzip)),
     )
     slave.instantiate()
     slave.setupExperiment(startTime=0.0)
@@ -87,11 +91,11 @@ def open_slave(path: Path) -> tuple[FMU2Slave, object, str]:
             slave.setReal([vrs[name].valueReference], [float(value)])
     slave.enterInitializationMode()
     slave.exitInitializationMode()
-    return slave, md, unzip
+    return slave, md, arc
 
 
 def bench_fmu2slave(path: Path, steps: int) -> float:
-    slave, md, unzip = open_slave(path)
+    slave, md, arc = open_slave(path)
     inputs, reals, ints = io_lists(md)
     vin = [v.valueReference for v in inputs]
     vout = [v.valueReference for v in reals]
@@ -108,12 +112,12 @@ def bench_fmu2slave(path: Path, steps: int) -> float:
     dt = time.perf_counter() - t0
     slave.terminate()
     slave.freeInstance()
-    shutil.rmtree(unzip, ignore_errors=True)
+    arc.close()
     return dt / steps * 1e6
 
 
 def bench_ctypes(path: Path, steps: int) -> float:
-    slave, md, unzip = open_slave(path)
+    slave, md, arc = open_slave(path)
     inputs, reals, ints = io_lists(md)
     dll, comp = slave.dll, slave.component
     set_real, do_step = dll.fmi2SetReal, dll.fmi2DoStep
@@ -145,7 +149,7 @@ def bench_ctypes(path: Path, steps: int) -> float:
     dt = time.perf_counter() - t0
     slave.terminate()
     slave.freeInstance()
-    shutil.rmtree(unzip, ignore_errors=True)
+    arc.close()
     return dt / steps * 1e6
 
 
@@ -170,9 +174,9 @@ def bench_native(path: Path, steps: int, workdir: Path) -> float:
             ],
             check=True,
         )
-    md = read_model_description(str(path))
-    unzip = Path(extract(str(path)))
-    so = next((unzip / "binaries" / "linux64").glob("*.so"))
+    arc = FmuArchive.open(path, name="bench")
+    md = arc.model_description
+    so = arc.library_path(arc.extract())
     inputs, reals, ints = io_lists(md)
     args = [
         str(exe),
@@ -195,7 +199,7 @@ def bench_native(path: Path, steps: int, workdir: Path) -> float:
         args += [x for vr, v in reals for x in (str(vr), repr(float(v)))]
         args += [str(len(ints_p))] + [x for vr, v in ints_p for x in (str(vr), str(int(v)))]
     out = subprocess.run(args, capture_output=True, text=True, check=True).stdout.split()
-    shutil.rmtree(unzip, ignore_errors=True)
+    arc.close()
     if int(out[2]) != 0:
         raise RuntimeError(f"{md.modelName} faulted in {out[2]} bench steps: not a valid timing")
     return float(out[0]) / 1000.0

@@ -299,8 +299,8 @@ def _read_once(path: Path, name: str, limits: ArchiveLimits) -> bytes:
         ) from None
     except OSError as exc:
         raise FmuError(f"{name}: cannot read FMU file {one_line(path)}: {exc.strerror}") from exc
-    with os.fdopen(fd, "rb") as f:
-        st = os.fstat(f.fileno())
+    try:
+        st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
             raise FmuError(_refused(name, path, "not a regular file"))
         if st.st_size > limits.max_file_bytes:
@@ -312,10 +312,15 @@ def _read_once(path: Path, name: str, limits: ArchiveLimits) -> bytes:
                     f"{_fmt_bytes(limits.max_file_bytes)} allowed",
                 )
             )
-        try:
-            data = f.read(limits.max_file_bytes + 1)
-        except OSError as exc:
-            raise FmuError(f"{name}: cannot read FMU file {one_line(path)}: {exc}") from exc
+        chunks, n = [], 0
+        while n <= limits.max_file_bytes and (chunk := os.read(fd, 1 << 20)):
+            chunks.append(chunk)
+            n += len(chunk)
+        data = b"".join(chunks)
+    except OSError as exc:
+        raise FmuError(f"{name}: cannot read FMU file {one_line(path)}: {exc}") from exc
+    finally:
+        os.close(fd)
     if len(data) > limits.max_file_bytes:  # grew between fstat and read
         raise FmuError(
             _refused(name, path, f"the file is more than {_fmt_bytes(limits.max_file_bytes)}")
