@@ -30,8 +30,11 @@ MtapsController and MtapsPositioner), and an FMU input without a register is ref
 with a sample_time (MtapsPositioner) runs only at --rate 1 / sample_time; a stateful one that
 a fault kept from stepping for more than 50 ms is re-instantiated before it commands again.
 
-The FMU must match (sha256) a passing validation record written by `mtaps validate`, unless
---allow-unvalidated is given (for bench work only; logged loudly). It connects to loopback
+The FMU file is read once into a private copy; its sha256 must match a well-formed passing
+validation record written by `mtaps validate` (--record), and only that copy is loaded, so a
+file swapped after the check cannot run. With --trust KEY.pub the record must also carry a
+valid Ed25519 signature by that key (RECORD.sig, `mtaps validate --sign-key`). Without a
+record: --allow-unvalidated (for bench work only; logged loudly). It connects to loopback
 unless --plc names another address. SIGINT/SIGTERM stop it cleanly: the safe state is written
 a last time, then the per-cycle CSV log and its summary (.summary.json).
 Exit status: 0 stopped normally, 2 bad input (map, FMU, record, options)."""
@@ -56,8 +59,17 @@ register's unit, START and DURATION in seconds of plant time). The Modbus server
 child process. Stop with SIGINT/SIGTERM or --duration."""
 
 
+_KEYGEN_HELP = """\
+Make an Ed25519 key pair for signing validation records: DIR/mtaps-record-key.pem (the
+private key, PKCS#8 PEM, mode 0600: keep it off the gateway machine) and
+DIR/mtaps-record-key.pub (the public key, PEM: give it to `mtaps gateway --trust`). Existing
+keys are never overwritten. The same with openssl:
+  openssl genpkey -algorithm ed25519 -out key.pem
+  openssl pkey -in key.pem -pubout -out key.pub"""
+
+
 def add_parsers(sub: argparse._SubParsersAction) -> None:
-    """Register `mtaps gateway` and `mtaps rig-sim`."""
+    """Register `mtaps gateway`, `mtaps keygen` and `mtaps rig-sim`."""
     fmt = argparse.RawDescriptionHelpFormatter
     p = sub.add_parser(
         "gateway",
@@ -83,6 +95,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         help=f"validation record of the FMU ({DEFAULT_RECORD})",
     )
     p.add_argument(
+        "--trust",
+        metavar="KEY.pub",
+        help="accept only a record signed by this Ed25519 public key (PEM): RECORD.sig, "
+        "written by `mtaps validate --sign-key`",
+    )
+    p.add_argument(
         "--allow-unvalidated",
         action="store_true",
         help="run an FMU without a matching passing record (bench work only)",
@@ -98,7 +116,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "--timeout",
         type=float,
         metavar="S",
-        help="Modbus request timeout (default: half a period, 1 ms..50 ms)",
+        help="Modbus request timeout, shorter than the period (default: half a period, at "
+        "most 50 ms)",
     )
     p.add_argument(
         "--spin-us",
@@ -114,6 +133,15 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         help="run under SCHED_FIFO priority N (1..99; needs root or CAP_SYS_NICE)",
     )
     p.set_defaults(func=_cmd_gateway)
+
+    p = sub.add_parser(
+        "keygen",
+        help="make an Ed25519 key pair to sign validation records (validate --sign-key)",
+        description=_KEYGEN_HELP,
+        formatter_class=fmt,
+    )
+    p.add_argument("dir", metavar="DIR", help="folder for the key pair (created if missing)")
+    p.set_defaults(func=_cmd_keygen)
 
     p = sub.add_parser(
         "rig-sim",
@@ -187,20 +215,33 @@ def _positive(value: float | None, option: str, usage_error: type[Exception]) ->
         raise usage_error(f"{option} must be a positive number, got {value}")
 
 
+def default_timeout(rate: float) -> float:
+    """The Modbus request timeout when --timeout is not given: half a period, at most 50 ms
+    (always shorter than the period, at any rate)."""
+    return min(0.05, 0.5 / rate)
+
+
 def _cmd_gateway(args: argparse.Namespace) -> int:
-    from gateway.loop import Controller, Gateway, LoopConfig, bind_map, format_summary
-    from gateway.plc import MapError, PlcClient, load_map, parse_address
-    from gateway.record import RecordError, require_valid
+    from gateway.plc import MapError, load_map, parse_address
     from orchestrator.cli import UsageError
     from orchestrator.fmu import FmuError
+    from orchestrator.fmu_archive import FmuArchive
 
     _positive(args.rate, "--rate", UsageError)
     if args.rate > 10_000:
         raise UsageError(f"--rate {args.rate} Hz is beyond what a Modbus TCP loop can do")
     _positive(args.duration, "--duration", UsageError)
     _positive(args.timeout, "--timeout", UsageError)
+    period = 1.0 / args.rate
+    if args.timeout is not None and args.timeout >= period:
+        raise UsageError(
+            f"--timeout {args.timeout:g} s must be shorter than the period {period:g} s "
+            f"(--rate {args.rate:g} Hz): a request may not outlast its cycle"
+        )
     if not args.spin_us >= 0:
         raise UsageError(f"--spin-us must be >= 0, got {args.spin_us}")
+    if args.trust is not None and args.allow_unvalidated:
+        raise UsageError("--trust and --allow-unvalidated contradict each other")
     try:
         host, port = parse_address(args.plc, 502)
     except ValueError as exc:
@@ -212,6 +253,31 @@ def _cmd_gateway(args: argparse.Namespace) -> int:
         regmap = load_map(args.map)
     except MapError as exc:
         raise UsageError(_indent("invalid register map:", exc)) from None
+    try:  # read once: the bytes hashed against the record are the only bytes loaded
+        arc = FmuArchive.open(fmu_path, name="controller")
+    except FmuError as exc:
+        raise UsageError(str(exc)) from None
+    try:
+        return _run_gateway(args, arc, regmap, host, port, period)
+    finally:
+        arc.close()
+
+
+def _run_gateway(
+    args: argparse.Namespace,
+    arc: object,
+    regmap: object,
+    host: str,
+    port: int,
+    period: float,
+) -> int:
+    from gateway.loop import Controller, Gateway, LoopConfig, bind_map, format_summary
+    from gateway.plc import PlcClient
+    from gateway.record import RecordError, require_valid
+    from orchestrator.cli import UsageError
+    from orchestrator.fmu import FmuError
+
+    fmu_path = Path(args.fmu)
     if args.allow_unvalidated:
         print(
             "\n" + "!" * 78 + f"\n!! UNVALIDATED FMU: {fmu_path} is run without checking its "
@@ -222,23 +288,31 @@ def _cmd_gateway(args: argparse.Namespace) -> int:
         )
     else:
         try:
-            record = require_valid(fmu_path, args.record)
+            record = require_valid(fmu_path, args.record, sha256=arc.sha256, trust=args.trust)
         except RecordError as exc:
             raise UsageError(
                 f"refusing to load the FMU: {exc} (validate it with `mtaps validate`, or "
                 "--allow-unvalidated for bench work)"
             ) from None
         what = f"{record.model} {record.mode}, " if record.model else ""
+        signed = f", signed by {args.trust}" if args.trust else ""
         print(
             f"validated: {fmu_path} sha256 {record.fmu_sha256[:16]}… ({what}{args.record}, "
-            f"{record.created_utc})",
+            f"{record.created_utc}{signed})",
             flush=True,
         )
     try:
-        controller = Controller(fmu_path)
+        try:
+            controller = Controller(arc)  # the archive's bytes, never the path again
+        except TypeError:  # a gateway.loop.Controller that takes only a path: the private
+            controller = Controller(arc.copy)  # copy's bytes, checked just below
     except FmuError as exc:
         raise UsageError(str(exc)) from None
     fmu = controller.fmu
+    loaded = getattr(getattr(fmu, "archive", None), "sha256", None)
+    if loaded != arc.sha256:  # what runs is what was hashed (and checked against the record)
+        controller.terminate()
+        raise UsageError(f"--fmu {fmu_path}: the loaded FMU is not the bytes that were checked")
     specs, problems, warnings = bind_map(
         regmap,
         {n: p.unit for n, p in fmu.inputs.items()},
@@ -246,12 +320,13 @@ def _cmd_gateway(args: argparse.Namespace) -> int:
         fmu.parameters,
     )
     sample_time = fmu.parameters.get("sample_time")
-    if sample_time is not None and not math.isclose(sample_time, 1.0 / args.rate, rel_tol=1e-9):
+    if sample_time is not None and not math.isclose(sample_time, period, rel_tol=1e-9):
         problems.append(
             f"--rate {args.rate:g} Hz: {fmu_path.name} steps only at its sample_time "
             f"{sample_time:g} s (its deployed start value; {1.0 / sample_time:g} Hz)"
         )
     if problems:
+        controller.terminate()
         raise UsageError(
             "the FMU does not fit the register map or the rate:\n  " + "\n  ".join(problems)
         )
@@ -260,9 +335,9 @@ def _cmd_gateway(args: argparse.Namespace) -> int:
     try:
         controller.start(0.0)
     except FmuError as exc:
+        controller.terminate()
         raise UsageError(str(exc)) from None
-    period = 1.0 / args.rate
-    timeout = args.timeout or min(0.05, max(0.001, 0.5 * period))
+    timeout = args.timeout or default_timeout(args.rate)
     plc = PlcClient(regmap, host, port, timeout=timeout)
     cfg = LoopConfig(
         rate=args.rate,
@@ -275,13 +350,27 @@ def _cmd_gateway(args: argparse.Namespace) -> int:
     _on_stop_signals(gateway.stop)
     bands = ", ".join(f"{s.register.name} [{s.lo:g}, {s.hi:g}] N" for s in specs)
     print(
-        f"gateway: {fmu_path.name} at {args.rate:g} Hz against {host}:{port}; bands {bands}",
+        f"gateway: {fmu_path.name} (sha256 {arc.sha256[:16]}…, loaded from its private copy) "
+        f"at {args.rate:g} Hz against {host}:{port}; bands {bands}",
         flush=True,
     )
     summary = gateway.run()
     print(f"gateway: {format_summary(summary)}", flush=True)
     if cfg.log:
         print(f"gateway: log {cfg.log}, summary {cfg.log.with_suffix('.summary.json')}")
+    return 0
+
+
+def _cmd_keygen(args: argparse.Namespace) -> int:
+    from gateway.signing import keygen
+    from orchestrator.cli import UsageError
+
+    try:
+        private, public = keygen(args.dir)
+    except OSError as exc:
+        raise UsageError(f"{args.dir}: {exc}") from None
+    print(f"private key: {private} (mode 0600; for `mtaps validate --sign-key`)")
+    print(f"public key:  {public} (for `mtaps gateway --trust`)")
     return 0
 
 

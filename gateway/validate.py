@@ -14,7 +14,10 @@ rig, gateway/data/paper_rig.toml, where every threshold is given with its reason
 - determinism (two runs bit-identical) and timing (p99 and worst-case step time over 1e5
   steps), with the commands of those steps checked against the bands (open loop).
 
-Simulations run in worker processes, so an FMU that crashes takes down a worker, not the
+The FMU is read once (orchestrator.fmu_archive.FmuArchive): every check, the worker
+processes included, runs on that private copy of its bytes, and the record carries the sha256
+of those bytes, so a file swapped while validate runs cannot get a passing record for its new
+bytes. Simulations run in worker processes, so an FMU that crashes takes down a worker, not the
 validation. The verdict goes to report.md, report.json, PNG figures and the validation record
 (gateway.record) the gateway checks before it loads an FMU. SI units inside; degrees only in
 the report.
@@ -30,7 +33,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
-from gateway.record import RECORD_NAME, CheckResult, make_record, write_record
+from gateway.record import RECORD_NAME, CheckResult, make_record, sha256_file, write_record
 from gateway.validation.closed_loop import (
     RunOutcome,
     check_determinism,
@@ -59,10 +62,11 @@ from gateway.validation.static_checks import (
     check_fmutool,
     check_interface,
     check_sources,
-    fmu_model,
+    model_of,
     sample_time_problem,
 )
 from gateway.validation.timing import check_open_loop_bands, check_timing, timed_steps
+from orchestrator.fmu_archive import FmuArchive
 
 
 def static_checks(fmu: Path, rig: Rig) -> list[Callable[[], CheckResult]]:
@@ -108,22 +112,48 @@ def not_run(names: Sequence[str], reason: str) -> list[CheckResult]:
 
 
 def validate(
-    fmu: Path | str,
+    fmu: FmuArchive | Path | str,
     rig: Rig,
     out_dir: Path | str,
     fmu_dir: Path | str = "build/fmus",
     workers: int = 2,
     say: Callable[[str], None] = print,
+    sign_key: object = None,
+    rig_sha256: str | None = None,
 ) -> Validation:
-    """Run every check on `fmu` against `rig`, write the report and the record into out_dir.
+    """Run every check on the FMU against `rig`, write the report and the record into out_dir.
 
-    The FMU's model identifier picks how the rig file applies (Rig.for_model: [controller]
-    for MtapsController, [positioner] for MtapsPositioner); an FMU of another model fails the
+    `fmu`: an opened FmuArchive (a path is opened here, and closed after; FmuError if the
+    archive is refused). Every check runs on the archive's private copy, and the record
+    carries the sha256 of the bytes read (arc.sha256), never a re-read of the path.
+    `sign_key`: an Ed25519 private key (PEM path or loaded key) to sign the record with.
+    `rig_sha256`: the rig file's bytes as loaded (hashed now if None). The FMU's model
+    identifier picks how the rig file applies (Rig.for_model: [controller] for
+    MtapsController, [positioner] for MtapsPositioner); an FMU of another model fails the
     interface check and is not simulated."""
+    if not isinstance(fmu, FmuArchive):
+        with FmuArchive.open(fmu, name="controller") as arc:
+            return validate(arc, rig, out_dir, fmu_dir, workers, say, sign_key, rig_sha256)
+    return _validate(fmu, rig, out_dir, fmu_dir, workers, say, sign_key, rig_sha256)
+
+
+def _validate(
+    arc: FmuArchive,
+    rig: Rig,
+    out_dir: Path | str,
+    fmu_dir: Path | str,
+    workers: int,
+    say: Callable[[str], None],
+    sign_key: object,
+    rig_sha256: str | None,
+) -> Validation:
     t_start = time.perf_counter()
-    fmu, out_dir, fmu_dir = Path(fmu).resolve(), Path(out_dir), Path(fmu_dir).resolve()
+    if rig_sha256 is None:
+        rig_sha256 = sha256_file(rig.path)
+    fmu = Path(arc.copy)  # the private copy of the bytes hashed: every check reads only this
+    out_dir, fmu_dir = Path(out_dir), Path(fmu_dir).resolve()
     checks: list[CheckResult] = []
-    model = fmu_model(fmu)
+    model = model_of(arc.model_description)
     if model in SECTIONS:  # otherwise the interface check fails: not a controller mtaps knows
         rig = rig.for_model(model)
 
@@ -156,9 +186,11 @@ def validate(
         for result in not_run(CHECKS[len(checks) :], reason):
             done(result)
     out_dir.mkdir(parents=True, exist_ok=True)
-    record = make_record(fmu, checks, rig.path, model=model, mode=rig.mode)
-    v = Validation(fmu, rig, checks, record, out_dir)
-    v.files.append(write_record(record, out_dir / RECORD_NAME))
+    record = make_record(
+        Path(arc.path), arc.sha256, checks, rig.path, model, rig.mode, rig_sha256=rig_sha256
+    )
+    v = Validation(Path(arc.path).resolve(), rig, checks, record, out_dir)
+    v.files.append(write_record(record, out_dir / RECORD_NAME, sign_key=sign_key))
     v.files += write_plots(rig, runs, out_dir)
     v.files += [out_dir / name for name in REPORT_FILES]
     v.wall_s = time.perf_counter() - t_start

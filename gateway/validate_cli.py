@@ -38,9 +38,16 @@ Checks, each PASS or FAIL:
 The rig file gives every threshold with its reason; the default is the paper's rig
 (gateway/data/paper_rig.toml, shipped with mtaps).
 
+The FMU is read once: every check runs on a private copy of those bytes, and the record
+(format mtaps-validation-record/2) carries their sha256, so a file swapped while validate runs
+cannot get a passing record. --sign-key KEY.pem (Ed25519, `mtaps keygen DIR` makes a pair)
+also writes DIR/validation-record.json.sig, the detached signature over the record's exact
+bytes that `mtaps gateway --trust KEY.pub` requires.
+
 Writes DIR/report.md, DIR/report.json, DIR/angles_*.png, DIR/tensions_*.png and
 DIR/validation-record.json. Exit status: 0 every check passed, 1 a check failed, 2 bad input
-(no such FMU, not an FMU, a malformed rig file, a missing ShipMotion.fmu).
+(no such FMU, not an FMU or one refused on loading, a malformed rig file, a missing
+ShipMotion.fmu, an unusable signing key).
 """
 
 
@@ -82,26 +89,51 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="simulation worker processes (default: 2, or 1 on a single core)",
     )
+    p.add_argument(
+        "--sign-key",
+        metavar="KEY.pem",
+        help="sign the record with this Ed25519 private key (PEM; `mtaps keygen DIR`): writes "
+        "validation-record.json.sig for `mtaps gateway --trust KEY.pub`",
+    )
     p.set_defaults(func=_cmd_validate)
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
+    from gateway.record import MAX_RIG_BYTES, RecordError, read_capped, sha256_bytes
+    from gateway.signing import load_private_key
     from gateway.validate import validate
     from gateway.validation.report import verdict_table
     from gateway.validation.rigfile import SECTIONS, ValidationInputError, load_rig
-    from gateway.validation.static_checks import check_fmu_file, fmu_model
+    from gateway.validation.static_checks import check_fmu_file, model_of
     from orchestrator.cli import EXIT_CHECK_FAILED, EXIT_OK, UsageError
+    from orchestrator.fmu import FmuError
+    from orchestrator.fmu_archive import FmuArchive
 
     if args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
     ship = Path(args.fmus) / "ShipMotion.fmu"
+    key = None
+    if args.sign_key is not None:
+        try:  # before minutes of simulation, not after
+            key = load_private_key(args.sign_key)
+        except RecordError as exc:
+            raise UsageError(f"--sign-key: {exc}") from None
+
+    def rig_digest() -> str | None:
+        if not Path(args.rig).is_file():
+            return None  # load_rig says so
+        return sha256_bytes(read_capped(args.rig, MAX_RIG_BYTES, "rig file"))
+
     try:
-        fmu = check_fmu_file(args.fmu)
+        check_fmu_file(args.fmu)  # the plain "not found" / "not an FMU" messages
+        before = rig_digest()
         rig = load_rig(args.rig)
+        digest = rig_digest()  # the record's rig_sha256: the bytes load_rig parsed
+        if digest is None or digest != before:
+            raise ValidationInputError(f"rig file {args.rig} changed while it was read")
         check_fmu_file(ship)
-        model = fmu_model(fmu)
-        if model in SECTIONS:
-            rig.for_model(model)  # the rig file's table for this FMU is usable
+    except RecordError as exc:
+        raise UsageError(str(exc)) from None
     except ValidationInputError as exc:
         hint = (
             " (build it: `mtaps build-fmus`, or pass --fmus DIR)"
@@ -114,9 +146,25 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UsageError(f"--out {out}: cannot create the report directory: {exc}") from None
-    what = f"{model}, mode {rig.for_model(model).mode}" if model in SECTIONS else model
-    print(f"validating {fmu} ({what}) against {rig.path} ({rig.name})")
-    result = validate(fmu, rig, Path(args.out), Path(args.fmus), workers=args.workers)
+    try:
+        arc = FmuArchive.open(args.fmu, name="controller")
+    except FmuError as exc:
+        raise UsageError(str(exc)) from None
+    with arc:
+        model = model_of(arc.model_description)
+        try:
+            if model in SECTIONS:
+                rig.for_model(model)  # the rig file's table for this FMU is usable
+        except ValidationInputError as exc:
+            raise UsageError(str(exc)) from None
+        what = f"{model}, mode {rig.for_model(model).mode}" if model in SECTIONS else model
+        print(
+            f"validating {arc.path} ({what}, sha256 {arc.sha256[:16]}…) against {rig.path} "
+            f"({rig.name})"
+        )
+        result = validate(
+            arc, rig, out, Path(args.fmus), args.workers, sign_key=key, rig_sha256=digest
+        )
     print()
     print(verdict_table(result.checks))
     print()
@@ -124,5 +172,6 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     verdict = "PASS" if result.passed else f"FAIL ({', '.join(failed)})"
     rec = result.record
     print(f"verdict: {verdict} in {result.wall_s:.0f} s ({rec.model} {rec.mode})")
-    print(f"report: {Path(args.out) / 'report.md'}; record: {result.files[0]}")
+    signed = f"; signature: {result.files[0]}.sig" if key is not None else ""
+    print(f"report: {out / 'report.md'}; record: {result.files[0]}{signed}")
     return EXIT_OK if result.passed else EXIT_CHECK_FAILED

@@ -2,7 +2,8 @@
 fmutool), the interface of the FMU's own spec (fmus/controller or fmus/positioner
 variables.toml, picked by its model identifier), every fmi2* function exported, the C sources
 inside the FMU, its deployed start values; and check_fmu_file, the precondition that it is an
-FMU at all.
+FMU at all. `mtaps validate` runs them on the private copy of an opened FmuArchive (the bytes
+it hashed), never on the path the user gave.
 
 Kept apart because these read the file only: they decide whether the FMU can be driven at all
 before any simulation is started.
@@ -85,6 +86,12 @@ def check_fmutool(fmu: Path) -> CheckResult:
 SPEC_DIRS = {"MtapsController": "controller", "MtapsPositioner": "positioner"}
 
 
+def model_of(md: object) -> str:
+    """A parsed modelDescription's model identifier (Co-Simulation), or its modelName."""
+    cs = getattr(md, "coSimulation", None)
+    return cs.modelIdentifier if cs is not None else str(getattr(md, "modelName", "") or "")
+
+
 def fmu_model(fmu: Path) -> str:
     """The FMU's model identifier (Co-Simulation), or its modelName; "" if unreadable."""
     from fmpy import read_model_description
@@ -93,7 +100,7 @@ def fmu_model(fmu: Path) -> str:
         md = read_model_description(str(fmu))
     except Exception:  # the interface check reports an unreadable description
         return ""
-    return md.coSimulation.modelIdentifier if md.coSimulation else md.modelName
+    return model_of(md)
 
 
 def required_variables(model: str = "MtapsController") -> list:

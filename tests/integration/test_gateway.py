@@ -25,7 +25,7 @@ import pandas as pd
 import pytest
 
 from gateway.loop import FAULT_BITS
-from gateway.record import CheckResult, make_record, write_record
+from tests.records import write_failing_record, write_passing_record
 from tests.variants import STEP_ERROR_ON_TRIGGER, build_controller_variant
 
 REPO = Path(__file__).resolve().parents[2]
@@ -166,8 +166,7 @@ def validated_fmu(controller_fmu: Path, tmp_path_factory: pytest.TempPathFactory
     d = tmp_path_factory.mktemp("validated")
     fmu = d / "MtapsController.fmu"
     shutil.copyfile(controller_fmu, fmu)
-    check = CheckResult("test", True, "written by the gateway test")
-    record = write_record(make_record(fmu, [check], MAP), d / "validation-record.json")
+    record = write_passing_record(fmu, d / "validation-record.json")
     return fmu, record
 
 
@@ -256,8 +255,7 @@ def positioner_hil(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> d
     tmp = tmp_path_factory.mktemp("hil_positioner")
     fmu = tmp / "MtapsPositioner.fmu"
     shutil.copyfile(fmu_dir / "MtapsPositioner.fmu", fmu)
-    check = CheckResult("test", True, "written by the gateway test")
-    record = write_record(make_record(fmu, [check], MAP), tmp / "validation-record.json")
+    record = write_passing_record(fmu, tmp / "validation-record.json")
     starts = {v.name: v.start for v in read_model_description(str(fmu)).modelVariables}
     p_ctrl, p_free = _free_port(), _free_port()
     rig_args = ("--condition", 1, "--payload", "sbp", "--duration", HIL_S + 2.0)
@@ -591,9 +589,7 @@ def _gateway_now(tmp: Path, fmu: Path, *extra: object) -> subprocess.CompletedPr
 def test_refuses_fmu_changed_after_validation(controller_fmu, tmp_path):
     fmu = tmp_path / "MtapsController.fmu"
     shutil.copyfile(controller_fmu, fmu)
-    record = write_record(
-        make_record(fmu, [CheckResult("test", True, "ok")], MAP), tmp_path / "record.json"
-    )
+    record = write_passing_record(fmu, tmp_path / "record.json")
     data = bytearray(fmu.read_bytes())
     data[-1] ^= 0x01
     fmu.write_bytes(bytes(data))
@@ -612,9 +608,7 @@ def test_refuses_fmu_without_record(controller_fmu, tmp_path):
 def test_refuses_failed_record(controller_fmu, tmp_path):
     fmu = tmp_path / "MtapsController.fmu"
     shutil.copyfile(controller_fmu, fmu)
-    record = write_record(
-        make_record(fmu, [CheckResult("dissipation", False, "no")], MAP), tmp_path / "r.json"
-    )
+    record = write_failing_record(fmu, tmp_path / "r.json", failed=("swing_reduction",))
     r = _gateway_now(tmp_path, fmu, "--record", record)
     assert r.returncode == 2 and "FAIL" in r.stderr, r.stderr
 

@@ -604,20 +604,23 @@ def test_mean_offset_logic(rig):
     assert "6.00 deg" in reported.detail
 
 
-def test_record_names_model_and_mode_and_reads_old_records(tmp_path, fmu_dir: Path):
-    from gateway.record import make_record, write_record
+def test_record_names_model_and_mode_and_refuses_old_records(tmp_path, fmu_dir: Path):
+    from gateway.record import make_record, sha256_file, write_record
+    from tests.records import passing_checks
 
     fmu = fmu_dir / "MtapsPositioner.fmu"
     rec = make_record(
-        fmu, [CheckResult("x", True, "ok")], DEFAULT_RIG, "MtapsPositioner", "positioning"
+        fmu, sha256_file(fmu), passing_checks(), DEFAULT_RIG, "MtapsPositioner", "positioning"
     )
     path = write_record(rec, tmp_path / RECORD_NAME)
     back = load_record(path)
-    assert (back.model, back.mode) == ("MtapsPositioner", "positioning")
+    assert (back.model, back.mode) == ("MtapsPositioner", "positioning") and back.passed
     data = json.loads(path.read_text())
-    del data["model"], data["mode"]  # a record written before issue 10
+    del data["model"], data["mode"]
+    data["format"] = "mtaps-validation-record/1"  # a record written before issue 11
     path.write_text(json.dumps(data))
-    assert load_record(path).model == "" and load_record(path).passed
+    with pytest.raises(RecordError, match="older format"):
+        load_record(path)
 
 
 def test_positioner_deployed_parameters_must_be_the_validated_ones(fmu_dir: Path):
