@@ -130,11 +130,13 @@ class FmuComponent:
             self._slave.exitInitializationMode()
             stage = "reading the initial outputs"
             self._bind_hot_path()
-        except Exception as exc:
+        except BaseException as exc:
             self._release()
             self._close_own_archive()
-            if isinstance(exc, FmuError) and stage == "extraction":
-                raise
+            if not isinstance(exc, Exception) or (
+                isinstance(exc, FmuError) and stage == "extraction"
+            ):
+                raise  # Ctrl-C, or the archive's own one-line refusal
             cause = exc.cause if isinstance(exc, StepError) else exc
             raise FmuError(
                 one_line(
@@ -249,9 +251,8 @@ class FmuComponent:
             self._arc.close()
 
     def _logger(self, env, instance, status, category, message) -> None:  # noqa: ANN001
-        self.log.append(
-            f"[{_STATUS[status] if 0 <= status < 6 else status}] {message.decode(errors='replace')}"
-        )
+        text = (message or b"").decode(errors="replace")
+        self.log.append(f"[{_STATUS[status] if 0 <= status < 6 else status}] {text}")
 
     def _log_text(self) -> str:
         return " | ".join(self.log) or "(no messages)"

@@ -28,6 +28,7 @@ import os
 import re
 import shutil
 import stat
+import struct
 import tempfile
 import weakref
 import zipfile
@@ -43,6 +44,7 @@ _DRIVE = re.compile(r"^[A-Za-z]:")
 _DTD = re.compile(r"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
 _SAFE_FILE_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.+-]{0,100}$")
 _CHUNK = 1 << 16
+_MAX_CENTRAL_ENTRY = 46 + 1024  # central directory entry: fixed part and room for name/extra
 _SUPPORTED_COMPRESSION = {
     zipfile.ZIP_STORED,
     zipfile.ZIP_DEFLATED,
@@ -328,8 +330,38 @@ def _read_once(path: Path, name: str, limits: ArchiveLimits) -> bytes:
     return data
 
 
+def _directory_size(data: bytes) -> tuple[int, int] | None:
+    """(entry count, central directory bytes) claimed by the end records, or None if there
+    are none (zipfile then says what is wrong). Read before zipfile builds one object per
+    entry, so that a directory of a million entries is refused without parsing it."""
+    end = data.rfind(b"PK\x05\x06", max(0, len(data) - 22 - 0xFFFF))
+    if end < 0 or end + 22 > len(data):
+        return None
+    count, cd_size = struct.unpack_from("<HL", data, end + 10)
+    loc = end - 20
+    if loc >= 0 and data[loc : loc + 4] == b"PK\x06\x07":  # zip64 end locator
+        (off,) = struct.unpack_from("<Q", data, loc + 8)
+        if off + 56 <= len(data) and data[off : off + 4] == b"PK\x06\x06":
+            count, cd_size = struct.unpack_from("<QQ", data, off + 32)
+    return count, cd_size
+
+
 def _vet_zip(data: bytes, where: Where, limits: ArchiveLimits) -> tuple[list[str], list[str]]:
     """The file members and folder members of a zip whose directory passes every check."""
+    claimed = _directory_size(data)
+    if claimed is not None:
+        count, cd_size = claimed
+        # zipfile reads entries until cd_size bytes are consumed (whatever the count says):
+        # at least 46 bytes each, so cd_size bounds the number it would parse
+        if count > limits.max_members:
+            raise FmuError(where(f"{count} members, more than the {limits.max_members} allowed"))
+        if cd_size > limits.max_members * _MAX_CENTRAL_ENTRY:
+            raise FmuError(
+                where(
+                    f"a zip directory of {_fmt_bytes(cd_size)}, room for more than the "
+                    f"{limits.max_members} members allowed"
+                )
+            )
     try:
         zf = zipfile.ZipFile(io.BytesIO(data))
     except (zipfile.BadZipFile, zipfile.LargeZipFile, ValueError, OSError) as exc:

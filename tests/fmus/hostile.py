@@ -190,6 +190,18 @@ def identifier_with_separator(fmu: Path, out_dir: Path) -> Path:
     return write_zip(_out(out_dir, fmu, "separator-id"), entries)
 
 
+def escaping_model_exchange(fmu: Path, out_dir: Path, ident: str = "../../x/evil") -> Path:
+    """A ModelExchange interface added next to the (good) CoSimulation one, its
+    modelIdentifier climbing out: a host that prefers Model Exchange would load it."""
+    entries = _edit_md(
+        read_members(fmu),
+        lambda md: md.replace(
+            "<CoSimulation ", f'<ModelExchange modelIdentifier="{ident}" />\n  <CoSimulation ', 1
+        ),
+    )
+    return write_zip(_out(out_dir, fmu, "me-id"), entries)
+
+
 def extra_member(fmu: Path, out_dir: Path, name: str, tag: str, content: bytes = b"evil\n") -> Path:
     """The real FMU plus one member called `name` (absolute, `..`, backslash, drive...)."""
     entries = [*read_members(fmu), entry(name, content)]
@@ -266,6 +278,18 @@ def many_members(fmu: Path, out_dir: Path, n: int = 5000) -> Path:
     """`n` tiny extra members."""
     entries = [*read_members(fmu), *(entry(f"resources/f{k:05d}.txt", b"x") for k in range(n))]
     return write_zip(_out(out_dir, fmu, "many"), entries)
+
+
+def lying_count(fmu: Path, out_dir: Path, n: int = 5000, claimed: int = 10) -> Path:
+    """`n` extra members, the end record claiming only `claimed` entries in all (zipfile
+    reads the whole directory whatever the count says)."""
+    path = many_members(fmu, out_dir, n)
+    data = bytearray(path.read_bytes())
+    end = data.rfind(b"PK\x05\x06")
+    struct.pack_into("<HH", data, end + 8, claimed, claimed)
+    out = _out(out_dir, fmu, "lying-count")
+    out.write_bytes(bytes(data))
+    return out
 
 
 def lying_size(fmu: Path, out_dir: Path, claimed: int = 1024, mib: int = 8) -> Path:

@@ -253,6 +253,10 @@ SIZE_CASES = {
         lambda f, o: hostile.many_members(f, o),
         "5010 members, more than the 4096 allowed",
     ),
+    "members-lying-count": (
+        lambda f, o: hostile.lying_count(f, o),
+        "5010 members, more than the 4096 allowed",
+    ),
 }
 
 
@@ -310,6 +314,10 @@ MD_CASES = {
     "relative-id": (
         lambda f, o: hostile.relative_escaping_identifier(f, o),
         "CoSimulation modelIdentifier '../../somewhere/evil' is not a plain identifier",
+    ),
+    "model-exchange-id": (
+        lambda f, o: hostile.escaping_model_exchange(f, o),
+        "ModelExchange modelIdentifier '../../x/evil' is not a plain identifier",
     ),
     "separator-id": (
         lambda f, o: hostile.identifier_with_separator(f, o),
