@@ -134,8 +134,11 @@ def _platform() -> tuple[str, str, str]:
     return platform, platform_tuple, sharedLibraryExtension
 
 
-def _cleanup(root: str) -> None:
-    shutil.rmtree(root, ignore_errors=True)
+def _cleanup(root: str, pid: int) -> None:
+    """Remove an archive's private folder, only in the process that made it (a forked
+    worker collecting its inherited copy of the object must not delete the parent's)."""
+    if os.getpid() == pid:
+        shutil.rmtree(root, ignore_errors=True)
 
 
 class FmuArchive:
@@ -180,7 +183,7 @@ class FmuArchive:
         root = tempfile.mkdtemp(prefix="mtaps-fmu-")
         os.chmod(root, 0o700)
         self._root = Path(root)
-        self._finalizer = weakref.finalize(self, _cleanup, root)
+        self._finalizer = weakref.finalize(self, _cleanup, root, os.getpid())
         try:
             copy_name = path.name if _SAFE_FILE_NAME.match(path.name) else "model.fmu"
             self.copy = self._root / copy_name

@@ -518,3 +518,21 @@ def test_mtaps_run_with_a_hostile_controller_exits_2_in_one_line(
     assert len(lines) == 1 and str(fmu) in lines[0], proc.stderr
     assert not marker.exists()
     assert leftovers(private_tmp) == []
+
+
+def test_a_forked_worker_never_removes_the_parents_folders(controller_fmu):
+    """A worker forked with an archive in its memory that closes or collects it leaves the
+    parent's private copy and extractions alone."""
+    import gc
+
+    with FmuArchive.open(controller_fmu, name="controller") as arc:
+        folder = arc.extract()
+        pid = os.fork()
+        if pid == 0:  # the child
+            try:
+                arc.close()
+                gc.collect()
+            finally:
+                os._exit(0)
+        os.waitpid(pid, 0)
+        assert arc.copy.exists() and arc.library_path(folder).is_file()
