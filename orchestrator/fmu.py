@@ -140,8 +140,8 @@ class FmuComponent:
             cause = exc.cause if isinstance(exc, StepError) else exc
             raise FmuError(
                 one_line(
-                    f"{self.name}: {self.path}: {stage} failed: {cause}; "
-                    f"FMU log: {self._log_text()}",
+                    f"{self.name}: initialisation failed at {stage}: {cause} "
+                    f"(FMU {self.path}); FMU log: {self._log_text()}",
                     limit=1200,
                 )
             ) from exc

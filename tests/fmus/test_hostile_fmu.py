@@ -393,7 +393,8 @@ def test_guid_mismatch_is_one_line_with_the_fmu_log(controller_fmu, out, private
         comp.setup(0.0, {})
     msg = str(err.value)
     assert "\n" not in msg
-    assert msg.startswith(f"controller: {path}: fmi2Instantiate failed"), msg
+    assert msg.startswith("controller: initialisation failed at fmi2Instantiate: "), msg
+    assert f"(FMU {path})" in msg, msg
     assert "GUID '{00000000-0000-0000-0000-000000000000}' does not match" in msg, msg
     assert leftovers(private_tmp) == []  # its own archive closed on the failed set-up
     comp.terminate()  # safe after a failed set-up, and twice
@@ -403,9 +404,9 @@ def test_guid_mismatch_is_one_line_with_the_fmu_log(controller_fmu, out, private
 @pytest.mark.parametrize(
     ("t0", "params", "expected"),
     [
-        (math.nan, {}, "fmi2SetupExperiment failed"),
-        (0.0, {"B": math.nan}, "setting B = nan failed"),
-        (0.0, {"mode": 99}, "setting mode = 99 failed"),
+        (math.nan, {}, "initialisation failed at fmi2SetupExperiment"),
+        (0.0, {"B": math.nan}, "initialisation failed at setting B = nan"),
+        (0.0, {"mode": 99}, "initialisation failed at setting mode = 99"),
         (0.0, {"Kp": 1.0}, "no parameter 'Kp'"),
     ],
 )
@@ -496,7 +497,7 @@ def mtaps(*args: object, tmp: Path) -> subprocess.CompletedProcess:
         ("escaping", "is not a plain identifier"),
         ("symlink", "member 'binaries/linux64/MtapsController.so' is a symlink"),
         ("bomb", "member 'resources/bomb.bin' expands to 2048.0 MiB"),
-        ("guid", "fmi2Instantiate failed"),
+        ("guid", "initialisation failed at fmi2Instantiate"),
     ],
 )
 def test_mtaps_run_with_a_hostile_controller_exits_2_in_one_line(
