@@ -1,7 +1,8 @@
 """The ``mtaps`` command line.
 
-Exit status: 0 success, 1 a check failed, 2 bad input or a missing tool (one clear message,
-no traceback).
+Exit status: 0 success, 1 a check failed (or, for `mtaps run`, a valid scenario's simulation
+failed during a step), 2 bad input or a missing tool (one clear message, no traceback),
+130 interrupted (results so far written, marked partial).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_USAGE = 0, 1, 2
+EXIT_INTERRUPTED = 130
 
 
 class UsageError(Exception):
@@ -59,10 +61,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
             scenarios.append(load_scenario(path, args.fmus))
         except ScenarioError as exc:
             problems.extend(str(exc).splitlines())
+    problems.extend(_duplicate_names(scenarios) if len(scenarios) > 1 else [])
     if problems:
         raise UsageError("invalid scenario:\n  " + "\n  ".join(problems))
-    if args.stop is not None and not args.stop > 0:
-        raise UsageError(f"--stop must be > 0, got {args.stop}")
+    if args.stop is not None and not (args.stop > 0 and args.stop < float("inf")):
+        raise UsageError(f"--stop must be a finite number > 0, got {args.stop}")
     out = Path(args.out)
     status = EXIT_OK
     results = {}
@@ -77,10 +80,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         )
         if res.error is not None:
             print(
-                f"mtaps run: {sc.path}: {res.error}; {res.steps_done} steps written to "
-                f"{target / 'timeseries.csv'}",
+                f"mtaps run: {sc.path}: {res.error}; partial results ({res.steps_done} steps) "
+                f"in {target}",
                 file=sys.stderr,
             )
+            if res.error_kind == "interrupted":
+                return EXIT_INTERRUPTED
             status = max(status, EXIT_USAGE if res.setup_failed else EXIT_CHECK_FAILED)
             continue
         print(_summary(sc.name, res.metrics))
@@ -95,6 +100,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
         plot_compare(results, out)
     print(f"results in {out.resolve()}")
     return status
+
+
+def _duplicate_names(scenarios: list) -> list[str]:
+    """Scenarios of one run that would share a results folder DIR/<name> (compared without
+    case, as a case-insensitive file system would)."""
+    seen: dict[str, object] = {}
+    out = []
+    for sc in scenarios:
+        first = seen.setdefault(sc.name.casefold(), sc)
+        if first is not sc:
+            out.append(
+                f"{sc.path}: name: {sc.name!r} is also the name of {first.path}; each scenario "
+                "of one run needs its own name (its results folder)"
+            )
+    return out
 
 
 def _cmd_tables(args: argparse.Namespace) -> int:
@@ -276,8 +296,10 @@ def build_parser() -> argparse.ArgumentParser:
             "DIR/metrics.json (swing amplitudes, projected areas, tensions, stability time) and "
             "DIR/manifest.json (scenario hash, git commit, FMU sha256, versions). Several "
             "scenarios go to DIR/<name>/ each and, with --plot, are drawn together (e.g. "
-            "without and with control). Exit 1 if a [[checks]] entry fails or a step fails "
-            "(results so far are still written); exit 2 for an invalid scenario."
+            "without and with control). Exit 2 for an invalid scenario (nothing runs) or values "
+            "a component refuses at set-up or in an event; exit 1 if a [[checks]] entry fails "
+            "or the simulation fails during a step. A failed or interrupted run still writes "
+            "its results so far; manifest.json marks them partial."
         ),
     )
     p.add_argument("scenario", nargs="+", help="scenario TOML file(s), e.g. scenarios/rig/...")
@@ -364,7 +386,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"mtaps {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except BrokenPipeError:  # output piped into `head` and the like
         sys.stderr.close()
         return EXIT_OK

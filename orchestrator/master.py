@@ -14,10 +14,34 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
-from orchestrator.component import Component
+from orchestrator.component import Component, StepError
+from orchestrator.fmu_archive import FmuError
 from orchestrator.sensors import SensorChannel
 
 ALGORITHMS = ("jacobi", "gauss-seidel")
+
+
+class SetupError(StepError):
+    """A component could not be set up with the scenario's values: an input error."""
+
+    def __init__(self, component: str, t: float, cause: str) -> None:
+        super().__init__(component, t, cause)
+        self.args = (f"{component}: set-up at t = {t:.6g} s failed: {cause}",)
+
+
+class EventError(StepError):
+    """A scenario event could not be applied (the component refused the value): an input
+    error."""
+
+    def __init__(self, component: str, t: float, cause: str) -> None:
+        super().__init__(component, t, cause)
+        self.args = (f"{component}: event at t = {t:.6g} s failed: {cause}",)
+
+
+def _cause(exc: BaseException) -> str:
+    """One line: the exception's type and message (a component's own error, unwrapped)."""
+    text = " ".join(str(exc).split()) or "(no message)"
+    return text if isinstance(exc, StepError | FmuError) else f"{type(exc).__name__}: {text}"
 
 
 def split(signal: str) -> tuple[str, str]:
@@ -104,33 +128,56 @@ class Master:
     def initialize(self, params: Mapping[str, Mapping[str, float]]) -> None:
         """Set up every component in order, feeding each the outputs of those set up before
         it (initial values propagate), then observe the initial state."""
-        for name in self.order:
-            self._feed(name)
-            self.components[name].setup(self.t0, params.get(name, {}))
-            self._collect(name)
-        for name in self.order:
-            self._feed(name)
-        self._compile()
-        self._notify()
+        name = self.order[0] if self.order else "master"
+        try:
+            for name in self.order:
+                self._feed(name)
+                self.components[name].setup(self.t0, params.get(name, {}))
+                self._collect(name)
+            for name in self.order:
+                self._feed(name)
+            name = "master"
+            self._compile()
+            name = "observer"
+            self._notify()
+        except FmuError:
+            raise  # already one line naming the FMU and the cause
+        except Exception as exc:  # the component refused the scenario's values
+            raise SetupError(name, self.t0, _cause(exc)) from exc
 
     def step(self) -> None:
+        """One communication step. Any failure becomes a StepError naming the component,
+        the time and the cause (EventError if a scenario event was refused)."""
         t = self.time
         for ev in self._events.pop(self.k, ()):
-            self._apply(ev)
-        if self.algorithm == "jacobi":
-            for name in self.order:
-                self._feed(name)
-            for name in self.order:
-                self.components[name].do_step(t, self.h)
-            for name in self.order:
-                self._collect(name)
-        else:
-            for name in self.order:
-                self._feed(name)
-                self.components[name].do_step(t, self.h)
-                self._collect(name)
+            try:
+                self._apply(ev)
+            except Exception as exc:
+                raise EventError(split(ev.target)[0], t, _cause(exc)) from exc
+        name = "master"
+        try:
+            if self.algorithm == "jacobi":
+                for name in self.order:
+                    self._feed(name)
+                for name in self.order:
+                    self.components[name].do_step(t, self.h)
+                for name in self.order:
+                    self._collect(name)
+            else:
+                for name in self.order:
+                    self._feed(name)
+                    self.components[name].do_step(t, self.h)
+                    self._collect(name)
+        except StepError:
+            raise
+        except Exception as exc:  # e.g. a ValueError out of the plant's solver
+            raise StepError(name, t, _cause(exc)) from exc
         self.k += 1
-        self._notify()
+        name = "observer"
+        try:
+            self._notify()
+        except Exception as exc:
+            raise StepError(name, t, _cause(exc)) from exc
 
     def run(self, n_steps: int) -> None:
         for _ in range(n_steps):

@@ -2,7 +2,17 @@
 
 Results (design.md section 7): timeseries.csv (time plus every signal), metrics.json,
 manifest.json (scenario hash, git commit, FMU sha256, package versions), PNG plots on
-request. A step error stops the run cleanly: everything computed so far is written first.
+request. Any failure stops the run cleanly (a StepError, an FmuError, any exception out of a
+component, Ctrl-C): the rows recorded so far are written and manifest.json says
+"completed": false, "partial": true, with steps_done, the time reached, the error (one line
+naming the component, the time and the cause) and its kind:
+
+- "input": the scenario's values were refused (a component could not be built or set up,
+  an FMU refused a parameter at set-up, a scenario event was refused). `mtaps run` exits 2.
+- "run": a valid scenario whose simulation failed during a step (the plant's solver did not
+  converge or diverged, an FMU's doStep failed, an exception out of a component's step).
+  A result about the system simulated, like a failed check: `mtaps run` exits 1.
+- "interrupted": Ctrl-C; `mtaps run` exits 130.
 """
 
 from __future__ import annotations
@@ -25,7 +35,7 @@ from exudyn_model.configs import CONFIGS
 from exudyn_model.params import CraneParams, override
 from orchestrator.component import StepError
 from orchestrator.fmu import FmuComponent, FmuError
-from orchestrator.master import Master
+from orchestrator.master import EventError, Master, SetupError
 from orchestrator.metrics import compute_metrics
 from orchestrator.scenario import CONTROLLER_MODES, POSITIONING, Check, Scenario
 from orchestrator.sensors import SensorChannel
@@ -168,10 +178,24 @@ class RunResult:
     out_dir: Path
     metrics: dict | None
     failed_checks: list[str] = field(default_factory=list)
-    error: StepError | FmuError | None = None
+    #: the failure that stopped the run (one line: component, time, cause), or None
+    error: Exception | None = None
     steps_done: int = 0
-    #: the error came while setting the components up (a bad FMU or parameter: an input error)
-    setup_failed: bool = False
+    #: "input", "run" or "interrupted" (see the module docstring); "" when it completed
+    error_kind: str = ""
+    #: simulated time reached, s
+    time_reached: float = 0.0
+    #: the sha256 of each FMU as it was loaded (the bytes that ran), by file name
+    fmu_sha256: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def setup_failed(self) -> bool:
+        """The scenario's values were refused (an input error: exit 2)."""
+        return self.error_kind == "input"
+
+
+class RunError(RuntimeError):
+    """A failure outside any one component's step (building the components, Ctrl-C)."""
 
 
 def controller_params(p: CraneParams, overrides: Mapping[str, float]) -> dict[str, float]:
@@ -245,26 +269,43 @@ def run_scenario(
     n_steps = round(stop / sc.step)
     recorder = Recorder(n_steps)
     bar = Progress(stop, sc.name, progress)
-    master, params = build_master(sc, [recorder, bar])
     result = RunResult(out_dir=out_dir, metrics=None)
+    master: Master | None = None
     try:
+        try:
+            master, params = build_master(sc, [recorder, bar])
+        except FmuError:  # already one line naming the FMU and the cause
+            raise
+        except Exception as exc:  # e.g. the plant refusing its parameters
+            raise SetupError("crane", 0.0, f"{type(exc).__name__}: {exc}") from exc
         master.initialize(params)
         for _ in range(n_steps):
             master.step()
-    except StepError as exc:
-        result.error = exc
-    except FmuError as exc:  # an FMU that cannot be set up (file, parameter): an input error
-        result.error = exc
-        result.setup_failed = True
+    except (SetupError, EventError, FmuError) as exc:  # the scenario's values were refused
+        result.error, result.error_kind = exc, "input"
+    except StepError as exc:  # the simulation failed during a step
+        result.error, result.error_kind = exc, "run"
+    except KeyboardInterrupt:
+        t = master.time if master is not None else 0.0
+        result.error = RunError(f"run: interrupted at t = {t:.6g} s")
+        result.error_kind = "interrupted"
+    except Exception as exc:  # a failure outside any component (should not happen)
+        t = master.time if master is not None else 0.0
+        result.error = RunError(f"master: at t = {t:.6g} s: {type(exc).__name__}: {exc}")
+        result.error_kind = "run"
     finally:
         bar.close()
-        result.steps_done = master.k
+        if master is not None:
+            result.steps_done = master.k
+            result.time_reached = master.time
+            result.fmu_sha256 = _loaded_sha256(master)
         recorder.write_csv(out_dir / "timeseries.csv")
-        try:
-            master.terminate()
-        except Exception:
-            pass
-    _write_manifest(sc, out_dir, result)
+        if master is not None:
+            try:
+                master.terminate()
+            except Exception:  # a component that failed may not terminate cleanly
+                pass
+        _write_manifest(sc, out_dir, result)
     if result.error is None and recorder.rows > 1:
         series = recorder.series()
         result.metrics = compute_metrics(
@@ -279,8 +320,21 @@ def run_scenario(
     return result
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+def _sha256(path: Path) -> str | None:
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def _loaded_sha256(master: Master) -> dict[str, str]:
+    """The sha256 of each FMU component's archive: the bytes that were loaded and ran."""
+    out = {}
+    for comp in master.components.values():
+        arc = getattr(comp, "archive", None)
+        if arc is not None:
+            out[arc.path.name] = arc.sha256
+    return out
 
 
 def _git_commit() -> str:
@@ -308,7 +362,10 @@ def _write_manifest(sc: Scenario, out_dir: Path, result: RunResult) -> None:
         "scenario_sha256": sc.digest(),
         "paper_ref": sc.paper_ref,
         "git_commit": _git_commit(),
-        "fmus": {f.name: _sha256(f) for f in (sc.ship_fmu, sc.controller_fmu)},
+        "fmus": {
+            f.name: result.fmu_sha256.get(f.name) or _sha256(f)
+            for f in (sc.ship_fmu, sc.controller_fmu)
+        },
         "controller_params_file": (
             {"path": str(sc.controller_params_file), "sha256": _sha256(sc.controller_params_file)}
             if sc.controller_params_file is not None
@@ -319,7 +376,10 @@ def _write_manifest(sc: Scenario, out_dir: Path, result: RunResult) -> None:
         "packages": versions,
         "step_s": sc.step,
         "steps_done": result.steps_done,
+        "time_reached_s": round(result.time_reached, 9),
         "completed": result.error is None,
-        "error": str(result.error) if result.error else None,
+        "partial": result.error is not None,
+        "error": " ".join(str(result.error).split()) if result.error else None,
+        "error_kind": result.error_kind or None,
     }
     (out_dir / "manifest.json").write_text(json.dumps(manifest, indent=2))

@@ -16,8 +16,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from exudyn_model.params import PAYLOADS, SUSPENSIONS
+from exudyn_model.params import PAYLOADS, SUSPENSIONS, CraneParams
 from orchestrator.master import ALGORITHMS, Connection, Event
+from orchestrator.scenario_checks import (
+    event_problem,
+    name_problem,
+    plant_problems,
+    range_problem,
+    relation_problems,
+)
 from orchestrator.sensors import SensorSpec
 
 DEG = math.pi / 180.0
@@ -60,6 +67,8 @@ SHIP_PRESETS: dict[str, dict[str, float]] = {
 MAX_STOP_S = 1.0e6  # about 11.6 days of simulated time
 MIN_STEP_S = 1.0e-6
 MAX_STEPS = 2.0e7  # every step is recorded: ~200 MB per 10 signals at this size
+#: An initial swing beyond the horizontal is no swing the plant (or the rig) can start from.
+MAX_INITIAL_DEG = 90.0
 #: MtapsController's `mode` parameter per scenario mode.
 CONTROLLER_MODES = {"off": 0, "tension_law": 1, "nftsmc": 2}
 #: The scenario mode that runs MtapsPositioner.fmu as the controller component (issue 10).
@@ -267,7 +276,10 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
     problems: list[str] = []
     r = _Reader(problems)
     r.keys(raw, TOP_KEYS, "")
-    name = r.string(raw, "name", "", path.stem) or path.stem
+    name = r.string(raw, "name", "", path.stem) if "name" in raw else path.stem
+    bad_name = name_problem(name, from_stem="name" not in raw)
+    if bad_name:
+        problems.append(bad_name)
 
     time = r.table(raw, "time", "")
     r.keys(time, {"stop", "step"}, "[time].")
@@ -291,6 +303,10 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
     r.keys(ev, {"window_s", "band_deg"}, "[evaluation].")
     window = r.number(ev, "window_s", "[evaluation].", default=stop or 0.0, positive=True)
     band = r.number(ev, "band_deg", "[evaluation].", default=0.5, positive=True)
+    if window is not None and stop is not None and window > stop:
+        problems.append(f"[evaluation].window_s: {window} s is longer than the run ({stop} s)")
+    if band is not None and band > 90.0:
+        problems.append(f"[evaluation].band_deg: {band} deg is outside (0, 90] deg")
 
     master = r.table(raw, "master", "")
     r.keys(master, {"algorithm"}, "[master].")
@@ -305,16 +321,21 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
     initial_raw = r.table(plant, "initial", "[plant].")
     allowed_initial = {f"{a}_deg" for a in CRANE_ANGLES}
     r.keys(initial_raw, allowed_initial, "[plant.initial].")
-    initial = {
-        f"{k[:-4]}_0": r.number(initial_raw, k, "[plant.initial].", 0.0) * DEG
-        for k in initial_raw
-        if k in allowed_initial
-    }
+    initial = {}
+    for k in initial_raw:
+        if k in allowed_initial:
+            deg = r.number(initial_raw, k, "[plant.initial].", 0.0)
+            if abs(deg) > MAX_INITIAL_DEG:
+                problems.append(
+                    f"[plant.initial].{k}: {deg:g} deg is outside "
+                    f"[-{MAX_INITIAL_DEG:g}, {MAX_INITIAL_DEG:g}] deg"
+                )
+            initial[f"{k[:-4]}_0"] = deg * DEG
     taglines_flag = plant.get("taglines", True)
     if not isinstance(taglines_flag, bool):
         problems.append(f"[plant].taglines: must be true or false, got {taglines_flag!r}")
         taglines_flag = True
-    _check_plant_overrides(config, suspension, payload, overrides, problems)
+    plant_p = _plant(config, suspension, payload, overrides, problems)
 
     ship = _ship(r, r.table(raw, "ship", ""), problems)
 
@@ -338,7 +359,9 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
         ctrl_params = known_ports["controller.parameters"]
         model = known_ports["controller.model"]
         for k in cparams:
-            if k not in ctrl_params:
+            if k == "mode":
+                problems.append(_MODE_IN_PARAMS.format(where="[controller.params].mode"))
+            elif k not in ctrl_params:
                 problems.append(
                     f"[controller.params].{k}: {model} has no such parameter"
                     f"{_closest(k, ctrl_params)}"
@@ -346,7 +369,10 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
             elif _finite(cparams[k]):
                 _check_range(k, cparams[k], known_ports, f"[controller.params].{k}", problems)
         for k in file_params:
-            if k not in ctrl_params:
+            if k == "mode":
+                where = f"[controller].params_file: {params_file}: mode"
+                problems.append(_MODE_IN_PARAMS.format(where=where))
+            elif k not in ctrl_params:
                 problems.append(
                     f"[controller].params_file: {params_file}: {k}: {model} has no such "
                     f"parameter{_closest(k, ctrl_params)}"
@@ -375,10 +401,19 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
         design = ("y0[", "u0[", "Ac[", "Bc[", "Cc[")
         zeros = {k: 0.0 for k in known_ports["controller.parameters"] if k.startswith(design)}
         merged_params = {**zeros, **merged_params}
+    effective: dict[str, float] = {}
+    if known_ports is not None:
+        _check_ship(ship_table, ship, known_ports, problems)
+        if plant_p is not None and not any(p.startswith("[controller") for p in problems):
+            effective = _effective_controller(
+                mode, plant_p, cparams, file_params, params_file, merged_params, known_ports,
+                problems,
+            )  # fmt: skip
 
     paper = _paper(r, raw.get("paper"), problems)
-    sensors, seed = _sensors(r, r.table(raw, "sensors", ""), problems, step or 0.01)
-    events = _events(raw.get("events", []), problems, stop)
+    outputs = known_ports["crane.outputs"] if known_ports else None
+    sensors, seed = _sensors(r, r.table(raw, "sensors", ""), problems, step or 0.01, stop, outputs)
+    events = _events(raw.get("events", []), problems, stop, known_ports, effective)
     checks = _checks(raw.get("checks", []), problems)
     connections = _connections(raw.get("connections", []), problems, known_ports, taglines_flag)
 
@@ -418,6 +453,94 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
 
 PAPER_COLUMNS = ("without", "mtas", "mtaps", "nftsmc", "positioning")
 
+#: A `mode` among the controller's parameters is refused, not honoured: [controller].mode
+#: also picks the controller FMU, its default wiring and whether the taglines are attached,
+#: so a second place to give it could only disagree with the first (the run used to
+#: overwrite it silently with [controller].mode's value).
+_MODE_IN_PARAMS = (
+    "{where}: the mode is set by [controller].mode = 'off' | 'tension_law' | 'nftsmc' | "
+    "'positioning' (it also picks the controller FMU and the wiring); remove it here"
+)
+
+
+def _check_ship(table: dict, ship: dict[str, float], ports: dict, problems: list[str]) -> None:
+    """The ship's motion parameters against ShipMotion's own modelDescription ranges."""
+    ranges = ports.get("ship.ranges", {})
+    model = ports.get("ship.model", "ShipMotion")
+    for name, value in ship.items():
+        if name not in ranges:
+            problems.append(f"[ship]: {model} has no parameter '{name}'")
+            continue
+        kind, lo, hi = ranges[name]
+        why = range_problem(name, value, kind, lo, hi)
+        if not why:
+            continue
+        key = f"{name}_deg" if f"{name}_deg" in table else name
+        if key in table and key.endswith("_deg"):
+            shown = (
+                f"[{'-inf' if lo is None else f'{lo / DEG:g}'}, "
+                f"{'inf' if hi is None else f'{hi / DEG:g}'}] deg"
+            )
+            why = f"{value / DEG:g} deg is outside {shown}"
+        elif key not in table:
+            key = "preset"
+        problems.append(f"[ship].{key}: {why} ({model}'s range)")
+
+
+def _effective_controller(
+    mode: str,
+    plant: CraneParams,
+    cparams: dict,
+    file_params: dict[str, float],
+    params_file: Path | None,
+    merged: dict[str, float],
+    ports: dict,
+    problems: list[str],
+) -> dict[str, float]:
+    """The parameters the controller FMU will get at set-up (the plant-derived defaults, the
+    params_file, [controller.params], the FMU's own defaults for the rest), checked as the FMU
+    checks them: ranges, and the relations of its model_check_parameters."""
+    from orchestrator.run import controller_params
+
+    names = ports["controller.parameters"]
+    model = ports["controller.model"]
+    given = {k: float(v) for k, v in merged.items() if k in names}
+    derived = {k: v for k, v in controller_params(plant, given).items() if k in names}
+    values = {**ports["controller.starts"], **derived}
+    if mode in CONTROLLER_MODES and "mode" in names:
+        values["mode"] = float(CONTROLLER_MODES[mode])
+    origin = {}
+    for k in values:
+        if k in cparams:
+            origin[k] = f"[controller.params].{k}"
+        elif k in file_params:
+            origin[k] = f"[controller].params_file {params_file.name if params_file else ''}: {k}"
+        elif k in derived:
+            origin[k] = f"{k} (derived from [plant])"
+        else:
+            origin[k] = f"{k} ({model}'s default)"
+    for k, v in derived.items():
+        if k in given or k == "mode":
+            continue  # given values were checked where they were given
+        kind, lo, hi = ports["controller.ranges"][k]
+        why = range_problem(k, v, kind, lo, hi)
+        if why:
+            problems.append(
+                f"[controller.params].{k}: {v:g} derived from [plant] is not accepted by "
+                f"{model}: {why}; set [controller.params].{k} or change [plant]"
+            )
+    problems.extend(relation_problems(values, origin, model))
+    lo, hi = values.get("hoist_length_min"), values.get("hoist_length_max")
+    length = plant.hoist.length
+    if mode in ("tension_law", "nftsmc") and lo is not None and hi is not None and lo < hi:
+        if not lo <= length <= hi:
+            problems.append(
+                f"[plant.params].hoist.length: {length:g} m is outside {model}'s hoist length "
+                f"band [{lo:g}, {hi:g}] m (hoist_length_min/max): it would report a fault and "
+                "hold the pretensions on every step"
+            )
+    return values
+
 
 def _finite(v: Any) -> bool:
     return not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(float(v))
@@ -431,12 +554,9 @@ def _check_range(
     kind, lo, hi = ports["controller.ranges"][name]
     if name == "nx" and "nx" in ports["controller.ranges"]:
         lo, hi = 0.0, float(ports["controller.state_slots"])
-    value = float(value)
-    if kind == "Integer" and value != int(value):
-        problems.append(f"{where}: {ports['controller.model']}'s {name} is an Integer, got {value}")
-    elif (lo is not None and value < lo) or (hi is not None and value > hi):
-        shown = f"[{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
-        problems.append(f"{where}: {value:g} is outside {ports['controller.model']}'s {shown}")
+    why = range_problem(name, float(value), kind, lo, hi)
+    if why:
+        problems.append(f"{where}: {why} ({ports['controller.model']}'s range)")
 
 
 def _digest(raw: dict, file_params: dict | None) -> str:
@@ -496,16 +616,18 @@ def _paper(r: _Reader, table: Any, problems: list[str]) -> dict[str, Any] | None
     return {"table": number, "case": case, "column": column}
 
 
-def _check_plant_overrides(
+def _plant(
     config: str, suspension: str, payload: str, overrides: dict, problems: list[str]
-) -> None:
+) -> CraneParams | None:
+    """The plant the run will build, or None (problems named per [plant.params] key)."""
     from exudyn_model.configs import CONFIGS
-    from exudyn_model.params import override
 
     try:
-        override(CONFIGS[config](suspension, payload), overrides)
+        base = CONFIGS[config](suspension, payload)
     except (KeyError, ValueError, TypeError) as exc:
-        problems.append(f"[plant.params]: {exc}")
+        problems.append(f"[plant]: {exc}")
+        return None
+    return plant_problems(base, overrides, problems)
 
 
 def _fmu_path(r: _Reader, table: dict, where: str, scenario: Path, default: Path) -> Path:
@@ -552,8 +674,14 @@ SENSOR_KEYS = {
 
 
 def _sensors(
-    r: _Reader, table: dict, problems: list[str], step: float
+    r: _Reader,
+    table: dict,
+    problems: list[str],
+    step: float,
+    stop: float | None = None,
+    outputs: set[str] | None = None,
 ) -> tuple[dict[str, SensorSpec], int]:
+    """[sensors.<crane output>]: what the controller's sensor makes of that output."""
     seed = 0
     specs = {}
     for key, value in table.items():
@@ -568,6 +696,11 @@ def _sensors(
             problems.append(f"[sensors].{key}: must be a table of sensor properties")
             continue
         r.keys(value, SENSOR_KEYS, where)
+        if outputs is not None and key not in outputs:
+            problems.append(
+                f"[sensors].{key}: the crane has no output '{key}'{_closest(key, outputs)}"
+            )
+            continue
         is_angle = key.startswith(CRANE_ANGLES)
         for k in value:
             if k.endswith("_deg") and not is_angle:
@@ -576,10 +709,17 @@ def _sensors(
         for prop in ("noise_std", "bias", "quantization"):
             scale = DEG if f"{prop}_deg" in value else 1.0
             raw_key = f"{prop}_deg" if f"{prop}_deg" in value else prop
-            f[prop] = (r.number(value, raw_key, where, 0.0) or 0.0) * scale
+            minimum = None if prop == "bias" else 0.0  # a noise or a resolution is >= 0
+            f[prop] = (r.number(value, raw_key, where, 0.0, minimum=minimum) or 0.0) * scale
         delay = r.number(value, "delay_s", where, 0.0, minimum=0.0) or 0.0
         steps = round(delay / step)
-        if abs(steps * step - delay) > 1e-9:
+        if stop is not None and delay >= stop:
+            problems.append(
+                f"{where}delay_s: {delay} s is not shorter than the run ({stop} s): the "
+                "controller would never see this sensor"
+            )
+            steps = 0
+        elif abs(steps * step - delay) > 1e-9:
             problems.append(f"{where}delay_s: {delay} s is not a whole number of {step} s steps")
         specs[key] = SensorSpec(
             noise_std=f["noise_std"],
@@ -593,8 +733,19 @@ def _sensors(
 EVENT_KEYS = {"time", "target", "value", "kind", "until"}
 
 
-def _events(items: Any, problems: list[str], stop: float | None) -> list[Event]:
+def _events(
+    items: Any,
+    problems: list[str],
+    stop: float | None,
+    ports: dict[str, Any] | None = None,
+    params: dict[str, float] | None = None,
+) -> list[Event]:
+    """[[events]]: parameter changes and input overrides, each checked against the real
+    ports and tunable parameters (and ranges) of its component when the FMUs are known;
+    `params` (the controller's set-up values) also checks the FMU's relations after each
+    controller parameter change, in time order."""
     out: list[Event] = []
+    changes: list[tuple[float, int, str, float]] = []
     if not isinstance(items, list):
         problems.append("events: must be an array of tables ([[events]])")
         return out
@@ -626,13 +777,29 @@ def _events(items: Any, problems: list[str], stop: float | None) -> list[Event]:
                 f"{where}value: must be a number (nan allowed for a sensor fault), got {value!r}"
             )
             continue
+        if ports is not None:
+            found = event_problem(target, kind, float(value), ports)
+            if found is not None:
+                problems.append(f"{where}{found[0]}: {target} = {value}: {found[1]}")
+                continue
         out.append(Event(time=float(t), target=target, value=float(value), kind=kind))
+        if kind == "parameter" and target.startswith("controller."):
+            changes.append((float(t), n, target.partition(".")[2], float(value)))
         until = item.get("until")
         if until is not None:
-            if kind != "input" or not isinstance(until, int | float) or until <= t:
+            if kind != "input" or not _finite(until) or until <= t:
                 problems.append(f"{where}until: only for kind = 'input', and after time")
             else:
                 out.append(Event(time=float(until), target=target, value=None, kind="input"))
+    if params and ports is not None:
+        values = dict(params)
+        model = ports.get("controller.model", "controller")
+        for t, n, name, value in sorted(changes):
+            values[name] = value
+            origin = {name: f"{name} (set at {t:g} s)"}
+            for why in relation_problems(values, origin, model):
+                if name in why:
+                    problems.append(f"[[events]] #{n + 1}: value: {why}")
     return out
 
 
@@ -653,16 +820,52 @@ def _checks(items: Any, problems: list[str]) -> list[Check]:
         bad = [k for k in item if k not in {"metric", "min", "max"}]
         if bad:
             problems.append(f"{where}{bad[0]}: unknown key")
-        out.append(Check(metric=item["metric"], min=lo, max=hi))
+        numeric = True
+        for key, bound in (("min", lo), ("max", hi)):
+            if bound is not None and not _finite(bound):
+                problems.append(f"{where}{key}: must be a finite number, got {bound!r}")
+                numeric = False
+        if numeric and lo is not None and hi is not None and not lo <= hi:
+            problems.append(f"{where}min: {lo} is above max {hi}: the check could never pass")
+        metric = item["metric"]
+        if metric not in METRICS:
+            problems.append(
+                f"{where}metric: {metric!r} is not a number in metrics.json "
+                f"({_metric_hint(metric)})"
+            )
+        out.append(Check(metric=metric, min=lo, max=hi))
     return out
+
+
+#: The numbers in metrics.json a check can bound (orchestrator/metrics.compute_metrics;
+#: tests/unit/test_scenario_properties.py keeps the two in step).
+METRICS = {
+    *(
+        f"{frame}.{a}.{stat}"
+        for frame in ("angles_deg", "angles_inertial_deg")
+        for a in CRANE_ANGLES
+        for stat in ("amplitude", "mean", "max_abs", "rms")
+    ),
+    "projected_area_m2.hook",
+    "projected_area_m2.beam",
+    "stability_time_s",
+}
+
+
+def _metric_hint(metric: str) -> str:
+    import difflib
+
+    match = difflib.get_close_matches(metric, sorted(METRICS), n=1)
+    return f"did you mean '{match[0]}'?" if match else "e.g. 'angles_deg.theta1.amplitude'"
 
 
 def _known_ports(fmus: dict[str, Path], problems: list[str]) -> dict[str, Any] | None:
     """Ports of every component, read from the FMUs' model descriptions (with each FMU's
-    model name and parameter start values under "<comp>.model" and "<comp>.starts")."""
-    from fmpy import read_model_description
-
+    model name and parameter start values under "<comp>.model" and "<comp>.starts"). Each
+    FMU is opened through FmuArchive, the loader the run uses: an archive it would refuse
+    (unsafe members, sizes, modelIdentifier) is refused here, before anything runs."""
     from exudyn_model.component import _inputs, _outputs
+    from orchestrator.fmu_archive import FmuArchive, FmuError
 
     ports: dict[str, Any] = {"crane.inputs": set(_inputs()), "crane.outputs": set(_outputs())}
     ok = True
@@ -678,9 +881,10 @@ def _known_ports(fmus: dict[str, Path], problems: list[str]) -> dict[str, Any] |
             ok = False
             continue
         try:
-            md = read_model_description(str(f))
-        except Exception as exc:  # any unreadable archive is the same problem to the user
-            problems.append(f"{where}: {f} is not a valid FMU ({exc})")
+            with FmuArchive.open(f, name=comp) as arc:
+                md = arc.model_description
+        except FmuError as exc:  # one line naming the file and the cause
+            problems.append(f"{where}: {exc}")
             ok = False
             continue
         ports[f"{comp}.inputs"] = {v.name for v in md.modelVariables if v.causality == "input"}
@@ -689,6 +893,11 @@ def _known_ports(fmus: dict[str, Path], problems: list[str]) -> dict[str, Any] |
             v.name for v in md.modelVariables if v.causality == "parameter"
         }
         ports[f"{comp}.model"] = md.modelName
+        ports[f"{comp}.tunable"] = {
+            v.name
+            for v in md.modelVariables
+            if v.causality == "parameter" and v.variability == "tunable"
+        }
         ports[f"{comp}.ranges"] = {
             v.name: (
                 v.type,

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 from pathlib import Path
 
 import pandas as pd
@@ -13,7 +12,6 @@ import pytest
 from tests.conftest import run_mtaps
 
 REPO = Path(__file__).resolve().parents[2]
-BAD = REPO / "tests" / "data" / "bad_scenarios"
 
 SCENARIO = """
 name = "{name}"
@@ -212,46 +210,7 @@ max = 0.001
     assert "check failed: angles_deg.psi1.amplitude" in proc.stdout
 
 
-EXPECTED = {
-    "01_unknown_top_key.toml": "colour: unknown key",
-    "02_unknown_time_key.toml": "[time].stpe: unknown key (did you mean 'stop'?)",
-    "03_wrong_type_stop.toml": "[time].stop: must be a number",
-    "04_negative_step.toml": "[time].step: must be > 0",
-    "05_stop_not_multiple_of_step.toml": "not a whole number of 0.01 s steps",
-    "06_unknown_config.toml": "[plant].config: must be one of",
-    "07_unknown_suspension.toml": "[plant].suspension: must be one of",
-    "08_unknown_plant_param.toml": "'hoist.colour': unknown parameter",
-    "09_unknown_ship_preset.toml": "[ship].preset: must be one of",
-    "10_unknown_controller_mode.toml": "[controller].mode: must be one of",
-    "11_unknown_controller_param.toml": "[controller.params].Kp: MtapsController has no such",
-    "12_wrong_type_controller_param.toml": "[controller.params].K: must be a finite number",
-    "13_unknown_port.toml": "crane has no output 'theta9'",
-    "14_input_with_two_drivers.toml": "input 'controller.theta1' already has a driver",
-    "15_unconnected_input_without_start.toml": "tension_cmd_2: not connected and has no start",
-    "16_event_after_end.toml": "after the end of the run",
-    "17_event_bad_target.toml": "target: must be 'component.name'",
-    "18_deg_on_non_angle_sensor.toml": "'tension_meas_1' is not an angle",
-    "19_invalid_toml.toml": "not valid TOML",
-    "20_missing_controller_fmu.toml": "[controller].fmu: FMU file",
-    "21_ship_period_zero.toml": "[ship].roll_period: must be > 0",
-}
-
-
-def test_every_bad_scenario_file_is_covered():
-    assert sorted(p.name for p in BAD.glob("*.toml")) == sorted(EXPECTED)
-    assert len(EXPECTED) >= 15
-
-
-@pytest.mark.parametrize("name", sorted(EXPECTED))
-def test_bad_scenario_exits_2_naming_the_problem(tmp_path, fmus, name):
-    local = tmp_path / name
-    shutil.copy(BAD / name, local)
-    proc = run_mtaps("run", local, "--out", tmp_path / "out", "--fmus", fmus)
-    assert proc.returncode == 2
-    assert EXPECTED[name] in proc.stderr, proc.stderr
-    assert str(local) in proc.stderr  # names the file
-    assert "Traceback" not in proc.stderr
-    assert not (tmp_path / "out" / "timeseries.csv").exists()
+# The bad scenario files (tests/data/bad_scenarios) are checked by test_bad_scenarios.py.
 
 
 POS_MODE = 'mode = "positioning"'
@@ -314,10 +273,10 @@ def test_fmu_that_cannot_be_set_up_is_exit_2_without_traceback(tmp_path, fmus):
                 data = (text[:start] + zero + text[end:]).encode()
             zout.writestr(item, data)
     path = write(tmp_path)
-    path.write_text(path.read_text().replace('[controller]\n', f'[controller]\nfmu = "{bad}"\n'))
+    path.write_text(path.read_text().replace("[controller]\n", f'[controller]\nfmu = "{bad}"\n'))
     out = tmp_path / "out"
     proc = run_mtaps("run", path, "--out", out, "--fmus", fmus, "--quiet")
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr
-    assert "controller: initialisation failed" in proc.stderr
+    assert f"{path}: controller: " in proc.stderr and "GUID" in proc.stderr
     assert (out / "manifest.json").is_file()

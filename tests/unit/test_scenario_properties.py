@@ -219,9 +219,9 @@ def test_bad_positioning_scenario_names_file_and_key(tmp_path, fmu_dir, design, 
 @pytest.mark.parametrize(
     "design,message",
     [
-        ('"nx" = 33\n', "design.toml: nx: 33 is outside MtapsPositioner's [0.0, 32.0]"),
-        ('"nx" = 1.5\n', "design.toml: nx: MtapsPositioner's nx is an Integer, got 1.5"),
-        ('"F_s_1" = -1.0\n', "design.toml: F_s_1: -1 is outside MtapsPositioner's [0.0,"),
+        ('"nx" = 33\n', "design.toml: nx: 33 is outside [0, 32] (MtapsPositioner's range)"),
+        ('"nx" = 1.5\n', "design.toml: nx: nx is an Integer, got 1.5 (MtapsPositioner's range)"),
+        ('"F_s_1" = -1.0\n', "design.toml: F_s_1: -1 is outside [0, 1e+08] (MtapsPositioner's"),
     ],
 )
 def test_params_the_fmu_would_refuse_are_scenario_errors(tmp_path, fmu_dir, design, message):
@@ -236,3 +236,203 @@ def test_params_the_fmu_would_refuse_are_scenario_errors(tmp_path, fmu_dir, desi
         ScenarioError, match=re.escape("[controller.params]." + design.split('"')[1] + ":")
     ):
         load_scenario(path, fmu_dir)
+
+
+# ---- what the loader accepts, the components accept (issue 11) -----------------------------
+
+RIG = """
+[time]
+stop = 1.0
+step = 0.01
+[plant]
+config = "rig"
+payload = "regular"
+suspension = "hook"
+[controller]
+mode = "{mode}"
+{extra}
+"""
+
+NUMBERS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(-200.0, 200.0),
+    st.integers(-5, 5),
+)
+WIDE = settings(
+    max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+
+
+def _controller_names(fmu_dir) -> list[str]:
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu_dir / "MtapsController.fmu"))
+    return sorted(v.name for v in md.modelVariables if v.causality == "parameter")
+
+
+CONTROLLER_NAMES = st.sampled_from(
+    ["F_s_1", "delta_1", "F_s_2", "delta_2", "K", "B", "nftsmc_alpha", "nftsmc_beta",
+     "hoist_length_min", "hoist_length_max", "tension_meas_min", "tension_meas_max",
+     "angle_max", "rate_max", "m1", "g", "luff", "beta2", "L_O2D", "nftsmc_k2", "handback_s"]
+)  # fmt: skip
+
+
+def _set_up_controller(sc):
+    """Set the controller FMU up with exactly what the run gives it (run.build_master)."""
+    from orchestrator.fmu import FmuComponent
+    from orchestrator.run import CONTROLLER_MODES, controller_params, plant_params
+
+    fmu = FmuComponent(sc.controller_fmu, "controller")
+    try:
+        params = {
+            k: v
+            for k, v in controller_params(plant_params(sc), sc.controller_params).items()
+            if k in fmu.parameters
+        }
+        params["mode"] = CONTROLLER_MODES[sc.controller_mode]
+        fmu.setup(0.0, params)
+    finally:
+        fmu.terminate()
+
+
+@WIDE
+@given(
+    a=CONTROLLER_NAMES,
+    va=NUMBERS,
+    b=CONTROLLER_NAMES,
+    vb=NUMBERS,
+    mode=st.sampled_from(["off", "tension_law"]),
+)
+def test_controller_params_the_loader_accepts_the_fmu_accepts(
+    tmp_path, fmu_dir, a, va, b, vb, mode
+):
+    """Two controller parameters at once (so relations such as delta_j <= F_s_j are hit):
+    either the loader names a key, or the real FMU sets up with them."""
+    params = {a: va, b: vb}
+    body = "\n".join(f"{k} = {toml_value(v)}" for k, v in params.items())
+    path = tmp_path / "p.toml"
+    path.write_text(RIG.format(mode=mode, extra="[controller.params]\n" + body))
+    try:
+        sc = load_scenario(path, fmu_dir)
+    except ScenarioError as err:
+        for problem in err.problems:
+            assert any(k in problem for k in params) or "hoist.length" in problem, problem
+        return
+    _set_up_controller(sc)  # raises FmuError if the FMU refuses what the loader let through
+
+
+@WIDE
+@given(
+    key=st.sampled_from(
+        ["roll_amplitude_deg", "pitch_amplitude_deg", "roll_period", "pitch_period",
+         "roll_phase_deg", "pitch_phase_deg"]
+    ),
+    value=st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-200, 200)),
+)  # fmt: skip
+def test_ship_motion_the_loader_accepts_the_fmu_accepts(tmp_path, fmu_dir, key, value):
+    from orchestrator.fmu import FmuComponent
+
+    path = tmp_path / "p.toml"
+    path.write_text(RIG.format(mode="off", extra=f"[ship]\n{key} = {toml_value(value)}\n"))
+    try:
+        sc = load_scenario(path, fmu_dir)
+    except ScenarioError as err:
+        assert all(f"[ship].{key}" in p for p in err.problems), err.problems
+        return
+    ship = FmuComponent(sc.ship_fmu, "ship")
+    try:
+        ship.setup(0.0, sc.ship)
+    finally:
+        ship.terminate()
+
+
+@WIDE
+@given(name=CONTROLLER_NAMES | st.sampled_from(["mode", "theta1", "nope"]), value=NUMBERS)
+def test_parameter_events_the_loader_accepts_the_fmu_accepts(tmp_path, fmu_dir, name, value):
+    """An event on a controller parameter: refused at load, or the running FMU takes it."""
+    from orchestrator.fmu import FmuComponent
+
+    event = f'[[events]]\ntime = 0.5\ntarget = "controller.{name}"\nvalue = {toml_value(value)}\n'
+    path = tmp_path / "p.toml"
+    path.write_text(RIG.format(mode="tension_law", extra=event))
+    try:
+        sc = load_scenario(path, fmu_dir)
+    except ScenarioError as err:
+        assert all("[[events]] #1: " in p for p in err.problems), err.problems
+        return
+    fmu = FmuComponent(sc.controller_fmu, "controller")
+    try:
+        fmu.setup(0.0, {})
+        fmu.set_parameter(name, sc.events[0].value)
+    finally:
+        fmu.terminate()
+
+
+PLANT_KEYS = st.sampled_from(
+    ["hook.mass", "hoist.length", "hoist.EA", "hoist.damping_ratio", "payload.mass",
+     "payload.radius", "winch.time_constant", "winch.rate_limit", "gravity", "geometry.luff",
+     "geometry.L_O2D", "geometry.base_offset", "solver.spectral_radius",
+     "solver.jacobian_refresh_steps", "hoist.model", "name", "EA", "length", "mass"]
+)  # fmt: skip
+
+
+@WIDE
+@given(key=PLANT_KEYS, value=VALUES)
+def test_plant_params_are_accepted_sane_or_named(tmp_path, fmu_dir, key, value):
+    """A [plant.params] entry: the problem names it, or the plant it gives is built and every
+    number in it is finite (the Exudyn model is not built here: that is the run's)."""
+    import dataclasses
+
+    from orchestrator.run import plant_params
+
+    path = tmp_path / "p.toml"
+    path.write_text(
+        RIG.format(mode="off", extra=f'[plant.params]\n"{key}" = {toml_value(value)}\n')
+    )
+    try:
+        sc = load_scenario(path, fmu_dir)
+    except ScenarioError as err:
+        for problem in err.problems:
+            named = f"[plant.params].{key}:" in problem or "not valid TOML" in problem
+            assert named or "derived from [plant]" in problem, problem
+        return
+    p = plant_params(sc)
+
+    def numbers(obj):
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            if dataclasses.is_dataclass(v):
+                yield from numbers(v)
+            elif isinstance(v, float | int) and not isinstance(v, bool):
+                yield f.name, v
+
+    assert all(math.isfinite(v) for _, v in numbers(p))
+    assert p.hook.mass > 0 and p.hoist.length > 0 and p.hoist.EA > 0 and p.gravity > 0
+
+
+def test_the_metrics_a_check_may_name_are_those_of_metrics_json():
+    """scenario.METRICS (checked at load) is every number compute_metrics writes."""
+    import numpy as np
+
+    from orchestrator.metrics import compute_metrics
+    from orchestrator.scenario import METRICS
+
+    t = np.linspace(0.0, 2.0, 201)
+    series = {"time": t, "ship.roll": 0 * t, "ship.pitch": 0 * t}
+    for i, a in enumerate(("theta1", "psi1", "theta2", "psi2")):
+        series[f"crane.{a}"] = 0.01 * np.sin(t + i)
+    for c in "xyz":
+        series[f"crane.hook_{c}"] = np.cos(t)
+        series[f"crane.beam_{c}"] = np.sin(t)
+    for j in range(1, 5):
+        series[f"crane.tension_meas_{j}"] = 30 + t
+    metrics = compute_metrics(series, 1.0, 0.5)
+
+    def leaves(d, prefix=""):
+        for k, v in d.items():
+            if isinstance(v, dict):
+                yield from leaves(v, f"{prefix}{k}.")
+            elif isinstance(v, int | float):
+                yield f"{prefix}{k}"
+
+    assert set(leaves(metrics)) == METRICS

@@ -1,0 +1,288 @@
+"""The checks of a scenario that need the plant or the FMUs (used by orchestrator/scenario.py).
+
+Everything a component would refuse later (at set-up, or at the first step) is refused here,
+when the scenario is loaded, with the key and the allowed range: the plant's parameters by
+leaf (type, finite, positive where physical), the controller's parameters as the FMU will
+receive them (the plant-derived defaults included) against the FMU's own modelDescription
+ranges and the relations its `model_check_parameters` enforces (fmus/controller/model.c,
+fmus/positioner/model.c), scenario events against the components' real ports and tunable
+parameters, and the run folder's name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from typing import Any
+
+from exudyn_model.params import HOIST_MODELS, CraneParams
+
+HALF_PI = math.pi / 2
+
+# ---- the run's name (it becomes a folder) ---------------------------------------------------
+
+#: A name is one plain path component: letters, digits, '.', '_', '-', starting with a letter
+#: or digit (so never '', '.', '..', an absolute path or one with separators), <= 100 chars.
+NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
+
+
+def name_problem(name: str, from_stem: bool) -> str | None:
+    """Why `name` cannot be a results folder, or None. Refused, never rewritten: a rewritten
+    name could collide with another scenario's folder without the user knowing."""
+    if NAME_RE.fullmatch(name):
+        return None
+    where = "name" if not from_stem else "name (taken from the file name; set `name`)"
+    return (
+        f"{where}: {name!r} cannot name a results folder: use 1-100 letters, digits, '.', '_' "
+        "or '-', starting with a letter or digit (no '..', no '/', no absolute path, not empty)"
+    )
+
+
+# ---- plant parameters ----------------------------------------------------------------------
+
+#: Leaves that must be > 0 (all plant numbers must be finite).
+PLANT_POSITIVE = {
+    "hook.mass",
+    "hook.radius_of_gyration",
+    "payload.radius",
+    "hoist.length",
+    "hoist.EA",
+    "winch.time_constant",
+    "winch.rate_limit",
+    "gripper.stiffness",
+    "gravity",
+    "solver.max_inner_step",
+    "solver.newton_relative_tolerance",
+}
+#: Leaves that must be >= 0.
+PLANT_NON_NEGATIVE = {
+    *(f"geometry.{k}" for k in ("L_O2D", "L_O2E", "L_EF", "L_O2H", "L_HM", "L_MN", "L_O2K")),
+    "hook.platform_half_width",
+    "hook.tagline_drop",
+    "payload.mass",
+    "payload.length",
+    "hoist.damping_ratio",
+    "hoist.mass_per_length",
+    "hoist.bending_stiffness",
+    "gripper.clamping_force",
+    "gripper.friction_coefficient",
+    "gripper.lever_arm",
+    "gripper.damping",
+}
+#: Leaves with a closed range (the jib angles: the controller FMU's own [-pi/2, pi/2]).
+PLANT_RANGES = {
+    "geometry.beta1": (-HALF_PI, HALF_PI),
+    "geometry.beta2": (-HALF_PI, HALF_PI),
+    "geometry.luff": (-HALF_PI, HALF_PI),
+    "geometry.slew": (-2 * math.pi, 2 * math.pi),
+    "solver.spectral_radius": (0.0, 1.0),
+    "hoist.ancf_elements": (1, 1000),
+    "solver.jacobian_refresh_steps": (1, 10000),
+}
+#: Leaves a scenario sets elsewhere: overriding them here would bypass that key.
+PLANT_ELSEWHERE = {
+    "name": "[plant].config",
+    "suspension": "[plant].suspension",
+    "payload.kind": "[plant].payload",
+}
+
+
+def _leaf_values(obj: Any, prefix: str = "") -> dict[str, Any]:
+    out = {}
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            out.update(_leaf_values(value, f"{prefix}{f.name}."))
+        else:
+            out[f"{prefix}{f.name}"] = value
+    return out
+
+
+def _is_number(v: Any) -> bool:
+    return not isinstance(v, bool) and isinstance(v, int | float)
+
+
+def _show(lo: float, hi: float) -> str:
+    return f"[{lo:g}, {hi:g}]"
+
+
+def _leaf_problem(path: str, value: Any, default: Any) -> str | None:
+    """Why `value` cannot replace the plant leaf `path` (whose default is `default`)."""
+    if path in PLANT_ELSEWHERE:
+        return f"set with {PLANT_ELSEWHERE[path]}, not in [plant.params]"
+    if isinstance(default, str):
+        if path == "hoist.model" and value not in HOIST_MODELS:
+            return f"must be one of {list(HOIST_MODELS)}, got {value!r}"
+        return None if isinstance(value, str) else f"must be a string, got {value!r}"
+    if isinstance(default, tuple):
+        ok = isinstance(value, list) and len(value) == len(default)
+        if not ok or not all(_is_number(x) and math.isfinite(x) for x in value):
+            return f"must be a list of {len(default)} finite numbers, got {value!r}"
+        return None
+    if not _is_number(value) or not math.isfinite(value):
+        return f"must be a finite number, got {value!r}"
+    if isinstance(default, int) and value != int(value):
+        return f"must be a whole number, got {value!r}"
+    if path in PLANT_POSITIVE and not value > 0:
+        return f"must be > 0, got {value!r}"
+    if path in PLANT_NON_NEGATIVE and not value >= 0:
+        return f"must be >= 0, got {value!r}"
+    if path in PLANT_RANGES:
+        lo, hi = PLANT_RANGES[path]
+        if not lo <= value <= hi:
+            return f"{value!r} is outside {_show(lo, hi)}"
+    return None
+
+
+def plant_problems(
+    base: CraneParams, overrides: dict[str, Any], problems: list[str]
+) -> CraneParams | None:
+    """`base` with `overrides` ([plant.params]), every bad leaf named; None if any is bad."""
+    from exudyn_model.params import override
+
+    leaves = _leaf_values(base)
+    bad = False
+    paths: dict[str, str] = {}  # leaf path -> the key the scenario gave it by
+    for name, value in overrides.items():
+        matches = [p for p in leaves if p == name] or [
+            p for p in leaves if p.rsplit(".", 1)[-1] == name
+        ]
+        if len(matches) != 1:
+            hint = f"ambiguous, use one of {matches}" if matches else "unknown parameter"
+            problems.append(f"[plant.params].{name}: {hint}")
+            bad = True
+            continue
+        paths[matches[0]] = name
+        why = _leaf_problem(matches[0], value, leaves[matches[0]])
+        if why is not None:
+            problems.append(f"[plant.params].{name}: {why}")
+            bad = True
+    if bad:
+        return None
+    try:
+        return override(base, overrides)
+    except (KeyError, ValueError, TypeError) as exc:  # the plant's own cross-checks
+        problems.extend(_named(str(exc), paths))
+        return None
+
+
+def _named(message: str, paths: dict[str, str]) -> list[str]:
+    """CraneParams' own "crane parameters 'rig': a must ...; b must ..." as one problem per
+    part, each under the [plant.params] key it is about (or under [plant] if the scenario set
+    none of the leaves it names, e.g. a payload the configuration gives)."""
+    _, sep, rest = message.partition(": ")
+    parts = (rest if sep and message.startswith("crane parameters") else message).split("; ")
+    out = []
+    for part in parts:
+        leaf = part.split(" ", 1)[0]
+        key = paths.get(leaf)
+        out.append(f"[plant.params].{key}: {part}" if key else f"[plant]: {part}")
+    return out
+
+
+# ---- controller parameters -----------------------------------------------------------------
+
+#: The relations each controller FMU's model_check_parameters enforces at set-up
+#: (fmus/controller/model.c, fmus/positioner/model.c): (low, high, strict, why).
+RELATIONS = [
+    *(
+        (f"delta_{j}", f"F_s_{j}", False, f"the band F_s_{j} +- delta_{j} would reach below 0 N")
+        for j in range(1, 5)
+    ),
+    ("hoist_length_min", "hoist_length_max", True, "the hoist length band would be empty"),
+    ("tension_meas_min", "tension_meas_max", True, "the measured tension band would be empty"),
+    ("nftsmc_beta", "nftsmc_alpha", False, "the NFTSMC needs alpha >= beta (Eq. 59)"),
+]
+
+
+def relation_problems(
+    values: dict[str, float], origin: dict[str, str], model: str, where: str = ""
+) -> list[str]:
+    """Each relation the FMU enforces that `values` breaks; `origin` says where each value
+    came from (the key a user would change)."""
+    out = []
+    for lo, hi, strict, why in RELATIONS:
+        if lo not in values or hi not in values:
+            continue
+        a, b = values[lo], values[hi]
+        if (strict and not a < b) or (not strict and not a <= b):
+            op = "<" if strict else "<="
+            out.append(
+                f"{where}{origin.get(lo, lo)} = {a:g} and {origin.get(hi, hi)} = {b:g}: "
+                f"{model} needs {lo} {op} {hi} ({why})"
+            )
+    return out
+
+
+def range_problem(name: str, value: float, kind: str, lo: float | None, hi: float | None) -> str:
+    """'' if `value` is a valid `kind` value in [lo, hi], else the reason."""
+    if kind == "Integer" and value != int(value):
+        return f"{name} is an Integer, got {value:g}"
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        shown = f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
+        return f"{value:.10g} is outside {shown}"
+    return ""
+
+
+# ---- events -----------------------------------------------------------------------------------
+
+
+def event_problem(
+    target: str, kind: str, value: float, ports: dict[str, Any]
+) -> tuple[str, str] | None:
+    """(key, why) if an event on `target` (kind 'parameter' or 'input') setting `value`
+    would fail: key 'target' if nothing can be set there, 'value' if that value cannot."""
+    why = _target_problem(target, kind, ports)
+    if why is not None:
+        return "target", why
+    why = _value_problem(target, kind, value, ports)
+    return None if why is None else ("value", why)
+
+
+def _target_problem(target: str, kind: str, ports: dict[str, Any]) -> str | None:
+    comp, _, name = target.partition(".")
+    if f"{comp}.inputs" not in ports:
+        return f"unknown component '{comp}' (ship, crane, controller)"
+    model = ports.get(f"{comp}.model", comp)
+    if kind == "input":
+        inputs = ports[f"{comp}.inputs"]
+        if name not in inputs:
+            from orchestrator.scenario import _closest
+
+            return f"{model} has no input '{name}'{_closest(name, set(inputs) or {'(none)'})}"
+        return None
+    params = ports.get(f"{comp}.parameters", set())
+    if comp == "crane" or not params:
+        return f"the {comp} has no parameters an event can change (only inputs: kind = 'input')"
+    if name not in params:
+        from orchestrator.scenario import _closest
+
+        return f"{model} has no parameter '{name}'{_closest(name, params)}"
+    tunable = ports.get(f"{comp}.tunable", set())
+    if name not in tunable:
+        shown = ", ".join(sorted(tunable)) or "none"
+        return (
+            f"{model}'s {name} is a fixed parameter: it can only be set before the run "
+            f"(tunable ones: {shown})"
+        )
+    return None
+
+
+def _value_problem(target: str, kind: str, value: float, ports: dict[str, Any]) -> str | None:
+    comp, _, name = target.partition(".")
+    model = ports.get(f"{comp}.model", comp)
+    if kind == "input":
+        if math.isinf(value):
+            return f"{value} cannot be an input value (nan models a sensor fault)"
+        if math.isnan(value) and comp != "controller":
+            return (
+                f"the {comp} refuses a non-finite input (its step would fail); nan models a "
+                "sensor fault on a controller input"
+            )
+        return None
+    if not math.isfinite(value):
+        return f"a parameter must be finite, got {value}"
+    kind_, lo, hi = ports[f"{comp}.ranges"][name]
+    why = range_problem(name, value, kind_, lo, hi)
+    return f"{why} ({model}'s range)" if why else None
