@@ -159,8 +159,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             raise UsageError(str(exc)) from None
         what = f"{model}, mode {rig.for_model(model).mode}" if model in SECTIONS else model
         print(
-            f"validating {arc.path} ({what}, sha256 {arc.sha256[:16]}…) against {rig.path} "
-            f"({rig.name})"
+            f"validating {arc.path} ({what}) against {rig.path} ({rig.name}); "
+            f"sha256 {arc.sha256[:16]}… (every check runs on a private copy of those bytes)"
         )
         result = validate(
             arc, rig, out, Path(args.fmus), args.workers, sign_key=key, rig_sha256=digest
