@@ -334,3 +334,17 @@ def _start(var) -> float | None:  # noqa: ANN001 (fmpy ScalarVariable)
     if var.start is None:
         return None
     return float(var.start)
+
+
+def check_instantiates(
+    source: Path | str | FmuArchive, name: str, params: Mapping[str, float] | None = None
+) -> None:
+    """Set the FMU up once at t = 0 and free it again: FmuError (one line) if it cannot be
+    (a GUID that does not match its binary, a library that does not load, parameters it
+    refuses). For commands that should refuse such an FMU up front, as an input error,
+    rather than run minutes of checks that all fail the same way."""
+    comp = FmuComponent(source, name)
+    try:
+        comp.setup(0.0, dict(params or {}))
+    finally:
+        comp.terminate()

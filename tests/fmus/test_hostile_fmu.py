@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.fmu import FmuComponent, FmuError
+from orchestrator.fmu import FmuComponent, FmuError, check_instantiates
 from orchestrator.fmu_archive import ArchiveLimits, FmuArchive
 from tests.fmus import hostile
 
@@ -438,6 +438,17 @@ def test_set_up_again_after_terminate_like_the_gateway(controller_fmu, private_t
     assert comp.archive.sha256 == sha
 
 
+def test_check_instantiates_refuses_up_front_and_leaves_nothing(controller_fmu, out, private_tmp):
+    with FmuArchive.open(hostile.guid_mismatch(controller_fmu, out), name="controller") as arc:
+        with pytest.raises(FmuError, match="initialisation failed at fmi2Instantiate"):
+            check_instantiates(arc, "controller")
+        assert not arc.closed and list(arc.copy.parent.glob("x-*")) == []
+    check_instantiates(controller_fmu, "controller")
+    with pytest.raises(FmuError, match="initialisation failed at setting B = nan"):
+        check_instantiates(controller_fmu, "controller", {"B": math.nan})
+    assert leftovers(private_tmp) == []
+
+
 def test_components_sharing_an_archive_get_their_own_folders(controller_fmu, private_tmp):
     with FmuArchive.open(controller_fmu, name="controller") as arc:
         a, b = FmuComponent(arc, "a"), FmuComponent(arc, "b")
@@ -537,3 +548,56 @@ def test_a_forked_worker_never_removes_the_parents_folders(controller_fmu):
                 os._exit(0)
         os.waitpid(pid, 0)
         assert arc.copy.exists() and arc.library_path(folder).is_file()
+
+
+def test_validate_gateway_and_rig_sim_refuse_hostile_fmus_in_one_line(
+    fmu_dir, controller_fmu, ship_fmu, out, tmp_path, marker_lib, private_tmp
+):
+    """`mtaps validate` and `mtaps gateway` open the controller FMU, `mtaps rig-sim` the ship
+    FMU, through FmuArchive: exit 2, one line, nothing loaded, nothing left behind."""
+    lib, marker = marker_lib
+    escaping = hostile.escaping_identifier(controller_fmu, out, lib.with_suffix(""))
+    proc = mtaps(
+        "validate", escaping, "--out", tmp_path / "val", "--fmus", fmu_dir, tmp=private_tmp
+    )
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert proc.stderr.strip().splitlines() == [
+        f"mtaps validate: error: controller: FMU {escaping} refused: CoSimulation "
+        f"modelIdentifier '{'../' * 16}{str(lib.with_suffix('')).lstrip('/')}' is not a plain "
+        "identifier"
+    ], proc.stderr
+
+    bomb = hostile.zip_bomb(controller_fmu, out)
+    regmap = REPO / "gateway" / "data" / "paper_rig_map.toml"
+    proc = mtaps(
+        "gateway",
+        "--fmu",
+        bomb,
+        "--map",
+        regmap,
+        "--plc",
+        "127.0.0.1:1",
+        "--allow-unvalidated",
+        "--duration",
+        "1",
+        "--log",
+        tmp_path / "gw" / "cycles.csv",
+        tmp=private_tmp,
+    )
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert proc.stderr.strip().splitlines() == [
+        f"mtaps gateway: error: controller: FMU {bomb} refused: member 'resources/bomb.bin' "
+        "expands to 2048.0 MiB, more than the 64.0 MiB allowed per member"
+    ], proc.stderr
+
+    ships = tmp_path / "ships"
+    ships.mkdir()
+    shutil.copy(hostile.symlink_library(ship_fmu, out, lib), ships / "ShipMotion.fmu")
+    proc = mtaps("rig-sim", "--fmus", ships, "--duration", "1", tmp=private_tmp)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert proc.stderr.strip().splitlines() == [
+        f"mtaps rig-sim: error: ship: FMU {ships / 'ShipMotion.fmu'} refused: member "
+        "'binaries/linux64/ShipMotion.so' is a symlink"
+    ], proc.stderr
+    assert not marker.exists()
+    assert leftovers(private_tmp) == []
