@@ -180,7 +180,10 @@ class FmuArchive:
         self._library_member = _vet_model_description(
             self.model_description, set(self._members), self._where
         )
-        root = tempfile.mkdtemp(prefix="mtaps-fmu-")
+        try:
+            root = tempfile.mkdtemp(prefix="mtaps-fmu-")
+        except OSError as exc:
+            raise FmuError(self._where(f"cannot make a private folder: {exc}")) from exc
         os.chmod(root, 0o700)
         self._root = Path(root)
         self._finalizer = weakref.finalize(self, _cleanup, root, os.getpid())
@@ -229,7 +232,10 @@ class FmuArchive:
         """A fresh private folder (0700) holding the vetted members; remove it with remove()."""
         if self._closed:
             raise FmuError(self._where("the archive was closed"))
-        folder = Path(tempfile.mkdtemp(prefix="x-", dir=self._root))
+        try:
+            folder = Path(tempfile.mkdtemp(prefix="x-", dir=self._root))
+        except OSError as exc:
+            raise FmuError(self._where(f"cannot make an extraction folder: {exc}")) from exc
         self._extracted.add(str(folder))
         try:
             _extract_into(self._data, folder, self._members, self._dirs, self.limits, self._where)
@@ -279,6 +285,12 @@ class FmuArchive:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+    def __reduce__(self) -> Any:
+        raise TypeError(
+            "an FmuArchive is not sent to another process: pass its private copy (arc.copy) "
+            "and open that there"
+        )
 
     def __repr__(self) -> str:
         return f"FmuArchive({str(self.path)!r}, sha256={self.sha256[:12]}...)"
@@ -516,32 +528,41 @@ def _copy_member(
     total: list[int],
     where: Where,
 ) -> None:
-    """Decompress one member into `out`, counting the bytes actually produced."""
+    """Decompress one member into `out`, counting the bytes actually produced: never more
+    than the directory declared, the per-member limit or (with `total`, the bytes of this
+    extraction so far) the total limit."""
     written = 0
     cap = min(info.file_size, limits.max_member_bytes)
+    what = f"member {_member(info.filename)}"
     try:
-        with zf.open(info) as src:
-            while chunk := src.read(_CHUNK):
-                written += len(chunk)
-                total[0] += len(chunk)
-                if written > cap:
-                    raise FmuError(
-                        where(f"member {_member(info.filename)} expands beyond its declared size")
+        src = zf.open(info)
+    except Exception as exc:  # BadZipFile (bad local header), NotImplementedError ...
+        raise FmuError(where(f"{what} is corrupt ({one_line(exc)})")) from exc
+    with src:
+        while True:
+            try:
+                chunk = src.read(_CHUNK)
+            except Exception as exc:  # BadZipFile (CRC), zlib.error, EOFError, LZMAError ...
+                raise FmuError(where(f"{what} is corrupt ({one_line(exc)})")) from exc
+            if not chunk:
+                break
+            written += len(chunk)
+            total[0] += len(chunk)
+            if written > cap:
+                raise FmuError(where(f"{what} expands beyond its declared size"))
+            if total[0] > limits.max_total_bytes:
+                raise FmuError(
+                    where(
+                        f"members expand to more than the {_fmt_bytes(limits.max_total_bytes)} "
+                        "allowed in all"
                     )
-                if total[0] > limits.max_total_bytes:
-                    raise FmuError(
-                        where(
-                            f"members expand to more than the "
-                            f"{_fmt_bytes(limits.max_total_bytes)} allowed in all"
-                        )
-                    )
+                )
+            try:
                 out.write(chunk)
-    except FmuError:
-        raise
-    except Exception as exc:  # BadZipFile (CRC), zlib.error, EOFError, lzma.LZMAError ...
-        raise FmuError(where(f"member {_member(info.filename)} is corrupt ({exc})")) from exc
+            except OSError as exc:  # e.g. no space left on the temp file system
+                raise FmuError(where(f"cannot write {what}: {exc.strerror or exc}")) from exc
     if written != info.file_size:
-        raise FmuError(where(f"member {_member(info.filename)} is shorter than its declared size"))
+        raise FmuError(where(f"{what} is shorter than its declared size"))
 
 
 def _extract_into(
@@ -567,8 +588,11 @@ def _extract_into(
                 fd = os.open(folder / name, flags, mode)
             except OSError as exc:
                 raise FmuError(where(f"cannot write member {_member(name)}: {exc}")) from exc
-            with os.fdopen(fd, "wb") as out:
-                _copy_member(zf, zf.getinfo(name), out, limits, total, where)
+            try:
+                with os.fdopen(fd, "wb") as out:
+                    _copy_member(zf, zf.getinfo(name), out, limits, total, where)
+            except OSError as exc:  # the flush at close: e.g. no space left
+                raise FmuError(where(f"cannot write member {_member(name)}: {exc}")) from exc
 
 
 def _make_dirs(folder: Path, rel: str, where: Where) -> None:

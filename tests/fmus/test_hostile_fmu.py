@@ -133,6 +133,14 @@ def test_our_fmus_fit_well_inside_the_default_limits(fmu_dir):
         assert total / path.stat().st_size * 2 < lim.max_total_ratio
 
 
+def test_an_archive_is_not_pickled_to_workers(controller_fmu):
+    import pickle
+
+    with FmuArchive.open(controller_fmu, name="c") as arc:
+        with pytest.raises(TypeError, match=r"pass its private copy \(arc\.copy\)"):
+            pickle.dumps(arc)
+
+
 def test_limits_are_frozen():
     with pytest.raises(dataclasses.FrozenInstanceError):
         ArchiveLimits().max_members = 10**9
@@ -279,6 +287,34 @@ def test_total_size_limit(controller_fmu, out, private_tmp):
     assert "members expand to more than the 128.0 MiB allowed in all" in str(err.value)
     assert "resources/z0002.bin" in str(err.value)
     assert leftovers(private_tmp) == []
+
+
+def test_a_full_disk_while_extracting_is_one_line_and_leaves_nothing(controller_fmu, out, tmp_path):
+    """Writes that fail (here: a file size limit, RLIMIT_FSIZE, in a child process) are a
+    one-line FmuError naming the member, and the partial folder goes."""
+    path = hostile.many_small_bombs(controller_fmu, out, n=1)
+    tmp = tmp_path / "fsize"
+    tmp.mkdir()
+    code = (
+        "import resource, signal, sys, tempfile\n"
+        f"tempfile.tempdir = {str(tmp)!r}\n"
+        "from orchestrator.fmu import FmuComponent, FmuError\n"
+        "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
+        "resource.setrlimit(resource.RLIMIT_FSIZE, (512 * 1024, resource.RLIM_INFINITY))\n"
+        "c = FmuComponent(sys.argv[1], 'controller')\n"
+        "try:\n"
+        "    c.setup(0.0, {})\n"
+        "except FmuError as exc:\n"
+        "    print(exc)\n"
+        "import os; print(os.listdir(tempfile.tempdir))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code, str(path)], capture_output=True, text=True, cwd=REPO
+    )
+    assert proc.returncode == 0, proc.stderr
+    msg, listing = proc.stdout.splitlines()
+    assert "cannot write member 'resources/z0000.bin'" in msg and "File too large" in msg, msg
+    assert listing == "[]"
 
 
 def test_ratio_is_not_checked_on_small_members(controller_fmu, out):
