@@ -120,18 +120,19 @@ def _leaf_problem(path: str, value: Any, default: Any) -> str | None:
         if not ok or not all(_is_number(x) and math.isfinite(x) for x in value):
             return f"must be a list of {len(default)} finite numbers, got {value!r}"
         return None
+    # each message names the leaf path too: the key may be a bare name ("EA")
     if not _is_number(value) or not math.isfinite(value):
-        return f"must be a finite number, got {value!r}"
+        return f"{path} must be a finite number, got {value!r}"
     if isinstance(default, int) and value != int(value):
-        return f"must be a whole number, got {value!r}"
+        return f"{path} must be a whole number, got {value!r}"
     if path in PLANT_POSITIVE and not value > 0:
-        return f"must be > 0, got {value!r}"
+        return f"{path} must be a finite number > 0, got {value!r}"
     if path in PLANT_NON_NEGATIVE and not value >= 0:
-        return f"must be >= 0, got {value!r}"
+        return f"{path} must be a finite number >= 0, got {value!r}"
     if path in PLANT_RANGES:
         lo, hi = PLANT_RANGES[path]
         if not lo <= value <= hi:
-            return f"{value!r} is outside {_show(lo, hi)}"
+            return f"{path} = {value!r} is outside {_show(lo, hi)}"
     return None
 
 
