@@ -317,3 +317,13 @@ def test_a_plain_exception_out_of_a_step_names_component_time_and_cause():
         "plant: step at t = 0.2 s failed: ValueError: Newton did not converge (residual 1e9)"
     )
     assert m.k == 2
+
+
+@pytest.mark.parametrize("stop", ["0", "-1", "nan", "inf"])
+def test_a_bad_stop_option_is_refused_before_anything_runs(tmp_path, fmu_dir, capsys, stop):
+    path = _write(tmp_path / "s.toml", "stop")
+    out = tmp_path / "out"
+    code = main(["run", str(path), "--out", str(out), "--fmus", str(fmu_dir), "--stop", stop])
+    err = capsys.readouterr().err
+    assert code == 2 and "--stop must be a finite number > 0" in err and "Traceback" not in err
+    assert not out.exists()

@@ -436,3 +436,23 @@ def test_the_metrics_a_check_may_name_are_those_of_metrics_json():
                 yield f"{prefix}{k}"
 
     assert set(leaves(metrics)) == METRICS
+
+
+@settings(max_examples=300, deadline=None)
+@given(name=st.text(max_size=12) | st.sampled_from(["..", ".", "/", "a/../b", "/etc", "C:x"]))
+def test_a_name_is_one_folder_inside_the_results_or_refused(name):
+    """A scenario name becomes DIR/<name>: accepted only if that is one new folder right
+    inside DIR (never DIR itself, its parent, an absolute path or a deeper one)."""
+    import os
+    from pathlib import Path
+
+    from orchestrator.scenario_checks import name_problem
+
+    problem = name_problem(name, from_stem=False)
+    if problem is not None:
+        assert problem.startswith("name: ")
+        return
+    out = Path("/results")
+    target = Path(os.path.normpath(out / name))
+    assert target.parent == out and target.name == name
+    assert name not in ("", ".", "..") and "/" not in name and "\\" not in name
