@@ -4,8 +4,9 @@ For each rate (100, 250, 500 Hz, 1 kHz) and each load (idle; the other core kept
 spinning process), `mtaps gateway` runs the controller FMU against `mtaps rig-sim` (each in its
 own processes, as on the rig PC) and reports, from the gateway's own summary, p50/p99/max cycle
 latency (cycle start -> outputs written) and start jitter (cycle start - deadline), and the
-deadline-miss rate (late cycles + skipped slots over scheduled slots). It then names the
-highest rate with misses < 0.1 % per load. Figures only, no assertions.
+deadline-miss rate (late cycles over scheduled slots: one overrun counts once, however many
+slots it skipped). It then names the highest rate with misses < 0.1 % per load. Figures only,
+no assertions.
 
     python bench/gateway_loop.py [--duration 10] [--rates 100 250 500 1000] [--fmus build/fmus]
     python bench/gateway_loop.py --rates 100 --loads busy --duration 600   # the 10-min target
@@ -140,7 +141,7 @@ def main() -> None:
     print(f"(load average before: {os.getloadavg()[0]:.2f})")
     head = (
         f"{'rate':>6} {'load':>5} | {'latency p50/p99/max us':>24} | "
-        f"{'jitter p50/p99/max us':>24} | {'miss %':>7} {'faults':>6}"
+        f"{'jitter p50/p99/max us':>24} | {'miss %':>7} {'overrun':>7} {'faults':>6}"
     )
     print(head)
     print("-" * len(head))
@@ -155,7 +156,8 @@ def main() -> None:
                 print(
                     f"{rate:6g} {load:>5} | {lat['p50'] * us:7.0f} {lat['p99'] * us:7.0f} "
                     f"{lat['max'] * us:8.0f} | {jit['p50'] * us:7.0f} {jit['p99'] * us:7.0f} "
-                    f"{jit['max'] * us:8.0f} | {100 * s['miss_rate']:7.3f} {s['fault_cycles']:6d}",
+                    f"{jit['max'] * us:8.0f} | {100 * s['miss_rate']:7.3f} "
+                    f"{s.get('overruns', 0):7d} {s['fault_cycles']:6d}",
                     flush=True,
                 )
                 if s["miss_rate"] < MISS_TARGET:

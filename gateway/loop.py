@@ -3,21 +3,30 @@
 Timing. Cycle k starts at `start + k * period` on the monotonic clock (never an accumulated
 sum of sleeps); the loop sleeps to just before the deadline and spins the last `spin_s`. Each
 cycle records its start jitter (actual start - deadline) and latency (start -> outputs
-written). A cycle still running at the next deadline is a deadline miss; slots it overran
-entirely are skipped (counted as missed too), never run back to back.
+written). A cycle still running at the next deadline is a deadline miss, counted once however
+many slots it overran; the slots it overran entirely are skipped (counted apart), never run
+back to back. A cycle that starts, or ends, more than one period after its deadline (the PLC
+then went more than two periods without a fresh command) raises the fault bit `overrun`
+(in its own write, or in the next one), counted once per overrun.
 
-Watchdog. Every cycle the gateway reads all inputs in one request, checks them and, only when
-everything is healthy, steps the FMU and writes its (clamped) commands. Otherwise it writes
-the safe pretensions and raises fault bits in the fault register (FAULT_BITS). Reasons: the
-PLC heartbeat has not changed for its timeout, a read or write failed (it keeps reconnecting),
-a non-finite or out-of-range input, an FMU error (the FMU is re-instantiated every
-`fmu_retry_s` until it steps again), a fault flagged by the FMU itself, a non-finite FMU
-output. After a fault it holds the safe state for `recover_cycles` healthy cycles (bit
-RECOVERING) before commanding again. A stateful FMU (local variables: MtapsPositioner) that
-a fault keeps from stepping for more than `state_reset_s` is re-instantiated once during the
-fault (its state x = 0, as its own fault handling does), so it never resumes from a state
-far behind the plant. Every commanded
-tension is clamped to its band on the gateway side too, whatever the FMU returns.
+Watchdog (gateway.watchdog.Watchdog, a pure decision). Every cycle the gateway reads all
+inputs in one request, checks them and, only when everything is healthy, steps the FMU and
+writes its (clamped) commands. Otherwise it writes the safe pretensions and raises fault bits
+in the fault register (FAULT_BITS): fault != 0 exactly when the safe pretensions are
+commanded. Reasons: the PLC heartbeat has not changed for its timeout, a read or write failed
+(any malformed, late, refused or missing reply: gateway.plc.ModbusTcp; it keeps reconnecting),
+a non-finite or out-of-range input, an FMU error (the FMU is re-instantiated from the same
+archive every `fmu_retry_s` until it steps again), a fault flagged by the FMU itself, a
+non-finite FMU output, an overrun. A failed read does not skip the write: the same cycle
+writes the safe state and the fault bits (re-opening a connection the read lost, when due), so
+the PLC sees fault != 0 on the first write that can succeed. After a fault it holds the safe
+state for `recover_cycles` healthy cycles (bit RECOVERING), then hands back: each command
+ramps from its safe value to the FMU's over `handback_s` (fault 0), unless only the FMU's own
+fault output caused the episode (the FMU then ramps back itself). A stateful FMU (local
+variables: MtapsPositioner) that a fault keeps from stepping for more than `state_reset_s` is
+re-instantiated once during the fault (its state x = 0, as its own fault handling does), so it
+never resumes from a state far behind the plant. Every commanded tension is clamped to its
+band on the gateway side too, whatever the FMU returns; nothing the PLC sends ends the loop.
 """
 
 from __future__ import annotations
@@ -31,21 +40,27 @@ from array import array
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from gateway.plc import Codec, PlcClient, PlcError, Register, RegisterMap
+from gateway.plc import Codec, PlcClient, RegisterMap
+from gateway.watchdog import FAULT_BITS, OutputSpec, Watchdog, describe_fault
 
-FAULT_BITS: dict[str, int] = {
-    "heartbeat_stale": 1,
-    "read_failed": 2,
-    "write_failed": 4,
-    "non_finite_input": 8,
-    "input_out_of_range": 16,
-    "fmu_error": 32,
-    "fmu_fault": 64,
-    "non_finite_output": 128,
-    "recovering": 256,
-    "stopped": 512,
-}
+if TYPE_CHECKING:
+    from orchestrator.fmu_archive import FmuArchive
+
+__all__ = [
+    "FAULT_BITS",
+    "Controller",
+    "CycleLog",
+    "Gateway",
+    "LoopConfig",
+    "OutputSpec",
+    "Watchdog",
+    "bind_map",
+    "describe_fault",
+    "format_summary",
+    "set_realtime",
+]
 B = FAULT_BITS
 
 
@@ -58,21 +73,7 @@ def set_realtime(priority: int) -> None:
     os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
 
 
-def describe_fault(bits: int) -> str:
-    return "+".join(name for name, bit in FAULT_BITS.items() if bits & bit) or "healthy"
-
-
 # ---- the FMU side ------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class OutputSpec:
-    """A command the gateway writes: its register, clamp band (SI) and safe value."""
-
-    register: Register
-    lo: float
-    hi: float
-    safe: float
 
 
 def bind_map(
@@ -160,13 +161,31 @@ def bind_map(
 
 
 class Controller:
-    """The controller FMU, re-instantiable after an error."""
+    """The controller FMU, re-instantiable after an error.
 
-    def __init__(self, path: Path) -> None:
+    `source` is an FmuArchive (the bytes that were vetted and hashed: the caller keeps it and
+    closes it) or a path (then the archive is opened here, once, and closed by `terminate`).
+    A reset builds a fresh instance from the same archive, never from the path again: what
+    runs after a reset is the code that was checked at start."""
+
+    def __init__(self, source: Path | str | FmuArchive) -> None:
         from orchestrator.fmu import FmuComponent
 
-        self.path = Path(path)
-        self.fmu = FmuComponent(self.path, "controller")
+        self._own = None
+        if isinstance(source, str | Path):
+            try:
+                from orchestrator.fmu_archive import FmuArchive
+            except ImportError:  # before the one loader exists: the path, as before
+                source = Path(source)
+            else:
+                source = self._own = FmuArchive.open(Path(source), name="controller")
+        self.source = source
+        self.path = Path(getattr(source, "path", source))
+        try:
+            self.fmu = FmuComponent(source, "controller")
+        except BaseException:
+            self._close_own()
+            raise
         self.ok = False
 
     def start(self, t: float) -> None:
@@ -174,34 +193,43 @@ class Controller:
         self.ok = True
 
     def reset(self, t: float) -> bool:
-        """Free the instance and instantiate a fresh one at time t; True if that worked."""
-        from orchestrator.fmu import FmuError
+        """Free the instance and instantiate a fresh one from the same archive at time t;
+        True if that worked."""
+        from orchestrator.fmu import FmuComponent
 
         with contextlib.suppress(Exception):
             self.fmu.terminate()  # an instance in its error state refuses fmi2Terminate
         try:
-            self.fmu.setup(t, {})
-        except FmuError:
+            fmu = FmuComponent(self.source, "controller")
+            fmu.setup(t, {})
+        except Exception:
             self.ok = False
             return False
+        self.fmu = fmu
         self.ok = True
         return True
 
     def step(self, t: float, h: float, inputs: Mapping[str, float]) -> dict[str, float] | None:
-        """Outputs after one step, or None if the FMU failed (it then needs a reset)."""
-        from orchestrator.component import StepError
-
+        """Outputs after one step, or None if the FMU failed in any way (it then needs a
+        reset)."""
         try:
             self.fmu.set_inputs(inputs)
             self.fmu.do_step(t, h)
-        except StepError:
+            return self.fmu.get_outputs()
+        except Exception:
             self.ok = False
             return None
-        return self.fmu.get_outputs()
 
     def terminate(self) -> None:
         with contextlib.suppress(Exception):
             self.fmu.terminate()
+        self._close_own()
+
+    def _close_own(self) -> None:
+        own, self._own = self._own, None
+        if own is not None:
+            with contextlib.suppress(Exception):
+                own.close()
 
 
 # ---- the loop ------------------------------------------------------------------------------------
@@ -220,6 +248,13 @@ class LoopConfig:
     # few cycles (a single failed write) is one its estimator rides out, a longer one leaves
     # its state behind the plant. 50 ms: the paper rig's heartbeat timeout, 5 cycles at 100 Hz.
     state_reset_s: float = 0.05
+    # Hand-back from the safe pretensions to the FMU's commands after a safe-state episode:
+    # a linear ramp over this time. 1 s is about half the rig's hook-pendulum period
+    # (2 pi sqrt(1.2 m / g) = 2.2 s): a ramp of length T excites that mode sinc(pi T / P)
+    # as much as a step (0.65 at T = P/2; the beam's faster mode less), while the law is back
+    # in full within a second; a ramp of a whole period (2.2 s) would null the pendulum mode
+    # but leave the swing that long without full control. 0: no ramp (a step, as before).
+    handback_s: float = 1.0
 
 
 class CycleLog:
@@ -230,6 +265,7 @@ class CycleLog:
         self.jitter = array("d")
         self.late = 0
         self.skipped = 0
+        self.overruns = 0
         self.fault_cycles = 0
         self.episodes = 0
         self._f = None
@@ -238,7 +274,7 @@ class CycleLog:
             path.parent.mkdir(parents=True, exist_ok=True)
             self._f = open(path, "w", buffering=1 << 16)
             cols = ["k", "t", "wall", "jitter_s", "latency_s", "late", "fault", "plc_heartbeat"]
-            cols += inputs + outputs + ["fmu_fault"]
+            cols += inputs + outputs + ["fmu_fault", "handback"]
             self._f.write(",".join(cols) + "\n")
 
     def row(
@@ -254,6 +290,7 @@ class CycleLog:
         outputs: list[float],
         fmu_fault: float,
         period: float,
+        handback: float = 1.0,
     ) -> None:
         self.latency.append(latency)
         self.jitter.append(jitter)
@@ -264,7 +301,7 @@ class CycleLog:
                 + ",".join(f"{v:.7g}" for v in inputs)
                 + ","
                 + ",".join(f"{v:.7g}" for v in outputs)
-                + f",{fmu_fault:g}\n"
+                + f",{fmu_fault:g},{handback:.4g}\n"
             )
 
     def close(self) -> None:
@@ -299,13 +336,11 @@ class Gateway:
         # what the FMU reads; every map input is watched (bind_map: the FMU may use a subset)
         self._fed = [n for n in self._input_names if n in controller.fmu.inputs]
         self._output_names = [s.register.name for s in specs]
-        self._safe = {s.register.name: s.safe for s in specs}
-        self._timeout = m.plc_heartbeat.timeout_s
-        # watchdog state
-        self._beat: int | None = None
-        self._beat_time = -math.inf
-        self._streak = 0
+        self.watchdog = Watchdog(
+            self._inputs, specs, m.plc_heartbeat.timeout_s, cfg.recover_cycles, cfg.handback_s
+        )
         self._write_failed = False
+        self._overrun = False  # the previous cycle overran: raise the bit in this one
         self._next_reconnect = 0.0
         self._next_fmu_retry = 0.0
         self._gw_beat = 0
@@ -321,8 +356,11 @@ class Gateway:
         self._last_step = 0  # the cycle it was last stepped in
         self._k = 0
         self.state_resets = 0
-        self.clamped = 0
         self.first_fault: dict[str, float] = {}
+
+    @property
+    def clamped(self) -> int:
+        return self.watchdog.clamped
 
     def stop(self) -> None:
         """Ask the loop to finish after the current cycle (safe from a signal handler)."""
@@ -330,90 +368,72 @@ class Gateway:
 
     # ---- one cycle -----------------------------------------------------------------------
 
+    def _connect_if_due(self, now: float) -> None:
+        """Reconnect if disconnected, at most once per reconnect_s."""
+        if self.plc.connected or now < self._next_reconnect:
+            return
+        self._next_reconnect = now + self.cfg.reconnect_s
+        if self.plc.connect():
+            self.reconnects += 1
+            self.watchdog.new_connection()
+
+    def _read(self) -> tuple[dict[str, float] | None, int]:
+        """This cycle's inputs and PLC heartbeat, or (None, -1): any failure is a fault."""
+        if not self.plc.connected:
+            return None, -1
+        try:
+            return self.plc.read_inputs()
+        except Exception:  # PlcError, or a bug: a fault, never the end of the gateway
+            return None, -1
+
     def _cycle(self, k: int, now: float) -> tuple[int, int, list[float], list[float], float]:
         """Read, check, step, write. Returns (fault bits, heartbeat, inputs, commands, fmu
         fault output)."""
-        bits = B["write_failed"] if self._write_failed else 0
-        plc, period = self.plc, self.period
+        extra = B["write_failed"] if self._write_failed else 0
+        if self._overrun:
+            extra |= B["overrun"]
+            self._overrun = False
+        period = self.period
         self._t = k * period
-        values: dict[str, float] | None = None
-        beat = -1
-        if not plc.connected and now >= self._next_reconnect:
-            self._next_reconnect = now + self.cfg.reconnect_s
-            if plc.connect():
-                self.reconnects += 1
-                self._beat = None  # a fresh connection must see the heartbeat move again
-        if plc.connected:
-            try:
-                regs = plc.read_raw()
-            except PlcError:
-                bits |= B["read_failed"]
-            else:
-                values, beat = self.codec.read_inputs(regs)
-        else:
-            bits |= B["read_failed"]
+        self._connect_if_due(now)
+        values, beat = self._read()
         t_read = time.monotonic()
-        if values is not None:
-            if beat != self._beat:
-                if self._beat is not None:
-                    self._beat_time = t_read
-                self._beat = beat
-            if t_read - self._beat_time > self._timeout:
-                bits |= B["heartbeat_stale"]
-            for reg in self._inputs:
-                v = values[reg.name]
-                if not math.isfinite(v):
-                    bits |= B["non_finite_input"]
-                elif (reg.min is not None and v < reg.min) or (reg.max is not None and v > reg.max):
-                    bits |= B["input_out_of_range"]
-        if not self.controller.ok:
-            bits |= B["fmu_error"]
+        pre = self.watchdog.check(
+            t_read, values, None if values is None else beat, self.controller.ok, extra
+        )
         out = None
         self._k = k
-        if bits == 0 and values is not None:
+        if pre == 0 and values is not None:
             self._stepped, self._last_step = True, k
             out = self.controller.step(k * period, period, {n: values[n] for n in self._fed})
             if out is None:
-                bits |= B["fmu_error"]
                 self._next_fmu_retry = t_read + self.cfg.fmu_retry_s
-            else:
-                if out.get("fault", 0.0):
-                    bits |= B["fmu_fault"]
-                if not all(math.isfinite(out[n]) for n in self._output_names):
-                    bits |= B["non_finite_output"]
-        self._streak = self._streak + 1 if bits == 0 else 0
-        if bits == 0 and self._streak <= self.cfg.recover_cycles:
-            bits |= B["recovering"]
-        if bits == 0:
-            commands = []
-            for s in self.specs:
-                v = out[s.register.name]
-                c = min(s.hi, max(s.lo, v))
-                if c != v:
-                    self.clamped += 1
-                commands.append(c)
-        else:
-            commands = [s.safe for s in self.specs]
-        self._write(bits, commands)
+        bits, commands = self.watchdog.decide(k * period, pre, out)
+        self._write(bits, commands, t_read)
         fmu_fault = out.get("fault", math.nan) if out else math.nan
         inputs = (
-            [values[n] for n in self._input_names]
+            [values.get(n, math.nan) for n in self._input_names]
             if values
             else [math.nan] * len(self._input_names)
         )
         return bits, beat, inputs, commands, fmu_fault
 
-    def _write(self, bits: int, commands: list[float]) -> None:
+    def _write(self, bits: int, commands: list[float], now: float | None = None) -> None:
+        """Write the commands, fault bits and gateway heartbeat in one request. A connection
+        lost in this cycle's read is re-opened first (when due), so a PLC that garbled or
+        dropped the read still gets the safe state and the fault bits in the same cycle."""
         self._gw_beat = (self._gw_beat + 1) % 65536
+        if now is not None:
+            self._connect_if_due(now)
         if not self.plc.connected:
             self._write_failed = True
             return
-        block = self.codec.write_block(
-            dict(zip(self._output_names, commands, strict=True)), bits, self._gw_beat
-        )
         try:
+            block = self.codec.write_block(
+                dict(zip(self._output_names, commands, strict=True)), bits, self._gw_beat
+            )
             self.plc.write_raw(block)
-        except PlcError:
+        except Exception:  # PlcError, or a bug: the next cycle raises write_failed
             self._write_failed = True
         else:
             self._write_failed = False
@@ -440,6 +460,12 @@ class Gateway:
     # ---- the loop --------------------------------------------------------------------------
 
     def run(self) -> dict:
+        """Cycle until stopped or `duration`; the summary. Overrun: a cycle that starts, or
+        ends, more than one period after its own deadline (the PLC then went more than two
+        periods without a fresh command) raises `overrun`: in its own write when it starts
+        that late, else in the next cycle's. Each such cycle counts once in `overruns`;
+        `deadline_misses` counts each cycle that ran past the next deadline once, whatever
+        number of slots it made the loop skip (`skipped_slots`)."""
         cfg, period = self.cfg, self.period
         log = CycleLog(cfg.log, self._input_names, self._output_names)
         n_slots = None if cfg.duration is None else max(1, round(cfg.duration * cfg.rate))
@@ -461,6 +487,10 @@ class Gateway:
                 while time.monotonic() < deadline:
                     pass
                 t0 = time.monotonic()
+                started_late = t0 - deadline > period
+                if started_late and not self._overrun:
+                    self._overrun = True  # woke up that late: this cycle's write says so
+                    log.overruns += 1
                 bits, beat, inputs, commands, fmu_fault = self._cycle(k, t0)
                 t1 = time.monotonic()
                 if bits:
@@ -483,6 +513,9 @@ class Gateway:
                     log.late += 1
                     k_next = int((end - start) / period) + 1
                     log.skipped += k_next - (k + 1)
+                    if end - nxt > period and not started_late:  # one stall, one count
+                        self._overrun = True
+                        log.overruns += 1
                 else:
                     k_next = k + 1
                 log.row(
@@ -497,6 +530,7 @@ class Gateway:
                     commands,
                     fmu_fault,
                     period,
+                    self.watchdog.weight,
                 )
                 k = k_next
         finally:
@@ -505,14 +539,14 @@ class Gateway:
                 self._write(B["stopped"], [s.safe for s in self.specs])
             log.close()
             self.controller.terminate()
-            self.plc.close()
+            with contextlib.suppress(Exception):
+                self.plc.close()
         return self._summary(log, k)
 
     def _summary(self, log: CycleLog, slots: int) -> dict:
         cycles = len(log.latency)
         lat = percentiles(log.latency)
         jit = percentiles(log.jitter)
-        missed = log.late + log.skipped
         summary = {
             "rate_hz": self.cfg.rate,
             "cycles": cycles,
@@ -522,13 +556,16 @@ class Gateway:
             "jitter_s": {"p50": jit[0], "p99": jit[1], "max": max(log.jitter, default=math.nan)},
             "deadline_misses": log.late,
             "skipped_slots": log.skipped,
-            "miss_rate": missed / slots if slots else math.nan,
+            "miss_rate": log.late / slots if slots else math.nan,
+            "overruns": log.overruns,
             "fault_cycles": log.fault_cycles,
             "fault_episodes": log.episodes,
             "first_fault_s": self.first_fault,
             "reconnects": self.reconnects,
+            "late_replies_dropped": getattr(self.plc, "dropped_late", 0),
             "fmu_resets": self.fmu_resets,
             "state_resets": self.state_resets,
+            "handbacks": self.watchdog.handbacks,
             "clamped_commands": self.clamped,
         }
         if self.cfg.log is not None:
@@ -546,9 +583,10 @@ def format_summary(s: dict) -> str:
         f"{s['latency_s']['max'] * us:.0f} us; start jitter p50/p99/max "
         f"{s['jitter_s']['p50'] * us:.0f}/{s['jitter_s']['p99'] * us:.0f}/"
         f"{s['jitter_s']['max'] * us:.0f} us; deadline misses {s['deadline_misses']} "
-        f"(+{s['skipped_slots']} skipped slots, {100 * s['miss_rate']:.3f} %); "
+        f"({100 * s['miss_rate']:.3f} %, {s['skipped_slots']} slots skipped); "
+        f"overruns > 1 period {s.get('overruns', 0)}; "
         f"fault cycles {s['fault_cycles']} in {s['fault_episodes']} episode(s); "
-        f"reconnects {s['reconnects']}; FMU resets {s['fmu_resets']}; "
-        f"state resets {s.get('state_resets', 0)}; "
-        f"clamped commands {s['clamped_commands']}"
+        f"reconnects {s['reconnects']}; late replies dropped {s.get('late_replies_dropped', 0)}; "
+        f"FMU resets {s['fmu_resets']}; state resets {s.get('state_resets', 0)}; "
+        f"hand-backs {s.get('handbacks', 0)}; clamped commands {s['clamped_commands']}"
     )

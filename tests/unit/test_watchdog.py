@@ -1,0 +1,218 @@
+"""The gateway's watchdog decision (gateway.watchdog.Watchdog) on its own: heartbeat, input
+checks, the safe state, the recovering cycles, the hand-back ramp and the overrun bit."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from gateway.plc import Register
+from gateway.watchdog import FAULT_BITS, OutputSpec, Watchdog, describe_fault
+
+B = FAULT_BITS
+H = 0.01  # a 100 Hz gateway
+F_S, DELTA = 30.0, 15.0
+INPUTS = [
+    Register("theta1", 2, min=-0.5, max=0.5),
+    Register("tension_meas_1", 4, min=-5.0, max=200.0),
+]
+SPECS = [
+    OutputSpec(Register("tension_cmd_1", 102), F_S - DELTA, F_S + DELTA, F_S),
+    OutputSpec(Register("tension_cmd_2", 104), 13.0, 37.0, 25.0),
+]
+GOOD = {"theta1": 0.1, "tension_meas_1": 30.0}
+
+
+def out(c1: float, c2: float, fault: float = 0.0) -> dict[str, float]:
+    return {"tension_cmd_1": c1, "tension_cmd_2": c2, "fault": fault}
+
+
+class Clock:
+    """Drives a watchdog cycle by cycle, with the PLC heartbeat moving every cycle."""
+
+    def __init__(self, wd: Watchdog) -> None:
+        self.wd, self.k, self.beat = wd, 0, 0
+
+    def cycle(
+        self,
+        values: dict[str, float] | None = GOOD,
+        fmu: dict[str, float] | None = None,
+        beat_moves: bool = True,
+        extra: int = 0,
+        fmu_ok: bool = True,
+    ) -> tuple[int, list[float]]:
+        self.k += 1
+        if beat_moves:
+            self.beat += 1
+        t = self.k * H
+        bits = self.wd.check(t, values, None if values is None else self.beat, fmu_ok, extra)
+        stepped = fmu if fmu is not None else out(40.0, 20.0)
+        return self.wd.decide(t, bits, stepped if bits == 0 else None)
+
+
+def healthy_run(clock: Clock, n: int, fmu: dict[str, float] | None = None) -> list:
+    return [clock.cycle(fmu=fmu) for _ in range(n)]
+
+
+def watchdog(handback_s: float = 0.1, recover: int = 3) -> Watchdog:
+    return Watchdog(INPUTS, SPECS, heartbeat_timeout=0.05, recover_cycles=recover,
+                    handback_s=handback_s)  # fmt: skip
+
+
+def test_start_is_stale_until_the_heartbeat_moves_then_recovers():
+    wd = watchdog(handback_s=0.0)
+    clock = Clock(wd)
+    bits, cmds = clock.cycle()
+    assert bits & B["heartbeat_stale"] and cmds == [F_S, 25.0]  # never seen it move
+    bits, _ = clock.cycle()  # it moved: healthy, first of the recovering cycles
+    assert bits == B["recovering"]
+    assert [clock.cycle()[0] for _ in range(2)] == [B["recovering"]] * 2
+    assert clock.cycle() == (0, [40.0, 20.0])  # no ramp: the FMU's commands at once
+
+
+def test_heartbeat_stale_after_its_timeout_and_a_new_connection_must_see_it_move():
+    wd = watchdog()
+    clock = Clock(wd)
+    healthy_run(clock, 20)
+    stale = [clock.cycle(beat_moves=False)[0] for _ in range(8)]
+    # unchanged for 50 ms: cycles 1-5 still within the timeout, stale from the 6th on
+    assert [bool(b & B["heartbeat_stale"]) for b in stale] == [False] * 5 + [True] * 3
+    assert all(b == 0 or b == B["heartbeat_stale"] for b in stale)
+    healthy_run(clock, 20)
+    wd.new_connection()
+    bits, _ = clock.cycle(beat_moves=True)  # first value on the new connection: not a move
+    assert bits == 0
+    stale = [clock.cycle(beat_moves=False)[0] for _ in range(6)]
+    assert stale[-1] & B["heartbeat_stale"]
+
+
+@pytest.mark.parametrize(
+    ("values", "bit"),
+    [
+        ({"theta1": 0.6, "tension_meas_1": 30.0}, "input_out_of_range"),
+        ({"theta1": 0.1, "tension_meas_1": -6.0}, "input_out_of_range"),
+        ({"theta1": math.nan, "tension_meas_1": 30.0}, "non_finite_input"),
+        ({"theta1": 0.1, "tension_meas_1": math.inf}, "non_finite_input"),
+        ({"theta1": 0.1}, "non_finite_input"),  # a missing input is no measurement
+        (None, "read_failed"),
+    ],
+)
+def test_bad_reading_gives_the_safe_state_in_the_same_cycle(values, bit):
+    wd = watchdog()
+    clock = Clock(wd)
+    healthy_run(clock, 30)
+    bits, cmds = clock.cycle(values=values)
+    assert bits == B[bit]
+    assert cmds == [F_S, 25.0]
+
+
+def test_recovering_cycles_are_counted_and_restart_on_a_new_fault():
+    wd = watchdog(handback_s=0.0, recover=3)
+    clock = Clock(wd)
+    healthy_run(clock, 10)
+    assert clock.cycle(values=None)[0] == B["read_failed"]
+    seq = [clock.cycle()[0] for _ in range(2)]
+    assert seq == [B["recovering"]] * 2
+    assert clock.cycle(values=None)[0] == B["read_failed"]  # a new fault: count again
+    seq = [clock.cycle() for _ in range(4)]
+    assert [b for b, _ in seq] == [B["recovering"]] * 3 + [0]
+    assert all(c == [F_S, 25.0] for _, c in seq[:3]) and seq[3][1] == [40.0, 20.0]
+
+
+@pytest.mark.parametrize(
+    ("bit", "kw"),
+    [
+        ("overrun", {"extra": B["overrun"]}),
+        ("write_failed", {"extra": B["write_failed"]}),
+        ("fmu_error", {"fmu_ok": False}),
+    ],
+)
+def test_loop_reported_faults_give_the_safe_state(bit, kw):
+    wd = watchdog()
+    clock = Clock(wd)
+    healthy_run(clock, 30)
+    bits, cmds = clock.cycle(**kw)
+    assert bits == B[bit] and cmds == [F_S, 25.0]
+    assert clock.cycle()[0] == B["recovering"]
+
+
+def test_fmu_outputs_checked():
+    wd = watchdog()
+    clock = Clock(wd)
+    healthy_run(clock, 30)
+    assert clock.cycle(fmu=out(math.nan, 20.0)) == (B["non_finite_output"], [F_S, 25.0])
+    healthy_run(clock, 30)
+    assert clock.cycle(fmu=out(40.0, 20.0, fault=1.0)) == (B["fmu_fault"], [F_S, 25.0])
+    healthy_run(clock, 30)
+    bits = wd.check(1.0e3, GOOD, 10**6, True)  # a step that failed: no outputs
+    assert wd.decide(1.0e3, bits, None) == (B["fmu_error"], [F_S, 25.0])
+
+
+def test_hand_back_ramps_from_the_safe_value_to_the_law_within_the_bands():
+    """After a read failure: 3 recovering cycles at F_s, then a linear ramp over 0.1 s (10
+    cycles) to the FMU's commands, with fault 0; commands beyond the band are clamped first,
+    so every ramp value stays in the band."""
+    wd = watchdog(handback_s=0.1)
+    clock = Clock(wd)
+    healthy_run(clock, 30)
+    clock.cycle(values=None)
+    law = out(60.0, 13.5)  # cmd 1 beyond F_s + delta = 45: clamped to 45
+    seq = healthy_run(clock, 3 + 12, fmu=law)
+    assert [b for b, _ in seq[:3]] == [B["recovering"]] * 3
+    ramp = [c for b, c in seq[3:]]
+    assert all(b == 0 for b, _ in seq[3:])
+    c1 = [c[0] for c in ramp]
+    c2 = [c[1] for c in ramp]
+    # w = 1/10, 2/10, ... from the last safe cycle; then the law (clamped)
+    assert c1[:10] == pytest.approx([F_S + (45.0 - F_S) * i / 10 for i in range(1, 11)])
+    assert c2[:10] == pytest.approx([25.0 + (13.5 - 25.0) * i / 10 for i in range(1, 11)])
+    assert c1[10:] == [45.0, 45.0] and c2[10:] == [13.5, 13.5]
+    assert all(SPECS[0].lo <= v <= SPECS[0].hi for v in c1)
+    assert all(SPECS[1].lo <= v <= SPECS[1].hi for v in c2)
+    steps = [abs(b - a) for a, b in zip([F_S, *c1], c1, strict=False)]
+    assert max(steps) == pytest.approx((45.0 - F_S) / 10)  # no jump larger than one ramp step
+    assert wd.handbacks == 2  # the start, and this episode
+    assert wd.weight == 1.0
+
+
+def test_fault_during_the_ramp_gives_the_safe_state_and_a_new_ramp_from_it():
+    wd = watchdog(handback_s=0.1)
+    clock = Clock(wd)
+    healthy_run(clock, 30)
+    clock.cycle(values=None)
+    healthy_run(clock, 3 + 4)  # recovering, then 4 ramp cycles
+    assert 0.0 < wd.weight < 1.0
+    assert clock.cycle(extra=B["overrun"]) == (B["overrun"], [F_S, 25.0])
+    seq = healthy_run(clock, 4)
+    assert [b for b, _ in seq] == [B["recovering"]] * 3 + [0]
+    assert seq[3][1] == pytest.approx([F_S + 0.1 * (40.0 - F_S), 25.0 + 0.1 * (20.0 - 25.0)])
+
+
+def test_no_second_ramp_after_the_fmus_own_fault():
+    """The FMU's own fault output: the FMU commands F_s and ramps back to its law itself, so
+    the gateway hands back without a ramp of its own; any gateway-side fault in the same
+    episode brings the ramp back."""
+    wd = watchdog(handback_s=0.1)
+    clock = Clock(wd)
+    healthy_run(clock, 30)
+    n = wd.handbacks
+    clock.cycle(fmu=out(40.0, 20.0, fault=1.0))
+    seq = healthy_run(clock, 4, fmu=out(31.0, 24.0))  # the FMU's own ramp, near F_s
+    assert [b for b, _ in seq] == [B["recovering"]] * 3 + [0]
+    assert seq[3][1] == [31.0, 24.0] and wd.handbacks == n
+    clock.cycle(fmu=out(40.0, 20.0, fault=1.0))
+    clock.cycle(values=None)
+    seq = healthy_run(clock, 4)
+    assert wd.handbacks == n + 1 and seq[3][1] != [40.0, 20.0]
+
+
+def test_describe_overrun():
+    assert describe_fault(B["overrun"] | B["read_failed"]) == "read_failed+overrun"
+    # the fault register (uint16, or int16 at most 0x7FFF) holds every bit
+    assert sum(FAULT_BITS.values()) <= 0x7FFF
+
+
+def test_negative_handback_refused():
+    with pytest.raises(ValueError, match="handback_s"):
+        watchdog(handback_s=-1.0)
