@@ -327,3 +327,24 @@ def test_a_bad_stop_option_is_refused_before_anything_runs(tmp_path, fmu_dir, ca
     err = capsys.readouterr().err
     assert code == 2 and "--stop must be a finite number > 0" in err and "Traceback" not in err
     assert not out.exists()
+
+
+def test_an_event_the_fmu_refuses_midway_is_an_input_error_with_partial_results(tmp_path, fmu_dir):
+    """A Scenario built without the loader's checks (as a sweep point or a validation run is
+    built in code) whose event the controller FMU refuses at 0.5 s: the run stops there,
+    names the component, the time and the FMU's reason, and flushes 50 steps."""
+    import dataclasses
+
+    from orchestrator.master import Event
+    from orchestrator.run import run_scenario
+
+    sc = load_scenario(_write(tmp_path / "e.toml", "event", stop=1.0), fmu_dir)
+    sc = dataclasses.replace(sc, events=[Event(0.5, "controller.B", -1.0)])
+    out = tmp_path / "out"
+    res = run_scenario(sc, out, progress=False)
+    assert res.error_kind == "input" and res.setup_failed and res.steps_done == 50
+    text = str(res.error)
+    assert text.startswith("controller: event at t = 0.5 s failed: ") and "B" in text
+    m = _manifest(out)
+    assert m["partial"] is True and m["error_kind"] == "input" and m["time_reached_s"] == 0.5
+    assert len(pd.read_csv(out / "timeseries.csv")) == 51
