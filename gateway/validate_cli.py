@@ -46,8 +46,8 @@ bytes that `mtaps gateway --trust KEY.pub` requires.
 
 Writes DIR/report.md, DIR/report.json, DIR/angles_*.png, DIR/tensions_*.png and
 DIR/validation-record.json. Exit status: 0 every check passed, 1 a check failed, 2 bad input
-(no such FMU, not an FMU or one refused on loading, a malformed rig file, a missing
-ShipMotion.fmu, an unusable signing key).
+(no such FMU, not an FMU or one refused on loading or that cannot be instantiated, e.g. a
+GUID mismatch, a malformed rig file, a missing ShipMotion.fmu, an unusable signing key).
 """
 
 
@@ -106,7 +106,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from gateway.validation.rigfile import SECTIONS, ValidationInputError, load_rig
     from gateway.validation.static_checks import check_fmu_file, model_of
     from orchestrator.cli import EXIT_CHECK_FAILED, EXIT_OK, UsageError
-    from orchestrator.fmu import FmuError
+    from orchestrator.fmu import FmuError, check_instantiates
     from orchestrator.fmu_archive import FmuArchive
 
     if args.workers < 1:
@@ -155,8 +155,11 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         try:
             if model in SECTIONS:
                 rig.for_model(model)  # the rig file's table for this FMU is usable
+            check_instantiates(arc, "controller")  # a GUID mismatch: exit 2, not 12 FAILs
         except ValidationInputError as exc:
             raise UsageError(str(exc)) from None
+        except FmuError as exc:
+            raise UsageError(f"{exc} (nothing validated)") from None
         what = f"{model}, mode {rig.for_model(model).mode}" if model in SECTIONS else model
         print(
             f"validating {arc.path} ({what}) against {rig.path} ({rig.name}); "

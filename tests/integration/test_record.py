@@ -590,6 +590,17 @@ def test_validate_refuses_a_hostile_archive_and_a_bad_key(capsys, fmu, tmp_path,
     assert not (out / RECORD_NAME).exists()
 
 
+def test_validate_refuses_an_fmu_that_cannot_be_instantiated(capsys, fmu, tmp_path, fmu_dir):
+    """A GUID that does not match the binary: one line, exit 2, no record (not 12 FAILs)."""
+    from tests.fmus.hostile import guid_mismatch
+
+    bad = guid_mismatch(fmu, tmp_path)
+    out = tmp_path / "out"
+    argv = ["validate", str(bad), "--out", str(out), "--fmus", str(fmu_dir)]
+    assert_refused(capsys, argv, "fmi2Instantiate", "GUID", "nothing validated")
+    assert not (out / RECORD_NAME).exists()
+
+
 def test_validate_signs_the_record_it_writes(capsys, fmu_dir, tmp_path, keys):
     """`mtaps validate --sign-key` writes RECORD.sig over the exact record bytes. (The FMU is
     ShipMotion, not a controller: the interface check fails, nothing is simulated, the record
