@@ -173,13 +173,18 @@ class FmuArchive:
         self.limits = limits
         self._data = data
         self.sha256 = hashlib.sha256(data).hexdigest()
-        self._closed = False
-        self._extracted: set[str] = set()
         self._members, self._dirs = _vet_zip(data, self._where, limits)
         self.model_description = _read_model_description(data, self._where)
         self._library_member = _vet_model_description(
             self.model_description, set(self._members), self._where
         )
+        self._materialise()
+        return self
+
+    def _materialise(self) -> None:
+        """The private folder and the copy of the bytes in it."""
+        self._closed = False
+        self._extracted: set[str] = set()
         try:
             root = tempfile.mkdtemp(prefix="mtaps-fmu-")
         except OSError as exc:
@@ -188,19 +193,25 @@ class FmuArchive:
         self._root = Path(root)
         self._finalizer = weakref.finalize(self, _cleanup, root, os.getpid())
         try:
-            copy_name = path.name if _SAFE_FILE_NAME.match(path.name) else "model.fmu"
-            self.copy = self._root / copy_name
+            name = self.path.name
+            self.copy = self._root / (name if _SAFE_FILE_NAME.match(name) else "model.fmu")
             fd = os.open(self.copy, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o600)
             with os.fdopen(fd, "wb") as f:
-                f.write(data)
+                f.write(self._data)
         except OSError as exc:
             self._finalizer()
             raise FmuError(self._where(f"cannot write its private copy: {exc}")) from exc
-        return self
 
     def reopen(self) -> FmuArchive:
-        """A fresh archive from the same bytes (never the path again), e.g. after close()."""
-        return FmuArchive._from_bytes(self._data, self.path, self.name, self.limits)
+        """A fresh archive (new private folder and copy) from the same bytes, already vetted
+        (never the path again), e.g. to set a component up again after close()."""
+        new = object.__new__(type(self))
+        for key in ("path", "name", "limits", "_data", "sha256", "_members", "_dirs"):
+            setattr(new, key, getattr(self, key))
+        new.model_description = self.model_description
+        new._library_member = self._library_member
+        new._materialise()
+        return new
 
     # ---- using ----------------------------------------------------------------------------
 
