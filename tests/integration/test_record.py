@@ -349,6 +349,7 @@ class SwapAt:
         self.trigger, self.probe = trigger, probe
         self.swapped = False
         self.mapped: dict[str, str] = {}  # library path -> sha256 of its bytes then
+        self.copies: dict[str, str] = {}  # private FMU copy beside that extraction -> sha256
 
     def write(self, text: str) -> int:
         if self.trigger in text and not self.swapped:
@@ -361,6 +362,9 @@ class SwapAt:
                 lib = line.split()[-1] if len(line.split()) >= 6 else ""
                 if lib.endswith("MtapsController.so") and os.path.isfile(lib):
                     self.mapped[lib] = hashlib.sha256(Path(lib).read_bytes()).hexdigest()
+                    root = next(p for p in Path(lib).parents if p.name.startswith("mtaps-fmu-"))
+                    for copy in root.glob("*.fmu"):
+                        self.copies[str(copy)] = sha256_file(copy)
         return self.out.write(text)
 
     def flush(self) -> None:
@@ -399,6 +403,8 @@ def test_fmu_swapped_at_validated_line_cannot_run(
         assert any(p.startswith("mtaps-fmu-") for p in parts), lib
         assert any(p.startswith("x-") for p in parts), lib
         assert digest == original_lib, f"{lib} is not the validated library"
+    # the extraction sits beside the archive's private copy, and that copy is the record's bytes
+    assert swap.copies and set(swap.copies.values()) == {load_record(record).fmu_sha256}
     assert f"sha256 {load_record(record).fmu_sha256[:16]}" in out
     assert (tmp_path / "gw.csv").exists()
     (tmp_path / "gw.csv").unlink()
