@@ -384,7 +384,8 @@ def test_fmu_swapped_at_validated_line_cannot_run(
     variant) the moment the gateway prints "validated:". The gateway still runs the bytes it
     checked: the controller library mapped into the process lies in the private extraction
     folder of the archive (mtaps-fmu-*/x-*) and is the validated FMU's library, not the
-    swapped one's; and a fresh gateway refuses the swapped file."""
+    swapped one's, and the private copy beside that folder hashes to the record; and a fresh
+    gateway refuses the swapped file."""
     from tests.variants import WRONG_SIGN, build_controller_variant
 
     original_lib = _library_sha256(fmu)
