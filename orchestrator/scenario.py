@@ -19,7 +19,12 @@ from typing import Any
 from exudyn_model.params import PAYLOADS, SUSPENSIONS, CraneParams
 from orchestrator.master import ALGORITHMS, Connection, Event
 from orchestrator.scenario_checks import (
+    METRICS,
+    MODE_IN_PARAMS,
+    check_ship,
+    effective_controller,
     event_problem,
+    metric_hint,
     name_problem,
     plant_problems,
     range_problem,
@@ -360,7 +365,7 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
         model = known_ports["controller.model"]
         for k in cparams:
             if k == "mode":
-                problems.append(_MODE_IN_PARAMS.format(where="[controller.params].mode"))
+                problems.append(MODE_IN_PARAMS.format(where="[controller.params].mode"))
             elif k not in ctrl_params:
                 problems.append(
                     f"[controller.params].{k}: {model} has no such parameter"
@@ -371,7 +376,7 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
         for k in file_params:
             if k == "mode":
                 where = f"[controller].params_file: {params_file}: mode"
-                problems.append(_MODE_IN_PARAMS.format(where=where))
+                problems.append(MODE_IN_PARAMS.format(where=where))
             elif k not in ctrl_params:
                 problems.append(
                     f"[controller].params_file: {params_file}: {k}: {model} has no such "
@@ -403,9 +408,9 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
         merged_params = {**zeros, **merged_params}
     effective: dict[str, float] = {}
     if known_ports is not None:
-        _check_ship(ship_table, ship, known_ports, problems)
+        check_ship(ship_table, ship, known_ports, problems)
         if plant_p is not None and not any(p.startswith("[controller") for p in problems):
-            effective = _effective_controller(
+            effective = effective_controller(
                 mode, plant_p, cparams, file_params, params_file, merged_params, known_ports,
                 problems,
             )  # fmt: skip
@@ -452,94 +457,6 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
 
 
 PAPER_COLUMNS = ("without", "mtas", "mtaps", "nftsmc", "positioning")
-
-#: A `mode` among the controller's parameters is refused, not honoured: [controller].mode
-#: also picks the controller FMU, its default wiring and whether the taglines are attached,
-#: so a second place to give it could only disagree with the first (the run used to
-#: overwrite it silently with [controller].mode's value).
-_MODE_IN_PARAMS = (
-    "{where}: the mode is set by [controller].mode = 'off' | 'tension_law' | 'nftsmc' | "
-    "'positioning' (it also picks the controller FMU and the wiring); remove it here"
-)
-
-
-def _check_ship(table: dict, ship: dict[str, float], ports: dict, problems: list[str]) -> None:
-    """The ship's motion parameters against ShipMotion's own modelDescription ranges."""
-    ranges = ports.get("ship.ranges", {})
-    model = ports.get("ship.model", "ShipMotion")
-    for name, value in ship.items():
-        if name not in ranges:
-            problems.append(f"[ship]: {model} has no parameter '{name}'")
-            continue
-        kind, lo, hi = ranges[name]
-        why = range_problem(name, value, kind, lo, hi)
-        if not why:
-            continue
-        key = f"{name}_deg" if f"{name}_deg" in table else name
-        if key in table and key.endswith("_deg"):
-            shown = (
-                f"[{'-inf' if lo is None else f'{lo / DEG:g}'}, "
-                f"{'inf' if hi is None else f'{hi / DEG:g}'}] deg"
-            )
-            why = f"{value / DEG:g} deg is outside {shown}"
-        elif key not in table:
-            key = "preset"
-        problems.append(f"[ship].{key}: {why} ({model}'s range)")
-
-
-def _effective_controller(
-    mode: str,
-    plant: CraneParams,
-    cparams: dict,
-    file_params: dict[str, float],
-    params_file: Path | None,
-    merged: dict[str, float],
-    ports: dict,
-    problems: list[str],
-) -> dict[str, float]:
-    """The parameters the controller FMU will get at set-up (the plant-derived defaults, the
-    params_file, [controller.params], the FMU's own defaults for the rest), checked as the FMU
-    checks them: ranges, and the relations of its model_check_parameters."""
-    from orchestrator.run import controller_params
-
-    names = ports["controller.parameters"]
-    model = ports["controller.model"]
-    given = {k: float(v) for k, v in merged.items() if k in names}
-    derived = {k: v for k, v in controller_params(plant, given).items() if k in names}
-    values = {**ports["controller.starts"], **derived}
-    if mode in CONTROLLER_MODES and "mode" in names:
-        values["mode"] = float(CONTROLLER_MODES[mode])
-    origin = {}
-    for k in values:
-        if k in cparams:
-            origin[k] = f"[controller.params].{k}"
-        elif k in file_params:
-            origin[k] = f"[controller].params_file {params_file.name if params_file else ''}: {k}"
-        elif k in derived:
-            origin[k] = f"{k} (derived from [plant])"
-        else:
-            origin[k] = f"{k} ({model}'s default)"
-    for k, v in derived.items():
-        if k in given or k == "mode":
-            continue  # given values were checked where they were given
-        kind, lo, hi = ports["controller.ranges"][k]
-        why = range_problem(k, v, kind, lo, hi)
-        if why:
-            problems.append(
-                f"[controller.params].{k}: {v:g} derived from [plant] is not accepted by "
-                f"{model}: {why}; set [controller.params].{k} or change [plant]"
-            )
-    problems.extend(relation_problems(values, origin, model))
-    lo, hi = values.get("hoist_length_min"), values.get("hoist_length_max")
-    length = plant.hoist.length
-    if mode in ("tension_law", "nftsmc") and lo is not None and hi is not None and lo < hi:
-        if not lo <= length <= hi:
-            problems.append(
-                f"[plant.params].hoist.length: {length:g} m is outside {model}'s hoist length "
-                f"band [{lo:g}, {hi:g}] m (hoist_length_min/max): it would report a fault and "
-                "hold the pretensions on every step"
-            )
-    return values
 
 
 def _finite(v: Any) -> bool:
@@ -830,33 +747,10 @@ def _checks(items: Any, problems: list[str]) -> list[Check]:
         metric = item["metric"]
         if metric not in METRICS:
             problems.append(
-                f"{where}metric: {metric!r} is not a number in metrics.json "
-                f"({_metric_hint(metric)})"
+                f"{where}metric: {metric!r} is not a number in metrics.json ({metric_hint(metric)})"
             )
         out.append(Check(metric=metric, min=lo, max=hi))
     return out
-
-
-#: The numbers in metrics.json a check can bound (orchestrator/metrics.compute_metrics;
-#: tests/unit/test_scenario_properties.py keeps the two in step).
-METRICS = {
-    *(
-        f"{frame}.{a}.{stat}"
-        for frame in ("angles_deg", "angles_inertial_deg")
-        for a in CRANE_ANGLES
-        for stat in ("amplitude", "mean", "max_abs", "rms")
-    ),
-    "projected_area_m2.hook",
-    "projected_area_m2.beam",
-    "stability_time_s",
-}
-
-
-def _metric_hint(metric: str) -> str:
-    import difflib
-
-    match = difflib.get_close_matches(metric, sorted(METRICS), n=1)
-    return f"did you mean '{match[0]}'?" if match else "e.g. 'angles_deg.theta1.amplitude'"
 
 
 def _known_ports(fmus: dict[str, Path], problems: list[str]) -> dict[str, Any] | None:

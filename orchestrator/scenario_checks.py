@@ -5,8 +5,9 @@ when the scenario is loaded, with the key and the allowed range: the plant's par
 leaf (type, finite, positive where physical), the controller's parameters as the FMU will
 receive them (the plant-derived defaults included) against the FMU's own modelDescription
 ranges and the relations its `model_check_parameters` enforces (fmus/controller/model.c,
-fmus/positioner/model.c), scenario events against the components' real ports and tunable
-parameters, and the run folder's name.
+fmus/positioner/model.c), the ship's motion against ShipMotion's ranges, scenario events
+against the components' real ports and tunable parameters, the metrics a check may name, and
+the run folder's name. orchestrator/scenario.py reads the file and calls these.
 """
 
 from __future__ import annotations
@@ -14,11 +15,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+from pathlib import Path
 from typing import Any
 
 from exudyn_model.params import HOIST_MODELS, CraneParams
 
 HALF_PI = math.pi / 2
+DEG = math.pi / 180.0
 
 # ---- the run's name (it becomes a folder) ---------------------------------------------------
 
@@ -287,3 +290,117 @@ def _value_problem(target: str, kind: str, value: float, ports: dict[str, Any]) 
     kind_, lo, hi = ports[f"{comp}.ranges"][name]
     why = range_problem(name, value, kind_, lo, hi)
     return f"{why} ({model}'s range)" if why else None
+
+
+# ---- ship, controller and checks (need the FMUs' ports) ------------------------------------
+
+#: A `mode` among the controller's parameters is refused, not honoured: [controller].mode
+#: also picks the controller FMU, its default wiring and whether the taglines are attached,
+#: so a second place to give it could only disagree with the first (the run used to
+#: overwrite it silently with [controller].mode's value).
+MODE_IN_PARAMS = (
+    "{where}: the mode is set by [controller].mode = 'off' | 'tension_law' | 'nftsmc' | "
+    "'positioning' (it also picks the controller FMU and the wiring); remove it here"
+)
+
+
+def check_ship(table: dict, ship: dict[str, float], ports: dict, problems: list[str]) -> None:
+    """The ship's motion parameters against ShipMotion's own modelDescription ranges."""
+    ranges = ports.get("ship.ranges", {})
+    model = ports.get("ship.model", "ShipMotion")
+    for name, value in ship.items():
+        if name not in ranges:
+            problems.append(f"[ship]: {model} has no parameter '{name}'")
+            continue
+        kind, lo, hi = ranges[name]
+        why = range_problem(name, value, kind, lo, hi)
+        if not why:
+            continue
+        key = f"{name}_deg" if f"{name}_deg" in table else name
+        if key in table and key.endswith("_deg"):
+            shown = (
+                f"[{'-inf' if lo is None else f'{lo / DEG:g}'}, "
+                f"{'inf' if hi is None else f'{hi / DEG:g}'}] deg"
+            )
+            why = f"{value / DEG:g} deg is outside {shown}"
+        elif key not in table:
+            key = "preset"
+        problems.append(f"[ship].{key}: {why} ({model}'s range)")
+
+
+def effective_controller(
+    mode: str,
+    plant: CraneParams,
+    cparams: dict,
+    file_params: dict[str, float],
+    params_file: Path | None,
+    merged: dict[str, float],
+    ports: dict,
+    problems: list[str],
+) -> dict[str, float]:
+    """The parameters the controller FMU will get at set-up (the plant-derived defaults, the
+    params_file, [controller.params], the FMU's own defaults for the rest), checked as the FMU
+    checks them: ranges, and the relations of its model_check_parameters."""
+    from orchestrator.run import controller_params
+    from orchestrator.scenario import CONTROLLER_MODES
+
+    names = ports["controller.parameters"]
+    model = ports["controller.model"]
+    given = {k: float(v) for k, v in merged.items() if k in names}
+    derived = {k: v for k, v in controller_params(plant, given).items() if k in names}
+    values = {**ports["controller.starts"], **derived}
+    if mode in CONTROLLER_MODES and "mode" in names:
+        values["mode"] = float(CONTROLLER_MODES[mode])
+    origin = {}
+    for k in values:
+        if k in cparams:
+            origin[k] = f"[controller.params].{k}"
+        elif k in file_params:
+            origin[k] = f"[controller].params_file {params_file.name if params_file else ''}: {k}"
+        elif k in derived:
+            origin[k] = f"{k} (derived from [plant])"
+        else:
+            origin[k] = f"{k} ({model}'s default)"
+    for k, v in derived.items():
+        if k in given or k == "mode":
+            continue  # given values were checked where they were given
+        kind, lo, hi = ports["controller.ranges"][k]
+        why = range_problem(k, v, kind, lo, hi)
+        if why:
+            problems.append(
+                f"[controller.params].{k}: {v:g} derived from [plant] is not accepted by "
+                f"{model}: {why}; set [controller.params].{k} or change [plant]"
+            )
+    problems.extend(relation_problems(values, origin, model))
+    lo, hi = values.get("hoist_length_min"), values.get("hoist_length_max")
+    length = plant.hoist.length
+    if mode in ("tension_law", "nftsmc") and lo is not None and hi is not None and lo < hi:
+        if not lo <= length <= hi:
+            problems.append(
+                f"[plant.params].hoist.length: {length:g} m is outside {model}'s hoist length "
+                f"band [{lo:g}, {hi:g}] m (hoist_length_min/max): it would report a fault and "
+                "hold the pretensions on every step"
+            )
+    return values
+
+
+#: The numbers in metrics.json a check can bound (orchestrator/metrics.compute_metrics;
+#: tests/unit/test_scenario_properties.py keeps the two in step).
+METRICS = {
+    *(
+        f"{frame}.{a}.{stat}"
+        for frame in ("angles_deg", "angles_inertial_deg")
+        for a in ("theta1", "psi1", "theta2", "psi2")
+        for stat in ("amplitude", "mean", "max_abs", "rms")
+    ),
+    "projected_area_m2.hook",
+    "projected_area_m2.beam",
+    "stability_time_s",
+}
+
+
+def metric_hint(metric: str) -> str:
+    import difflib
+
+    match = difflib.get_close_matches(metric, sorted(METRICS), n=1)
+    return f"did you mean '{match[0]}'?" if match else "e.g. 'angles_deg.theta1.amplitude'"
