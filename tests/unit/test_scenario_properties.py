@@ -456,3 +456,75 @@ def test_a_name_is_one_folder_inside_the_results_or_refused(name):
     target = Path(os.path.normpath(out / name))
     assert target.parent == out and target.name == name
     assert name not in ("", ".", "..") and "/" not in name and "\\" not in name
+
+
+# ---- the relations the loader mirrors are the ones the FMUs enforce ------------------------
+
+#: in-range values at which each relation's two sides can be made equal, and a value of the
+#: low side that breaks it (None: both ranges meet only at the equal point)
+BOUNDARY = {
+    "delta_1": (20.0, 21.0), "delta_2": (20.0, 21.0), "delta_3": (20.0, 21.0),
+    "delta_4": (20.0, 21.0), "hoist_length_min": (2.0, 3.0), "tension_meas_min": (0.0, None),
+    "nftsmc_beta": (1.5, 1.6),
+}  # fmt: skip
+
+
+def _sets_up(fmu_path, params) -> bool:
+    from orchestrator.fmu import FmuComponent, FmuError
+
+    fmu = FmuComponent(fmu_path, "controller")
+    try:
+        fmu.setup(0.0, params)
+        return True
+    except FmuError:
+        return False
+    finally:
+        fmu.terminate()
+
+
+@pytest.mark.parametrize("model", ["MtapsController", "MtapsPositioner"])
+def test_each_mirrored_relation_is_what_the_fmu_enforces(fmu_dir, model):
+    """For every relation in scenario_checks.RELATIONS that the FMU has: at equality the FMU
+    accepts exactly when the relation is not strict, and past it the FMU refuses; and the
+    loader's relation_problems agrees with the FMU in each case."""
+    from orchestrator.fmu import FmuComponent
+    from orchestrator.scenario_checks import RELATIONS, relation_problems
+
+    path = fmu_dir / f"{model}.fmu"
+    names = set(FmuComponent(path, "probe").parameters)
+    tried = 0
+    for lo, hi, strict, _why in RELATIONS:
+        if lo not in names or hi not in names:
+            continue
+        equal, past = BOUNDARY[lo]
+        for low in (equal, past):
+            if low is None:
+                continue
+            params = {lo: low, hi: equal}
+            loader_ok = not relation_problems(params, {}, model)
+            assert _sets_up(path, params) == loader_ok, (model, params)
+            assert loader_ok == (low == equal and not strict), (model, params)
+            tried += 1
+    assert tried >= (7 if model == "MtapsController" else 5)
+
+
+def test_every_relation_in_the_c_sources_is_mirrored():
+    """Each comparison of two parameters in a controller FMU's model_check_parameters
+    (fmus/*/model.c) has its entry in scenario_checks.RELATIONS."""
+    from pathlib import Path
+
+    from orchestrator.scenario_checks import RELATIONS
+
+    mirrored = {frozenset((lo, hi)) for lo, hi, _s, _w in RELATIONS}
+    root = Path(__file__).resolve().parents[2] / "fmus"
+    found = set()
+    for source in ("controller", "positioner"):
+        text = (root / source / "model.c").read_text()
+        body = text[text.index("model_check_parameters(") :]
+        body = body[: body.index("\n}\n")]
+        for a, b in re.findall(r"R\(VR_(\w+)\)\s*[<>]=?\s*R\(VR_(\w+)\)", body):
+            found.add(frozenset((a, b)))
+        if re.search(r"R\(DELTA\[j\]\)\s*>\s*R\(FS\[j\]\)", body):
+            found |= {frozenset((f"delta_{j}", f"F_s_{j}")) for j in range(1, 5)}
+    assert len(found) >= 7
+    assert found <= mirrored, found - mirrored
