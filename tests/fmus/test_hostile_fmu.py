@@ -133,6 +133,32 @@ def test_our_fmus_fit_well_inside_the_default_limits(fmu_dir):
         assert total / path.stat().st_size * 2 < lim.max_total_ratio
 
 
+def test_benign_variants_are_not_refused(controller_fmu, out):
+    """What zip tools legitimately write is accepted: folder entries (`zip -r`), members
+    without unix modes (Windows tools), executable modes, a 1 MiB member of zeros."""
+    entries = [
+        hostile.entry("binaries/", b"", mode=stat.S_IFDIR | 0o755),
+        hostile.entry("binaries/linux64/", b"", mode=stat.S_IFDIR | 0o755),
+        hostile.entry("resources/", b"", mode=0),
+    ]
+    for e in hostile.read_members(controller_fmu):
+        mode = stat.S_IFREG | 0o755 if e.name.endswith(".so") else 0
+        entries.append(dataclasses.replace(e, mode=mode))
+    entries.append(hostile.zeros_entry("resources/table.bin", 1))
+    path = hostile.write_zip(out / "benign.fmu", entries)
+    with FmuArchive.open(path, name="controller") as arc:
+        assert arc.model_identifier == "MtapsController"
+        assert "resources/table.bin" in arc.members and "binaries/" not in arc.members
+        assert arc.read("resources/table.bin") == bytes(2**20)
+        with pytest.raises(FmuError, match="no member 'nope'"):
+            arc.read("nope")
+        comp = FmuComponent(arc, "controller")
+        comp.setup(0.0, {})
+        comp.do_step(0.0, 0.01)
+        assert comp.get_outputs()["fault"] == 0.0
+        comp.terminate()
+
+
 def test_an_archive_is_not_pickled_to_workers(controller_fmu):
     import pickle
 
