@@ -379,20 +379,114 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     return fmi2OK;
 }
 
+/* A state written by this model (magic, GUID) in exactly one state of the machine. */
 static int valid_saved_state(const SavedState *s) {
     return s && memcmp(s->magic, STATE_MAGIC, sizeof(STATE_MAGIC)) == 0 &&
-           memcmp(s->guid, MODEL_GUID, sizeof(MODEL_GUID)) == 0 && (s->state & ST_ANY);
+           memcmp(s->guid, MODEL_GUID, sizeof(MODEL_GUID)) == 0 &&
+           (s->state == ST_INSTANTIATED || s->state == ST_INIT || s->state == ST_STEP ||
+            s->state == ST_TERMINATED || s->state == ST_ERROR);
+}
+
+/* Log why `s` may not become m's state: "<function>: state refused (...): <reason>". */
+static void refuse(const ModelInstance *m, const char *function, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 3, 4)))
+#endif
+    ;
+static void refuse(const ModelInstance *m, const char *function, const char *fmt, ...) {
+    char reason[400];
+    va_list args;
+    va_start(args, fmt);
+    vsnprintf(reason, sizeof reason, fmt, args);
+    va_end(args);
+    core_log(m, fmi2Error, "%s: state refused, the instance keeps its state: %s", function, reason);
+}
+
+/* May the saved state `s` (already structurally valid) become m's state? The same rules
+ * as the instance's own life: every parameter inside its declared range and finite (as
+ * fmi2SetReal/Integer demand), no fixed parameter different from the instance's once its
+ * initialization has ended (fmi2SetReal refuses that too), every local finite, the time
+ * finite, model_check_parameters (as fmi2ExitInitializationMode runs it) for a state past
+ * initialization, and model_check_state. All checks run on a candidate copy (`trial`), so
+ * the instance is untouched unless every one passes. Returns 1 if it may (logging nothing),
+ * else 0 with one log line naming the variable or the model's own reason. */
+static int restorable(const ModelInstance *m, const SavedState *s, ModelInstance *trial,
+                      const char *function) {
+    const int initialized = (m->state & (ST_STEP | ST_TERMINATED | ST_ERROR)) != 0;
+    const char *problem;
+    size_t k;
+    if (!isfinite(s->v.time)) {
+        refuse(m, function, "time %g is not finite", s->v.time);
+        return 0;
+    }
+    for (k = 0; k < N_VARIABLES; ++k) {
+        const CoreVariable *var = &core_variables[k];
+        const int real = var->type == CORE_REAL;
+        const double value = real ? s->v.real[k] : (double)s->v.integer[k];
+        const double now = real ? m->v.real[k] : (double)m->v.integer[k];
+        if (var->causality == CORE_PARAMETER) {
+            if (!isfinite(value) || (var->has_min && !(value >= var->min)) ||
+                (var->has_max && !(value <= var->max))) {
+                refuse(m, function, "parameter '%s' = %g is outside [%g, %g]", var->name, value,
+                       var->has_min ? var->min : -INFINITY, var->has_max ? var->max : INFINITY);
+                return 0;
+            }
+            if (initialized && var->variability == CORE_FIXED && value != now) {
+                refuse(m, function,
+                       "fixed parameter '%s' = %g differs from the instance's %g (fixed "
+                       "parameters cannot change after initialization)",
+                       var->name, value, now);
+                return 0;
+            }
+        } else if (var->causality == CORE_LOCAL && !isfinite(value)) {
+            refuse(m, function, "local variable '%s' = %g is not finite", var->name, value);
+            return 0;
+        }
+    }
+    *trial = *m;
+    trial->v = s->v;
+    trial->state = s->state;
+    if (s->state & (ST_STEP | ST_TERMINATED)) {
+        problem = model_check_parameters(trial);
+        if (problem) {
+            refuse(m, function, "%s", problem);
+            return 0;
+        }
+    }
+    problem = model_check_state(trial);
+    if (problem) {
+        refuse(m, function, "%s", problem);
+        return 0;
+    }
+    return 1;
+}
+
+/* restorable() with its candidate copy allocated through the importer (not on the stack:
+ * with the positioner's matrices an instance is tens of kilobytes). */
+static int checked_state(ModelInstance *m, const SavedState *s, const char *function) {
+    ModelInstance *trial;
+    int ok;
+    if (!valid_saved_state(s)) {
+        core_log(m, fmi2Error, "%s: not a state of %s (magic, GUID or machine state wrong)",
+                 function, MODEL_NAME);
+        return 0;
+    }
+    trial = (ModelInstance *)m->cb.allocateMemory(1, sizeof(ModelInstance));
+    if (!trial) {
+        core_log(m, fmi2Error, "%s: out of memory", function);
+        return 0;
+    }
+    ok = restorable(m, s, trial, function);
+    m->cb.freeMemory(trial);
+    return ok;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     ModelInstance *m = (ModelInstance *)c;
     const SavedState *s = (const SavedState *)FMUstate;
     if (!allowed(m, ST_ANY, "fmi2SetFMUstate")) return fmi2Error;
-    if (!valid_saved_state(s)) {
-        core_log(m, fmi2Error, "fmi2SetFMUstate: not a state of %s", MODEL_NAME);
-        return fmi2Error;
-    }
-    m->v = s->v;
+    if (!checked_state(m, s, "fmi2SetFMUstate")) return fmi2Error;
+    m->v = s->v; /* commit: every check passed */
     m->state = s->state;
     m->dirty = 1;
     return fmi2OK;
@@ -438,10 +532,9 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
         return fmi2Error;
     }
     memcpy(&tmp, serializedState, sizeof tmp);
-    if (!valid_saved_state(&tmp)) {
-        core_log(m, fmi2Error, "fmi2DeSerializeFMUstate: not a state of %s", MODEL_NAME);
-        return fmi2Error;
-    }
+    /* the bytes come from outside: the same checks as fmi2SetFMUstate, before anything is
+     * allocated or written */
+    if (!checked_state(m, &tmp, "fmi2DeSerializeFMUstate")) return fmi2Error;
     if (!*FMUstate) {
         *FMUstate = m->cb.allocateMemory(1, sizeof(SavedState));
         if (!*FMUstate) return fmi2Error;

@@ -77,6 +77,13 @@ void core_log(const ModelInstance *m, fmi2Status status, const char *fmt, ...)
  * consistent, otherwise a static message naming the offending parameter. */
 const char *model_check_parameters(const ModelInstance *m);
 
+/* Called by fmi2SetFMUstate and fmi2DeSerializeFMUstate on a candidate copy of the
+ * instance holding the state to restore (after the core has checked every parameter's
+ * range and finiteness, every local's finiteness, and, for a state past initialization,
+ * model_check_parameters): return NULL if the model's own state (locals, discrete outputs
+ * decided in doStep) is one the model can be in, otherwise a static message naming it. */
+const char *model_check_state(const ModelInstance *m);
+
 /* Compute outputs (and locals) from parameters, inputs and m->v.time.
  * Called lazily when outputs are read after a change, and after each step.
  * Must not allocate and must accept any input value, including NaN. */

@@ -1,8 +1,9 @@
 /*
  * MtapsController: tagline tension commands for the MTAPS (paper Eqs. 10-17, 25-28,
- * 51-52, 55-59, 69-72). Memoryless: every output is a function of the current
- * inputs and parameters, so the core recomputes it whenever they change
- * (direct feedthrough) and fmi2DoStep needs no state and no allocation.
+ * 51-52, 55-59, 69-72). The law is memoryless: every output is a function of the
+ * current inputs, the parameters and the hand-back timer (below), so the core recomputes
+ * it whenever they change (direct feedthrough); fmi2DoStep only advances that timer and
+ * never allocates.
  *
  * ---- Frames and taglines -------------------------------------------------
  * Everything is in the crane frame x2y2z2 (z2 up). Jib points from Eqs. 12-16:
@@ -72,6 +73,24 @@
  * hoist_length_min/max, tension_meas_min/max), or a hook position on a tagline anchor,
  * sets fault = 1 and commands every tagline's pretension F_s. It clears on the first
  * evaluation with valid inputs.
+ *
+ * ---- Bumpless transfer ---------------------------------------------------------
+ * A step between the law's commands and F_s kicks the swing: the law's active taglines sit
+ * up to delta above F_s, so entering or leaving the safe state stepped a tagline by up to
+ * 15 N, and a 0.5 s NaN burst left up to 1.3 x the uncontrolled swing (docs/rig.md). So
+ * whenever fault changes, the commands ramp linearly over transfer_s from those output last
+ * (last_cmd) to the new target, F_s while faulted or the law's once the inputs are valid:
+ *     cmd_j = clamp(target_j + w (ramp_from_j - target_j)),   w = transfer_left / transfer_s
+ * with target_j the law's command already clamped to its band (the command it would output),
+ * The target is always evaluated from the present inputs, so the ramp hands over to the
+ * live law (memoryless: nothing of it needs re-initialising), and a fault during a ramp
+ * starts a new one from where the command is. The blend of two in-band commands is in band,
+ * and the final clamp holds it there whatever the state holds. The fault output still says
+ * exactly whether the present inputs are valid; F_s is reached transfer_s after a fault
+ * begins (2 s by default), and a stale command fades to it linearly until then. The
+ * transition is found in model_calculate (direct feedthrough: the output of a step's own
+ * inputs already ramps) and committed by doStep; until the first doStep there is no last
+ * output, and commands are the target at once.
  */
 #include <math.h>
 
@@ -79,6 +98,7 @@
 
 #define C_MIN 1.0e-3 /* smallest usable direction cosine of an active tagline */
 #define MIN_TAGLINE_LENGTH 1.0e-9
+#define TRANSFER_MAX 10.0 /* variables.toml: max of transfer_s */
 
 typedef struct {
     double x, y, z;
@@ -116,6 +136,25 @@ const char *model_check_parameters(const ModelInstance *m) {
     if (!(R(VR_tension_meas_max) > R(VR_tension_meas_min)))
         return "tension_meas_max must exceed tension_meas_min";
     if (!(R(VR_nftsmc_alpha) >= R(VR_nftsmc_beta))) return "nftsmc_alpha must be >= nftsmc_beta";
+    return 0;
+}
+
+const char *model_check_state(const ModelInstance *m) {
+    int j;
+    /* <= transfer_s's largest value, not transfer_s itself: it is tunable, and a state saved
+     * right after lowering it mid-ramp is still a state the model can be in */
+    if (!(R(VR_transfer_left) >= 0.0 && R(VR_transfer_left) <= TRANSFER_MAX))
+        return "transfer_left must be in [0, 10] s (the largest transfer_s)";
+    if ((I(VR_stepped) != 0 && I(VR_stepped) != 1) || (I(VR_last_fault) != 0 && I(VR_last_fault) != 1))
+        return "stepped and last_fault must be 0 or 1";
+    for (j = 0; j < 4; ++j) { /* outputs of this FMU, where in use: inside their bands */
+        const double lo = R(FS[j]) - R(DELTA[j]), hi = R(FS[j]) + R(DELTA[j]);
+        const double from = R(VR_ramp_from + (unsigned)j), last = R(VR_last_cmd + (unsigned)j);
+        if (I(VR_stepped) && !(last >= lo && last <= hi))
+            return "last_cmd must be inside the tension bands";
+        if (R(VR_transfer_left) > 0.0 && !(from >= lo && from <= hi))
+            return "ramp_from must be inside the tension bands";
+    }
     return 0;
 }
 
@@ -231,11 +270,22 @@ void model_calculate(ModelInstance *m) {
     for (j = 0; j < 4; ++j) t[j] = R(FS[j]); /* mode 0 and the safe state */
     if (ok && mode == 1) tension_law(m, u, t);
     if (ok && mode == 2) nftsmc(m, u, t);
+    for (j = 0; j < 4; ++j) { /* the command the law (or the safe state) asks for, in band */
+        const double lo = R(FS[j]) - R(DELTA[j]), hi = R(FS[j]) + R(DELTA[j]);
+        t[j] = clamp(isfinite(t[j]) ? t[j] : R(FS[j]), lo, hi);
+    }
+    if (I(VR_stepped) && R(VR_transfer_s) > 0.0) { /* bumpless transfer (see the top) */
+        const int starts = (!ok) != (I(VR_last_fault) != 0);
+        const double w = starts ? 1.0 : clamp(R(VR_transfer_left) / R(VR_transfer_s), 0.0, 1.0);
+        const unsigned from = starts ? VR_last_cmd : VR_ramp_from;
+        if (w > 0.0)
+            for (j = 0; j < 4; ++j) t[j] += w * (R(from + (unsigned)j) - t[j]);
+    }
     R(VR_fx) = 0.0;
     R(VR_fy) = 0.0;
     for (j = 0; j < 4; ++j) {
         const double lo = R(FS[j]) - R(DELTA[j]), hi = R(FS[j]) + R(DELTA[j]);
-        R(CMD[j]) = clamp(isfinite(t[j]) ? t[j] : R(FS[j]), lo, hi);
+        R(CMD[j]) = clamp(isfinite(t[j]) ? t[j] : R(FS[j]), lo, hi); /* whatever the state holds */
         if (ok) {
             R(VR_fx) += R(CMD[j]) * u[j].x;
             R(VR_fy) += R(CMD[j]) * u[j].y;
@@ -245,6 +295,18 @@ void model_calculate(ModelInstance *m) {
 }
 
 int model_step(ModelInstance *m, double t, double h) {
-    (void)m, (void)t, (void)h; /* memoryless: outputs follow the inputs */
+    /* the law is memoryless; only the transfer ramp advances (the core has evaluated this
+     * step's inputs, and so fault, before calling) */
+    int j;
+    (void)t;
+    if (I(VR_stepped) && I(VR_fault) != I(VR_last_fault)) { /* a transfer starts here */
+        for (j = 0; j < 4; ++j) R(VR_ramp_from + (unsigned)j) = R(VR_last_cmd + (unsigned)j);
+        R(VR_transfer_left) = R(VR_transfer_s);
+    }
+    I(VR_last_fault) = I(VR_fault);
+    I(VR_stepped) = 1;
+    R(VR_transfer_left) = R(VR_transfer_left) > h ? R(VR_transfer_left) - h : 0.0;
+    model_calculate(m); /* the outputs after this step: where a next transfer starts */
+    for (j = 0; j < 4; ++j) R(VR_last_cmd + (unsigned)j) = R(CMD[j]);
     return 0;
 }

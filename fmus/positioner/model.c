@@ -15,9 +15,19 @@
  *
  * Faults: an input that is non-finite or outside the credible ranges (angle_max for the six
  * angles, rate_max for the six rates, [tension_meas_min, tension_meas_max]) at a step, or a
- * state update that is not finite, sets fault = 1, resets x to 0 and commands every tagline's
- * pretension F_s until the next step with valid inputs. The decision is made in doStep, so it
- * is part of the state and the outputs still do not depend on the inputs directly.
+ * state update that is not finite, sets fault = 1, resets x to 0 and commands the safe
+ * command clamp(u0) (the operating point; see safe_command) until the next step with valid
+ * inputs. The decision is made in doStep, so it is part of the state and the outputs still
+ * do not depend on the inputs directly.
+ *
+ * Bumpless transfer: whenever fault changes at a step, the commands ramp linearly over
+ * transfer_s from those output during that step to the new target (the safe command, or
+ * the law's u0 + Cc x), w = transfer_left / transfer_s:
+ *     u_j = clamp(target_j + w (ramp_from_j - target_j))
+ * The law restarts from x = 0 (the operating point) and runs on the real measurements and
+ * on the commands actually output during the ramp, so its state settles from the
+ * measurements while its authority grows; nothing else needs re-initialising (Ac, Bc, Cc are
+ * a generic realisation: the FMU cannot solve x from y). Measured in docs/rig.md.
  *
  * Everything lives in ModelValues (x included), so fmi2Get/SetFMUstate capture it; doStep
  * works on two stack arrays and never allocates. Every loop is bounded by nx.
@@ -30,6 +40,7 @@
 #define NY 16
 #define NU 4
 #define NE (NY + NU) /* columns of Bc */
+#define TRANSFER_MAX 10.0 /* variables.toml: max of transfer_s */
 
 #if DIM_Ac_1 != NX_MAX || DIM_Ac_2 != NX_MAX || DIM_Bc_1 != NX_MAX || DIM_Bc_2 != NE || \
     DIM_Cc_1 != NU || DIM_Cc_2 != NX_MAX || DIM_y0_1 != NY || DIM_u0_1 != NU
@@ -65,6 +76,20 @@ static int states(const ModelInstance *m) {
     return n < 0 ? 0 : (n > NX_MAX ? NX_MAX : n);
 }
 
+const char *model_check_state(const ModelInstance *m) {
+    int j;
+    if (I(VR_fault) != 0 && I(VR_fault) != 1) return "fault must be 0 or 1";
+    /* <= transfer_s's largest value: transfer_s is tunable (see MtapsController) */
+    if (!(R(VR_transfer_left) >= 0.0 && R(VR_transfer_left) <= TRANSFER_MAX))
+        return "transfer_left must be in [0, 10] s (the largest transfer_s)";
+    for (j = 0; j < NU && R(VR_transfer_left) > 0.0; ++j) { /* outputs of this FMU: in band */
+        const double from = R(VR_ramp_from + (unsigned)j);
+        if (!(from >= R(FS[j]) - R(DELTA[j]) && from <= R(FS[j]) + R(DELTA[j])))
+            return "ramp_from must be inside the tension bands";
+    }
+    return 0;
+}
+
 const char *model_check_parameters(const ModelInstance *m) {
     int j;
     if (I(VR_nx) < 0 || I(VR_nx) > NX_MAX)
@@ -93,6 +118,15 @@ static int inputs_valid(const ModelInstance *m) {
     return 1;
 }
 
+/* The safe command of tagline j (while fault = 1): the operating point u0, clamped into the
+ * band. Not F_s: the design holds the hook at its operating point with u0, up to 12 N away
+ * from F_s on the rig (15/27.5/27.5/.. N against 30/25/25/30 N), so dropping to F_s on a
+ * sensor fault was itself a step that kicked the beam (docs/rig.md). u0 is as safe a
+ * constant: inside the band, and independent of every input. */
+static double safe_command(const ModelInstance *m, int j) {
+    return clamp(R(VR_u0 + (unsigned)j), R(FS[j]) - R(DELTA[j]), R(FS[j]) + R(DELTA[j]));
+}
+
 void model_calculate(ModelInstance *m) {
     const int n = states(m);
     double u[NU];
@@ -107,8 +141,27 @@ void model_calculate(ModelInstance *m) {
     }
     for (j = 0; j < NU; ++j) {
         const double lo = R(FS[j]) - R(DELTA[j]), hi = R(FS[j]) + R(DELTA[j]);
-        R(CMD[j]) = I(VR_fault) ? R(FS[j]) : clamp(isfinite(u[j]) ? u[j] : R(FS[j]), lo, hi);
+        const double safe = safe_command(m, j);
+        double cmd = I(VR_fault) ? safe : clamp(isfinite(u[j]) ? u[j] : safe, lo, hi);
+        if (R(VR_transfer_left) > 0.0 && R(VR_transfer_s) > 0.0) {
+            const double w = clamp(R(VR_transfer_left) / R(VR_transfer_s), 0.0, 1.0);
+            const double from = R(VR_ramp_from + (unsigned)j);
+            if (isfinite(from)) cmd = clamp(cmd + w * (from - cmd), lo, hi);
+        }
+        R(CMD[j]) = cmd;
     }
+}
+
+/* Advance the transfer ramp: a change of fault at this step starts one from the commands
+ * output during the step. */
+static void advance_ramp(ModelInstance *m, int fault, double h) {
+    int j;
+    if (fault != I(VR_fault)) {
+        for (j = 0; j < NU; ++j) R(VR_ramp_from + (unsigned)j) = R(CMD[j]);
+        R(VR_transfer_left) = R(VR_transfer_s);
+    }
+    R(VR_transfer_left) = R(VR_transfer_left) > h ? R(VR_transfer_left) - h : 0.0;
+    I(VR_fault) = fault;
 }
 
 static void reset_state(ModelInstance *m) {
@@ -130,8 +183,8 @@ int model_step(ModelInstance *m, double t, double h) {
     }
     if (!inputs_valid(m)) {
         if (!I(VR_fault))
-            core_log(m, fmi2Warning, "t = %g s: non-finite or implausible input: fault, x reset, F_s commanded", t);
-        I(VR_fault) = 1;
+            core_log(m, fmi2Warning, "t = %g s: non-finite or implausible input: fault, x reset, safe command clamp(u0)", t);
+        advance_ramp(m, 1, h);
         reset_state(m);
         return 0;
     }
@@ -168,12 +221,12 @@ int model_step(ModelInstance *m, double t, double h) {
     for (i = 0; i < n; ++i) ok &= isfinite(xn[i]) != 0;
     if (!ok) {
         if (!I(VR_fault))
-            core_log(m, fmi2Warning, "t = %g s: controller state not finite: fault, x reset, F_s commanded", t);
-        I(VR_fault) = 1;
+            core_log(m, fmi2Warning, "t = %g s: controller state not finite: fault, x reset, safe command clamp(u0)", t);
+        advance_ramp(m, 1, h);
         reset_state(m);
         return 0;
     }
     for (i = 0; i < n; ++i) X(i) = xn[i];
-    I(VR_fault) = 0;
+    advance_ramp(m, 0, h);
     return 0;
 }

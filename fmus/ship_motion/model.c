@@ -26,6 +26,11 @@ const char *model_check_parameters(const ModelInstance *m) {
     return 0;
 }
 
+const char *model_check_state(const ModelInstance *m) {
+    (void)m; /* closed form in time: no state of its own beyond the core's checks */
+    return 0;
+}
+
 void model_calculate(ModelInstance *m) {
     const double t = m->v.time;
     harmonic(R(VR_roll_amplitude), R(VR_roll_period), R(VR_roll_phase), t, &R(VR_roll),

@@ -101,7 +101,9 @@ def build_scenario(spec: RunSpec, rig: Rig, fmu: Path, fmu_dir: Path) -> Scenari
         # on nothing, so the run is the same uncontrolled baseline
         mode, plant["taglines"] = rig.mode, False
     raw: dict[str, Any] = {
-        "name": spec.key,
+        # a scenario name becomes a folder name (letters, digits, '.', '_', '-'): the run key's
+        # "case/run" separator is not one of them
+        "name": spec.key.replace("/", "."),
         "description": f"mtaps validate: {case.label}",
         "time": {"stop": rig.stop_s, "step": rig.step_s},
         "evaluation": {"window_s": rig.window_s},

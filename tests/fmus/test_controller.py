@@ -254,7 +254,8 @@ def test_nftsmc_opposes_the_swing(ctrl):
 def test_bad_input_sets_fault_and_commands_pretension_then_clears(
     controller_fmu, open_fmu, bad, mode
 ):
-    fmu = open_fmu(controller_fmu).initialize({"mode": mode})
+    # transfer_s = 0: the safe state at once (the ramps are tested below)
+    fmu = open_fmu(controller_fmu).initialize({"mode": mode, "transfer_s": 0.0})
     good = {
         **STATE0,
         "hoist_length": 1.2,
@@ -271,6 +272,61 @@ def test_bad_input_sets_fault_and_commands_pretension_then_clears(
     assert fmu.get("fault") == [1]  # still bad
     command(fmu, **good)
     assert fmu.get("fault") == [0]  # clears as soon as the inputs are valid again
+
+
+@pytest.mark.parametrize("mode", [1, 2])
+def test_transfer_ramps_into_the_safe_state_and_back_to_the_law(controller_fmu, open_fmu, mode):
+    """Bumpless transfer: a fault starts a linear ramp from the last command to F_s over
+    transfer_s, and its end a ramp from there to the live law (binary-exact times: 8 steps
+    of 1/64 s, so the ramp's ends are exact)."""
+    h, n = 1.0 / 64.0, 8
+    fmu = open_fmu(controller_fmu).initialize({"mode": mode, "transfer_s": n * h})
+    good = {
+        **STATE0,
+        "hoist_length": 1.2,
+        "theta1": 0.02,
+        "theta1_dot": -0.3,
+        "psi1_dot": 0.2,
+        **{f"tension_meas_{j}": 28.0 for j in range(1, 5)},
+    }
+    law = command(fmu, **good)  # no step yet: nothing to ramp from, the law at once
+    f_s = [30.0, 25.0, 25.0, 30.0]
+    assert law != f_s and fmu.get("fault") == [0]
+    fmu.slave.doStep(0.0, h)
+    assert fmu.get(*CMD) == law
+    # the fault: the command starts where it was and reaches F_s after n steps
+    assert command(fmu, **{**good, "theta1": math.nan}) == law
+    assert fmu.get("fault") == [1]
+    for k in range(1, n + 1):
+        fmu.slave.doStep(k * h, h)
+        w = (n - k) / n
+        want = [f + w * (c - f) for f, c in zip(f_s, law, strict=True)]
+        assert fmu.get(*CMD) == pytest.approx(want, abs=1e-12)
+        assert fmu.get("fault") == [1]
+    assert fmu.get(*CMD) == f_s
+    # valid again: fault 0 at once, the command ramps from F_s to the law
+    assert command(fmu, **good) == f_s and fmu.get("fault") == [0]
+    for k in range(n + 1, 2 * n + 1):
+        fmu.slave.doStep(k * h, h)
+        w = (2 * n - k) / n
+        want = [c + w * (f - c) for f, c in zip(f_s, law, strict=True)]
+        assert fmu.get(*CMD) == pytest.approx(want, abs=1e-12)
+    assert fmu.get(*CMD) == law
+
+
+def test_a_fault_during_a_ramp_starts_a_new_one_from_where_the_command_is(ctrl):
+    h = 1.0 / 64.0
+    fmu = ctrl(K=0.0, B=100.0, transfer_s=4 * h)
+    law = command(fmu, theta1_dot=0.5)
+    fmu.slave.doStep(0.0, h)
+    command(fmu, theta1_dot=math.inf)
+    fmu.slave.doStep(h, h)  # a quarter of the way to F_s
+    mid = fmu.get(*CMD)
+    assert mid != law and fmu.get("fault") == [1]
+    assert command(fmu, theta1_dot=0.5) == mid  # back to valid: the ramp starts at mid
+    fmu.slave.doStep(2 * h, h)
+    want = [c + 0.75 * (m - c) for m, c in zip(mid, law, strict=True)]
+    assert fmu.get(*CMD) == pytest.approx(want, abs=1e-12)
 
 
 def test_hook_on_an_anchor_is_a_fault(ctrl):

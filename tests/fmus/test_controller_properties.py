@@ -1,4 +1,7 @@
-"""Property tests: for any inputs the band holds and the fault flag means what it says."""
+"""Property tests: for any inputs the band holds and the fault flag means what it says.
+
+The band test runs with the bumpless transfer on (transfer_s at its default, stepped between
+examples, so ramps into and out of the safe state start and overlap at random)."""
 
 from __future__ import annotations
 
@@ -77,10 +80,15 @@ def test_band_always_holds_and_fault_is_exact(controller, x, gains):
     for value, (lo, hi) in zip(t, BAND, strict=True):
         assert lo <= value <= hi
     assert fault == int(expected_fault(x))
-    if fault:
+    # the bumpless transfer (transfer_s, 2 s by default) ramps into the safe state: F_s
+    # exactly once a fault has lasted through its ramp
+    left, last_fault = controller.get("transfer_left", "last_fault")
+    if fault and last_fault == 1 and left == 0.0:
         assert t == list(P["F_s"])
-    controller.slave.doStep(0.0, 0.01)  # stepping changes nothing for a memoryless law
-    assert controller.get(*CMD) == t
+    # stepping advances only the transfer ramp; the band holds after it as well
+    controller.slave.doStep(0.0, 0.01)
+    for value, (lo, hi) in zip(controller.get(*CMD), BAND, strict=True):
+        assert lo <= value <= hi
 
 
 CREDIBLE = st.fixed_dictionaries(
@@ -98,7 +106,7 @@ CREDIBLE = st.fixed_dictionaries(
 )
 @given(x=CREDIBLE, K=st.floats(0.0, 500.0), B=st.floats(0.0, 500.0), mode=st.sampled_from([1, 2]))
 def test_credible_inputs_follow_the_reference(controller, x, K, B, mode):
-    controller.set(K=K, B=B, mode=mode)
+    controller.set(K=K, B=B, mode=mode, transfer_s=0.0)  # the law itself, no transfer ramp
     controller.set(**x)
     state = {**x, "tension_meas": [x[m] for m in MEAS]}
     p = {**P, "K": K, "B": B}

@@ -44,6 +44,7 @@ BASE = {
     **{f"F_s_{j}": F_S[j - 1] for j in range(1, 5)},
     **{f"delta_{j}": DELTA[j - 1] for j in range(1, 5)},
     "nx": 0, "sample_time": TS,
+    "transfer_s": 0.0,  # the safe command at once (the transfer ramp has its own test)
     # the fault thresholds the BAD cases below cross (MtapsController's defaults)
     "angle_max": math.pi / 3, "rate_max": 10.0,
     "tension_meas_min": -10.0, "tension_meas_max": 1.0e6,
@@ -192,6 +193,35 @@ def test_fault_commands_pretension_and_resets_the_state(pos, name, value):
     # recovers from x = 0 with the command it output (F_s = u0): x = Bc e_y = (2, 1)
     assert fmu.get("fault") == [0] and states(fmu) == HAND_X[1] and outputs(fmu) == HAND_U[1]
     assert any("fault" in m for m in fmu.messages().splitlines())
+
+
+def test_fault_ramps_to_u0_and_back_to_the_law(pos):
+    """Bumpless transfer: the safe command is the operating point clamp(u0) (20 N on tagline
+    1 here, not F_s = 30 N), reached transfer_s after the fault; the hand-back ramps from it
+    to the law. One state: x+ = 64 (theta1 - y0_1), u_1 = u0_1 + x, so theta1 = 0.125 commands
+    28 N. Binary-exact times (4 steps of 1/64 s)."""
+    h = 1.0 / 64.0
+    fmu = pos({
+        "nx": 1, "sample_time": h, "transfer_s": 4 * h, "u0[1]": 20.0,
+        "Bc[1,1]": 64.0, "Cc[1,1]": 1.0,
+    })  # fmt: skip
+    fmu.set(theta1=0.125)
+    fmu.slave.doStep(0.0, h)
+    assert outputs(fmu) == (28.0, 25.0, 25.0, 30.0) and fmu.get("fault") == [0]
+    fmu.set(theta1=math.nan)
+    seen = []
+    for k in range(1, 5):
+        fmu.slave.doStep(k * h, h)
+        seen.append(outputs(fmu)[0])
+        assert fmu.get("fault") == [1] and outputs(fmu)[1:] == (25.0, 25.0, 30.0)
+    assert seen == [26.0, 24.0, 22.0, 20.0]  # to u0, not to F_s
+    fmu.set(theta1=0.125)
+    seen = []
+    for k in range(5, 9):
+        fmu.slave.doStep(k * h, h)
+        seen.append(outputs(fmu)[0])
+        assert fmu.get("fault") == [0]
+    assert seen == [22.0, 24.0, 26.0, 28.0]
 
 
 def test_a_state_that_overflows_is_a_fault(pos):
@@ -364,12 +394,13 @@ def shared(positioner_fmu):
     c=st.lists(PARAMS, min_size=12, max_size=12),
     u0=st.lists(PARAMS, min_size=4, max_size=4),
     ys=st.lists(st.lists(REALS, min_size=16, max_size=16), min_size=1, max_size=6),
+    transfer=st.sampled_from([0.0, 0.02, 2.0]),
 )
-def test_every_command_stays_in_its_band(shared, nx, a, b, c, u0, ys):
+def test_every_command_stays_in_its_band(shared, nx, a, b, c, u0, ys, transfer):
     fmu = shared
     fmu.slave.reset()
     fmu.slave.setupExperiment(startTime=0.0)
-    params = {**BASE, "nx": nx}
+    params = {**BASE, "nx": nx, "transfer_s": transfer}
     for i in range(3):
         for j in range(3):
             params[f"Ac[{i + 1},{j + 1}]"] = a[3 * i + j]
@@ -388,7 +419,10 @@ def test_every_command_stays_in_its_band(shared, nx, a, b, c, u0, ys):
         u = outputs(fmu)
         assert all(f - d <= v <= f + d for v, f, d in zip(u, F_S, DELTA, strict=True)), u
         if fmu.get("fault") == [1]:
-            assert u == tuple(F_S) and states(fmu, 3) == (0.0, 0.0, 0.0)
+            assert states(fmu, 3) == (0.0, 0.0, 0.0)
+            if transfer == 0.0:  # the safe command at once: u0 clamped into the band
+                safe = [min(max(v, f - d), f + d) for v, f, d in zip(u0, F_S, DELTA, strict=True)]
+                assert u == tuple(safe)
         else:
             assert all(math.isfinite(v) for v in states(fmu, 3))
 
