@@ -266,26 +266,25 @@ void model_calculate(ModelInstance *m) {
     Vec3 u[4];
     double t[4];
     const int mode = I(VR_mode);
-    int j, ok = inputs_valid(m) && tagline_directions(m, u) && mode >= 0 && mode <= 2;
+    int j, starts = 0, ok = inputs_valid(m) && tagline_directions(m, u) && mode >= 0 && mode <= 2;
+    double w = 0.0;
+    unsigned from;
     for (j = 0; j < 4; ++j) t[j] = R(FS[j]); /* mode 0 and the safe state */
     if (ok && mode == 1) tension_law(m, u, t);
     if (ok && mode == 2) nftsmc(m, u, t);
-    for (j = 0; j < 4; ++j) { /* the command the law (or the safe state) asks for, in band */
-        const double lo = R(FS[j]) - R(DELTA[j]), hi = R(FS[j]) + R(DELTA[j]);
-        t[j] = clamp(isfinite(t[j]) ? t[j] : R(FS[j]), lo, hi);
+    /* bumpless transfer (see the top): w > 0 while a ramp runs, or when one starts now */
+    if (I(VR_stepped) && R(VR_transfer_s) > 0.0) {
+        starts = (!ok) != (I(VR_last_fault) != 0);
+        w = starts ? 1.0 : clamp(R(VR_transfer_left) / R(VR_transfer_s), 0.0, 1.0);
     }
-    if (I(VR_stepped) && R(VR_transfer_s) > 0.0) { /* bumpless transfer (see the top) */
-        const int starts = (!ok) != (I(VR_last_fault) != 0);
-        const double w = starts ? 1.0 : clamp(R(VR_transfer_left) / R(VR_transfer_s), 0.0, 1.0);
-        const unsigned from = starts ? VR_last_cmd : VR_ramp_from;
-        if (w > 0.0)
-            for (j = 0; j < 4; ++j) t[j] += w * (R(from + (unsigned)j) - t[j]);
-    }
+    from = starts ? VR_last_cmd : VR_ramp_from;
     R(VR_fx) = 0.0;
     R(VR_fy) = 0.0;
     for (j = 0; j < 4; ++j) {
         const double lo = R(FS[j]) - R(DELTA[j]), hi = R(FS[j]) + R(DELTA[j]);
-        R(CMD[j]) = clamp(isfinite(t[j]) ? t[j] : R(FS[j]), lo, hi); /* whatever the state holds */
+        R(CMD[j]) = clamp(isfinite(t[j]) ? t[j] : R(FS[j]), lo, hi);
+        if (w > 0.0) /* from the command where the ramp began to this one, in band */
+            R(CMD[j]) = clamp(R(CMD[j]) + w * (R(from + (unsigned)j) - R(CMD[j])), lo, hi);
         if (ok) {
             R(VR_fx) += R(CMD[j]) * u[j].x;
             R(VR_fy) += R(CMD[j]) * u[j].y;

@@ -454,8 +454,10 @@ def robust_problems(
     Stable means the loop returns to a swing no larger than max_swing_ratio x uncontrolled.
     For a disturbance with an end (dropout, NaN burst) that is judged from recovery_s after
     it ends to the end of the run, against the uncontrolled run over the same time; the
-    transient while it recovers is measured and reported (`transient_swing_ratio`), not
-    gated. Noise and delay last the whole run, so they are judged over the usual window."""
+    transient while it recovers, the swing over the whole evaluation window with the
+    disturbance in it (`transient_swing_ratio`), is gated at rig.max_transient_swing_ratio
+    when the rig file sets one (the FMUs' bumpless transfer keeps it under 1.0), otherwise
+    reported. Noise and delay last the whole run, so they are judged over the usual window."""
     if not run.ok or not off.ok:
         bad = run if not run.ok else off
         return [f"{bad.key} failed: {bad.error}"], {}
@@ -474,13 +476,15 @@ def robust_problems(
         "fault_samples": int(np.count_nonzero(run.series["controller.fault"])),
     }
     if disturbance is not None:
-        figures["transient_swing_ratio"] = round(
-            _swing_ratio(
-                amplitudes(run.series, case.angles, rig.window_s),
-                amplitudes(off.series, case.angles, rig.window_s),
-            ),
-            4,
-        )
+        t_on = amplitudes(run.series, case.angles, rig.window_s)
+        t_off = amplitudes(off.series, case.angles, rig.window_s)
+        figures["transient_swing_ratio"] = round(_swing_ratio(t_on, t_off), 4)
+        gate = rig.max_transient_swing_ratio
+        if gate is not None:
+            problems += [
+                f"transient over the whole window: {p} (max_transient_swing_ratio)"
+                for p in swing_excess(t_on, t_off, gate)
+            ]
     return problems, figures
 
 
@@ -500,11 +504,20 @@ def check_robust(
             problems += [f"{tag}: {p}" for p in found]
             measured[tag] = figures
     worst = max((f.get("max_swing_ratio", math.nan) for f in measured.values()), default=math.nan)
+    summary = f"{what}: stable (swing <= {worst:.2f} x uncontrolled), bands held"
+    transients = [
+        f["transient_swing_ratio"] for f in measured.values() if "transient_swing_ratio" in f
+    ]
+    gate = rig.max_transient_swing_ratio
+    if transients:
+        limit = f"<= {gate:g}" if gate is not None else "not gated"
+        summary += f", transient <= {max(transients):.2f} x uncontrolled ({limit})"
     return _result(
         name,
         problems,
-        f"{what}: stable (swing <= {worst:.2f} x uncontrolled), bands held",
+        summary,
         runs=measured,
+        max_transient_swing_ratio=gate if transients else None,
     )
 
 

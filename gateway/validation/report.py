@@ -69,9 +69,11 @@ def tension_table(check: CheckResult, rig: Rig) -> str:
 
 
 def robust_table(checks: Sequence[CheckResult]) -> str:
+    gates = {c.measured.get("max_transient_swing_ratio") for c in checks} - {None}
+    gate = f", gate <= {min(gates):g}" if gates else ", not gated"
     lines = [
-        "| check | run | judged: max swing / uncontrolled | transient (whole window) "
-        "| fault samples |",
+        "| check | run | judged: max swing / uncontrolled "
+        f"| transient (whole window{gate}) | fault samples |",
         "| --- | --- | --- | --- | --- |",
     ]
     for c in checks:

@@ -120,6 +120,9 @@ class Rig:
     model: str = "MtapsController"  # the FMU model this Rig is narrowed to (for_model)
     max_mean_offset: float | None = None  # rad; None: offsets reported, not gated
     offset_angles: tuple[str, ...] = ("theta1", "psi1")
+    # the swing over the whole window, the transient of a dropout or NaN burst included, at
+    # most this x uncontrolled; None: measured and reported, not gated
+    max_transient_swing_ratio: float | None = None
 
     def for_model(self, model: str) -> Rig:
         """This rig as it applies to one controller FMU model: the mode, parameters, cases and
@@ -300,7 +303,13 @@ def _parse_rig(raw: dict, path: Path, problems: list[str]) -> Rig:
         "robustness",
         problems,
         {"max_swing_ratio", "recovery_s", "noise_seed", "delays_steps", "fault_latency_steps"}
-        | {"noise", "dropout", "nan_burst", "detuned_sea"},
+        | {"noise", "dropout", "nan_burst", "detuned_sea", "max_transient_swing_ratio"},
+    )
+    # optional: without it the transient of a dropout or burst is reported, not gated
+    transient_gate = (
+        rob.number("max_transient_swing_ratio", positive=True)
+        if "max_transient_swing_ratio" in rob.table
+        else None
     )
     delays = rob.items("delays_steps", int)
     if any(d < 1 for d in delays):
@@ -331,6 +340,7 @@ def _parse_rig(raw: dict, path: Path, problems: list[str]) -> Rig:
         min_average_reduction=swing.number("min_average_reduction"),
         min_angle_reduction=swing.number("min_angle_reduction", 0.0),
         max_swing_ratio=rob.number("max_swing_ratio", 1.0, positive=True),
+        max_transient_swing_ratio=transient_gate,
         recovery_s=rob.number("recovery_s", 0.0, lo=0.0),
         noise_seed=rob.integer("noise_seed", 0),
         noise=_parse_noise(rob.table.get("noise", {}), problems),
