@@ -84,6 +84,12 @@ def measure_steps(fmu: Path, params: Mapping[str, float], rig: Rig) -> dict[str,
     from orchestrator.fmu import FmuComponent
 
     comp = FmuComponent(fmu, "controller")
+    # The bumpless transfer (transfer_s) would ramp into the safe state over seconds; these
+    # steps check that a non-finite input commands it at once, so the ramp is off here (the
+    # closed-loop runs and tests/fmus exercise it; it costs a few multiplies per step).
+    if "transfer_s" in comp.parameters:
+        params = {**params, "transfer_s": 0.0}
+    safe = safe_command(comp.parameters, params, rig)
     comp.setup(0.0, params)
     try:
         names = list(comp.inputs)
@@ -126,7 +132,23 @@ def measure_steps(fmu: Path, params: Mapping[str, float], rig: Rig) -> dict[str,
         "cmd": cmd,
         "fault": fault,
         "bad": bad,
+        "safe": safe,
     }
+
+
+def safe_command(
+    starts: Mapping[str, float | None], params: Mapping[str, float], rig: Rig
+) -> list[float]:
+    """The commands of the FMU's safe state: the pretensions F_s, or for MtapsPositioner its
+    operating point u0 clamped into the bands (fmus/positioner/model.c, safe_command)."""
+    if "u0[1]" not in starts:
+        return list(rig.F_s)
+    out = []
+    for j in range(N_TAGLINES):
+        lo, hi = rig.band(j)
+        u0 = params.get(f"u0[{j + 1}]", starts[f"u0[{j + 1}]"])
+        out.append(min(max(float(u0 if u0 is not None else math.nan), lo), hi))
+    return out
 
 
 def _timed_step(
@@ -224,8 +246,9 @@ def check_timing(steps: Mapping[str, Any], rig: Rig) -> CheckResult:
 
 
 def check_open_loop_bands(steps: Mapping[str, Any], rig: Rig) -> CheckResult:
-    """The timing steps' commands: inside the bands for every input; at the pretensions with
-    fault = 1 for a non-finite input; fault = 0 for credible ones (design.md section 5)."""
+    """The timing steps' commands: inside the bands for every input; at the FMU's safe command
+    (the pretensions, the positioner's clamp(u0)) with fault = 1 for a non-finite input;
+    fault = 0 for credible ones (design.md section 5)."""
     if "error" in steps:
         return _result("open_loop_bands", [steps["error"]], "")
     cmd, fault, bad = steps["cmd"], steps["fault"], steps["bad"]
@@ -241,7 +264,7 @@ def check_open_loop_bands(steps: Mapping[str, Any], rig: Rig) -> CheckResult:
                 f"tension_cmd_{j + 1} outside its band at {n} steps "
                 f"({np.nanmin(col):.2f}..{np.nanmax(col):.2f} N)"
             )
-    pretension = np.array(rig.F_s)
+    pretension = np.array(steps.get("safe", rig.F_s))
     not_safe = bad & ~np.all(np.abs(cmd - pretension) <= rig.band_tolerance, axis=1)
     if np.any(fault[bad] != 1):
         problems.append(
@@ -249,7 +272,8 @@ def check_open_loop_bands(steps: Mapping[str, Any], rig: Rig) -> CheckResult:
         )
     if np.any(not_safe):
         problems.append(
-            f"pretensions not commanded for {int(np.count_nonzero(not_safe))} non-finite inputs"
+            f"safe command {list(pretension)} N not commanded for "
+            f"{int(np.count_nonzero(not_safe))} non-finite inputs"
         )
     if np.any(fault[~bad] != 0):
         problems.append(
@@ -259,7 +283,7 @@ def check_open_loop_bands(steps: Mapping[str, Any], rig: Rig) -> CheckResult:
         "open_loop_bands",
         problems,
         f"{cmd.shape[0]} varied inputs ({int(bad.sum())} non-finite): commands in band, "
-        "fault and pretensions on non-finite inputs",
+        "fault and the safe command on non-finite inputs",
         steps=int(cmd.shape[0]),
         non_finite_steps=int(bad.sum()),
     )
