@@ -6,27 +6,29 @@ cycle records its start jitter (actual start - deadline) and latency (start -> o
 written). A cycle still running at the next deadline is a deadline miss, counted once however
 many slots it overran; the slots it overran entirely are skipped (counted apart), never run
 back to back. A cycle that starts, or ends, more than one period after its deadline (the PLC
-then went more than two periods without a fresh command) raises the fault bit `overrun`
+then went more than two periods without a fresh command) raises the warning bit `overrun`
 (in its own write, or in the next one), counted once per overrun.
 
 Watchdog (gateway.watchdog.Watchdog, a pure decision). Every cycle the gateway reads all
 inputs in one request, checks them and, only when everything is healthy, steps the FMU and
 writes its (clamped) commands. Otherwise it writes the safe pretensions and raises fault bits
-in the fault register (FAULT_BITS): fault != 0 exactly when the safe pretensions are
-commanded. Reasons: the PLC heartbeat has not changed for its timeout, a read or write failed
-(any malformed, late, refused or missing reply: gateway.plc.ModbusTcp; it keeps reconnecting),
-a non-finite or out-of-range input, an FMU error (the FMU is re-instantiated from the same
-archive every `fmu_retry_s` until it steps again), a fault flagged by the FMU itself, a
-non-finite FMU output, an overrun. A failed read does not skip the write: the same cycle
-writes the safe state and the fault bits (re-opening a connection the read lost, when due), so
-the PLC sees fault != 0 on the first write that can succeed. After a fault it holds the safe
-state for `recover_cycles` healthy cycles (bit RECOVERING), then hands back: each command
-ramps from its safe value to the FMU's over `handback_s` (fault 0), unless only the FMU's own
-fault output caused the episode (the FMU then ramps back itself). A stateful FMU (local
-variables: MtapsPositioner) that a fault keeps from stepping for more than `state_reset_s` is
-re-instantiated once during the fault (its state x = 0, as its own fault handling does), so it
-never resumes from a state far behind the plant. Every commanded tension is clamped to its
-band on the gateway side too, whatever the FMU returns; nothing the PLC sends ends the loop.
+in the fault register (FAULT_BITS): a fault bit is set exactly when the safe pretensions are
+commanded (the warning bit `overrun` commands nothing: see gateway.watchdog). Reasons: the PLC
+heartbeat has not changed for its timeout, a read or write failed (any malformed, late,
+refused or missing reply: gateway.plc.ModbusTcp; it keeps reconnecting), a non-finite or
+out-of-range input, an FMU error (the FMU is re-instantiated from the same archive every
+`fmu_retry_s` until it steps again), a fault flagged by the FMU itself, a non-finite FMU
+output. A failed read does not skip the write: the same cycle writes the safe state and the
+fault bits (re-opening a connection the read lost, when due), so the PLC sees them on the
+first write that can succeed. After a fault it holds the safe state for `recover_cycles`
+healthy cycles (bit RECOVERING), then hands back: each command ramps from its safe value to
+the FMU's over `handback_s` (fault 0), unless only the FMU's own fault output caused the
+episode (the FMU then ramps back itself) or the law has a dynamic state (`dynamic_law`: the
+positioner; see LoopConfig.handback_s). A stateful FMU (local variables: MtapsPositioner)
+that a fault keeps from stepping for more than `state_reset_s` is re-instantiated once during
+the fault (its state x = 0, as its own fault handling does), so it never resumes from a state
+far behind the plant. Every commanded tension is clamped to its band on the gateway side too,
+whatever the FMU returns; nothing the PLC sends ends the loop.
 """
 
 from __future__ import annotations
@@ -43,13 +45,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gateway.plc import Codec, PlcClient, RegisterMap
-from gateway.watchdog import FAULT_BITS, OutputSpec, Watchdog, describe_fault
+from gateway.watchdog import FAULT_BITS, WARNINGS, OutputSpec, Watchdog, describe_fault
 
 if TYPE_CHECKING:
     from orchestrator.fmu_archive import FmuArchive
 
 __all__ = [
     "FAULT_BITS",
+    "WARNINGS",
     "Controller",
     "CycleLog",
     "Gateway",
@@ -58,6 +61,7 @@ __all__ = [
     "Watchdog",
     "bind_map",
     "describe_fault",
+    "dynamic_law",
     "format_summary",
     "set_realtime",
 ]
@@ -254,7 +258,24 @@ class LoopConfig:
     # as much as a step (0.65 at T = P/2; the beam's faster mode less), while the law is back
     # in full within a second; a ramp of a whole period (2.2 s) would null the pendulum mode
     # but leave the swing that long without full control. 0: no ramp (a step, as before).
+    # Only for a memoryless law (MtapsController; the same 1 s as its own transfer_s): a law
+    # with a dynamic state (dynamic_law: MtapsPositioner) updates that state with the command
+    # it outputs itself, so blending its output here feeds the plant something else than its
+    # state assumes for the whole ramp. Measured in the HIL positioner run: average swing
+    # reduction -27 % with this ramp, +48-50 % without. It is handed back without one.
     handback_s: float = 1.0
+
+
+def dynamic_law(fmu: object) -> bool:
+    """True if the FMU's law has a dynamic state updated from its own commands: a parameter
+    nx > 0 or a local state vector x (MtapsPositioner). Bookkeeping locals (ramp timers, last
+    fault, as MtapsController has) do not count."""
+    nx = getattr(fmu, "parameters", {}).get("nx")
+    if nx is not None:
+        return nx > 0
+    md = getattr(fmu, "md", None)
+    names = [v.name for v in md.modelVariables if v.causality == "local"] if md else []
+    return any(n == "x" or n.startswith("x[") for n in names)
 
 
 class CycleLog:
@@ -336,8 +357,11 @@ class Gateway:
         # what the FMU reads; every map input is watched (bind_map: the FMU may use a subset)
         self._fed = [n for n in self._input_names if n in controller.fmu.inputs]
         self._output_names = [s.register.name for s in specs]
+        # A law with a dynamic state is handed back without the gateway's ramp (LoopConfig).
+        self.dynamic_law = dynamic_law(controller.fmu)
+        handback = 0.0 if self.dynamic_law else cfg.handback_s
         self.watchdog = Watchdog(
-            self._inputs, specs, m.plc_heartbeat.timeout_s, cfg.recover_cycles, cfg.handback_s
+            self._inputs, specs, m.plc_heartbeat.timeout_s, cfg.recover_cycles, handback
         )
         self._write_failed = False
         self._overrun = False  # the previous cycle overran: raise the bit in this one
@@ -390,9 +414,7 @@ class Gateway:
         """Read, check, step, write. Returns (fault bits, heartbeat, inputs, commands, fmu
         fault output)."""
         extra = B["write_failed"] if self._write_failed else 0
-        if self._overrun:
-            extra |= B["overrun"]
-            self._overrun = False
+        overrun, self._overrun = self._overrun, False
         period = self.period
         self._t = k * period
         self._connect_if_due(now)
@@ -408,7 +430,7 @@ class Gateway:
             out = self.controller.step(k * period, period, {n: values[n] for n in self._fed})
             if out is None:
                 self._next_fmu_retry = t_read + self.cfg.fmu_retry_s
-        bits, commands = self.watchdog.decide(k * period, pre, out)
+        bits, commands = self.watchdog.decide(k * period, pre, out, overrun)
         self._write(bits, commands, t_read)
         fmu_fault = out.get("fault", math.nan) if out else math.nan
         inputs = (
@@ -493,6 +515,9 @@ class Gateway:
                     log.overruns += 1
                 bits, beat, inputs, commands, fmu_fault = self._cycle(k, t0)
                 t1 = time.monotonic()
+                if bits & B["overrun"] and "overrun" not in self.first_fault:
+                    self.first_fault["overrun"] = k * period
+                bits_out, bits = bits, bits & ~WARNINGS  # a warning is no fault cycle
                 if bits:
                     log.fault_cycles += 1
                     for name, bit in FAULT_BITS.items():
@@ -524,7 +549,7 @@ class Gateway:
                     t0 - deadline,
                     t1 - t0,
                     late,
-                    bits,
+                    bits_out,
                     beat,
                     inputs,
                     commands,
@@ -565,6 +590,7 @@ class Gateway:
             "late_replies_dropped": getattr(self.plc, "dropped_late", 0),
             "fmu_resets": self.fmu_resets,
             "state_resets": self.state_resets,
+            "handback_s": self.watchdog.handback_s,
             "handbacks": self.watchdog.handbacks,
             "clamped_commands": self.clamped,
         }

@@ -7,9 +7,15 @@ Per cycle the loop calls `check` before stepping the FMU (the FMU is stepped onl
 
 - fault bits (FAULT_BITS) from the cycle's reading (none: `read_failed`), the PLC heartbeat
   (unchanged for `heartbeat_timeout`: `heartbeat_stale`), each input (non-finite, outside the
-  map's min/max), what the loop reports (`write_failed`, `overrun`) and the FMU (an error, its
-  own `fault` output, a non-finite command);
-- any bit commands the safe pretensions, in the same cycle: fault != 0 <=> safe commands;
+  map's min/max), what the loop reports (`write_failed`) and the FMU (an error, its own
+  `fault` output, a non-finite command);
+- any fault bit commands the safe pretensions, in the same cycle: (fault & ~WARNINGS) != 0
+  <=> safe commands;
+- `overrun` (the loop's previous cycle, or this one's start, was more than a period late) is a
+  warning bit (WARNINGS): written with the commands, it commands nothing. By the time it can
+  be written the stall is over and this cycle's inputs are fresh, so the safe pretensions then
+  would only add a step to the swing (up to 14 N on a tagline at the positioner's operating
+  point) after the fact; the stall itself is the PLC's to catch, by the gateway heartbeat;
 - after a fault, `recover_cycles` healthy cycles hold the safe state (bit `recovering`) while
   the FMU steps again;
 - then the hand-back: each command ramps linearly from its safe value to the FMU's (clamped)
@@ -45,6 +51,8 @@ FAULT_BITS: dict[str, int] = {
 B = FAULT_BITS
 #: episodes caused only by these are handed back without the gateway's ramp (see module doc)
 _NO_RAMP = B["fmu_fault"] | B["recovering"]
+#: bits that report, and command nothing (see the module doc)
+WARNINGS = B["overrun"]
 
 
 def describe_fault(bits: int) -> str:
@@ -105,9 +113,9 @@ class Watchdog:
         extra: int = 0,
     ) -> int:
         """Fault bits known before the FMU step: `values` and `beat` from this cycle's read
-        (None: it failed), read at monotonic time `now`; `extra`: bits the loop raises
-        (write_failed, overrun)."""
-        bits = extra
+        (None: it failed), read at monotonic time `now`; `extra`: fault bits the loop raises
+        (write_failed). The FMU is stepped only if this is 0."""
+        bits = extra & ~WARNINGS
         if values is None or beat is None:
             bits |= B["read_failed"]
         else:
@@ -128,10 +136,17 @@ class Watchdog:
         return bits
 
     def decide(
-        self, t: float, bits: int, out: Mapping[str, float] | None
+        self, t: float, bits: int, out: Mapping[str, float] | None, overrun: bool = False
     ) -> tuple[int, list[float]]:
         """The cycle's fault bits and commands, at slot time `t`: `bits` from `check`, `out`
-        the FMU's outputs (None if it was not stepped, or its step failed)."""
+        the FMU's outputs (None if it was not stepped, or its step failed); `overrun` adds
+        that warning bit to the result and changes nothing else."""
+        bits, commands = self._decide(t, bits & ~WARNINGS, out)
+        return (bits | B["overrun"] if overrun else bits), commands
+
+    def _decide(
+        self, t: float, bits: int, out: Mapping[str, float] | None
+    ) -> tuple[int, list[float]]:
         t_prev, self._t_prev = self._t_prev, t
         if bits == 0:
             if out is None:

@@ -14,21 +14,29 @@ Two servers:
   request hook makes replies slower than the cycle or answers with an exception code.
 
 Asserted for every mode, from what the server received: the gateway never raises; every
-write received after the first bad reply and before the server was healthy again carries
-fault != 0 and the safe pretensions (and at least one such write got through); after the
-server is healthy again the gateway commands again (a write with fault 0); every write with
-fault != 0 carries the safe pretensions; no write ever has a command outside its band; the
+write received after the first bad reply and before the server was healthy again carries a
+fault bit and the safe pretensions (and at least one such write got through); after the
+server is healthy again the gateway commands again (a write with fault 0); every write with a
+fault bit carries the safe pretensions; no write ever has a command outside its band; the
 gateway's summary counts the fault.
+
+And a gateway process stopped (SIGSTOP) for longer than a period, as a preempted VM would be:
+the warning bit `overrun` in the first writes after it, that one stall counted once.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import math
+import os
 import random
+import signal
 import socket
 import struct
+import subprocess
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -36,13 +44,13 @@ from pathlib import Path
 
 import pytest
 
-from gateway.loop import FAULT_BITS, Controller, Gateway, LoopConfig, bind_map
+from gateway.loop import FAULT_BITS, WARNINGS, Controller, Gateway, LoopConfig, bind_map
 from gateway.plc import DEFAULT_MAP, Codec, PlcClient, RegisterMap, load_map
 
 RATE = 100.0
 PERIOD = 1.0 / RATE
 TIMEOUT = 0.5 * PERIOD  # what `mtaps gateway` uses by default at 100 Hz
-SLOW_S = 2.5 * PERIOD  # a reply slower than the cycle
+SLOW_S = 1.5 * PERIOD  # a reply slower than the cycle (and than the timeout, half a period)
 BAD_S = 1.0  # how long a mode misbehaves
 WAIT_S = 60.0  # the most any condition is waited for (a loaded machine), never asserted
 TOL = 1e-4  # float32 registers
@@ -167,6 +175,7 @@ class RawHostilePlc:
         self.port = self.sock.getsockname()[1]
         self._stop = False
         self._rng = random.Random(11)
+        self.slow_once_s = 0.25
         self._threads: list[threading.Thread] = []
         self._conns: list[socket.socket] = []
         self._accept = threading.Thread(target=self._serve, daemon=True)
@@ -187,11 +196,15 @@ class RawHostilePlc:
             t.join(10)
 
     def _serve(self) -> None:
+        self.sock.settimeout(0.05)  # a close() does not wake a blocked accept(): poll _stop
         while not self._stop:
             try:
                 conn, _ = self.sock.accept()
+            except TimeoutError:
+                continue
             except OSError:
                 return
+            conn.settimeout(None)
             self._conns.append(conn)
             t = threading.Thread(target=self._handle, args=(conn,), daemon=True)
             self._threads.append(t)
@@ -253,6 +266,10 @@ class RawHostilePlc:
             reply = self._frame(tid, unit, bytes([fc | 0x80, 4]))
         elif mode == "slow":
             time.sleep(SLOW_S)
+            reply = good
+        elif mode == "slow_once":  # one late reply, then healthy
+            time.sleep(self.slow_once_s)
+            self.state.set_mode("healthy")
             reply = good
         elif mode == "close_mid_reply":
             conn.sendall(good[: len(good) // 2])
@@ -434,13 +451,13 @@ def _check(run: dict, mode: str, raw: bool) -> None:
     # every write while the server misbehaved: fault raised, safe pretensions
     during = [w for w in writes if t_bad < w.wall < t_back and w.fault != FAULT_BITS["stopped"]]
     assert during, f"{mode}: no write got through while the PLC misbehaved"
-    bad = [w for w in during if w.fault == 0 or not _is_safe(w, specs)]
+    bad = [w for w in during if w.fault & ~WARNINGS == 0 or not _is_safe(w, specs)]
     assert not bad, f"{mode}: {len(bad)} of {len(during)} writes not in the safe state: {bad[0]}"
     # commanding again once healthy
     assert any(w.wall > t_back and w.fault == 0 for w in writes), f"{mode}: no recovery"
-    # invariants over every write: fault != 0 <=> safe pretensions is one way; bands always
+    # invariants over every write: a fault bit => the safe pretensions; bands always
     for w in writes:
-        if w.fault != 0:
+        if w.fault & ~WARNINGS:
             assert _is_safe(w, specs), f"{mode}: fault {w.fault} with commands {w.commands}"
         for c, s in zip(w.commands, specs, strict=True):
             assert s.lo - TOL <= c <= s.hi + TOL, f"{mode}: {c} N outside [{s.lo}, {s.hi}]"
@@ -474,3 +491,162 @@ def test_pymodbus_hostile_plc(mode: str, regmap: RegisterMap, controller_fmu: Pa
         f"pymodbus {mode}: {s['fault_cycles']} fault cycles, late replies dropped "
         f"{s['late_replies_dropped']}"
     )
+
+
+# ---- the client on its own ---------------------------------------------------------------------
+
+
+@pytest.fixture
+def raw_plc(regmap: RegisterMap):
+    server = RawHostilePlc(PlcState(regmap))
+    server.start()
+    yield server
+    server.stop()
+
+
+def test_late_reply_is_dropped_by_transaction_id_not_taken_for_the_next(raw_plc):
+    """One read answered after the client's timeout: that read fails; the next read gets its
+    own reply (heartbeat 2), not the late one (heartbeat 1), which is dropped."""
+    from gateway.plc import PlcError
+
+    plc = PlcClient(raw_plc.state.regmap, "127.0.0.1", raw_plc.port, timeout=0.2)
+    assert plc.connect()
+    raw_plc.state.set_mode("slow_once")
+    with pytest.raises(PlcError, match="no reply within"):
+        plc.read_inputs()
+    assert plc.connected  # a late reply alone is no reason to drop the connection
+    _values, beat = plc.read_inputs()
+    assert beat == 2 and plc.dropped_late == 1
+    plc.close()
+
+
+@pytest.mark.parametrize(
+    ("mode", "message", "stays_connected"),
+    [
+        ("exception", r"function 3: code 4 \(server device failure\)", True),
+        ("wrong_unit", "reply from unit 2, expected 1", True),
+        ("wrong_function", "reply with function code 4, expected 3", True),
+        ("halved_byte_count", "byte count 36 and 36 data bytes", True),
+        ("long_count", "byte count 76 and 76 data bytes", True),
+        ("long_frame", "byte count 72 and 76 data bytes", True),
+        ("wrong_transaction_id", "transaction id", False),
+        ("garbage", None, False),
+        ("close_mid_reply", "connection closed by the PLC mid-reply", False),
+        ("short", "reply cut off", False),
+    ],
+)
+def test_client_refuses_each_bad_reply_with_one_plc_error(raw_plc, mode, message, stays_connected):
+    """Each malformed reply is one PlcError naming what is wrong; a well-framed one keeps the
+    connection, one that loses the framing closes it. Then a healthy read works again."""
+    from gateway.plc import PlcError
+
+    plc = PlcClient(raw_plc.state.regmap, "127.0.0.1", raw_plc.port, timeout=0.2)
+    assert plc.connect()
+    raw_plc.state.set_mode(mode)
+    with pytest.raises(PlcError, match=message) as err:
+        plc.read_inputs()
+    assert "\n" not in str(err.value)
+    assert plc.connected == stays_connected
+    raw_plc.state.set_mode("healthy")
+    if not plc.connected:
+        assert plc.connect()
+    values, _beat = plc.read_inputs()
+    assert values["hoist_length"] == pytest.approx(1.2)
+    plc.close()
+
+
+# ---- the gateway stalls -----------------------------------------------------------------------
+
+
+def test_stalled_gateway_raises_overrun_once(regmap: RegisterMap, controller_fmu: Path, tmp_path):
+    """`mtaps gateway` against the raw server, stopped with SIGSTOP for 0.15 s (15 periods):
+    one of the first two writes after SIGCONT carries `overrun`, exactly one logged cycle in
+    the stall carries it, the summary counts it and the slots it skipped apart."""
+    state = PlcState(regmap)
+    server = RawHostilePlc(state)
+    server.start()
+    log = tmp_path / "gw.csv"
+    repo = Path(__file__).resolve().parents[2]
+    cmd = [sys.executable, "-c", "import sys; from orchestrator.cli import main; sys.exit(main())"]
+    cmd += ["gateway", "--fmu", str(controller_fmu), "--map", str(DEFAULT_MAP), "--plc",
+            f"127.0.0.1:{server.port}", "--rate", str(RATE), "--log", str(log),
+            "--allow-unvalidated"]  # fmt: skip
+    out = (tmp_path / "gw.out").open("w")
+    proc = subprocess.Popen(
+        cmd, cwd=repo, env={**os.environ, "PYTHONPATH": str(repo)}, stdout=out, stderr=out
+    )
+    try:
+
+        def commanding() -> bool:
+            assert proc.poll() is None, (tmp_path / "gw.out").read_text()
+            with state.lock:
+                return sum(w.fault == 0 for w in state.writes) > 50
+
+        _wait_for("the gateway to command", commanding)
+        t_stop = time.monotonic()
+        proc.send_signal(signal.SIGSTOP)
+        time.sleep(0.15)
+        t_cont = time.monotonic()
+        proc.send_signal(signal.SIGCONT)
+        time.sleep(0.5)
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGCONT)
+            proc.send_signal(signal.SIGTERM)
+        rc = proc.wait(WAIT_S)
+        out.close()
+        server.stop()
+    assert rc == 0, (tmp_path / "gw.out").read_text()
+    with state.lock:
+        writes = list(state.writes)
+    after = [w for w in writes if w.wall > t_cont][:2]
+    assert any(w.fault & FAULT_BITS["overrun"] for w in after), after
+    rows = [line.split(",") for line in log.read_text().splitlines()]
+    col = {name: i for i, name in enumerate(rows[0])}
+    flagged = [
+        r
+        for r in rows[1:]
+        if t_stop < float(r[col["wall"]]) < t_cont + 0.1
+        and int(r[col["fault"]]) & FAULT_BITS["overrun"]
+    ]
+    assert len(flagged) == 1, flagged
+    summary = json.loads(log.with_suffix(".summary.json").read_text())
+    assert summary["overruns"] >= 1 and summary["first_fault_s"].get("overrun") is not None
+    assert summary["skipped_slots"] >= 10, summary  # the 15 periods the stall took
+    assert summary["deadline_misses"] < summary["skipped_slots"], summary  # counted once
+    for w in writes:  # the warning bit commands nothing; fault bits the safe pretensions
+        if w.fault & ~WARNINGS:
+            assert all(
+                abs(c - s) < TOL for c, s in zip(w.commands, (30, 25, 25, 30), strict=True)
+            ), w
+
+
+# ---- the controller resets from the bytes it loaded -------------------------------------------
+
+
+def test_controller_reset_reinstantiates_from_the_archive_not_the_path(controller_fmu, tmp_path):
+    """Controller(path) reads the FMU once: replacing the file afterwards (an attacker with
+    write access to the folder, right after start) changes nothing, a reset builds the new
+    instance from the same bytes. Given an FmuArchive, it leaves that archive open for its
+    owner; given a path, it closes the archive it opened."""
+    from orchestrator.fmu_archive import FmuArchive
+
+    fmu = tmp_path / "MtapsController.fmu"
+    fmu.write_bytes(controller_fmu.read_bytes())
+    controller = Controller(fmu)
+    controller.start(0.0)
+    inputs = {n: SENSORS[n] for n in controller.fmu.inputs}
+    first = controller.step(0.0, PERIOD, inputs)
+    fmu.write_bytes(b"not an FMU any more")
+    assert controller.reset(0.0), "the reset read the swapped file"
+    assert controller.step(0.0, PERIOD, inputs) == first
+    arc = controller.source
+    controller.terminate()
+    assert arc.closed
+
+    with FmuArchive.open(controller_fmu, name="controller") as arc:
+        controller = Controller(arc)
+        controller.start(0.0)
+        assert controller.reset(0.0) and controller.step(0.0, PERIOD, inputs) == first
+        controller.terminate()
+        assert not arc.closed

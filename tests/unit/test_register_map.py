@@ -274,3 +274,16 @@ def test_describe_fault():
     assert describe_fault(0) == "healthy"
     bits = FAULT_BITS["read_failed"] | FAULT_BITS["recovering"]
     assert describe_fault(bits) == "read_failed+recovering"
+
+
+def test_read_block_of_the_wrong_size_is_a_plc_error_not_an_index_error():
+    """The codec checks the register count (and that each is a 16-bit register) before it
+    decodes: a halved, long or empty block, or a value beyond 16 bits, is one PlcError."""
+    from gateway.plc import PlcError
+
+    c = Codec(load_map(DEFAULT_MAP))
+    good = [0] * c.read_count
+    assert c.read_inputs(good)[1] == 0
+    for bad in (good[: c.read_count // 2], [*good, 0], [], [*good[:-1], 0x10000], [*good[:-1], -1]):
+        with pytest.raises(PlcError):
+            c.read_inputs(bad)

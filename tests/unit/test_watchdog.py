@@ -41,6 +41,7 @@ class Clock:
         beat_moves: bool = True,
         extra: int = 0,
         fmu_ok: bool = True,
+        overrun: bool = False,
     ) -> tuple[int, list[float]]:
         self.k += 1
         if beat_moves:
@@ -48,7 +49,7 @@ class Clock:
         t = self.k * H
         bits = self.wd.check(t, values, None if values is None else self.beat, fmu_ok, extra)
         stepped = fmu if fmu is not None else out(40.0, 20.0)
-        return self.wd.decide(t, bits, stepped if bits == 0 else None)
+        return self.wd.decide(t, bits, stepped if bits == 0 else None, overrun)
 
 
 def healthy_run(clock: Clock, n: int, fmu: dict[str, float] | None = None) -> list:
@@ -123,7 +124,6 @@ def test_recovering_cycles_are_counted_and_restart_on_a_new_fault():
 @pytest.mark.parametrize(
     ("bit", "kw"),
     [
-        ("overrun", {"extra": B["overrun"]}),
         ("write_failed", {"extra": B["write_failed"]}),
         ("fmu_error", {"fmu_ok": False}),
     ],
@@ -183,7 +183,7 @@ def test_fault_during_the_ramp_gives_the_safe_state_and_a_new_ramp_from_it():
     clock.cycle(values=None)
     healthy_run(clock, 3 + 4)  # recovering, then 4 ramp cycles
     assert 0.0 < wd.weight < 1.0
-    assert clock.cycle(extra=B["overrun"]) == (B["overrun"], [F_S, 25.0])
+    assert clock.cycle(extra=B["write_failed"]) == (B["write_failed"], [F_S, 25.0])
     seq = healthy_run(clock, 4)
     assert [b for b, _ in seq] == [B["recovering"]] * 3 + [0]
     assert seq[3][1] == pytest.approx([F_S + 0.1 * (40.0 - F_S), 25.0 + 0.1 * (20.0 - 25.0)])
@@ -205,6 +205,24 @@ def test_no_second_ramp_after_the_fmus_own_fault():
     clock.cycle(values=None)
     seq = healthy_run(clock, 4)
     assert wd.handbacks == n + 1 and seq[3][1] != [40.0, 20.0]
+
+
+def test_overrun_is_a_warning_bit_that_commands_nothing():
+    """The overrun bit is written with the cycle's commands: the FMU still steps (an overrun
+    passed to `check` as an extra bit is ignored there), the commands are the FMU's (or the
+    safe state's, if there is also a fault), no recovering cycles or hand-back follow."""
+    from gateway.watchdog import WARNINGS
+
+    wd = watchdog(handback_s=0.1)
+    clock = Clock(wd)
+    healthy_run(clock, 30)
+    n = wd.handbacks
+    assert wd.check(1.0, GOOD, 10**6, True, extra=B["overrun"]) == 0
+    assert clock.cycle(overrun=True) == (B["overrun"], [40.0, 20.0])
+    assert clock.cycle() == (0, [40.0, 20.0]) and wd.handbacks == n
+    bits, cmds = clock.cycle(values=None, overrun=True)
+    assert bits == B["read_failed"] | B["overrun"] and cmds == [F_S, 25.0]
+    assert bits & ~WARNINGS and WARNINGS == B["overrun"]
 
 
 def test_describe_overrun():
