@@ -253,17 +253,17 @@ class LoopConfig:
     # its state behind the plant. 50 ms: the paper rig's heartbeat timeout, 5 cycles at 100 Hz.
     state_reset_s: float = 0.05
     # Hand-back from the safe pretensions to the FMU's commands after a safe-state episode:
-    # a linear ramp over this time. 1 s is about half the rig's hook-pendulum period
-    # (2 pi sqrt(1.2 m / g) = 2.2 s): a ramp of length T excites that mode sinc(pi T / P)
-    # as much as a step (0.65 at T = P/2; the beam's faster mode less), while the law is back
-    # in full within a second; a ramp of a whole period (2.2 s) would null the pendulum mode
-    # but leave the swing that long without full control. 0: no ramp (a step, as before).
-    # Only for a memoryless law (MtapsController; the same 1 s as its own transfer_s): a law
-    # with a dynamic state (dynamic_law: MtapsPositioner) updates that state with the command
-    # it outputs itself, so blending its output here feeds the plant something else than its
-    # state assumes for the whole ramp. Measured in the HIL positioner run: average swing
-    # reduction -27 % with this ramp, +48-50 % without. It is handed back without one.
-    handback_s: float = 1.0
+    # a linear ramp over this time. 2 s is about one period P of the rig's hook pendulum
+    # (2 pi sqrt(1.2 m / g) = 2.2 s): a linear ramp of length T excites that mode
+    # |sinc(pi T / P)| as much as a step does (0.64 at T = P/2, about 0.1 at 2 s), and the
+    # beam's faster mode less; the same 2 s as the controller FMU's own transfer_s, so the
+    # hand-back looks the same whichever side ended the episode. 0: no ramp (a step).
+    # Only for a memoryless law (MtapsController): a law with a dynamic state (dynamic_law:
+    # MtapsPositioner) updates that state with the command it outputs itself, so blending its
+    # output here feeds the plant something else than its state assumes for the whole ramp.
+    # Measured in the HIL positioner run (1 s ramp): average swing reduction -27 % with the
+    # ramp, +48-50 % without. It is handed back without one.
+    handback_s: float = 2.0
 
 
 def dynamic_law(fmu: object) -> bool:
@@ -469,7 +469,8 @@ class Gateway:
                 self.fmu_resets += 1
                 self._stepped = False
         elif (
-            self._stateful
+            self.controller.ok  # a failed FMU waits for its retry above, counted as such
+            and self._stateful
             and self._stepped
             and (self._k - self._last_step) * self.period > self.cfg.state_reset_s
         ):

@@ -79,7 +79,7 @@ class Watchdog:
         specs: Sequence[OutputSpec],
         heartbeat_timeout: float,
         recover_cycles: int = 3,
-        handback_s: float = 1.0,
+        handback_s: float = 2.0,
     ) -> None:
         if not handback_s >= 0:
             raise ValueError(f"handback_s must be >= 0, got {handback_s}")
