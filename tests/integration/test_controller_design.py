@@ -27,14 +27,14 @@ ANGLES = ("theta1", "psi1", "theta2", "psi2")
 
 
 def _same_design(a: dict, b: dict) -> None:
-    """Same settings, same operating point and matrices to 1e-4 of each matrix's largest entry.
+    """Same settings; operating point and matrices to 1e-3 of each matrix's largest entry.
 
     The design is not bit-reproducible across library builds: the plant's linearisation
     (finite differences of Exudyn at rest, Newton tolerance relTol x hanging weight) and the
     Riccati solutions move at the 1e-4 level with the numpy/scipy/exudyn build (measured on
     2026-12-17, exudyn 1.13.6, numpy 2.4.6, scipy 1.17.1: largest deviation 1.0e-4 of Ac's
     largest entry, 2e-5 of Cc's). A change of the design itself (weights, horizon, nx, the
-    plant) moves entries by percent, far above this."""
+    plant) moves entries by percent, far above this: 1e-3 is 10x the measured spread."""
     scalars = [k for k in a if "[" not in k or k.startswith(("u0[", "y0["))]
     assert sorted(scalars) == sorted(k for k in b if "[" not in k or k.startswith(("u0[", "y0[")))
     for k in scalars:
