@@ -534,6 +534,7 @@ class ModbusTcp:
     def __init__(self, host: str, port: int, unit: int, timeout: float) -> None:
         self.host, self.port, self.unit, self.timeout = host, port, unit, timeout
         self._sock: socket.socket | None = None
+        self._address: tuple | None = None  # (family, type, proto, sockaddr) once resolved
         self._tid = 0
         self._stale: deque[int] = deque(maxlen=_STALE_TIDS)
         self.dropped_late = 0  # late replies recognised and dropped
@@ -544,12 +545,25 @@ class ModbusTcp:
         return self._sock is not None
 
     def connect(self) -> bool:
-        """(Re)connect; True if connected. Any earlier socket is closed first."""
+        """(Re)connect; True if connected. Any earlier socket is closed first. The address
+        is resolved once (the first time it resolves): a name lookup can block for seconds,
+        a reconnect in the loop must not."""
         self.close()
+        sock = None
         try:
-            sock = socket.create_connection((self.host, self.port), timeout=self.timeout)
+            if self._address is None:
+                family, kind, proto, _, address = socket.getaddrinfo(
+                    self.host, self.port, type=socket.SOCK_STREAM
+                )[0]
+                self._address = (family, kind, proto, address)
+            family, kind, proto, address = self._address
+            sock = socket.socket(family, kind, proto)
+            sock.settimeout(self.timeout)
+            sock.connect(address)
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        except (OSError, ValueError, OverflowError):
+        except (OSError, ValueError, OverflowError, IndexError):
+            if sock is not None:
+                sock.close()
             return False
         self._sock = sock
         self._stale.clear()
