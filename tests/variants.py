@@ -48,8 +48,8 @@ def build_controller_variant(out_dir: Path, edits: Mapping[str, str], extra_c: s
 # injects hoist_length = 3.25 m for a while and expects the safe state, then recovery.
 ERROR_TRIGGER_HOIST_LENGTH_M = 3.0
 STEP_ERROR_ON_TRIGGER = {
-    "(void)m, (void)t, (void)h; /* memoryless: outputs follow the inputs */\n    return 0;": (
-        "(void)t, (void)h; /* test variant: fail on a trigger */\n"
-        f"    return R(VR_hoist_length) > {ERROR_TRIGGER_HOIST_LENGTH_M!r} ? 1 : 0;"
+    "int model_step(ModelInstance *m, double t, double h) {\n": (
+        "int model_step(ModelInstance *m, double t, double h) {\n"
+        f"    if (R(VR_hoist_length) > {ERROR_TRIGGER_HOIST_LENGTH_M!r}) return 1; /* variant */\n"
     ),
 }
