@@ -139,7 +139,12 @@ def bind_map(
             fs, delta = fmu_params.get(f"F_s_{j}"), fmu_params.get(f"delta_{j}")
             if fs is not None and delta is not None:
                 lo, hi = max(lo, fs - delta), min(hi, fs + delta)
-                safe = fs if safe is None else safe
+                # The FMU's own safe command: F_s, or a positioner's operating point clamp(u0)
+                # (its design holds the hook with u0, up to delta away from F_s: stepping to
+                # F_s was itself the kick), so a PLC-side fault commands what the FMU would.
+                u0 = fmu_params.get(f"u0[{j}]")
+                own = fs if u0 is None else min(max(u0, fs - delta), fs + delta)
+                safe = own if safe is None else safe
             elif reg.min is None or reg.max is None:
                 problems.append(
                     f"{where}: outputs.{reg.name}: no band (the FMU has no F_s_{j}/delta_{j}; "

@@ -191,7 +191,7 @@ def _named(message: str, paths: dict[str, str]) -> list[str]:
 #: (fmus/controller/model.c, fmus/positioner/model.c): (low, high, strict, why).
 RELATIONS = [
     *(
-        (f"delta_{j}", f"F_s_{j}", False, f"the band F_s_{j} +- delta_{j} would reach below 0 N")
+        (f"delta_{j}", f"F_s_{j}", True, f"the band F_s_{j} +- delta_{j} would reach 0 N: slack")
         for j in range(1, 5)
     ),
     ("hoist_length_min", "hoist_length_max", True, "the hoist length band would be empty"),

@@ -127,10 +127,10 @@ static const unsigned FS[4] = {VR_F_s_1, VR_F_s_2, VR_F_s_3, VR_F_s_4};
 static const unsigned DELTA[4] = {VR_delta_1, VR_delta_2, VR_delta_3, VR_delta_4};
 
 const char *model_check_parameters(const ModelInstance *m) {
-    if (R(VR_delta_1) > R(VR_F_s_1)) return "delta_1 > F_s_1: the band of tagline 1 would reach below zero";
-    if (R(VR_delta_2) > R(VR_F_s_2)) return "delta_2 > F_s_2: the band of tagline 2 would reach below zero";
-    if (R(VR_delta_3) > R(VR_F_s_3)) return "delta_3 > F_s_3: the band of tagline 3 would reach below zero";
-    if (R(VR_delta_4) > R(VR_F_s_4)) return "delta_4 > F_s_4: the band of tagline 4 would reach below zero";
+    if (R(VR_delta_1) >= R(VR_F_s_1)) return "delta_1 >= F_s_1: the band of tagline 1 would reach 0 N (slack)";
+    if (R(VR_delta_2) >= R(VR_F_s_2)) return "delta_2 >= F_s_2: the band of tagline 2 would reach 0 N (slack)";
+    if (R(VR_delta_3) >= R(VR_F_s_3)) return "delta_3 >= F_s_3: the band of tagline 3 would reach 0 N (slack)";
+    if (R(VR_delta_4) >= R(VR_F_s_4)) return "delta_4 >= F_s_4: the band of tagline 4 would reach 0 N (slack)";
     if (!(R(VR_hoist_length_max) > R(VR_hoist_length_min)))
         return "hoist_length_max must exceed hoist_length_min";
     if (!(R(VR_tension_meas_max) > R(VR_tension_meas_min)))

@@ -96,7 +96,7 @@ const char *model_check_parameters(const ModelInstance *m) {
         return "nx must be in 0..32 (the controller has 32 state slots)";
     if (!(R(VR_sample_time) > 0.0)) return "sample_time must be > 0";
     for (j = 0; j < NU; ++j)
-        if (R(DELTA[j]) > R(FS[j])) return "delta_j > F_s_j: a band would reach below zero";
+        if (R(DELTA[j]) >= R(FS[j])) return "delta_j >= F_s_j: a band would reach 0 N (slack)";
     if (!(R(VR_tension_meas_max) > R(VR_tension_meas_min)))
         return "tension_meas_max must exceed tension_meas_min";
     return 0;

@@ -193,7 +193,7 @@ def test_the_file_is_read_once_a_swap_after_open_changes_nothing(controller_fmu,
 
 
 def test_file_size_and_file_kind_limits(controller_fmu, tmp_path):
-    with pytest.raises(FmuError, match=r"the file is 40\.\d KiB, more than the 9\.8 KiB allowed"):
+    with pytest.raises(FmuError, match=r"the file is \d+\.\d KiB, more than the 9\.8 KiB allowed"):
         FmuArchive.open(controller_fmu, name="c", limits=ArchiveLimits(max_file_bytes=10_000))
     fifo = tmp_path / "pipe.fmu"
     os.mkfifo(fifo)

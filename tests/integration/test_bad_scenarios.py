@@ -4,7 +4,7 @@ Every file in tests/data/bad_scenarios states in its header what it breaks:
 
     # class: controller                    (what kind of value: see CLASSES)
     # expect: [controller.params].delta_1  (the key the one problem line must name)
-    # message: needs delta_1 <= F_s_1      (optional: the rule or allowed range it must give)
+    # message: needs delta_1 < F_s_1      (optional: the rule or allowed range it must give)
 
 `mtaps run FILE` must exit 2 with exactly one problem line naming the file and that key, no
 traceback, and run nothing (no results folder at all). Most files go through

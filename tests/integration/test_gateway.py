@@ -145,8 +145,8 @@ def _amplitudes(rig: pd.DataFrame, lo: float, hi: float) -> dict[str, float]:
     }
 
 
-def _is_safe(row: pd.Series) -> bool:
-    return all(abs(row[f"tension_cmd_{j}"] - F_S[j - 1]) < TOL for j in range(1, 5))
+def _is_safe(row: pd.Series, safe: tuple[float, ...] = F_S) -> bool:
+    return all(abs(row[f"tension_cmd_{j}"] - safe[j - 1]) < TOL for j in range(1, 5))
 
 
 def _assert_in_bands(rig: pd.DataFrame, which: str) -> None:
@@ -285,6 +285,14 @@ def positioner_hil(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> d
         "mean_ctrl": _offsets(rig, *window),
         "mean_free": _offsets(base, *window),
         "nx": int(starts["nx"]),
+        # its own safe command, which the gateway commands too: the operating point u0
+        # clamped into the bands (not F_s, 15 N away on tagline 1)
+        "safe": tuple(
+            min(
+                max(float(starts[f"u0[{j}]"]), F_S[j - 1] - DELTA[j - 1]), F_S[j - 1] + DELTA[j - 1]
+            )
+            for j in range(1, 5)
+        ),
         "window": window,
         "disturbed": disturbed,
         "summary": json.loads((tmp / "gw.summary.json").read_text()),
@@ -367,7 +375,9 @@ def test_hil_positioner_state_is_reset_after_a_fault(positioner_hil):
     gw, summary = run["gw"], run["summary"]
     stale = gw[gw.fault & FAULT_BITS["heartbeat_stale"] != 0]
     assert len(stale), "the frozen heartbeat was not flagged"
-    assert stale.apply(_is_safe, axis=1).all()
+    safe = run["safe"]
+    assert safe != F_S  # the operating point, not the pretensions
+    assert stale.apply(_is_safe, axis=1, safe=safe).all()
     # gaps between steps (it steps in healthy and RECOVERING cycles) longer than 50 ms, after
     # a first step (the start-up before the rig serves is none); the last one may be cut off
     # by the end of the run before its reset

@@ -32,9 +32,8 @@ from tests.conftest import REPO
 from tests.variants import NO_CLAMP, WRONG_SIGN, build_controller_variant
 
 # Checks the real controller may fail on the paper's rig, honestly (not tuned away); empty:
-# it passes all. (A 0.5 s NaN burst still kicks the beam when control resumes, up to 1.3 x
-# uncontrolled for some burst times; the rig file judges stability after recovery_s and the
-# record reports that transient as transient_swing_ratio, see test below.)
+# it passes all. (The FMUs ramp into and out of the safe state over transfer_s; the rig file
+# gates the transient at max_transient_swing_ratio, see test below.)
 KNOWN_FAILURES: set[str] = set()
 
 
@@ -141,6 +140,7 @@ def test_real_controller_figures_are_in_the_record(real_validation):
     assert all(r["fault_samples"] == 50 for r in nan_runs.values())  # 0.5 s at 100 Hz
     for r in nan_runs.values():  # the transient is measured, over the whole window
         assert r["transient_swing_ratio"] > 0 and r["judged_window_s"] < rig.window_s
+        assert r["transient_swing_ratio"] <= rig.max_transient_swing_ratio
 
 
 def test_report_files_are_written(real_validation):

@@ -112,7 +112,9 @@ def test_one_map_fits_both_controller_fmus(model):
     for s in specs:
         j = s.register.name.removeprefix("tension_cmd_")
         fs, delta = params[f"F_s_{j}"], params[f"delta_{j}"]
-        assert (s.lo, s.hi, s.safe) == (fs - delta, fs + delta, fs)
+        u0 = params.get(f"u0[{j}]")  # the positioner's safe command is clamp(u0)
+        own = fs if u0 is None else min(max(u0, fs - delta), fs + delta)
+        assert (s.lo, s.hi, s.safe) == (fs - delta, fs + delta, own)
     watched_only = {w.split("'")[1] for w in warnings}
     assert watched_only == set(r.name for r in load_map(DEFAULT_MAP).inputs) - set(ins)
 
@@ -221,6 +223,18 @@ def test_band_is_fmu_band_intersected_with_map(tmp_path):
     m = load_map(write(tmp_path, MINIMAL + "min = 20.0\nmax = 80.0\n", "narrow.toml"))
     (s,) = bind_map(m, FMU_INPUTS, FMU_OUTPUTS, FMU_PARAMS)[0]
     assert (s.lo, s.hi) == (20.0, 45.0)
+
+
+def test_safe_value_is_the_fmus_own_safe_command(tmp_path):
+    """F_s for the tension law; a positioner's operating point u0 clamped into the band (its
+    own safe command, so a PLC-side fault commands what the FMU would); the map's `safe` wins."""
+    m = load_map(write(tmp_path, MINIMAL))
+    for u0, safe in ((20.0, 20.0), (5.0, 15.0), (60.0, 45.0)):
+        (s,) = bind_map(m, FMU_INPUTS, FMU_OUTPUTS, {**FMU_PARAMS, "u0[1]": u0})[0]
+        assert s.safe == safe, u0
+    m = load_map(write(tmp_path, MINIMAL + "safe = 33.0\n", "safe.toml"))
+    (s,) = bind_map(m, FMU_INPUTS, FMU_OUTPUTS, {**FMU_PARAMS, "u0[1]": 20.0})[0]
+    assert s.safe == 33.0
 
 
 def test_fmu_input_without_register_is_refused_and_extra_register_only_watched(tmp_path):

@@ -306,7 +306,7 @@ def _set_up_controller(sc):
 def test_controller_params_the_loader_accepts_the_fmu_accepts(
     tmp_path, fmu_dir, a, va, b, vb, mode
 ):
-    """Two controller parameters at once (so relations such as delta_j <= F_s_j are hit):
+    """Two controller parameters at once (so relations such as delta_j < F_s_j are hit):
     either the loader names a key, or the real FMU sets up with them."""
     params = {a: va, b: vb}
     body = "\n".join(f"{k} = {toml_value(v)}" for k, v in params.items())
@@ -524,7 +524,7 @@ def test_every_relation_in_the_c_sources_is_mirrored():
         body = body[: body.index("\n}\n")]
         for a, b in re.findall(r"R\(VR_(\w+)\)\s*[<>]=?\s*R\(VR_(\w+)\)", body):
             found.add(frozenset((a, b)))
-        if re.search(r"R\(DELTA\[j\]\)\s*>\s*R\(FS\[j\]\)", body):
+        if re.search(r"R\(DELTA\[j\]\)\s*>=?\s*R\(FS\[j\]\)", body):
             found |= {frozenset((f"delta_{j}", f"F_s_{j}")) for j in range(1, 5)}
     assert len(found) >= 7
     assert found <= mirrored, found - mirrored
