@@ -204,11 +204,12 @@ def test_every_rule_refuses_a_patched_state(fmu_dir, open_fmu, model, name, valu
 def test_model_relations_are_checked_for_a_state_past_initialization(fmu_dir, open_fmu):
     """A fresh instance (not yet initialised) may take other fixed parameters from a state, as
     fmi2SetReal lets it, but a state past initialization must pass model_check_parameters, as
-    fmi2ExitInitializationMode would: delta_1 = 40 > F_s_1 is a band reaching below zero."""
+    fmi2ExitInitializationMode would: delta_1 = 40 > F_s_1 is a band reaching below zero
+    (delta_j >= F_s_j is refused)."""
     fmu = running(fmu_dir, open_fmu, "MtapsController")
     blob, lay = real_state(fmu)
     fresh = open_fmu(fmu_dir / "MtapsController.fmu", "fresh").instantiate()
-    refused_by_deserialize(fresh, lay.patch(blob, "delta_1", 40.0), "delta_1 > F_s_1")
+    refused_by_deserialize(fresh, lay.patch(blob, "delta_1", 40.0), "delta_1 >= F_s_1")
     ok = fresh.slave.deSerializeFMUstate(lay.patch(blob, "delta_1", 14.0))  # consistent: fine
     fresh.slave.setFMUstate(ok)
     fresh.slave.freeFMUstate(ok)

@@ -339,6 +339,16 @@ def test_gateway_refuses_a_hostile_archive(capsys, fmu, tmp_path):
 # ---- a file swapped while the gateway runs ---------------------------------------------------
 
 
+def _mapped_controller_libs() -> list[str]:
+    """Paths of the MtapsController.so files mapped into this process (/proc/self/maps)."""
+    libs = []
+    for line in Path("/proc/self/maps").read_text().splitlines():
+        lib = line.split()[-1] if len(line.split()) >= 6 else ""
+        if lib.endswith("MtapsController.so"):
+            libs.append(lib)
+    return libs
+
+
 class SwapAt:
     """sys.stdout that swaps `target` for `other` (atomically, os.replace) when a line holding
     `trigger` is printed, and records the controller libraries mapped into this process when
@@ -350,6 +360,9 @@ class SwapAt:
         self.swapped = False
         self.mapped: dict[str, str] = {}  # library path -> sha256 of its bytes then
         self.copies: dict[str, str] = {}  # private FMU copy beside that extraction -> sha256
+        # libraries earlier tests of this process mapped (ctypes never unloads them): only
+        # what the gateway maps counts
+        self.before = set(_mapped_controller_libs())
 
     def write(self, text: str) -> int:
         if self.trigger in text and not self.swapped:
@@ -358,12 +371,11 @@ class SwapAt:
             os.replace(tmp, self.target)
             self.swapped = True
         if self.probe in text:
-            for line in Path("/proc/self/maps").read_text().splitlines():
-                lib = line.split()[-1] if len(line.split()) >= 6 else ""
-                if lib.endswith("MtapsController.so") and os.path.isfile(lib):
+            for lib in _mapped_controller_libs():
+                if lib not in self.before and os.path.isfile(lib):
                     self.mapped[lib] = hashlib.sha256(Path(lib).read_bytes()).hexdigest()
-                    root = next(p for p in Path(lib).parents if p.name.startswith("mtaps-fmu-"))
-                    for copy in root.glob("*.fmu"):
+                    roots = [p for p in Path(lib).parents if p.name.startswith("mtaps-fmu-")]
+                    for copy in roots[0].glob("*.fmu") if roots else ():  # asserted below
                         self.copies[str(copy)] = sha256_file(copy)
         return self.out.write(text)
 

@@ -6,6 +6,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -185,8 +186,14 @@ value = 40.0
     ts = pd.read_csv(out / "timeseries.csv")
     fault = ts.set_index(ts["time"].round(6))["controller.fault"]
     assert fault.loc[1.9] == 0 and fault.loc[2.2] == 1 and fault.loc[2.7] == 0
-    during = ts[(ts["time"] > 2.05) & (ts["time"] < 2.45)]
-    assert (during["controller.tension_cmd_1"] == 30.0).all()  # safe pretension
+    # The FMU ramps into its safe state (transfer_s, 2 s): linearly from its last command
+    # towards F_s_1 = 30 N, so 0.5 s of fault moves it a quarter of the way, no step.
+    during = ts[(ts["time"] > 2.05) & (ts["time"] < 2.45)]["controller.tension_cmd_1"]
+    first, last = during.iloc[0], during.iloc[-1]
+    assert first != 30.0 and abs(last - 30.0) < abs(first - 30.0), (first, last)
+    steps = np.diff(during.to_numpy())
+    assert np.allclose(steps, steps[0], rtol=1e-6, atol=1e-9), steps  # linear
+    assert np.all(np.sign(steps) == np.sign(30.0 - first))  # towards the safe value
 
 
 def test_failed_check_exits_1(tmp_path, fmus):
