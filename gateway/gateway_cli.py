@@ -302,10 +302,7 @@ def _run_gateway(
             flush=True,
         )
     try:
-        try:
-            controller = Controller(arc)  # the archive's bytes, never the path again
-        except TypeError:  # a gateway.loop.Controller that takes only a path: the private
-            controller = Controller(arc.copy)  # copy's bytes, checked just below
+        controller = Controller(arc)  # the archive's bytes, never the path again
     except FmuError as exc:
         raise UsageError(str(exc)) from None
     fmu = controller.fmu
