@@ -17,40 +17,36 @@ import numpy as np
 
 from exudyn_model.crane import CraneHandles, build_crane
 from exudyn_model.params import CraneParams
-from orchestrator.component import Port, StepError
+from exudyn_model.ports import (
+    ANGLES,
+    CRANE_INPUTS,
+    CRANE_OUTPUTS,
+    SHIP_INPUTS,
+    TENSION_CMD,
+    TENSION_MEAS,
+    input_ports,
+    output_ports,
+)
+from orchestrator.component import StepError
+
+__all__ = [
+    "ANGLES",
+    "CRANE_INPUTS",
+    "CRANE_OUTPUTS",
+    "SHIP_INPUTS",
+    "ExudynCrane",
+    "angles_and_rates",
+    "input_ports",
+    "output_ports",
+]
 
 OV = exu.OutputVariableType
-SHIP_INPUTS = ("roll", "roll_dot", "roll_ddot", "pitch", "pitch_dot", "pitch_ddot")
-_CMD = tuple(f"tension_cmd_{j}" for j in range(1, 5))
-_MEAS = tuple(f"tension_meas_{j}" for j in range(1, 5))
-ANGLES = ("theta1", "psi1", "theta2", "psi2")
+
 #: a tagline shorter than this fraction of the hoist length is reported as singular
 _SINGULAR_TAGLINE = 0.01
-
-
-def _inputs() -> dict[str, Port]:
-    ports = [
-        Port(n, "rad" if "dot" not in n else ("rad/s" if "ddot" not in n else "rad/s2"), 0.0)
-        for n in SHIP_INPUTS
-    ]
-    ports += [
-        Port(f"tension_cmd_{j}", "N", 0.0, f"winch command of tagline {j}") for j in range(1, 5)
-    ]
-    return {p.name: p for p in ports}
-
-
-def _outputs() -> dict[str, Port]:
-    ports = [Port(a, "rad") for a in ANGLES] + [Port(f"{a}_dot", "rad/s") for a in ANGLES]
-    ports += [Port(f"tension_meas_{j}", "N") for j in range(1, 5)]
-    ports += [Port("hoist_length", "m")]
-    ports += [
-        Port(f"hook_{c}", "m", description="hook/ASPD hoist point in the crane frame")
-        for c in "xyz"
-    ]
-    ports += [
-        Port(f"beam_{c}", "m", description="beam centre of mass in the crane frame") for c in "xyz"
-    ]
-    return {p.name: p for p in ports}
+# Aliases of the public port lists, until orchestrator/scenario.py imports those.
+_inputs = input_ports
+_outputs = output_ports
 
 
 def angles_and_rates(
@@ -80,8 +76,8 @@ class ExudynCrane:
     def __init__(self, params: CraneParams, name: str = "crane") -> None:
         self.name = name
         self.params = params
-        self.inputs = _inputs()
-        self.outputs = _outputs()
+        self.inputs = input_ports()
+        self.outputs = output_ports()
         self._u = {k: p.start for k, p in self.inputs.items()}
         self._handles: CraneHandles | None = None
         self._tension = [0.0] * 4
@@ -370,7 +366,7 @@ class ExudynCrane:
         u = self._u
         new = []
         for j, tension in enumerate(self._tension):
-            cmd = max(0.0, u[_CMD[j]])
+            cmd = max(0.0, u[TENSION_CMD[j]])
             step = min(limit, max(-limit, (cmd - tension) * gain))
             new.append(max(0.0, tension + step))
         self._tension = new
@@ -434,7 +430,7 @@ class ExudynCrane:
                 out["hook_z"],
             )
         for j in range(4):
-            out[_MEAS[j]] = self._tension[j]
+            out[TENSION_MEAS[j]] = self._tension[j]
         out["gripper_slip"] = self._slip
 
 
