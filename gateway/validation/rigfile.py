@@ -9,14 +9,13 @@ default, with every threshold's reason).
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from gateway.validation.signals import ANGLES, N_TAGLINES, SENSED
+from orchestrator.problems import RIG_FILE, Fields, is_finite
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 DEFAULT_RIG = DATA_DIR / "paper_rig.toml"
@@ -172,83 +171,10 @@ class Rig:
         return out
 
 
-class _Fields:
-    """Typed reads from one table of the rig file; problems are collected, never raised."""
-
-    def __init__(self, table: Any, where: str, problems: list[str], allowed: set[str]) -> None:
-        self.where = where
-        self.problems = problems
-        if not isinstance(table, dict):
-            problems.append(f"[{where}]: must be a table")
-            table = {}
-        self.table = table
-        for key in table:
-            if key not in allowed:
-                problems.append(
-                    f"[{where}].{key}: unknown key (known: {', '.join(sorted(allowed))})"
-                )
-
-    def _get(self, key: str, default: Any) -> Any:
-        if key not in self.table and default is None:
-            self.problems.append(f"[{self.where}].{key}: required")
-        return self.table.get(key, default)
-
-    def number(
-        self,
-        key: str,
-        default: float | None = None,
-        lo: float | None = None,
-        positive: bool = False,
-    ) -> float:
-        value = self._get(key, default)
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, int | float)
-            or not math.isfinite(value)
-        ):
-            if key in self.table or default is not None:
-                self.problems.append(
-                    f"[{self.where}].{key}: must be a finite number, got {value!r}"
-                )
-            return math.nan
-        if (positive and not value > 0) or (lo is not None and value < lo):
-            bound = "> 0" if positive else f">= {lo}"
-            self.problems.append(f"[{self.where}].{key}: must be {bound}, got {value}")
-        return float(value)
-
-    def integer(self, key: str, default: int | None = None, lo: int = 0) -> int:
-        value = self._get(key, default)
-        if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-            if key in self.table or default is not None:
-                self.problems.append(f"[{self.where}].{key}: must be an integer >= {lo}")
-            return lo
-        return value
-
-    def string(self, key: str, default: str | None = None, choices: Sequence[str] = ()) -> str:
-        value = self._get(key, default)
-        if not isinstance(value, str) or (choices and value not in choices):
-            if key in self.table or default is not None:
-                hint = f" (one of {', '.join(choices)})" if choices else ""
-                self.problems.append(f"[{self.where}].{key}: bad value {value!r}{hint}")
-            return ""
-        return value
-
-    def items(self, key: str, kind: type, n: int | None = None) -> tuple:
-        value = self._get(key, None)
-        types = (int, float) if kind is float else (kind,)
-        ok = isinstance(value, list) and all(
-            isinstance(v, types) and not isinstance(v, bool) for v in value
-        )
-        if ok and kind is float:
-            ok = all(math.isfinite(v) for v in value)
-        if not ok or (n is not None and len(value) != n) or not value:
-            if key in self.table:
-                size = f"{n} " if n else ""
-                self.problems.append(
-                    f"[{self.where}].{key}: must be a list of {size}{kind.__name__}"
-                )
-            return ()
-        return tuple(float(v) if kind is float else v for v in value)
+def _fields(table: Any, where: str, problems: list[str], allowed: set[str]) -> Fields:
+    """Typed reads from one table of the rig file ("[where].key: ..."); problems are
+    collected, never raised."""
+    return Fields(table, problems, f"[{where}].", f"[{where}]", allowed, RIG_FILE)
 
 
 def load_rig(path: Path | str) -> Rig:
@@ -271,14 +197,14 @@ def load_rig(path: Path | str) -> Rig:
 
 
 def _parse_rig(raw: dict, path: Path, problems: list[str]) -> Rig:
-    top = _Fields(
+    top = _fields(
         raw,
         "",
         problems,
         {"name", "description", "run", "cases", "controller", "positioner", "bands", "swing"}
         | {"robustness", "determinism", "timing"},
     )
-    run = _Fields(raw.get("run"), "run", problems, {"step_s", "stop_s", "window_s"})
+    run = _fields(raw.get("run"), "run", problems, {"step_s", "stop_s", "window_s"})
     step, stop = run.number("step_s", positive=True), run.number("stop_s", positive=True)
     window = run.number("window_s", positive=True)
     if step > 0 and stop > 0 and abs(stop / step - round(stop / step)) > 1e-6:
@@ -289,16 +215,16 @@ def _parse_rig(raw: dict, path: Path, problems: list[str]) -> Rig:
     setups = {
         section: _parse_setup(raw.get(section, {}), section, problems) for section in SECTION_MODES
     }
-    bands = _Fields(
+    bands = _fields(
         raw.get("bands"), "bands", problems, {"F_s", "delta", "tolerance_N"} | {"min_tension_N"}
     )
     F_s, delta = bands.items("F_s", float, N_TAGLINES), bands.items("delta", float, N_TAGLINES)
     if F_s and delta and any(d < 0 or d > f for f, d in zip(F_s, delta, strict=True)):
         problems.append("[bands]: every delta must be in [0, F_s] (no band below zero tension)")
-    swing = _Fields(
+    swing = _fields(
         raw.get("swing"), "swing", problems, {"min_average_reduction", "min_angle_reduction"}
     )
-    rob = _Fields(
+    rob = _fields(
         raw.get("robustness"),
         "robustness",
         problems,
@@ -308,17 +234,17 @@ def _parse_rig(raw: dict, path: Path, problems: list[str]) -> Rig:
     # optional: without it the transient of a dropout or burst is reported, not gated
     transient_gate = (
         rob.number("max_transient_swing_ratio", positive=True)
-        if "max_transient_swing_ratio" in rob.table
+        if "max_transient_swing_ratio" in rob.data
         else None
     )
     delays = rob.items("delays_steps", int)
     if any(d < 1 for d in delays):
         problems.append("[robustness].delays_steps: delays must be >= 1 step")
-    det = _Fields(raw.get("determinism"), "determinism", problems, {"case"})
+    det = _fields(raw.get("determinism"), "determinism", problems, {"case"})
     det_case = det.integer("case", 0)
     if cases and det_case >= len(cases):
         problems.append(f"[determinism].case: {det_case} but there are {len(cases)} cases")
-    timing = _Fields(
+    timing = _fields(
         raw.get("timing"),
         "timing",
         problems,
@@ -335,27 +261,27 @@ def _parse_rig(raw: dict, path: Path, problems: list[str]) -> Rig:
         controller_params=dict(setups["controller"].params),
         F_s=F_s,
         delta=delta,
-        band_tolerance=bands.number("tolerance_N", 0.0, lo=0.0),
-        min_tension=bands.number("min_tension_N", 0.0, lo=0.0),
+        band_tolerance=bands.number("tolerance_N", 0.0, minimum=0.0),
+        min_tension=bands.number("min_tension_N", 0.0, minimum=0.0),
         min_average_reduction=swing.number("min_average_reduction"),
         min_angle_reduction=swing.number("min_angle_reduction", 0.0),
         max_swing_ratio=rob.number("max_swing_ratio", 1.0, positive=True),
         max_transient_swing_ratio=transient_gate,
-        recovery_s=rob.number("recovery_s", 0.0, lo=0.0),
+        recovery_s=rob.number("recovery_s", 0.0, minimum=0.0),
         noise_seed=rob.integer("noise_seed", 0),
-        noise=_parse_noise(rob.table.get("noise", {}), problems),
+        noise=_parse_noise(rob.data.get("noise", {}), problems),
         delays_steps=delays,
         fault_latency_steps=rob.integer("fault_latency_steps", 0),
-        dropout=_parse_disturbance(rob.table.get("dropout"), "robustness.dropout", problems),
-        nan_burst=_parse_disturbance(rob.table.get("nan_burst"), "robustness.nan_burst", problems),
+        dropout=_parse_disturbance(rob.data.get("dropout"), "robustness.dropout", problems),
+        nan_burst=_parse_disturbance(rob.data.get("nan_burst"), "robustness.nan_burst", problems),
         determinism_case=det_case,
-        timing_steps=timing.integer("steps", 100_000, lo=100),
+        timing_steps=timing.integer("steps", 100_000, minimum=100),
         timing_seed=timing.integer("seed", 0),
-        recheck_steps=timing.integer("recheck_steps", 100, lo=1),
-        recheck_repeats=timing.integer("recheck_repeats", 5, lo=1),
+        recheck_steps=timing.integer("recheck_steps", 100, minimum=1),
+        recheck_repeats=timing.integer("recheck_repeats", 5, minimum=1),
         p99_budget_s=timing.number("p99_budget_s", positive=True),
         max_budget_s=timing.number("max_budget_s", positive=True),
-        detuned=_parse_detuned(rob.table.get("detuned_sea"), len(cases), problems),
+        detuned=_parse_detuned(rob.data.get("detuned_sea"), len(cases), problems),
         setups=setups,
         max_mean_offset=setups["controller"].max_mean_offset,
         offset_angles=setups["controller"].offset_angles,
@@ -379,11 +305,11 @@ def _parse_cases(items: Any, problems: list[str]) -> tuple[Case, ...]:
     cases = []
     keys = {"condition", "suspension", "payload", "angles", "paper_average_reduction"}
     for n, item in enumerate(items, 1):
-        f = _Fields(item, f"cases #{n}", problems, keys)
+        f = _fields(item, f"cases #{n}", problems, keys)
         angles = f.items("angles", str)
         if any(a not in ANGLES for a in angles):
             problems.append(f"[cases #{n}].angles: each one of {', '.join(ANGLES)}")
-        paper = f.table.get("paper_average_reduction")
+        paper = f.data.get("paper_average_reduction")
         cases.append(
             Case(
                 condition=f.string("condition", None, tuple(SHIP_PRESETS)),
@@ -402,7 +328,7 @@ def _parse_setup(table: Any, section: str, problems: list[str]) -> ControllerSet
     """[controller] (MtapsController) or [positioner] (MtapsPositioner)."""
     from exudyn_model.params import PAYLOADS
 
-    f = _Fields(
+    f = _fields(
         table,
         section,
         problems,
@@ -410,17 +336,17 @@ def _parse_setup(table: Any, section: str, problems: list[str]) -> ControllerSet
     )
     modes = SECTION_MODES[section]
     mode = f.string("mode", modes[0], modes)
-    payloads = f.items("payloads", str) if "payloads" in f.table else ()
+    payloads = f.items("payloads", str) if "payloads" in f.data else ()
     if any(p not in PAYLOADS for p in payloads):
         problems.append(f"[{section}].payloads: each one of {', '.join(PAYLOADS)}")
-    angles = f.items("offset_angles", str) if "offset_angles" in f.table else ("theta1", "psi1")
+    angles = f.items("offset_angles", str) if "offset_angles" in f.data else ("theta1", "psi1")
     if any(a not in ANGLES for a in angles):
         problems.append(f"[{section}].offset_angles: each one of {', '.join(ANGLES)}")
-    offset = f.number("max_mean_offset", positive=True) if "max_mean_offset" in f.table else None
+    offset = f.number("max_mean_offset", positive=True) if "max_mean_offset" in f.data else None
     return ControllerSetup(
         section=section,
         mode=mode,
-        params=_parse_params(f.table.get("params", {}), f"{section}.params", problems),
+        params=_parse_params(f.data.get("params", {}), f"{section}.params", problems),
         payloads=payloads,
         max_mean_offset=offset,
         offset_angles=angles,
@@ -430,7 +356,7 @@ def _parse_setup(table: Any, section: str, problems: list[str]) -> ControllerSet
 def _parse_detuned(table: Any, n_cases: int, problems: list[str]) -> DetunedSea | None:
     if table is None:
         return None
-    f = _Fields(
+    f = _fields(
         table,
         "robustness.detuned_sea",
         problems,
@@ -455,11 +381,7 @@ def _parse_params(table: Any, where: str, problems: list[str]) -> dict[str, floa
         return {}
     out = {}
     for key, value in table.items():
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, int | float)
-            or not math.isfinite(value)
-        ):
+        if not is_finite(value):
             problems.append(f"[{where}].{key}: must be a finite number, got {value!r}")
         else:
             out[key] = float(value)
@@ -467,23 +389,23 @@ def _parse_params(table: Any, where: str, problems: list[str]) -> dict[str, floa
 
 
 def _parse_noise(table: Any, problems: list[str]) -> dict[str, dict[str, float]]:
-    groups = _Fields(table, "robustness.noise", problems, {"angle", "rate", "tension"})
+    groups = _fields(table, "robustness.noise", problems, {"angle", "rate", "tension"})
     out = {}
-    for group, value in groups.table.items():
-        f = _Fields(
+    for group, value in groups.data.items():
+        f = _fields(
             value, f"robustness.noise.{group}", problems, {"noise_std", "quantization", "bias"}
         )
-        out[group] = {k: f.number(k, lo=0.0 if k != "bias" else None) for k in f.table}
+        out[group] = {k: f.number(k, minimum=0.0 if k != "bias" else None) for k in f.data}
     return out
 
 
 def _parse_disturbance(table: Any, where: str, problems: list[str]) -> Disturbance:
-    f = _Fields(table, where, problems, {"signals", "start_s", "duration_s"})
+    f = _fields(table, where, problems, {"signals", "start_s", "duration_s"})
     signals = f.items("signals", str)
     if any(s not in SENSED for s in signals):
         problems.append(f"[{where}].signals: each one of {', '.join(SENSED)}")
     return Disturbance(
         signals=signals,
-        start_s=f.number("start_s", lo=0.0),
+        start_s=f.number("start_s", minimum=0.0),
         duration_s=f.number("duration_s", positive=True),
     )
