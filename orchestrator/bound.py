@@ -83,7 +83,9 @@ from typing import Any
 
 import numpy as np
 
-ANGLE_INDEX = {"theta1": 0, "psi1": 1, "theta2": 2, "psi2": 3}
+from orchestrator.signals import ANGLES
+
+ANGLE_INDEX = {a: k for k, a in enumerate(ANGLES)}
 TENSION_INDEX = (8, 9, 10, 11)
 #: longest common period accepted: beyond it the "periodic" optimum needs more harmonics than
 #: the LP can hold and the motion is, for practical purposes, not periodic
@@ -516,8 +518,7 @@ def apply_overrides(sc: Any, overrides: Mapping[str, Any]) -> tuple[Any, dict[st
     delta_j, band_scale; anything else is a crane parameter (exudyn_model.params.override:
     dotted, e.g. hook.tagline_drop, or a unique leaf name, e.g. tagline_drop)."""
     from exudyn_model.params import _leaves, override
-    from orchestrator.run import plant_params
-    from orchestrator.scenario import SHIP_PRESETS
+    from orchestrator.system import SHIP_PRESETS, plant_params
 
     ship = dict(sc.ship)
     plant = dict(sc.plant_overrides)
@@ -595,7 +596,7 @@ def exudyn_uncontrolled(sc: Any) -> dict[str, float]:
     """Half peak-to-peak (rad) of every angle in the Exudyn run of the scenario's "without"
     case: taglines detached, controller off, same plant, ship, [time] and window."""
     from orchestrator.run import run_scenario
-    from orchestrator.scenario import CONTROLLER_FMUS
+    from orchestrator.system import CONTROLLER_FMUS
 
     key = json.dumps(
         [
@@ -681,8 +682,8 @@ def compute_bound(
     (the linear model with the taglines slack): the denominator of the reductions the LP
     maximises; both are reported."""
     from exudyn_model.linear import frequency_response, linearize
-    from orchestrator.run import controller_params, plant_params
     from orchestrator.scenario import ScenarioError, load_scenario
+    from orchestrator.system import controller_params, plant_params
 
     if reference not in ("exudyn", "linear"):
         raise BoundError(f"reference must be 'exudyn' or 'linear', got {reference!r}")

@@ -2,6 +2,14 @@
 
 The master never knows what kind of component it drives: an FMU, the Exudyn crane or a
 sensor stage all expose named ports and one `do_step`. Signals are named `component.port`.
+
+`Component` is everything the master calls. A component that keeps its port values in
+stores the master may copy between directly (the FMUs' ctypes arrays, the crane's port
+dictionaries) is also a `BufferedComponent`; the master then compiles its connections into
+direct copies. Both component kinds behave the same when misused: `do_step`, `get_outputs`,
+`set_parameter` and the buffer methods before `setup` raise
+`StepError(name, t, "<method> before setup")` (t is nan where the call has no time);
+`set_inputs` before `setup` is allowed (the values apply at set-up).
 """
 
 from __future__ import annotations
@@ -43,4 +51,19 @@ class Component(Protocol):
 
     def get_outputs(self) -> dict[str, float]: ...
 
+    def set_parameter(self, name: str, value: float) -> None:
+        """Change a tunable parameter between steps (a scenario event); raises if the
+        component has no such parameter or refuses the value."""
+        ...
+
     def terminate(self) -> None: ...
+
+
+@runtime_checkable
+class BufferedComponent(Component, Protocol):
+    """A component whose port values live in stores the master may copy between directly:
+    each port's (store, index), valid after `setup` (outputs: after every `do_step`)."""
+
+    def input_buffers(self) -> dict[str, tuple[object, object]]: ...
+
+    def output_buffers(self) -> dict[str, tuple[object, object]]: ...

@@ -70,6 +70,7 @@ from exudyn_model.linear import (
     ship_phasor,
 )
 from exudyn_model.params import CraneParams
+from orchestrator.signals import ANGLES
 
 #: measurement vector of the positioner (interface 4): the plant's 8 angles and rates, the
 #: ship IMU (the first four ship signals), the 4 tensions; derived so the orders cannot drift
@@ -78,7 +79,6 @@ Y_FMU = (*Y_NAMES[:8], *D_NAMES[:4], *Y_NAMES[8:])
 PLANT_TO_FMU = tuple(Y_FMU.index(name) for name in Y_NAMES)
 SHIP_FMU = tuple(Y_FMU.index(name) for name in D_NAMES[:4])  # roll, pitch, roll_dot, pitch_dot
 NX_MAX = 32
-ANGLES = ("theta1", "psi1", "theta2", "psi2")
 
 
 class DesignError(ValueError):

@@ -165,6 +165,8 @@ class FmuComponent:
                 raise KeyError(f"{self.name} has no input '{key}'")
 
     def do_step(self, t: float, h: float) -> None:
+        if self._slave is None:
+            raise StepError(self.name, t, "do_step before setup")
         c = self._c
         # status > fmi2Warning on any call is an error; checked once, named precisely below
         st = 0
@@ -182,6 +184,8 @@ class FmuComponent:
             raise StepError(self.name, t, f"reading outputs failed; FMU log: {self._log_text()}")
 
     def get_outputs(self) -> dict[str, float]:
+        if self._slave is None:
+            raise StepError(self.name, math.nan, "get_outputs before setup")
         out = dict(zip(self._out_real_names, self._out_real[: self._n_real], strict=True))
         if self._n_int:
             out.update(
@@ -191,6 +195,8 @@ class FmuComponent:
 
     def input_buffers(self) -> dict[str, tuple[object, int]]:
         """Each input's (ctypes array, index): the master copies values straight in."""
+        if self._slave is None:
+            raise StepError(self.name, math.nan, "input_buffers before setup")
         bufs = {
             name: (self._in_real, k) for name, (kind, k) in self._in_index.items() if kind == "r"
         }
@@ -201,6 +207,8 @@ class FmuComponent:
 
     def output_buffers(self) -> dict[str, tuple[object, int]]:
         """Each output's (ctypes array, index), valid after every do_step."""
+        if self._slave is None:
+            raise StepError(self.name, math.nan, "output_buffers before setup")
         bufs = {name: (self._out_real, k) for k, name in enumerate(self._out_real_names)}
         bufs.update({name: (self._out_int, k) for k, name in enumerate(self._out_int_names)})
         return bufs
@@ -223,6 +231,8 @@ class FmuComponent:
         """Change a tunable parameter between steps (a scenario event)."""
         if name not in self.parameters:
             raise FmuError(f"{self.name}: no parameter {name!r}")
+        if self._slave is None:
+            raise StepError(self.name, math.nan, "set_parameter before setup")
         try:
             self._set_variable(name, value)
         except Exception as exc:

@@ -22,6 +22,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from orchestrator.signals import ANGLES, TENSIONS
+
 
 def window_mask(t: np.ndarray, window_s: float) -> np.ndarray:
     """The last `window_s` seconds of the run (the whole run if it is shorter)."""
@@ -125,9 +127,6 @@ def stability_time(t: np.ndarray, angles_rad: Sequence[np.ndarray], band_deg: fl
     return float(t[0]) if len(idx) == 0 else float(t[idx[-1] + 1])
 
 
-ANGLES = ("theta1", "psi1", "theta2", "psi2")
-
-
 def compute_metrics(
     series: Mapping[str, np.ndarray],
     window_s: float,
@@ -171,7 +170,7 @@ def compute_metrics(
             np.asarray(series[f"{crane}.beam_x"])[w], np.asarray(series[f"{crane}.beam_y"])[w]
         ),
     }
-    tensions = [np.asarray(series[f"{crane}.tension_meas_{j}"]) for j in range(1, 5)]
+    tensions = [np.asarray(series[f"{crane}.{m}"]) for m in TENSIONS]
     out["tension_N"] = {
         "min": [float(np.min(x)) for x in tensions],
         "max": [float(np.max(x)) for x in tensions],

@@ -19,95 +19,25 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import platform
 import subprocess
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
-from exudyn_model.component import ExudynCrane
-from exudyn_model.configs import CONFIGS
-from exudyn_model.params import CraneParams, override
 from orchestrator.component import StepError
-from orchestrator.fmu import FmuComponent, FmuError
-from orchestrator.master import EventError, Master, SetupError
+from orchestrator.fmu import FmuError
+from orchestrator.master import EventError, Master, Observer, SetupError
 from orchestrator.metrics import compute_metrics
-from orchestrator.scenario import CONTROLLER_MODES, POSITIONING, Check, Scenario
-from orchestrator.sensors import SensorChannel
+from orchestrator.scenario import Check, Scenario
+from orchestrator.system import System, build_system, plant_params
+from orchestrator.system import controller_params as controller_params  # design_cli.py uses it
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-def plant_params(sc: Scenario) -> CraneParams:
-    return override(CONFIGS[sc.plant_config](sc.suspension, sc.payload), sc.plant_overrides)
-
-
-#: Gain design rule (issue 5): the swing angle below which the tension law stops saturating.
-LINEAR_SWING_RAD = math.radians(0.5)
-
-
-def design_gains(delta_min: float, hoist_length: float, gravity: float) -> tuple[float, float]:
-    """K and B of Eq. 51 by one stated rule, never fitted to the paper's controlled rows:
-    the most damping the Eq. 52 bands allow.
-
-    A tagline can add at most delta (its band's half width) to its pretension, so the largest
-    power the law can draw out of the swing is delta times the swing speed: a pure damper that
-    is saturated at every swing larger than LINEAR_SWING_RAD (0.5 deg) at the hoist pendulum's
-    frequency omega_n = sqrt(g / L1). Hence B = delta_min / (omega_n * 0.5 deg) and K = 0: a
-    stiffness term spends band authority on the tagline geometry's static offset and on the
-    quasi-static forced angle instead of dissipating energy (exploratory runs on the rig,
-    scenarios/README.md: K > 0 raised theta1 at every B tried)."""
-    omega_n = math.sqrt(gravity / hoist_length)
-    return 0.0, delta_min / (omega_n * LINEAR_SWING_RAD)
-
-
-def _apply_gain_rule(params: dict[str, float], p: CraneParams) -> None:
-    """Set K and B by design_gains for the narrowest band in `params`."""
-    delta_min = min(params[f"delta_{j}"] for j in range(1, 5))
-    params["K"], params["B"] = design_gains(delta_min, p.hoist.length, p.gravity)
-
-
-def default_controller_params(p: CraneParams) -> dict[str, float]:
-    """Controller parameters that follow from the plant: geometry, masses, tension bands,
-    and gains by `design_gains`.
-
-    The rig uses the paper's calibrated bands (F_s 30/25/25/30 N, delta 15/12/12/15 N,
-    section 5) whatever it carries. They are about 0.19 and 0.16 of the rig's 157 N hanging
-    weight (ASPD + beam); the full-scale crane keeps those ratios (the paper gives none)."""
-    g = p.geometry
-    payload = p.payload.mass if p.payload.kind != "none" else 0.0
-    weight = (p.hook.mass + payload) * p.gravity
-    rig_weight = 16.0 * 9.81
-    ratio = 1.0 if p.name == "rig" else weight / rig_weight
-    out = {
-        "L_O2D": g.L_O2D,
-        "L_O2E": g.L_O2E,
-        "L_EF": g.L_EF,
-        "beta1": g.beta1,
-        "L_O2H": g.L_O2H,
-        "L_HM": g.L_HM,
-        "L_MN": g.L_MN,
-        "beta2": g.beta2,
-        "L_O2K": g.L_O2K,
-        "luff": g.luff,
-        "g": p.gravity,
-        "m1": p.hook.mass + (payload if p.payload.kind == "regular" else 0.0),
-        "m2": payload if p.payload.kind == "sbp" else 0.0,
-        "L2": p.payload.half_length if p.payload.kind == "sbp" else 0.0,
-        "hoist_length_max": max(500.0, 2 * p.hoist.length),
-    }
-    for j, (fs, dl) in enumerate(((30.0, 15.0), (25.0, 12.0), (25.0, 12.0), (30.0, 15.0)), 1):
-        out[f"F_s_{j}"] = fs * ratio
-        out[f"delta_{j}"] = dl * ratio
-    _apply_gain_rule(out, p)
-    out["tension_meas_max"] = max(1e6, 10 * out["F_s_1"])
-    out["tension_meas_min"] = -10.0 * ratio
-    return out
 
 
 class Recorder:
@@ -198,45 +128,52 @@ class RunError(RuntimeError):
     """A failure outside any one component's step (building the components, Ctrl-C)."""
 
 
-def controller_params(p: CraneParams, overrides: Mapping[str, float]) -> dict[str, float]:
-    """The defaults with a scenario's overrides; unless K or B is set explicitly, the gain
-    rule is applied again to the bands in force (a scenario that narrows a band gets the
-    damping that band allows, not the default band's)."""
-    out = default_controller_params(p) | dict(overrides)
-    if "K" not in overrides and "B" not in overrides:
-        _apply_gain_rule(out, p)
-    return out
-
-
 def build_master(sc: Scenario, observers: list) -> tuple[Master, dict[str, dict[str, float]]]:
-    p = plant_params(sc)
-    ship = FmuComponent(sc.ship_fmu, "ship")
-    controller = FmuComponent(sc.controller_fmu, "controller")
-    crane = ExudynCrane(p, "crane")
-    # Every controller FMU gets the plant's bands and fault thresholds; the positioner has
-    # none of MtapsController's geometry, masses or gains (its design is in its parameters).
-    cparams = {
-        k: v
-        for k, v in controller_params(p, sc.controller_params).items()
-        if k in controller.parameters
-    }
-    if sc.controller_mode != POSITIONING:
-        cparams["mode"] = CONTROLLER_MODES[sc.controller_mode]
-    pretension = [cparams[f"F_s_{j}"] for j in range(1, 5)]
-    crane_setup = {"taglines": 1 if sc.taglines else 0, **sc.initial}
-    crane_setup.update({f"tension_0_{j}": pretension[j - 1] for j in range(1, 5)})
-    sensors = [SensorChannel(f"crane.{name}", spec, sc.seed) for name, spec in sc.sensors.items()]
-    master = Master(
-        [ship, crane, controller],
-        sc.connections,
-        sc.step,
-        algorithm=sc.algorithm,
-        events=sc.events,
-        observers=observers,
-        sensors=sensors,
-    )
-    params = {"ship": sc.ship, "crane": crane_setup, "controller": cparams}
-    return master, params
+    """The master over `sc`'s system and its set-up values (bench/cosim_step.py uses it)."""
+    system = build_system(sc)
+    return system.master(observers), system.params
+
+
+@dataclass
+class Execution:
+    """How far `execute` got: steps and time reached, the FMUs' sha256 as loaded, and the
+    exception that stopped it (None when it completed) with its kind ("input": the
+    scenario's values were refused, "run": a step failed, "interrupted": Ctrl-C)."""
+
+    steps_done: int = 0
+    time_reached: float = 0.0
+    fmu_sha256: dict[str, str] = field(default_factory=dict)
+    error: BaseException | None = None
+    error_kind: str = ""
+
+
+def execute(system: System, n_steps: int, observers: Sequence[Observer]) -> Execution:
+    """Set up `system`'s components, take `n_steps` communication steps, notify `observers`
+    after set-up and each step, and terminate the components whatever happened. Never raises
+    for a failure (the exception is in the result); `finish`, if given, runs after the last
+    step and before the components terminate (the recorder writes its file there)."""
+    out = Execution()
+    master: Master | None = None
+    try:
+        master = system.master(observers)
+        master.initialize(system.params)
+        for _ in range(n_steps):
+            master.step()
+    except (SetupError, EventError, FmuError) as exc:  # the scenario's values were refused
+        out.error, out.error_kind = exc, "input"
+    except StepError as exc:  # the simulation failed during a step
+        out.error, out.error_kind = exc, "run"
+    except KeyboardInterrupt as exc:
+        out.error, out.error_kind = exc, "interrupted"
+    except Exception as exc:  # a failure outside any component (should not happen)
+        out.error, out.error_kind = exc, "run"
+    finally:
+        if master is not None:
+            out.steps_done = master.k
+            out.time_reached = master.time
+            out.fmu_sha256 = _loaded_sha256(master)
+        system.terminate()
+    return out
 
 
 def evaluate_checks(metrics: dict, checks: list[Check]) -> list[str]:
@@ -270,42 +207,30 @@ def run_scenario(
     recorder = Recorder(n_steps)
     bar = Progress(stop, sc.name, progress)
     result = RunResult(out_dir=out_dir, metrics=None)
-    master: Master | None = None
     try:
         try:
-            master, params = build_master(sc, [recorder, bar])
+            system = build_system(sc)
         except FmuError:  # already one line naming the FMU and the cause
             raise
         except Exception as exc:  # e.g. the plant refusing its parameters
             raise SetupError("crane", 0.0, f"{type(exc).__name__}: {exc}") from exc
-        master.initialize(params)
-        for _ in range(n_steps):
-            master.step()
-    except (SetupError, EventError, FmuError) as exc:  # the scenario's values were refused
-        result.error, result.error_kind = exc, "input"
-    except StepError as exc:  # the simulation failed during a step
-        result.error, result.error_kind = exc, "run"
-    except KeyboardInterrupt:
-        t = master.time if master is not None else 0.0
-        result.error = RunError(f"run: interrupted at t = {t:.6g} s")
-        result.error_kind = "interrupted"
-    except Exception as exc:  # a failure outside any component (should not happen)
-        t = master.time if master is not None else 0.0
+    except (SetupError, FmuError) as exc:  # the scenario's values were refused
+        done = Execution(error=exc, error_kind="input")
+    except KeyboardInterrupt as exc:
+        done = Execution(error=exc, error_kind="interrupted")
+    else:
+        done = execute(system, n_steps, [recorder, bar])
+    bar.close()
+    result.steps_done, result.time_reached = done.steps_done, done.time_reached
+    result.fmu_sha256 = done.fmu_sha256
+    result.error, result.error_kind = done.error, done.error_kind
+    if done.error_kind == "interrupted":
+        result.error = RunError(f"run: interrupted at t = {done.time_reached:.6g} s")
+    elif done.error_kind == "run" and not isinstance(done.error, StepError):
+        t, exc = done.time_reached, done.error
         result.error = RunError(f"master: at t = {t:.6g} s: {type(exc).__name__}: {exc}")
-        result.error_kind = "run"
-    finally:
-        bar.close()
-        if master is not None:
-            result.steps_done = master.k
-            result.time_reached = master.time
-            result.fmu_sha256 = _loaded_sha256(master)
-        recorder.write_csv(out_dir / "timeseries.csv")
-        if master is not None:
-            try:
-                master.terminate()
-            except Exception:  # a component that failed may not terminate cleanly
-                pass
-        _write_manifest(sc, out_dir, result)
+    recorder.write_csv(out_dir / "timeseries.csv")
+    _write_manifest(sc, out_dir, result)
     if result.error is None and recorder.rows > 1:
         series = recorder.series()
         result.metrics = compute_metrics(

@@ -18,6 +18,7 @@ from typing import Any
 
 from exudyn_model.params import PAYLOADS, SUSPENSIONS, CraneParams
 from orchestrator.master import ALGORITHMS, Connection, Event
+from orchestrator.problems import did_you_mean
 from orchestrator.scenario_checks import (
     METRICS,
     MODE_IN_PARAMS,
@@ -31,82 +32,25 @@ from orchestrator.scenario_checks import (
     relation_problems,
 )
 from orchestrator.sensors import SensorSpec
+from orchestrator.signals import ANGLES, TENSION_CMDS
+from orchestrator.system import (
+    CONTROLLER_FMUS,
+    CRANE_INPUTS,
+    CRANE_OUTPUTS,
+    DEFAULT_WIRING,
+    MODES,
+    POSITIONING,
+    SHIP_FMU,
+)
+from orchestrator.system import SHIP_PRESETS as SHIP_PRESETS  # rigfile.py imports it here
 
 DEG = math.pi / 180.0
 
-#: Regular ship motion presets (paper section 4 and 5.2), SI. Roll is about x1 (theta_1x).
-SHIP_PRESETS: dict[str, dict[str, float]] = {
-    "calm": {
-        "roll_amplitude": 0.0,
-        "roll_period": 10.0,
-        "pitch_amplitude": 0.0,
-        "pitch_period": 10.0,
-    },
-    "sea_state_4": {
-        "roll_amplitude": 6.0 * DEG,
-        "roll_period": 13.0,
-        "pitch_amplitude": 1.5 * DEG,
-        "pitch_period": 6.0,
-    },
-    "sea_state_5": {
-        "roll_amplitude": 9.0 * DEG,
-        "roll_period": 14.0,
-        "pitch_amplitude": 2.5 * DEG,
-        "pitch_period": 6.0,
-    },
-    # theta_1x = 4 sin(pi t / 3) deg, theta_1y = 3 sin(pi t / 5) deg
-    "rig_condition_1": {
-        "roll_amplitude": 4.0 * DEG,
-        "roll_period": 6.0,
-        "pitch_amplitude": 3.0 * DEG,
-        "pitch_period": 10.0,
-    },
-    # theta_1x = 6 sin(pi t / 4) deg, theta_1y = 4 sin(pi t / 6) deg
-    "rig_condition_2": {
-        "roll_amplitude": 6.0 * DEG,
-        "roll_period": 8.0,
-        "pitch_amplitude": 4.0 * DEG,
-        "pitch_period": 12.0,
-    },
-}
 MAX_STOP_S = 1.0e6  # about 11.6 days of simulated time
 MIN_STEP_S = 1.0e-6
 MAX_STEPS = 2.0e7  # every step is recorded: ~200 MB per 10 signals at this size
 #: An initial swing beyond the horizontal is no swing the plant (or the rig) can start from.
 MAX_INITIAL_DEG = 90.0
-#: MtapsController's `mode` parameter per scenario mode.
-CONTROLLER_MODES = {"off": 0, "tension_law": 1, "nftsmc": 2}
-#: The scenario mode that runs MtapsPositioner.fmu as the controller component (issue 10).
-POSITIONING = "positioning"
-MODES = (*CONTROLLER_MODES, POSITIONING)
-#: The default controller FMU per mode (in the FMU directory).
-CONTROLLER_FMUS = {
-    **{m: "MtapsController.fmu" for m in CONTROLLER_MODES},
-    POSITIONING: "MtapsPositioner.fmu",
-}
-CRANE_ANGLES = ("theta1", "psi1", "theta2", "psi2")
-
-# ---- the default wiring ----------------------------------------------------------------
-SHIP_TO_CRANE = [
-    (f"ship.{s}", f"crane.{s}")
-    for s in ("roll", "roll_dot", "roll_ddot", "pitch", "pitch_dot", "pitch_ddot")
-]
-#: The crane base's IMU: both controller FMUs read the ship's attitude and rates.
-SHIP_TO_CONTROLLER = [
-    (f"ship.{s}", f"controller.{s}") for s in ("roll", "pitch", "roll_dot", "pitch_dot")
-]
-CRANE_TO_CONTROLLER = (
-    [(f"crane.{a}", f"controller.{a}") for a in CRANE_ANGLES]
-    + [(f"crane.{a}_dot", f"controller.{a}_dot") for a in CRANE_ANGLES]
-    + [(f"crane.tension_meas_{j}", f"controller.tension_meas_{j}") for j in range(1, 5)]
-    + [("crane.hoist_length", "controller.hoist_length")]
-)
-CONTROLLER_TO_CRANE = [
-    (f"controller.tension_cmd_{j}", f"crane.tension_cmd_{j}") for j in range(1, 5)
-]
-#: A default connection into a controller input that the controller FMU lacks (the
-#: positioner has no hoist_length) is left out; a [[connections]] entry is always checked.
-DEFAULT_WIRING = SHIP_TO_CRANE + SHIP_TO_CONTROLLER + CRANE_TO_CONTROLLER + CONTROLLER_TO_CRANE
 
 
 class ScenarioError(ValueError):
@@ -188,7 +132,7 @@ class _Reader:
     def keys(self, table: dict, allowed: set[str], where: str) -> None:
         for key in table:
             if key not in allowed:
-                hint = _closest(key, allowed)
+                hint = did_you_mean(key, allowed)
                 self.problems.append(f"{where}{key}: unknown key{hint}")
 
     def number(
@@ -233,13 +177,6 @@ class _Reader:
             self.problems.append(f"{where}{key}: must be a string, got {value!r}")
             return default
         return value
-
-
-def _closest(key: str, allowed: set[str]) -> str:
-    import difflib
-
-    match = difflib.get_close_matches(key, sorted(allowed), n=1)
-    return f" (did you mean '{match[0]}'?)" if match else f" (known: {', '.join(sorted(allowed))})"
 
 
 # ---- loading ---------------------------------------------------------------------------------
@@ -324,7 +261,7 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
     suspension = r.choice(plant, "suspension", "[plant].", SUSPENSIONS, "aspd")
     overrides = r.table(plant, "params", "[plant].")
     initial_raw = r.table(plant, "initial", "[plant].")
-    allowed_initial = {f"{a}_deg" for a in CRANE_ANGLES}
+    allowed_initial = {f"{a}_deg" for a in ANGLES}
     r.keys(initial_raw, allowed_initial, "[plant.initial].")
     initial = {}
     for k in initial_raw:
@@ -356,7 +293,7 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
     fmu_dir = Path(fmu_dir)
     ship_table = raw.get("ship", {}) if isinstance(raw.get("ship", {}), dict) else {}
     fmus = {
-        "ship": _fmu_path(r, ship_table, "[ship].", path, fmu_dir / "ShipMotion.fmu"),
+        "ship": _fmu_path(r, ship_table, "[ship].", path, fmu_dir / SHIP_FMU),
         "controller": _fmu_path(r, ctrl, "[controller].", path, fmu_dir / CONTROLLER_FMUS[mode]),
     }
     known_ports = _known_ports(fmus, problems)
@@ -369,7 +306,7 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
             elif k not in ctrl_params:
                 problems.append(
                     f"[controller.params].{k}: {model} has no such parameter"
-                    f"{_closest(k, ctrl_params)}"
+                    f"{did_you_mean(k, ctrl_params)}"
                 )
             elif _finite(cparams[k]):
                 _check_range(k, cparams[k], known_ports, f"[controller.params].{k}", problems)
@@ -380,7 +317,7 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
             elif k not in ctrl_params:
                 problems.append(
                     f"[controller].params_file: {params_file}: {k}: {model} has no such "
-                    f"parameter{_closest(k, ctrl_params)}"
+                    f"parameter{did_you_mean(k, ctrl_params)}"
                 )
             elif k not in cparams:
                 where = f"[controller].params_file: {params_file}: {k}"
@@ -615,10 +552,10 @@ def _sensors(
         r.keys(value, SENSOR_KEYS, where)
         if outputs is not None and key not in outputs:
             problems.append(
-                f"[sensors].{key}: the crane has no output '{key}'{_closest(key, outputs)}"
+                f"[sensors].{key}: the crane has no output '{key}'{did_you_mean(key, outputs)}"
             )
             continue
-        is_angle = key.startswith(CRANE_ANGLES)
+        is_angle = key.startswith(ANGLES)
         for k in value:
             if k.endswith("_deg") and not is_angle:
                 problems.append(f"{where}{k}: '{key}' is not an angle; give it in SI without _deg")
@@ -673,7 +610,7 @@ def _events(
             continue
         for key in item:
             if key not in EVENT_KEYS:
-                problems.append(f"{where}{key}: unknown key{_closest(key, EVENT_KEYS)}")
+                problems.append(f"{where}{key}: unknown key{did_you_mean(key, EVENT_KEYS)}")
         t = item.get("time")
         if isinstance(t, bool) or not isinstance(t, int | float) or not t >= 0:
             problems.append(f"{where}time: must be a number >= 0, got {t!r}")
@@ -758,17 +695,16 @@ def _known_ports(fmus: dict[str, Path], problems: list[str]) -> dict[str, Any] |
     model name and parameter start values under "<comp>.model" and "<comp>.starts"). Each
     FMU is opened through FmuArchive, the loader the run uses: an archive it would refuse
     (unsafe members, sizes, modelIdentifier) is refused here, before anything runs."""
-    from exudyn_model.component import _inputs, _outputs
     from orchestrator.fmu_archive import FmuArchive, FmuError
 
-    ports: dict[str, Any] = {"crane.inputs": set(_inputs()), "crane.outputs": set(_outputs())}
+    ports: dict[str, Any] = {"crane.inputs": set(CRANE_INPUTS), "crane.outputs": set(CRANE_OUTPUTS)}
     ok = True
     for comp, f in fmus.items():
         where = "[ship].fmu" if comp == "ship" else "[controller].fmu"
         if not f.is_file():
             hint = (
                 "build the FMUs: `mtaps build-fmus --out DIR`, then pass --fmus DIR"
-                if f.name in ("ShipMotion.fmu", "MtapsController.fmu", "MtapsPositioner.fmu")
+                if f.name in (SHIP_FMU, *CONTROLLER_FMUS.values())
                 else "check the path"
             )
             problems.append(f"{where}: FMU file {f} not found ({hint})")
@@ -851,8 +787,8 @@ def _connections(
             _check_port(target, "inputs", ports, problems, "connection target")
             _check_port(source, "outputs", ports, problems, "connection source")
         # Every input of the crane that matters must be driven or have a start value.
-        for j in range(1, 5):
-            target = f"crane.tension_cmd_{j}"
+        for cmd in TENSION_CMDS:
+            target = f"crane.{cmd}"
             if taglines and target not in wiring:
                 problems.append(
                     f"{target}: not connected and has no start value "
@@ -870,5 +806,5 @@ def _check_port(
         problems.append(f"{what} '{signal}': unknown component '{comp}' (ship, crane, controller)")
     elif port not in ports[key]:
         problems.append(
-            f"{what} '{signal}': {comp} has no {kind[:-1]} '{port}'{_closest(port, ports[key])}"
+            f"{what} '{signal}': {comp} has no {kind[:-1]} '{port}'{did_you_mean(port, ports[key])}"
         )

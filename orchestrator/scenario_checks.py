@@ -19,6 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from exudyn_model.params import HOIST_MODELS, CraneParams
+from orchestrator.problems import did_you_mean
+from orchestrator.signals import ANGLES
 
 HALF_PI = math.pi / 2
 DEG = math.pi / 180.0
@@ -252,17 +254,13 @@ def _target_problem(target: str, kind: str, ports: dict[str, Any]) -> str | None
     if kind == "input":
         inputs = ports[f"{comp}.inputs"]
         if name not in inputs:
-            from orchestrator.scenario import _closest
-
-            return f"{model} has no input '{name}'{_closest(name, set(inputs) or {'(none)'})}"
+            return f"{model} has no input '{name}'{did_you_mean(name, set(inputs) or {'(none)'})}"
         return None
     params = ports.get(f"{comp}.parameters", set())
     if comp == "crane" or not params:
         return f"the {comp} has no parameters an event can change (only inputs: kind = 'input')"
     if name not in params:
-        from orchestrator.scenario import _closest
-
-        return f"{model} has no parameter '{name}'{_closest(name, params)}"
+        return f"{model} has no parameter '{name}'{did_you_mean(name, params)}"
     tunable = ports.get(f"{comp}.tunable", set())
     if name not in tunable:
         shown = ", ".join(sorted(tunable)) or "none"
@@ -341,8 +339,7 @@ def effective_controller(
     """The parameters the controller FMU will get at set-up (the plant-derived defaults, the
     params_file, [controller.params], the FMU's own defaults for the rest), checked as the FMU
     checks them: ranges, and the relations of its model_check_parameters."""
-    from orchestrator.run import controller_params
-    from orchestrator.scenario import CONTROLLER_MODES
+    from orchestrator.system import CONTROLLER_MODES, controller_params
 
     names = ports["controller.parameters"]
     model = ports["controller.model"]
@@ -390,7 +387,7 @@ METRICS = {
     *(
         f"{frame}.{a}.{stat}"
         for frame in ("angles_deg", "angles_inertial_deg")
-        for a in ("theta1", "psi1", "theta2", "psi2")
+        for a in ANGLES
         for stat in ("amplitude", "mean", "max_abs", "rms")
     ),
     "projected_area_m2.hook",

@@ -26,7 +26,7 @@ from exudyn_model.component import ExudynCrane
 from exudyn_model.configs import full_scale, rig
 from exudyn_model.linear import frequency_response, linearize, ship_inputs, ship_phasor
 from exudyn_model.params import CraneParams
-from orchestrator.scenario import SHIP_PRESETS
+from orchestrator.system import SHIP_PRESETS
 
 H, STOP = 0.01, 120.0
 D_PORTS = ("roll", "pitch", "roll_dot", "pitch_dot", "roll_ddot", "pitch_ddot")

@@ -30,8 +30,7 @@ from exudyn_model.crane import initial_state
 from exudyn_model.linear import D_NAMES, linearize, ship_inputs
 from exudyn_model.params import CraneParams
 from orchestrator.component import StepError
-from orchestrator.run import default_controller_params
-from orchestrator.scenario import SHIP_PRESETS
+from orchestrator.system import SHIP_PRESETS, default_controller_params
 
 H = 0.01
 SECONDS = 45.0

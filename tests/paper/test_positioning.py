@@ -22,8 +22,9 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.run import controller_params, plant_params, run_scenario
-from orchestrator.scenario import SHIP_PRESETS, parse_scenario
+from orchestrator.run import run_scenario
+from orchestrator.scenario import parse_scenario
+from orchestrator.system import SHIP_PRESETS, controller_params, plant_params
 
 pytestmark = pytest.mark.slow
 

@@ -22,8 +22,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from orchestrator.run import controller_params, plant_params
 from orchestrator.scenario import load_scenario
+from orchestrator.system import controller_params, plant_params
 from orchestrator.tables import CONTROLLED, EXTRA, load_paper
 from tests.conftest import run_mtaps
 

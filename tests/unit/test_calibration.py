@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 
 from exudyn_model.configs import CALIBRATED, DEG, full_scale
-from orchestrator.run import LINEAR_SWING_RAD, default_controller_params, design_gains
+from orchestrator.system import LINEAR_SWING_RAD, default_controller_params, design_gains
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -60,7 +60,7 @@ def test_controller_fmu_defaults_are_the_rule_for_the_rig():
 
 def test_gain_rule_follows_a_scenarios_narrower_band():
     from exudyn_model.configs import rig
-    from orchestrator.run import controller_params
+    from orchestrator.system import controller_params
 
     p = rig("aspd", "sbp")
     narrow = controller_params(p, {f"delta_{j}": 6.0 for j in range(1, 5)})

@@ -280,7 +280,7 @@ CONTROLLER_NAMES = st.sampled_from(
 def _set_up_controller(sc):
     """Set the controller FMU up with exactly what the run gives it (run.build_master)."""
     from orchestrator.fmu import FmuComponent
-    from orchestrator.run import CONTROLLER_MODES, controller_params, plant_params
+    from orchestrator.system import CONTROLLER_MODES, controller_params, plant_params
 
     fmu = FmuComponent(sc.controller_fmu, "controller")
     try:
@@ -383,7 +383,7 @@ def test_plant_params_are_accepted_sane_or_named(tmp_path, fmu_dir, key, value):
     number in it is finite (the Exudyn model is not built here: that is the run's)."""
     import dataclasses
 
-    from orchestrator.run import plant_params
+    from orchestrator.system import plant_params
 
     path = tmp_path / "p.toml"
     path.write_text(
