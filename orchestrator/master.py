@@ -179,6 +179,15 @@ class Master:
         except Exception as exc:
             raise StepError(name, t, _cause(exc)) from exc
 
+    def set_input(self, signal: str, value: float) -> None:
+        """Drive input `signal` ("component.port") with `value` from outside the system from
+        the next step on, as an input event does (rig-sim's winch commands from the register
+        block); it holds until set again."""
+        comp, port = split(signal)
+        if port not in self.components[comp].inputs:
+            raise KeyError(f"{comp} has no input '{port}'")
+        self._overrides[signal] = float(value)
+
     def run(self, n_steps: int) -> None:
         for _ in range(n_steps):
             self.step()

@@ -26,7 +26,7 @@ import numpy as np
 from gateway.record import CheckResult
 from gateway.validation.results import _result
 from gateway.validation.rigfile import Case, Disturbance, Rig
-from gateway.validation.signals import N_TAGLINES, RATES, SENSED, TENSIONS
+from orchestrator.signals import HOIST_LENGTH, IMU, N_TAGLINES, RATES, SENSED, TENSIONS
 
 if TYPE_CHECKING:
     from orchestrator.scenario import Scenario
@@ -62,12 +62,9 @@ class RunSpec:
     ship: dict[str, float] = field(default_factory=dict)  # [ship] overrides of the preset
 
 
-#: the crane-base IMU: ShipMotion outputs wired into the controller inputs of the same name
-IMU = ("roll", "pitch", "roll_dot", "pitch_dot")
-
-
 def imu_connections(fmu: Path) -> list[dict[str, str]]:
-    """[[connections]] ship.<s> -> controller.<s> for each IMU input the FMU has: the closed
+    """[[connections]] ship.<s> -> controller.<s> for each IMU input the FMU has (the IMU:
+    ShipMotion outputs wired into the controller inputs of the same name): the closed
     loop feeds the controller the measured ship motion, as the rig's IMU does."""
     from fmpy import read_model_description
 
@@ -133,7 +130,8 @@ def build_scenario(spec: RunSpec, rig: Rig, fmu: Path, fmu_dir: Path) -> Scenari
 
 def simulate(spec: RunSpec, rig: Rig, fmu: Path, fmu_dir: Path) -> RunOutcome:
     """Run one spec to the end (or to its first error); never raises for the FMU's faults."""
-    from orchestrator.run import Recorder, build_master
+    from orchestrator.run import Recorder, execute
+    from orchestrator.system import build_system
 
     t0 = time.perf_counter()
     try:
@@ -142,20 +140,15 @@ def simulate(spec: RunSpec, rig: Rig, fmu: Path, fmu_dir: Path) -> RunOutcome:
         return RunOutcome(spec.key, None, f"scenario rejected: {exc}")
     recorder = Recorder(sc.n_steps)
     error = None
-    master = None
     try:
-        master, params = build_master(sc, [recorder])
-        master.initialize(params)
-        for _ in range(sc.n_steps):
-            master.step()
+        done = execute(build_system(sc), sc.n_steps, [recorder])
     except Exception as exc:  # any failure of the FMU under test is a finding, not a crash
         error = f"{type(exc).__name__}: {exc}"
-    finally:
-        if master is not None:
-            try:
-                master.terminate()
-            except Exception:  # already failed: the first error is the one to report
-                pass
+    else:
+        if isinstance(done.error, KeyboardInterrupt):
+            raise done.error
+        if done.error is not None:
+            error = f"{type(done.error).__name__}: {done.error}"
     series = recorder.series() if recorder.rows else None
     return RunOutcome(spec.key, series, error, time.perf_counter() - t0)
 
@@ -165,7 +158,7 @@ def _sensor_table(rig: Rig, delay_steps: int = 0, noise: bool = False) -> dict[s
     out = {}
     for name in SENSED:
         group = "tension" if name in TENSIONS else "rate" if name in RATES else "angle"
-        entry = dict(rig.noise.get(group, {})) if noise and name != "hoist_length" else {}
+        entry = dict(rig.noise.get(group, {})) if noise and name != HOIST_LENGTH else {}
         if delay_steps:
             entry["delay_s"] = delay_steps * rig.step_s
         if entry:
@@ -215,7 +208,7 @@ def detuned_cases(rig: Rig) -> list[Case]:
 
 def detuned_ship(case: Case, rig: Rig) -> dict[str, float]:
     """[ship] overrides: the case's preset with both periods x period_factor (s)."""
-    from orchestrator.scenario import SHIP_PRESETS
+    from orchestrator.system import SHIP_PRESETS
 
     preset = SHIP_PRESETS[case.condition]
     f = rig.detuned.period_factor
@@ -556,7 +549,7 @@ def offsets(
 
 def ship_periods(case: Case, ship: Mapping[str, float] | None = None) -> tuple[float, float]:
     """Roll and pitch period of a case's sea (its preset, or the detuned overrides), s."""
-    from orchestrator.scenario import SHIP_PRESETS
+    from orchestrator.system import SHIP_PRESETS
 
     sea = {**SHIP_PRESETS[case.condition], **(ship or {})}
     return sea["roll_period"], sea["pitch_period"]

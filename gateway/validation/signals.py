@@ -1,14 +1,8 @@
-"""Names of the crane signals the controller reads, shared by every part of the validation.
-
-One place for them so the rig file, the sensor stages of the runs, the timing inputs and the
-report cannot disagree on which signals exist.
-"""
+"""The crane signals the validation uses: orchestrator.signals, the one home of the signal
+names, re-exported for the validation modules that import them from here."""
 
 from __future__ import annotations
 
-N_TAGLINES = 4
-ANGLES = ("theta1", "psi1", "theta2", "psi2")
-RATES = tuple(f"{a}_dot" for a in ANGLES)
-TENSIONS = tuple(f"tension_meas_{j}" for j in range(1, N_TAGLINES + 1))
-#: crane outputs the controller reads (the signals a sensor stage acts on)
-SENSED = (*ANGLES, *RATES, *TENSIONS, "hoist_length")
+from orchestrator.signals import ANGLES, N_TAGLINES, RATES, SENSED, TENSIONS
+
+__all__ = ["ANGLES", "N_TAGLINES", "RATES", "SENSED", "TENSIONS"]

@@ -112,7 +112,7 @@ def required_variables(model: str = "MtapsController") -> list:
     from exudyn_model.configs import CONFIGS
     from fmus.build import FMUS_DIR
     from fmus.spec import load_spec
-    from orchestrator.run import default_controller_params
+    from orchestrator.system import default_controller_params
 
     spec = load_spec(FMUS_DIR / SPEC_DIRS[model] / "variables.toml")
     if model != "MtapsController":
@@ -289,8 +289,7 @@ def check_deployed_parameters(fmu: Path, rig: Rig) -> CheckResult:
     import math
 
     from exudyn_model.configs import rig as rig_config
-    from orchestrator.run import controller_params
-    from orchestrator.scenario import CONTROLLER_MODES
+    from orchestrator.system import CONTROLLER_MODES, controller_params
 
     start = start_values(fmu)
     problems: list[str] = []
@@ -325,7 +324,7 @@ def positioner_run_params(rig: Rig, case: Case, fmu: Path) -> dict[str, float]:
     thresholds) with the run's parameters over them, those the FMU has."""
     from exudyn_model.configs import rig as rig_config
     from gateway.validation.closed_loop import run_params
-    from orchestrator.run import controller_params
+    from orchestrator.system import controller_params
 
     used = controller_params(rig_config(case.suspension, case.payload), run_params(rig))
     fmu_parameters = set(start_values(fmu))

@@ -185,8 +185,7 @@ def timing_params(rig: Rig) -> dict[str, float]:
     """The parameters the closed-loop runs give the FMU (first case's plant); for the
     positioner its bands over a synthetic full design (synthetic_design)."""
     from exudyn_model.configs import CONFIGS
-    from orchestrator.run import default_controller_params
-    from orchestrator.scenario import CONTROLLER_MODES
+    from orchestrator.system import CONTROLLER_MODES, default_controller_params
 
     if rig.mode == "positioning":
         return {**synthetic_design(rig.timing_seed), **rig.band_params(), **rig.controller_params}
