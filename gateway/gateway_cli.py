@@ -1,6 +1,6 @@
 """`mtaps gateway` (the controller FMU against the rig's PLC) and `mtaps rig-sim` (the virtual
 rig served as a Modbus TCP PLC). Parsers and handlers only; the work is in gateway.loop,
-gateway.plc and gateway.virtual_rig."""
+gateway.regmap, gateway.modbus and gateway.virtual_rig."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import signal
 import sys
 from pathlib import Path
 
-from gateway.plc import DEFAULT_MAP
+from gateway.regmap import DEFAULT_MAP
 
 DEFAULT_PLC = "127.0.0.1:5020"
 DEFAULT_RECORD = "results/validate/validation-record.json"
@@ -222,7 +222,8 @@ def default_timeout(rate: float) -> float:
 
 
 def _cmd_gateway(args: argparse.Namespace) -> int:
-    from gateway.plc import MapError, load_map, parse_address
+    from gateway.modbus import parse_address
+    from gateway.regmap import MapError, load_map
     from orchestrator.cli import UsageError
     from orchestrator.fmu import FmuError
     from orchestrator.fmu_archive import FmuArchive
@@ -272,7 +273,7 @@ def _run_gateway(
     period: float,
 ) -> int:
     from gateway.loop import Controller, Gateway, LoopConfig, bind_map, format_summary
-    from gateway.plc import PlcClient
+    from gateway.modbus import PlcClient
     from gateway.record import RecordError, require_valid
     from orchestrator.cli import UsageError
     from orchestrator.fmu import FmuError
@@ -372,7 +373,8 @@ def _cmd_keygen(args: argparse.Namespace) -> int:
 
 
 def _cmd_rig_sim(args: argparse.Namespace) -> int:
-    from gateway.plc import MapError, load_map, parse_address
+    from gateway.modbus import parse_address
+    from gateway.regmap import MapError, load_map
     from gateway.virtual_rig import RigConfig, VirtualRig, parse_injection
     from orchestrator.cli import UsageError
     from orchestrator.fmu import FmuError

@@ -15,7 +15,7 @@ writes its (clamped) commands. Otherwise it writes the safe pretensions and rais
 in the fault register (FAULT_BITS): a fault bit is set exactly when the safe pretensions are
 commanded (the warning bit `overrun` commands nothing: see gateway.watchdog). Reasons: the PLC
 heartbeat has not changed for its timeout, a read or write failed (any malformed, late,
-refused or missing reply: gateway.plc.ModbusTcp; it keeps reconnecting), a non-finite or
+refused or missing reply: gateway.modbus.ModbusTcp; it keeps reconnecting), a non-finite or
 out-of-range input, an FMU error (the FMU is re-instantiated from the same archive every
 `fmu_retry_s` until it steps again), a fault flagged by the FMU itself, a non-finite FMU
 output. A failed read does not skip the write: the same cycle writes the safe state and the
@@ -44,7 +44,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from gateway.plc import Codec, PlcClient, RegisterMap
+from gateway.codec import Codec
+from gateway.modbus import PlcClient
+from gateway.regmap import RegisterMap
 from gateway.watchdog import FAULT_BITS, WARNINGS, OutputSpec, Watchdog, describe_fault
 
 if TYPE_CHECKING:

@@ -34,15 +34,16 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from gateway.plc import UNITS, Codec, RegisterMap
+from gateway.codec import Codec
+from gateway.regmap import UNITS, RegisterMap
+from orchestrator.signals import ANGLES, HOIST_LENGTH, IMU, TAGLINES, TENSION_CMDS, TENSIONS
 
 CONDITIONS = {1: "rig_condition_1", 2: "rig_condition_2"}
 PAYLOADS = {"sbp": ("aspd", "sbp"), "regular": ("hook", "regular")}  # payload -> (suspension, kind)
-LOG_SENSORS = ("theta1", "psi1", "theta2", "psi2", "hoist_length")
-MEAS = tuple(f"tension_meas_{j}" for j in range(1, 5))
-#: the crane-base IMU: ShipMotion outputs served as sensor registers (the ship's attitude)
-IMU = ("roll", "pitch", "roll_dot", "pitch_dot")
-CMDS = tuple(f"tension_cmd_{j}" for j in range(1, 5))
+LOG_SENSORS = (*ANGLES, HOIST_LENGTH)
+MEAS = TENSIONS
+#: the crane-base IMU (signals.IMU): ShipMotion outputs served as sensor registers
+CMDS = TENSION_CMDS
 
 
 @dataclass(frozen=True)
@@ -86,38 +87,46 @@ def parse_injection(text: str) -> Injection:
 
 
 class RigPlant:
-    """ShipMotion FMU + ExudynCrane (rig configuration), stepped together (Jacobi: the crane
-    sees the ship's motion at the step's start, as in `mtaps run`)."""
+    """ShipMotion FMU + ExudynCrane (rig configuration), stepped by the master as in `mtaps
+    run` (Jacobi: the crane sees the ship's motion at the step's start), with the winch
+    commands set into the crane's inputs before each step by the rig loop."""
 
-    def __init__(self, ship_fmu: Path, condition: int, payload: str, taglines: bool = True) -> None:
+    def __init__(
+        self,
+        ship_fmu: Path,
+        condition: int,
+        payload: str,
+        taglines: bool = True,
+        step: float = 0.01,
+    ) -> None:
         from exudyn_model.component import ExudynCrane
         from exudyn_model.configs import CONFIGS
         from orchestrator.fmu import FmuComponent
-        from orchestrator.run import default_controller_params
-        from orchestrator.scenario import SHIP_PRESETS
+        from orchestrator.master import Connection, Master
+        from orchestrator.system import SHIP_PRESETS, SHIP_TO_CRANE, default_controller_params
 
         suspension, kind = PAYLOADS[payload]
         self.params = CONFIGS["rig"](suspension, kind)
         bands = default_controller_params(self.params)
-        self.pretension = [bands[f"F_s_{j}"] for j in range(1, 5)]
+        self.pretension = [bands[f"F_s_{j}"] for j in TAGLINES]
         self.bands = [
             (bands[f"F_s_{j}"] - bands[f"delta_{j}"], bands[f"F_s_{j}"] + bands[f"delta_{j}"])
-            for j in range(1, 5)
+            for j in TAGLINES
         ]
         self.ship = FmuComponent(ship_fmu, "ship")
         self.crane = ExudynCrane(self.params, "crane")
-        self.ship.setup(0.0, SHIP_PRESETS[CONDITIONS[condition]])
-        self._ship_out = self.ship.get_outputs()
-        self.crane.set_inputs(self._ship_inputs())
+        self.master = Master(
+            [self.ship, self.crane], [Connection(s, t) for s, t in SHIP_TO_CRANE], step
+        )
         setup = {"taglines": 1 if taglines else 0}
-        setup.update({f"tension_0_{j}": self.pretension[j - 1] for j in range(1, 5)})
-        self.crane.setup(0.0, setup)
+        setup.update({f"tension_0_{j}": self.pretension[j - 1] for j in TAGLINES})
+        self.master.initialize({"ship": SHIP_PRESETS[CONDITIONS[condition]], "crane": setup})
+        self._ship_out = self.ship.get_outputs()
         self.outputs = self._sensors()
-        self.t = 0.0
 
-    def _ship_inputs(self) -> dict[str, float]:
-        keys = ("roll", "roll_dot", "roll_ddot", "pitch", "pitch_dot", "pitch_ddot")
-        return {k: self._ship_out[k] for k in keys}
+    @property
+    def t(self) -> float:
+        return self.master.time
 
     def _sensors(self) -> dict[str, float]:
         """Everything the rig measures: the crane's sensors and the crane-base IMU."""
@@ -127,17 +136,15 @@ class RigPlant:
     def sensor_names(self) -> list[str]:
         return sorted(self.outputs)
 
-    def step(self, t: float, h: float, commands: Sequence[float]) -> dict[str, float]:
-        """Advance from t to t + h with the winches following `commands` (N); the sensors at
-        t + h (the IMU reads the ship's state at the same instant as the crane's sensors)."""
-        values = self._ship_inputs()
-        values.update(zip(CMDS, commands, strict=True))
-        self.crane.set_inputs(values)
-        self.ship.do_step(t, h)
-        self.crane.do_step(t, h)
+    def step(self, commands: Sequence[float]) -> dict[str, float]:
+        """One master step, t to t + h, with the winches following `commands` (N); the
+        sensors at t + h (the IMU reads the ship's state at the same instant as the crane's
+        sensors)."""
+        for cmd, value in zip(CMDS, commands, strict=True):
+            self.master.set_input(f"crane.{cmd}", value)
+        self.master.step()
         self._ship_out = self.ship.get_outputs()
         self.outputs = self._sensors()
-        self.t = t + h
         return self.outputs
 
     @property
@@ -265,7 +272,7 @@ class VirtualRig:
         missing = [c for c in CMDS if c not in {r.name for r in m.outputs}]
         if missing:
             raise ValueError(f"{m.path}: no command register for {', '.join(missing)}")
-        self.plant = RigPlant(cfg.ship_fmu, cfg.condition, cfg.payload, cfg.taglines)
+        self.plant = RigPlant(cfg.ship_fmu, cfg.condition, cfg.payload, cfg.taglines, cfg.step)
         unknown = sorted(known - set(self.plant.outputs))
         if unknown:
             self.plant.terminate()
@@ -347,7 +354,7 @@ class VirtualRig:
                 gateway_steps += 1
             else:
                 applied, source = list(plant.pretension), 0
-            out = plant.step(t, h, applied)
+            out = plant.step(applied)
             if not any(i.signal == "heartbeat" and i.active(t + h) for i in cfg.injections):
                 heartbeat = (heartbeat + 1) % 65536
             self._write_sensors(shared, out, heartbeat, t + h)
@@ -386,7 +393,7 @@ class _RigLog:
         path.parent.mkdir(parents=True, exist_ok=True)
         self._f = open(path, "w", buffering=1 << 16)
         cols = ["t", "wall", "source"]
-        cols += [f"received_{j}" for j in range(1, 5)] + [f"applied_{j}" for j in range(1, 5)]
+        cols += [f"received_{j}" for j in TAGLINES] + [f"applied_{j}" for j in TAGLINES]
         cols += ["fault_register", *LOG_SENSORS, *MEAS, "roll", "pitch"]
         self._f.write(",".join(cols) + "\n")
 

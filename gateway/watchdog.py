@@ -33,7 +33,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from gateway.plc import Register
+from gateway.regmap import Register
 
 FAULT_BITS: dict[str, int] = {
     "heartbeat_stale": 1,

@@ -1,6 +1,6 @@
-"""The real gateway (gateway.loop.Gateway, the real controller FMU, gateway.plc.PlcClient) against
-a hostile PLC that the test starts on loopback: it answers healthily, then misbehaves in one
-way for about a second, then is healthy again.
+"""The real gateway (gateway.loop.Gateway, the real controller FMU, gateway.modbus.PlcClient)
+against a hostile PLC that the test starts on loopback: it answers healthily, then misbehaves
+in one way for about a second, then is healthy again.
 
 Two servers:
 
@@ -44,8 +44,10 @@ from pathlib import Path
 
 import pytest
 
+from gateway.codec import Codec
 from gateway.loop import FAULT_BITS, WARNINGS, Controller, Gateway, LoopConfig, bind_map
-from gateway.plc import DEFAULT_MAP, Codec, PlcClient, RegisterMap, load_map
+from gateway.modbus import PlcClient
+from gateway.regmap import DEFAULT_MAP, RegisterMap, load_map
 
 RATE = 100.0
 PERIOD = 1.0 / RATE
@@ -507,7 +509,7 @@ def raw_plc(regmap: RegisterMap):
 def test_late_reply_is_dropped_by_transaction_id_not_taken_for_the_next(raw_plc):
     """One read answered after the client's timeout: that read fails; the next read gets its
     own reply (heartbeat 2), not the late one (heartbeat 1), which is dropped."""
-    from gateway.plc import PlcError
+    from gateway.modbus import PlcError
 
     plc = PlcClient(raw_plc.state.regmap, "127.0.0.1", raw_plc.port, timeout=0.2)
     assert plc.connect()
@@ -538,7 +540,7 @@ def test_late_reply_is_dropped_by_transaction_id_not_taken_for_the_next(raw_plc)
 def test_client_refuses_each_bad_reply_with_one_plc_error(raw_plc, mode, message, stays_connected):
     """Each malformed reply is one PlcError naming what is wrong; a well-framed one keeps the
     connection, one that loses the framing closes it. Then a healthy read works again."""
-    from gateway.plc import PlcError
+    from gateway.modbus import PlcError
 
     plc = PlcClient(raw_plc.state.regmap, "127.0.0.1", raw_plc.port, timeout=0.2)
     assert plc.connect()

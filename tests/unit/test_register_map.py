@@ -9,8 +9,10 @@ from pathlib import Path
 
 import pytest
 
+from gateway.codec import Codec
 from gateway.loop import FAULT_BITS, bind_map, describe_fault
-from gateway.plc import DEFAULT_MAP, Codec, MapError, load_map, parse_address
+from gateway.modbus import parse_address
+from gateway.regmap import DEFAULT_MAP, MapError, load_map
 from gateway.virtual_rig import parse_injection
 
 MINIMAL = """
@@ -293,7 +295,7 @@ def test_describe_fault():
 def test_read_block_of_the_wrong_size_is_a_plc_error_not_an_index_error():
     """The codec checks the register count (and that each is a 16-bit register) before it
     decodes: a halved, long or empty block, or a value beyond 16 bits, is one PlcError."""
-    from gateway.plc import PlcError
+    from gateway.modbus import PlcError
 
     c = Codec(load_map(DEFAULT_MAP))
     good = [0] * c.read_count

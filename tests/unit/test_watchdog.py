@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from gateway.plc import Register
+from gateway.regmap import Register
 from gateway.watchdog import FAULT_BITS, OutputSpec, Watchdog, describe_fault
 
 B = FAULT_BITS
