@@ -18,7 +18,7 @@ from typing import Any
 
 from exudyn_model.params import PAYLOADS, SUSPENSIONS, CraneParams
 from orchestrator.master import ALGORITHMS, Connection, Event
-from orchestrator.problems import did_you_mean
+from orchestrator.problems import Fields, did_you_mean
 from orchestrator.scenario_checks import (
     METRICS,
     MODE_IN_PARAMS,
@@ -116,69 +116,6 @@ class Scenario:
 # ---- validation helpers ---------------------------------------------------------------------
 
 
-class _Reader:
-    """Reads typed values out of nested tables, recording problems instead of raising."""
-
-    def __init__(self, problems: list[str]) -> None:
-        self.problems = problems
-
-    def table(self, raw: dict, key: str, where: str) -> dict:
-        value = raw.get(key, {})
-        if not isinstance(value, dict):
-            self.problems.append(f"{where}{key}: must be a table, got {type(value).__name__}")
-            return {}
-        return value
-
-    def keys(self, table: dict, allowed: set[str], where: str) -> None:
-        for key in table:
-            if key not in allowed:
-                hint = did_you_mean(key, allowed)
-                self.problems.append(f"{where}{key}: unknown key{hint}")
-
-    def number(
-        self,
-        table: dict,
-        key: str,
-        where: str,
-        default: float | None = None,
-        positive: bool = False,
-        minimum: float | None = None,
-    ) -> float | None:
-        if key not in table:
-            if default is None:
-                self.problems.append(f"{where}{key}: required")
-            return default
-        value = table[key]
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            self.problems.append(f"{where}{key}: must be a number, got {value!r}")
-            return default
-        value = float(value)
-        if not math.isfinite(value):
-            self.problems.append(f"{where}{key}: must be finite, got {value}")
-            return default
-        if positive and not value > 0:
-            self.problems.append(f"{where}{key}: must be > 0, got {value}")
-            return default
-        if minimum is not None and value < minimum:
-            self.problems.append(f"{where}{key}: must be >= {minimum}, got {value}")
-            return default
-        return value
-
-    def choice(self, table: dict, key: str, where: str, options: tuple | list, default: str) -> str:
-        value = table.get(key, default)
-        if value not in options:
-            self.problems.append(f"{where}{key}: must be one of {list(options)}, got {value!r}")
-            return default
-        return value
-
-    def string(self, table: dict, key: str, where: str, default: str = "") -> str:
-        value = table.get(key, default)
-        if not isinstance(value, str):
-            self.problems.append(f"{where}{key}: must be a string, got {value!r}")
-            return default
-        return value
-
-
 # ---- loading ---------------------------------------------------------------------------------
 
 TOP_KEYS = {
@@ -216,17 +153,17 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
     messages and anchors relative FMU paths."""
     path = Path(path)
     problems: list[str] = []
-    r = _Reader(problems)
-    r.keys(raw, TOP_KEYS, "")
-    name = r.string(raw, "name", "", path.stem) if "name" in raw else path.stem
+    root = Fields(raw, problems)
+    root.keys(TOP_KEYS)
+    name = root.string("name", path.stem) if "name" in raw else path.stem
     bad_name = name_problem(name, from_stem="name" not in raw)
     if bad_name:
         problems.append(bad_name)
 
-    time = r.table(raw, "time", "")
-    r.keys(time, {"stop", "step"}, "[time].")
-    stop = r.number(time, "stop", "[time].", positive=True)
-    step = r.number(time, "step", "[time].", default=0.01, positive=True)
+    time = root.table("time", prefix="[time].")
+    time.keys({"stop", "step"})
+    stop = time.number("stop", positive=True)
+    step = time.number("step", 0.01, positive=True)
     if stop is not None and stop > MAX_STOP_S:
         problems.append(f"[time].stop: {stop} s is longer than the {MAX_STOP_S:g} s a run may last")
         stop = None
@@ -241,32 +178,32 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
     elif stop and step and abs(stop / step - round(stop / step)) > 1e-6:
         problems.append(f"[time].stop: {stop} s is not a whole number of {step} s steps")
 
-    ev = r.table(raw, "evaluation", "")
-    r.keys(ev, {"window_s", "band_deg"}, "[evaluation].")
-    window = r.number(ev, "window_s", "[evaluation].", default=stop or 0.0, positive=True)
-    band = r.number(ev, "band_deg", "[evaluation].", default=0.5, positive=True)
+    ev = root.table("evaluation", prefix="[evaluation].")
+    ev.keys({"window_s", "band_deg"})
+    window = ev.number("window_s", stop or 0.0, positive=True)
+    band = ev.number("band_deg", 0.5, positive=True)
     if window is not None and stop is not None and window > stop:
         problems.append(f"[evaluation].window_s: {window} s is longer than the run ({stop} s)")
     if band is not None and band > 90.0:
         problems.append(f"[evaluation].band_deg: {band} deg is outside (0, 90] deg")
 
-    master = r.table(raw, "master", "")
-    r.keys(master, {"algorithm"}, "[master].")
-    algorithm = r.choice(master, "algorithm", "[master].", ALGORITHMS, "jacobi")
+    master = root.table("master", prefix="[master].")
+    master.keys({"algorithm"})
+    algorithm = master.choice("algorithm", ALGORITHMS, "jacobi")
 
-    plant = r.table(raw, "plant", "")
-    r.keys(plant, {"config", "payload", "suspension", "params", "initial", "taglines"}, "[plant].")
-    config = r.choice(plant, "config", "[plant].", ["full_scale", "rig"], "full_scale")
-    payload = r.choice(plant, "payload", "[plant].", PAYLOADS, "sbp")
-    suspension = r.choice(plant, "suspension", "[plant].", SUSPENSIONS, "aspd")
-    overrides = r.table(plant, "params", "[plant].")
-    initial_raw = r.table(plant, "initial", "[plant].")
+    plant = root.table("plant", prefix="[plant].")
+    plant.keys({"config", "payload", "suspension", "params", "initial", "taglines"})
+    config = plant.choice("config", ["full_scale", "rig"], "full_scale")
+    payload = plant.choice("payload", PAYLOADS, "sbp")
+    suspension = plant.choice("suspension", SUSPENSIONS, "aspd")
+    overrides = plant.table("params").data
+    initial_raw = plant.table("initial", prefix="[plant.initial].")
     allowed_initial = {f"{a}_deg" for a in ANGLES}
-    r.keys(initial_raw, allowed_initial, "[plant.initial].")
+    initial_raw.keys(allowed_initial)
     initial = {}
-    for k in initial_raw:
+    for k in initial_raw.data:
         if k in allowed_initial:
-            deg = r.number(initial_raw, k, "[plant.initial].", 0.0)
+            deg = initial_raw.number(k, 0.0)
             if abs(deg) > MAX_INITIAL_DEG:
                 problems.append(
                     f"[plant.initial].{k}: {deg:g} deg is outside "
@@ -279,22 +216,22 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
         taglines_flag = True
     plant_p = _plant(config, suspension, payload, overrides, problems)
 
-    ship = _ship(r, r.table(raw, "ship", ""), problems)
+    ship_table = root.table("ship", prefix="[ship].")
+    ship = _ship(ship_table)
 
-    ctrl = r.table(raw, "controller", "")
-    r.keys(ctrl, {"mode", "params", "fmu", "params_file"}, "[controller].")
-    mode = r.choice(ctrl, "mode", "[controller].", list(MODES), "tension_law")
-    cparams = r.table(ctrl, "params", "[controller].")
+    ctrl = root.table("controller", prefix="[controller].")
+    ctrl.keys({"mode", "params", "fmu", "params_file"})
+    mode = ctrl.choice("mode", list(MODES), "tension_law")
+    cparams = ctrl.table("params").data
     for k, v in cparams.items():
         if not _finite(v):
             problems.append(f"[controller.params].{k}: must be a finite number, got {v!r}")
-    file_params, params_file = _params_file(r, ctrl, path, problems)
+    file_params, params_file = _params_file(ctrl, path, problems)
 
     fmu_dir = Path(fmu_dir)
-    ship_table = raw.get("ship", {}) if isinstance(raw.get("ship", {}), dict) else {}
     fmus = {
-        "ship": _fmu_path(r, ship_table, "[ship].", path, fmu_dir / SHIP_FMU),
-        "controller": _fmu_path(r, ctrl, "[controller].", path, fmu_dir / CONTROLLER_FMUS[mode]),
+        "ship": _fmu_path(ship_table, path, fmu_dir / SHIP_FMU),
+        "controller": _fmu_path(ctrl, path, fmu_dir / CONTROLLER_FMUS[mode]),
     }
     known_ports = _known_ports(fmus, problems)
     if known_ports is not None:
@@ -345,16 +282,17 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
         merged_params = {**zeros, **merged_params}
     effective: dict[str, float] = {}
     if known_ports is not None:
-        check_ship(ship_table, ship, known_ports, problems)
+        check_ship(ship_table.data, ship, known_ports, problems)
         if plant_p is not None and not any(p.startswith("[controller") for p in problems):
             effective = effective_controller(
                 mode, plant_p, cparams, file_params, params_file, merged_params, known_ports,
                 problems,
             )  # fmt: skip
 
-    paper = _paper(r, raw.get("paper"), problems)
+    paper = _paper(raw.get("paper"), problems)
     outputs = known_ports["crane.outputs"] if known_ports else None
-    sensors, seed = _sensors(r, r.table(raw, "sensors", ""), problems, step or 0.01, stop, outputs)
+    sensors_table = root.table("sensors").data
+    sensors, seed = _sensors(sensors_table, problems, step or 0.01, stop, outputs)
     events = _events(raw.get("events", []), problems, stop, known_ports, effective)
     checks = _checks(raw.get("checks", []), problems)
     connections = _connections(raw.get("connections", []), problems, known_ports, taglines_flag)
@@ -364,8 +302,8 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
     return Scenario(
         path=path,
         name=name,
-        paper_ref=r.string(raw, "paper_ref", ""),
-        description=r.string(raw, "description", ""),
+        paper_ref=root.string("paper_ref", ""),
+        description=root.string("description", ""),
         stop=stop,
         step=step,
         window_s=window,
@@ -420,16 +358,16 @@ def _digest(raw: dict, file_params: dict | None) -> str:
 
 
 def _params_file(
-    r: _Reader, ctrl: dict, scenario: Path, problems: list[str]
+    ctrl: Fields, scenario: Path, problems: list[str]
 ) -> tuple[dict[str, float], Path | None]:
     """[controller].params_file: flat name = value pairs (e.g. `mtaps design-controller`'s
     controller_params.toml), relative to the scenario file. For the positioner it is a whole
     design: the y0/u0/Ac/Bc/Cc entries it leaves out are 0 (see parse_scenario)."""
     if "params_file" not in ctrl:
         return {}, None
-    name = r.string(ctrl, "params_file", "[controller].", "")
+    name = ctrl.string("params_file", "")
     if not name:
-        if isinstance(ctrl["params_file"], str):
+        if isinstance(ctrl.get("params_file"), str):
             problems.append("[controller].params_file: must name a file")
         return {}, None
     file = scenario.parent / name
@@ -452,21 +390,21 @@ def _params_file(
     return out, file
 
 
-def _paper(r: _Reader, table: Any, problems: list[str]) -> dict[str, Any] | None:
+def _paper(table: Any, problems: list[str]) -> dict[str, Any] | None:
     """The [paper] link of a paper-reproduction scenario to its table cells."""
     if table is None:
         return None
     if not isinstance(table, dict):
         problems.append("paper: must be a table")
         return None
-    r.keys(table, {"table", "case", "column"}, "[paper].")
+    fields = Fields(table, problems, "[paper].", allowed={"table", "case", "column"})
     number = table.get("table")
     if number not in (2, 3, 4, 5):
         problems.append(f"[paper].table: must be 2, 3, 4 or 5, got {number!r}")
-    case = r.string(table, "case", "[paper].")
+    case = fields.string("case", "")
     if not case:
         problems.append("[paper].case: required (a case of paper-tables.csv)")
-    column = r.choice(table, "column", "[paper].", PAPER_COLUMNS, "without")
+    column = fields.choice("column", PAPER_COLUMNS, "without")
     return {"table": number, "case": case, "column": column}
 
 
@@ -484,11 +422,11 @@ def _plant(
     return plant_problems(base, overrides, problems)
 
 
-def _fmu_path(r: _Reader, table: dict, where: str, scenario: Path, default: Path) -> Path:
+def _fmu_path(table: Fields, scenario: Path, default: Path) -> Path:
     """An FMU named by the scenario (relative to the scenario file), or the built default."""
     if "fmu" not in table:
         return default
-    name = r.string(table, "fmu", where, "")
+    name = table.string("fmu", "")
     return (scenario.parent / name) if name else default
 
 
@@ -504,13 +442,13 @@ SHIP_KEYS = {
 }
 
 
-def _ship(r: _Reader, ship: dict, problems: list[str]) -> dict[str, float]:
-    r.keys(ship, SHIP_KEYS, "[ship].")
-    preset = r.choice(ship, "preset", "[ship].", list(SHIP_PRESETS), "calm")
+def _ship(ship: Fields) -> dict[str, float]:
+    ship.keys(SHIP_KEYS)
+    preset = ship.choice("preset", list(SHIP_PRESETS), "calm")
     out = dict(SHIP_PRESETS[preset])
     for key in SHIP_KEYS - {"preset", "fmu"}:
         if key in ship:
-            value = r.number(ship, key, "[ship].", positive=key.endswith("period"))
+            value = ship.number(key, positive=key.endswith("period"))
             if value is not None:
                 out[key.removesuffix("_deg")] = value * DEG if key.endswith("_deg") else value
     return out
@@ -528,7 +466,6 @@ SENSOR_KEYS = {
 
 
 def _sensors(
-    r: _Reader,
     table: dict,
     problems: list[str],
     step: float,
@@ -549,7 +486,7 @@ def _sensors(
         if not isinstance(value, dict):
             problems.append(f"[sensors].{key}: must be a table of sensor properties")
             continue
-        r.keys(value, SENSOR_KEYS, where)
+        fields = Fields(value, problems, where, allowed=SENSOR_KEYS)
         if outputs is not None and key not in outputs:
             problems.append(
                 f"[sensors].{key}: the crane has no output '{key}'{did_you_mean(key, outputs)}"
@@ -564,8 +501,8 @@ def _sensors(
             scale = DEG if f"{prop}_deg" in value else 1.0
             raw_key = f"{prop}_deg" if f"{prop}_deg" in value else prop
             minimum = None if prop == "bias" else 0.0  # a noise or a resolution is >= 0
-            f[prop] = (r.number(value, raw_key, where, 0.0, minimum=minimum) or 0.0) * scale
-        delay = r.number(value, "delay_s", where, 0.0, minimum=0.0) or 0.0
+            f[prop] = (fields.number(raw_key, 0.0, minimum=minimum) or 0.0) * scale
+        delay = fields.number("delay_s", 0.0, minimum=0.0) or 0.0
         steps = round(delay / step)
         if stop is not None and delay >= stop:
             problems.append(
