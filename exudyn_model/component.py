@@ -10,59 +10,31 @@ diverged solution.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 
 import exudyn as exu
 import numpy as np
 
 from exudyn_model.crane import CraneHandles, build_crane
-from exudyn_model.params import CraneParams
-from exudyn_model.ports import (
-    ANGLES,
-    CRANE_INPUTS,
-    CRANE_OUTPUTS,
-    SHIP_INPUTS,
-    TENSION_CMD,
-    TENSION_MEAS,
-    input_ports,
-    output_ports,
+from exudyn_model.kinematics import (
+    add,
+    angles_and_rates,
+    cross,
+    mat_t_vec,
+    mat_vec,
+    rxyz,
+    ship_frame,
+    sub,
 )
+from exudyn_model.params import CraneParams
+from exudyn_model.ports import input_ports, output_ports
 from orchestrator.component import StepError
-
-__all__ = [
-    "ANGLES",
-    "CRANE_INPUTS",
-    "CRANE_OUTPUTS",
-    "SHIP_INPUTS",
-    "ExudynCrane",
-    "angles_and_rates",
-    "input_ports",
-    "output_ports",
-]
+from orchestrator.signals import ANGLES, TENSION_CMDS, TENSIONS
 
 OV = exu.OutputVariableType
 
 #: a tagline shorter than this fraction of the hoist length is reported as singular
 _SINGULAR_TAGLINE = 0.01
-# Aliases of the public port lists, until orchestrator/scenario.py imports those.
-_inputs = input_ports
-_outputs = output_ports
-
-
-def angles_and_rates(
-    rel: Sequence[float], rel_dot: Sequence[float]
-) -> tuple[float, float, float, float]:
-    """theta, psi (Eq. 10 convention) of a crane-frame vector and their rates."""
-    x, y, z = rel
-    xd, yd, zd = rel_dot
-    r = math.sqrt(x * x + y * y + z * z)
-    h2 = x * x + z * z
-    theta = math.atan2(x, -z)
-    psi = math.asin(max(-1.0, min(1.0, -y / r)))
-    theta_dot = (-xd * z + x * zd) / h2
-    r_dot = (x * xd + y * yd + z * zd) / r
-    psi_dot = (-yd * r + y * r_dot) / (r * math.sqrt(h2))
-    return theta, psi, theta_dot, psi_dot
 
 
 class ExudynCrane:
@@ -157,6 +129,7 @@ class ExudynCrane:
         self._update_outputs()
 
     def set_inputs(self, values: Mapping[str, float]) -> None:
+        """Allowed before setup: the ship motion given then is the pose the crane is built in."""
         for key, value in values.items():
             if key not in self._u:
                 raise KeyError(f"{self.name} has no input '{key}'")
@@ -190,14 +163,24 @@ class ExudynCrane:
             )
 
     def get_outputs(self) -> dict[str, float]:
+        if self._handles is None:
+            raise StepError(self.name, math.nan, "get_outputs before setup")
         return dict(self._out)
+
+    def set_parameter(self, name: str, value: float) -> None:
+        """The crane has no tunable parameters (its values are fixed when it is built)."""
+        raise KeyError(f"{self.name} has no tunable parameter {name!r}")
 
     def input_buffers(self) -> dict[str, tuple[dict, str]]:
         """Each input as (store, key): the master writes connected values straight in."""
+        if self._handles is None:
+            raise StepError(self.name, math.nan, "input_buffers before setup")
         return {name: (self._u, name) for name in self.inputs}
 
     def output_buffers(self) -> dict[str, tuple[dict, str]]:
         """Each output as (store, key), current after every do_step."""
+        if self._handles is None:
+            raise StepError(self.name, math.nan, "output_buffers before setup")
         return {name: (self._out, name) for name in self.outputs}
 
     def terminate(self) -> None:
@@ -251,8 +234,7 @@ class ExudynCrane:
         the goal does not depend on how fast the plant moves and lies far above that
         round-off (17000x rig, 4400x full scale)."""
         p = self.params
-        hanging = p.hook.mass + (p.payload.mass if p.payload.kind != "none" else 0.0)
-        return max(1e-10, p.solver.newton_relative_tolerance * hanging * p.gravity)
+        return max(1e-10, p.solver.newton_relative_tolerance * p.hanging_mass * p.gravity)
 
     def _solve_step(self, t0: float, t1: float, t_comm: float) -> None:
         """One implicit step from t0 to t1.
@@ -309,22 +291,18 @@ class ExudynCrane:
         p = u["pitch"] + u["pitch_dot"] * dt + 0.5 * u["pitch_ddot"] * dt * dt
         rd = u["roll_dot"] + u["roll_ddot"] * dt
         pd = u["pitch_dot"] + u["pitch_ddot"] * dt
-        cr, sr, cp, sp = math.cos(r), math.sin(r), math.cos(p), math.sin(p)
-        ship = [[cp, 0.0, sp], [sr * sp, cr, -sr * cp], [-cr * sp, sr, cr * cp]]  # Rx(r) Ry(p)
-        cz, sz = self._slew_cs
-        att = [[row[0] * cz + row[1] * sz, -row[0] * sz + row[1] * cz, row[2]] for row in ship]
-        o2 = _mat_vec(ship, self._base)
-        omega = [rd, cr * pd, sr * pd]  # world angular velocity of Rx(r) Ry(p)
+        ship, att, omega = ship_frame(r, p, rd, pd, self._slew_cs)
+        o2 = mat_vec(ship, self._base)
         self._struct = (o2, att, omega)
         mbs, hd = self.mbs, self._handles
         mbs.SetObjectParameter(hd.structure, "referencePosition", o2)
         mbs.SetObjectParameter(hd.structure, "referenceRotation", att)
         if hd.hoist_is_spring:
-            d = _add(o2, _mat_vec(att, self._d_local))
+            d = add(o2, mat_vec(att, self._d_local))
             end = self._hoist_end
-            e = _sub(end, d)
+            e = sub(end, d)
             norm = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
-            v_d = _cross(omega, d)  # rotation about O1, the origin
+            v_d = cross(omega, d)  # rotation about O1, the origin
             offset = (v_d[0] * e[0] + v_d[1] * e[1] + v_d[2] * e[2]) / norm
             mbs.SetObjectParameter(hd.hoist, "velocityOffset", offset)
 
@@ -366,7 +344,7 @@ class ExudynCrane:
         u = self._u
         new = []
         for j, tension in enumerate(self._tension):
-            cmd = max(0.0, u[TENSION_CMD[j]])
+            cmd = max(0.0, u[TENSION_CMDS[j]])
             step = min(limit, max(-limit, (cmd - tension) * gain))
             new.append(max(0.0, tension + step))
         self._tension = new
@@ -386,22 +364,22 @@ class ExudynCrane:
         q = mbs.systemData.GetODE2Coordinates().tolist()
         qt = mbs.systemData.GetODE2Coordinates_t().tolist()
         pos, att, omega = self._struct  # crane frame: O2, attitude (crane -> world), omega
-        d = _add(pos, _mat_vec(att, self._d_local))
+        d = add(pos, mat_vec(att, self._d_local))
 
         def crane_frame(x: list[float], v: list[float]) -> tuple[list[float], list[float]]:
             """Position relative to D and its rate of change as seen in the crane frame
             (the frame rotates about O1, the origin: a crane-fixed point moves at omega x x)."""
-            rel_w = _sub(x, d)
-            v_rel = _sub(v, _cross(omega, x))
-            return _mat_t_vec(att, rel_w), _mat_t_vec(att, v_rel)
+            rel_w = sub(x, d)
+            v_rel = sub(v, cross(omega, x))
+            return mat_t_vec(att, rel_w), mat_t_vec(att, v_rel)
 
         i = self._ode2_hook
-        hp = _add(self._hook_ref, q[i : i + 3])
+        hp = add(self._hook_ref, q[i : i + 3])
         hv = qt[i : i + 3]
         if self.params.suspension == "aspd":
-            a_h, w_h = _rxyz(q[i + 3 : i + 6], qt[i + 3 : i + 6])
-            arm = _mat_vec(a_h, self._hoist_local)
-            hp, hv = _add(hp, arm), _add(hv, _cross(w_h, arm))
+            a_h, w_h = rxyz(q[i + 3 : i + 6], qt[i + 3 : i + 6])
+            arm = mat_vec(a_h, self._hoist_local)
+            hp, hv = add(hp, arm), add(hv, cross(w_h, arm))
         self._hoist_end = hp
         rel1, rel1_dot = crane_frame(hp, hv)
         out = self._out
@@ -409,18 +387,18 @@ class ExudynCrane:
             rel1, rel1_dot
         )
         out["hoist_length"] = math.sqrt(rel1[0] ** 2 + rel1[1] ** 2 + rel1[2] ** 2)
-        out["hook_x"], out["hook_y"], out["hook_z"] = _mat_t_vec(att, _sub(hp, pos))
+        out["hook_x"], out["hook_y"], out["hook_z"] = mat_t_vec(att, sub(hp, pos))
         if hd.beam_node is not None:
             i = self._ode2_beam
             bp = q[i : i + 3]  # Rxyz nodes have zero reference coordinates
-            b_att, b_w = _rxyz(q[i + 3 : i + 6], qt[i + 3 : i + 6])
+            b_att, b_w = rxyz(q[i + 3 : i + 6], qt[i + 3 : i + 6])
             axis_w = [-b_att[0][2], -b_att[1][2], -b_att[2][2]]  # local -z: top -> CoM
-            axis_c = _mat_t_vec(att, axis_w)
-            axis_c_dot = _mat_t_vec(att, _sub(_cross(b_w, axis_w), _cross(omega, axis_w)))
+            axis_c = mat_t_vec(att, axis_w)
+            axis_c_dot = mat_t_vec(att, sub(cross(b_w, axis_w), cross(omega, axis_w)))
             (out["theta2"], out["psi2"], out["theta2_dot"], out["psi2_dot"]) = angles_and_rates(
                 axis_c, axis_c_dot
             )
-            out["beam_x"], out["beam_y"], out["beam_z"] = _mat_t_vec(att, _sub(bp, pos))
+            out["beam_x"], out["beam_y"], out["beam_z"] = mat_t_vec(att, sub(bp, pos))
         else:
             for a in ("theta2", "psi2", "theta2_dot", "psi2_dot"):
                 out[a] = 0.0
@@ -430,52 +408,5 @@ class ExudynCrane:
                 out["hook_z"],
             )
         for j in range(4):
-            out[TENSION_MEAS[j]] = self._tension[j]
+            out[TENSIONS[j]] = self._tension[j]
         out["gripper_slip"] = self._slip
-
-
-def _rxyz(a: list[float], a_t: list[float]) -> tuple[list[list[float]], list[float]]:
-    """Rotation Rx(a0) Ry(a1) Rz(a2) of an Rxyz node and its world angular velocity."""
-    c0, s0, c1, s1 = math.cos(a[0]), math.sin(a[0]), math.cos(a[1]), math.sin(a[1])
-    c2, s2 = math.cos(a[2]), math.sin(a[2])
-    rot = [
-        [c1 * c2, -c1 * s2, s1],
-        [s0 * s1 * c2 + c0 * s2, -s0 * s1 * s2 + c0 * c2, -s0 * c1],
-        [-c0 * s1 * c2 + s0 * s2, c0 * s1 * s2 + s0 * c2, c0 * c1],
-    ]
-    omega = [a_t[0] + s1 * a_t[2], c0 * a_t[1] - s0 * c1 * a_t[2], s0 * a_t[1] + c0 * c1 * a_t[2]]
-    return rot, omega
-
-
-def _mat3(flat: np.ndarray) -> list[list[float]]:
-    """Exudyn's 9 row-major entries as a nested list."""
-    r = flat.tolist()
-    return [r[0:3], r[3:6], r[6:9]]
-
-
-def _add(a: list[float], b: list[float]) -> list[float]:
-    return [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-
-
-def _sub(a: list[float], b: list[float]) -> list[float]:
-    return [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-
-
-def _cross(a: list[float], b: list[float]) -> list[float]:
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-
-
-def _mat_vec(m: list[list[float]], v: list[float]) -> list[float]:
-    return [
-        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
-        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
-        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
-    ]
-
-
-def _mat_t_vec(m: list[list[float]], v: list[float]) -> list[float]:
-    return [
-        m[0][0] * v[0] + m[1][0] * v[1] + m[2][0] * v[2],
-        m[0][1] * v[0] + m[1][1] * v[1] + m[2][1] * v[2],
-        m[0][2] * v[0] + m[1][2] * v[1] + m[2][2] * v[2],
-    ]

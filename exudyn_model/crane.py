@@ -24,7 +24,6 @@ Nothing here writes files, and Exudyn item indices stay inside this package (Cra
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import exudyn as exu
@@ -49,39 +48,26 @@ from exudyn.itemInterface import (
     ObjectRigidBody,
 )
 
+from exudyn_model.kinematics import (
+    crane_attitude,
+    rxyz_angles,
+    rxyz_rates,
+    ship_angular_velocity,
+    ship_attitude,
+    swing_vector,
+)
 from exudyn_model.params import CraneParams
 
+__all__ = [
+    "CraneHandles",
+    "add_rope",
+    "build_crane",
+    "crane_attitude",  # re-exported from kinematics (tests/unit/test_metrics.py)
+    "initial_state",
+    "swing_vector",
+]
+
 esym = exu.symbolic
-
-
-def rot_x(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def rot_y(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def rot_z(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def crane_attitude(roll: float, pitch: float, slew: float) -> np.ndarray:
-    """Crane frame -> inertial: Rx(roll) Ry(pitch) Rz(slew)."""
-    return rot_x(roll) @ rot_y(pitch) @ rot_z(slew)
-
-
-def swing_vector(theta: float, psi: float) -> np.ndarray:
-    """Unit vector of Eq. 10/11 in the crane frame.
-
-    [cos psi sin theta, -sin psi, -cos psi cos theta]
-    """
-    return np.array(
-        [math.cos(psi) * math.sin(theta), -math.sin(psi), -math.cos(psi) * math.cos(theta)]
-    )
 
 
 def _tension_only(mbs, t, itemNumber, deltaL, deltaL_t, stiffness, damping, force):  # noqa: ANN001
@@ -142,11 +128,11 @@ def initial_state(
     """World positions of the hook and beam for the given crane-frame angles at t0."""
     g = params.geometry
     att = crane_attitude(roll[0], pitch[0], g.slew)
-    o2 = rot_x(roll[0]) @ rot_y(pitch[0]) @ np.array(g.base_offset)
+    o2 = ship_attitude(roll[0], pitch[0]) @ np.array(g.base_offset)
     d = o2 + att @ g.points()["D"]
     top = d + att @ (params.hoist.length * swing_vector(theta1, psi1))
     # Angular velocity of the crane frame at t0 (it rotates about O1, the origin).
-    omega = np.array([roll[1], 0.0, 0.0]) + rot_x(roll[0]) @ np.array([0.0, pitch[1], 0.0])
+    omega = ship_angular_velocity(roll[0], roll[1], pitch[1])
     return {
         "attitude": att,
         "O2": o2,
@@ -168,12 +154,12 @@ def _add_rigid_node(
     mbs: exu.MainSystem, st: dict, position: np.ndarray, attitude: np.ndarray
 ) -> int:
     """An Rxyz rigid-body node at rest in the crane frame at t0."""
-    angles = _rxyz_angles(attitude)
+    angles = rxyz_angles(attitude)
     return mbs.AddNode(
         NodeRigidBodyRxyz(
             referenceCoordinates=[0.0] * 6,
             initialCoordinates=[*position, *angles],
-            initialVelocities=[*_carried_velocity(st, position), *_rxyz_rates(angles, st["omega"])],
+            initialVelocities=[*_carried_velocity(st, position), *rxyz_rates(angles, st["omega"])],
         )
     )
 
@@ -261,13 +247,11 @@ def build_crane(
         )
 
     # ---- hoist rope: tension-only spring-damper -----------------------------------------
-    hanging = p.hook.mass + (p.payload.mass if p.payload.kind != "none" else 0.0)
-    k_rope = p.hoist.EA / p.hoist.length
-    d_rope = 2.0 * p.hoist.damping_ratio * math.sqrt(k_rope * hanging)
-    static_stretch = hanging * grav / k_rope
+    k_rope = p.hoist.stiffness
+    static_stretch = p.hanging_mass * grav / k_rope
     if p.hoist.model == "spring":
         o_hoist = add_rope(
-            mbs, (m_d, m_hoist_end), p.hoist.length - static_stretch, k_rope, d_rope, keep
+            mbs, (m_d, m_hoist_end), p.hoist.length - static_stretch, k_rope, p.rope_damping, keep
         )
     else:
         o_hoist = _add_ancf_rope(mbs, p, st, m_d, m_hoist_end, static_stretch)
@@ -372,10 +356,8 @@ def _add_ancf_rope(
             )
         )
     ea = p.hoist.EA
-    # Same damping ratio as the spring rope: c = 2 zeta sqrt(k m); per strain rate: c L
-    k = ea / p.hoist.length
-    hanging = p.hook.mass + (p.payload.mass if p.payload.kind != "none" else 0.0)
-    axial_damping = 2.0 * p.hoist.damping_ratio * math.sqrt(k * hanging) * p.hoist.length
+    # Same damping as the spring rope (CraneParams.rope_damping), per strain rate: c L
+    axial_damping = p.rope_damping * p.hoist.length
     elements = []
     for i in range(n):
         o = mbs.AddObject(
@@ -406,18 +388,3 @@ def _beam_attitude(direction: np.ndarray, crane_att: np.ndarray) -> np.ndarray:
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     return np.column_stack([x, y, z])
-
-
-def _rxyz_rates(angles: list[float], omega: np.ndarray) -> list[float]:
-    """Rxyz angle rates giving the world angular velocity `omega`."""
-    a0, a1, _ = angles
-    g = np.column_stack([[1.0, 0.0, 0.0], rot_x(a0)[:, 1], (rot_x(a0) @ rot_y(a1))[:, 2]])
-    return list(np.linalg.solve(g, omega))
-
-
-def _rxyz_angles(a: np.ndarray) -> list[float]:
-    """Tait-Bryan x-y-z angles with A = Rx(a0) Ry(a1) Rz(a2)."""
-    a1 = math.asin(max(-1.0, min(1.0, a[0, 2])))
-    a0 = math.atan2(-a[1, 2], a[2, 2])
-    a2 = math.atan2(-a[0, 1], a[0, 0])
-    return [a0, a1, a2]

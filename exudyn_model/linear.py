@@ -41,6 +41,7 @@ import numpy as np
 from scipy.optimize import minimize
 from scipy.spatial.transform import Rotation
 
+from exudyn_model.kinematics import swing_angles, swing_vector
 from exudyn_model.params import CraneParams
 
 Y_NAMES = (
@@ -82,19 +83,6 @@ class LinearPlant:
 
 
 # ---- kinematics of the reduced model ---------------------------------------------------------
-
-
-def _swing(theta: float, psi: float) -> np.ndarray:
-    """Eq. 10 unit vector in the crane frame (same as crane.swing_vector)."""
-    return np.array(
-        [math.cos(psi) * math.sin(theta), -math.sin(psi), -math.cos(psi) * math.cos(theta)]
-    )
-
-
-def _angles(v: np.ndarray) -> tuple[float, float]:
-    """theta, psi of a crane-frame direction (component.angles_and_rates convention)."""
-    r = float(np.linalg.norm(v))
-    return math.atan2(v[0], -v[2]), math.asin(max(-1.0, min(1.0, -v[1] / r)))
 
 
 @dataclass(frozen=True)
@@ -142,19 +130,19 @@ class _Model:
         self.n = len(self.names)
 
     def _pose_hook(self, q: np.ndarray) -> _Config:
-        p1 = self.D + self.L1 * _swing(q[0], q[1])
+        p1 = self.D + self.L1 * swing_vector(q[0], q[1])
         points = [(self.m1, p1)]
         rotations = []
         angles = np.array([q[0], q[1], 0.0, 0.0])
         if self.beam:
-            a = _swing(q[2], q[3])
+            a = swing_vector(q[2], q[3])
             points.append((self.m2, p1 + self.L2 * a))
             rotations.append((self.I_beam, _axis_rotation(a)))
             angles[2:] = q[2], q[3]
         return _Config(points, rotations, [p1] * 4, angles)
 
     def _pose_aspd(self, q: np.ndarray) -> _Config:
-        pin = self.D + self.L1 * _swing(q[0], q[1])
+        pin = self.D + self.L1 * swing_vector(q[0], q[1])
         rot = _rotvec(q[2:5])
         com = pin - rot @ self.pin
         points = [(self.m1, com)]
@@ -163,7 +151,7 @@ class _Model:
             points.append((self.m2, com + rot @ np.array([0.0, 0.0, -self.w - self.L2])))
             rotations.append((self.I_beam, rot))
         attach = [com + rot @ c for c in self.corners]
-        th2, ps2 = _angles(-rot[:, 2])
+        th2, ps2 = swing_angles(-rot[:, 2])
         return _Config(points, rotations, attach, np.array([q[0], q[1], th2, ps2]))
 
 

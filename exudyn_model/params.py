@@ -111,6 +111,12 @@ class Rope:
     #: effective bending stiffness of the wire rope, N m^2 (ANCF option only)
     bending_stiffness: float = 0.0
 
+    @property
+    def stiffness(self) -> float:
+        """Axial stiffness of the whole rope EA / L, N/m (the spring rope's k; the ANCF rope's
+        damping follows from it too)."""
+        return self.EA / self.length
+
 
 @dataclass(frozen=True)
 class Winch:
@@ -166,6 +172,17 @@ class CraneParams:
     gripper: Gripper
     gravity: float = 9.81
     solver: SolverSettings = field(default_factory=SolverSettings)
+
+    @property
+    def hanging_mass(self) -> float:
+        """Mass the hoist rope carries, kg: the hook (or ASPD) and the payload, if any."""
+        return self.hook.mass + (self.payload.mass if self.payload.kind != "none" else 0.0)
+
+    @property
+    def rope_damping(self) -> float:
+        """Axial damping of the hoist rope, N s/m: 2 zeta sqrt(k m), the damping ratio zeta
+        of the rope mode with the hanging mass m (rope stiffness k = `Rope.stiffness`)."""
+        return 2.0 * self.hoist.damping_ratio * math.sqrt(self.hoist.stiffness * self.hanging_mass)
 
     def __post_init__(self) -> None:
         problems = validate(self)
@@ -225,22 +242,25 @@ def _validate_aspd(p: CraneParams) -> list[str]:
     return []
 
 
-def _leaves(obj: Any, prefix: str = "") -> dict[str, str]:
-    """Map dotted leaf paths of a dataclass tree to themselves."""
+def leaf_paths(obj: Any, prefix: str = "") -> dict[str, str]:
+    """Map dotted leaf paths of a dataclass tree to themselves (the names `override` takes)."""
     out = {}
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
         path = f"{prefix}{f.name}"
         if dataclasses.is_dataclass(value):
-            out.update(_leaves(value, path + "."))
+            out.update(leaf_paths(value, path + "."))
         else:
             out[path] = path
     return out
 
 
+_leaves = leaf_paths  # alias until orchestrator/bound.py imports leaf_paths
+
+
 def override(params: CraneParams, values: dict[str, Any]) -> CraneParams:
     """A copy of `params` with leaves replaced; names are dotted paths or unique leaf names."""
-    paths = list(_leaves(params))
+    paths = list(leaf_paths(params))
     resolved: dict[str, Any] = {}
     for name, value in values.items():
         if name in paths:
