@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from gateway.regmap import DEFAULT_MAP
+from orchestrator.errors import EXIT_OK, UsageError
 
 DEFAULT_PLC = "127.0.0.1:5020"
 DEFAULT_RECORD = "results/validate/validation-record.json"
@@ -224,7 +225,6 @@ def default_timeout(rate: float) -> float:
 def _cmd_gateway(args: argparse.Namespace) -> int:
     from gateway.modbus import parse_address
     from gateway.regmap import MapError, load_map
-    from orchestrator.cli import UsageError
     from orchestrator.fmu import FmuError
     from orchestrator.fmu_archive import FmuArchive
 
@@ -275,7 +275,6 @@ def _run_gateway(
     from gateway.loop import Controller, Gateway, LoopConfig, bind_map, format_summary
     from gateway.modbus import PlcClient
     from gateway.record import RecordError, require_valid
-    from orchestrator.cli import UsageError
     from orchestrator.fmu import FmuError
 
     fmu_path = Path(args.fmu)
@@ -356,12 +355,11 @@ def _run_gateway(
     print(f"gateway: {format_summary(summary)}", flush=True)
     if cfg.log:
         print(f"gateway: log {cfg.log}, summary {cfg.log.with_suffix('.summary.json')}")
-    return 0
+    return EXIT_OK
 
 
 def _cmd_keygen(args: argparse.Namespace) -> int:
     from gateway.signing import keygen
-    from orchestrator.cli import UsageError
 
     try:
         private, public = keygen(args.dir)
@@ -369,14 +367,13 @@ def _cmd_keygen(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.dir}: {exc}") from None
     print(f"private key: {private} (mode 0600; for `mtaps validate --sign-key`)")
     print(f"public key:  {public} (for `mtaps gateway --trust`)")
-    return 0
+    return EXIT_OK
 
 
 def _cmd_rig_sim(args: argparse.Namespace) -> int:
     from gateway.modbus import parse_address
     from gateway.regmap import MapError, load_map
     from gateway.virtual_rig import RigConfig, VirtualRig, parse_injection
-    from orchestrator.cli import UsageError
     from orchestrator.fmu import FmuError
 
     _positive(args.duration, "--duration", UsageError)
@@ -429,7 +426,7 @@ def _cmd_rig_sim(args: argparse.Namespace) -> int:
         f"log {cfg.log}",
         flush=True,
     )
-    return 0
+    return EXIT_OK
 
 
 def _indent(title: str, exc: Exception) -> str:

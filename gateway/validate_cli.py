@@ -6,6 +6,8 @@ import argparse
 import os
 from pathlib import Path
 
+from orchestrator.errors import EXIT_CHECK_FAILED, EXIT_OK, UsageError
+
 DESCRIPTION = """\
 Validate a controller FMU before it drives the rig, and write a report and the validation
 record the gateway requires (`mtaps gateway` loads only an FMU whose sha256 matches a passing
@@ -105,7 +107,6 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from gateway.validation.report import verdict_table
     from gateway.validation.rigfile import SECTIONS, ValidationInputError, load_rig
     from gateway.validation.static_checks import check_fmu_file, model_of
-    from orchestrator.cli import EXIT_CHECK_FAILED, EXIT_OK, UsageError
     from orchestrator.fmu import FmuError, check_instantiates
     from orchestrator.fmu_archive import FmuArchive
 

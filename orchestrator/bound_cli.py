@@ -7,9 +7,10 @@ import math
 import sys
 from pathlib import Path
 
+from orchestrator.errors import EXIT_OK, UsageError
+
 
 def _parse_sets(items: list[str]) -> dict[str, str]:
-    from orchestrator.cli import UsageError
 
     out: dict[str, str] = {}
     for item in items or []:
@@ -22,7 +23,6 @@ def _parse_sets(items: list[str]) -> dict[str, str]:
 
 def _cmd_bound(args: argparse.Namespace) -> int:
     from orchestrator.bound import BoundError, LPSettings, compute_bound, format_md
-    from orchestrator.cli import EXIT_OK, UsageError
 
     overrides = _parse_sets(args.set)
     if not args.control_dt > 0:

@@ -1,8 +1,8 @@
 """The ``mtaps`` command line.
 
-Exit status: 0 success, 1 a check failed (or, for `mtaps run`, a valid scenario's simulation
-failed during a step), 2 bad input or a missing tool (one clear message, no traceback),
-130 interrupted (results so far written, marked partial).
+Exit status (orchestrator.errors): 0 success, 1 a check failed (or, for `mtaps run`, a valid
+scenario's simulation failed during a step), 2 bad input or a missing tool (one clear message,
+no traceback), 130 interrupted (results so far written, marked partial).
 """
 
 from __future__ import annotations
@@ -12,12 +12,13 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-EXIT_OK, EXIT_CHECK_FAILED, EXIT_USAGE = 0, 1, 2
-EXIT_INTERRUPTED = 130
-
-
-class UsageError(Exception):
-    """Bad input from the user: reported in one line with exit status 2."""
+from orchestrator.errors import (
+    EXIT_CHECK_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    UsageError,
+)
 
 
 def _cmd_build_fmus(args: argparse.Namespace) -> int:
@@ -393,8 +394,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    # `python -m orchestrator.cli` runs this file as __main__; the gateway commands import
-    # orchestrator.cli again, so take main (and UsageError) from that one module.
-    from orchestrator.cli import main as _main
-
-    sys.exit(_main())
+    sys.exit(main())

@@ -7,6 +7,8 @@ import json
 import tomllib
 from pathlib import Path
 
+from orchestrator.errors import EXIT_OK, UsageError
+
 DESCRIPTION = """\
 Design the positioning controller (MtapsPositioner.fmu) for a scenario: its plant (config,
 suspension, payload, [plant.params]), its regular sea ([ship]: the roll and pitch periods the
@@ -132,7 +134,6 @@ def design_for_scenario(  # noqa: ANN201
 
 
 def run(args: argparse.Namespace) -> int:
-    from orchestrator.cli import EXIT_OK, UsageError
     from orchestrator.controller_design import DesignError, simulate, write_design
 
     try:
