@@ -339,7 +339,7 @@ def effective_controller(
     """The parameters the controller FMU will get at set-up (the plant-derived defaults, the
     params_file, [controller.params], the FMU's own defaults for the rest), checked as the FMU
     checks them: ranges, and the relations of its model_check_parameters."""
-    from orchestrator.system import CONTROLLER_MODES, controller_params
+    from orchestrator.system import CONTROLLED_MODES, CONTROLLER_MODES, controller_params
 
     names = ports["controller.parameters"]
     model = ports["controller.model"]
@@ -371,7 +371,7 @@ def effective_controller(
     problems.extend(relation_problems(values, origin, model))
     lo, hi = values.get("hoist_length_min"), values.get("hoist_length_max")
     length = plant.hoist.length
-    if mode in ("tension_law", "nftsmc") and lo is not None and hi is not None and lo < hi:
+    if mode in CONTROLLED_MODES and lo is not None and hi is not None and lo < hi:
         if not lo <= length <= hi:
             problems.append(
                 f"[plant.params].hoist.length: {length:g} m is outside {model}'s hoist length "

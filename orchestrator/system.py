@@ -18,7 +18,9 @@ from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from exudyn_model.ports import CRANE_INPUTS, CRANE_OUTPUTS
+# the crane's public port lists (declared beside its ports; no Exudyn import)
+from exudyn_model.ports import CRANE_INPUTS as CRANE_INPUTS
+from exudyn_model.ports import CRANE_OUTPUTS as CRANE_OUTPUTS
 from orchestrator.component import Component
 from orchestrator.master import Connection, Event, Master, Observer
 from orchestrator.sensors import SensorChannel
@@ -36,26 +38,6 @@ from orchestrator.signals import (
 if TYPE_CHECKING:
     from exudyn_model.params import CraneParams
     from orchestrator.scenario import Scenario
-
-__all__ = [
-    "CONTROLLER_FMUS",
-    "CONTROLLER_MODES",
-    "CRANE_INPUTS",
-    "CRANE_OUTPUTS",
-    "DEFAULT_WIRING",
-    "LINEAR_SWING_RAD",
-    "MODES",
-    "POSITIONING",
-    "SHIP_PRESETS",
-    "System",
-    "apply_gain_rule",
-    "build_system",
-    "controller_params",
-    "default_controller_params",
-    "design_gains",
-    "plant_params",
-    "rig_bands",
-]
 
 DEG = math.pi / 180.0
 
@@ -105,6 +87,8 @@ SHIP_PRESETS: dict[str, dict[str, float]] = {
 # ---- controller modes ----------------------------------------------------------------------
 #: MtapsController's `mode` parameter per scenario mode.
 CONTROLLER_MODES = {"off": 0, "tension_law": 1, "nftsmc": 2}
+#: MtapsController's modes that command the tensions (all but "off"; the first is the default)
+CONTROLLED_MODES = tuple(m for m, value in CONTROLLER_MODES.items() if value != 0)
 #: The scenario mode that runs MtapsPositioner.fmu as the controller component (issue 10).
 POSITIONING = "positioning"
 MODES = (*CONTROLLER_MODES, POSITIONING)

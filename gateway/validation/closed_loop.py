@@ -82,6 +82,7 @@ def build_scenario(spec: RunSpec, rig: Rig, fmu: Path, fmu_dir: Path) -> Scenari
     """The run as a scenario dict, through parse_scenario with the FMU under test."""
     from orchestrator.scenario import parse_scenario
     from orchestrator.sensors import SensorSpec
+    from orchestrator.system import CONTROLLED_MODES
 
     case = spec.case
     plant: dict[str, Any] = {
@@ -91,7 +92,7 @@ def build_scenario(spec: RunSpec, rig: Rig, fmu: Path, fmu_dir: Path) -> Scenari
     }
     if spec.controlled:
         mode = rig.mode
-    elif rig.mode in ("tension_law", "nftsmc"):
+    elif rig.mode in CONTROLLED_MODES:
         mode = "off"  # MtapsController's mode 0 with the taglines detached
     else:
         # an FMU without an "off" mode runs, but the taglines are detached: its commands act

@@ -16,6 +16,7 @@ from typing import Any
 
 from gateway.validation.signals import ANGLES, N_TAGLINES, SENSED
 from orchestrator.problems import RIG_FILE, Fields, is_finite
+from orchestrator.system import CONTROLLED_MODES, POSITIONING
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 DEFAULT_RIG = DATA_DIR / "paper_rig.toml"
@@ -56,7 +57,7 @@ class Disturbance:
 #: controller FMU model identifier -> the rig file's table that says how to validate it
 SECTIONS = {"MtapsController": "controller", "MtapsPositioner": "positioner"}
 #: the orchestrator's [controller] modes each table may name (the first is the default)
-SECTION_MODES = {"controller": ("tension_law", "nftsmc"), "positioner": ("positioning",)}
+SECTION_MODES = {"controller": CONTROLLED_MODES, "positioner": (POSITIONING,)}
 
 
 @dataclass(frozen=True)
