@@ -33,8 +33,7 @@ from orchestrator.component import StepError
 from orchestrator.fmu import FmuError
 from orchestrator.master import EventError, Master, Observer, SetupError
 from orchestrator.metrics import compute_metrics
-from orchestrator.scenario import Check, Scenario
-from orchestrator.system import System, build_system, plant_params
+from orchestrator.system import Check, Scenario, System, build_system, plant_params
 from orchestrator.system import controller_params as controller_params  # design_cli.py uses it
 
 REPO = Path(__file__).resolve().parents[1]

@@ -12,7 +12,6 @@ import hashlib
 import json
 import math
 import tomllib
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +40,8 @@ from orchestrator.system import (
     MODES,
     POSITIONING,
     SHIP_FMU,
+    Check,
+    Scenario,
 )
 from orchestrator.system import SHIP_PRESETS as SHIP_PRESETS  # rigfile.py imports it here
 
@@ -60,60 +61,6 @@ class ScenarioError(ValueError):
         self.path = Path(path)
         self.problems = problems
         super().__init__("\n".join(f"{path}: {p}" for p in problems))
-
-
-@dataclass(frozen=True)
-class Check:
-    """A pass/fail criterion on a metric (dotted path into metrics.json)."""
-
-    metric: str
-    min: float | None = None
-    max: float | None = None
-
-
-@dataclass(frozen=True)
-class Scenario:
-    path: Path
-    name: str
-    paper_ref: str
-    description: str
-    stop: float
-    step: float
-    window_s: float
-    band_deg: float
-    algorithm: str
-    plant_config: str
-    payload: str
-    suspension: str
-    plant_overrides: dict[str, Any]
-    initial: dict[str, float]  # rad
-    taglines: bool
-    ship: dict[str, float]  # ShipMotion FMU parameters, SI
-    controller_mode: str
-    controller_params: dict[str, float]
-    ship_fmu: Path
-    controller_fmu: Path
-    sensors: dict[str, SensorSpec] = field(default_factory=dict)
-    seed: int = 0
-    events: list[Event] = field(default_factory=list)
-    checks: list[Check] = field(default_factory=list)
-    connections: list[Connection] = field(default_factory=list)
-    #: where the paper reports this run: {"table": 4, "case": "...", "column": "mtaps"}
-    paper: dict[str, Any] | None = None
-    sha256: str = ""
-    #: [controller].params_file (already merged into controller_params), for the manifest
-    controller_params_file: Path | None = None
-
-    @property
-    def n_steps(self) -> int:
-        return round(self.stop / self.step)
-
-    def digest(self) -> str:
-        """sha256 of the scenario's content (canonical JSON of its tables)."""
-        return self.sha256
-
-
-# ---- validation helpers ---------------------------------------------------------------------
 
 
 # ---- loading ---------------------------------------------------------------------------------

@@ -16,14 +16,14 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 # the crane's public port lists (declared beside its ports; no Exudyn import)
 from exudyn_model.ports import CRANE_INPUTS as CRANE_INPUTS
 from exudyn_model.ports import CRANE_OUTPUTS as CRANE_OUTPUTS
 from orchestrator.component import Component
 from orchestrator.master import Connection, Event, Master, Observer
-from orchestrator.sensors import SensorChannel
+from orchestrator.sensors import SensorChannel, SensorSpec
 from orchestrator.signals import (
     ANGLES,
     HOIST_LENGTH,
@@ -37,7 +37,6 @@ from orchestrator.signals import (
 
 if TYPE_CHECKING:
     from exudyn_model.params import CraneParams
-    from orchestrator.scenario import Scenario
 
 DEG = math.pi / 180.0
 
@@ -207,6 +206,63 @@ def controller_params(p: CraneParams, overrides: Mapping[str, float]) -> dict[st
     if "K" not in overrides and "B" not in overrides:
         apply_gain_rule(out, p)
     return out
+
+
+# ---- a run's description --------------------------------------------------------------------
+# What a scenario file says (orchestrator/scenario.py reads and checks it into a Scenario):
+# a new scenario field is a field here, its reading and checking in scenario.py, and its use in
+# build_system below.
+
+
+@dataclass(frozen=True)
+class Check:
+    """A pass/fail criterion on a metric (dotted path into metrics.json)."""
+
+    metric: str
+    min: float | None = None
+    max: float | None = None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    path: Path
+    name: str
+    paper_ref: str
+    description: str
+    stop: float
+    step: float
+    window_s: float
+    band_deg: float
+    algorithm: str
+    plant_config: str
+    payload: str
+    suspension: str
+    plant_overrides: dict[str, Any]
+    initial: dict[str, float]  # rad
+    taglines: bool
+    ship: dict[str, float]  # ShipMotion FMU parameters, SI
+    controller_mode: str
+    controller_params: dict[str, float]
+    ship_fmu: Path
+    controller_fmu: Path
+    sensors: dict[str, SensorSpec] = field(default_factory=dict)
+    seed: int = 0
+    events: list[Event] = field(default_factory=list)
+    checks: list[Check] = field(default_factory=list)
+    connections: list[Connection] = field(default_factory=list)
+    #: where the paper reports this run: {"table": 4, "case": "...", "column": "mtaps"}
+    paper: dict[str, Any] | None = None
+    sha256: str = ""
+    #: [controller].params_file (already merged into controller_params), for the manifest
+    controller_params_file: Path | None = None
+
+    @property
+    def n_steps(self) -> int:
+        return round(self.stop / self.step)
+
+    def digest(self) -> str:
+        """sha256 of the scenario's content (canonical JSON of its tables)."""
+        return self.sha256
 
 
 # ---- the system ----------------------------------------------------------------------------

@@ -23,7 +23,8 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.metrics import reduction_ratio
-from orchestrator.scenario import Scenario, load_scenario
+from orchestrator.scenario import load_scenario
+from orchestrator.system import Scenario
 
 PAPER_CSV = Path(__file__).resolve().parent / "data" / "paper-tables.csv"
 CONTROLLED = ("mtas", "mtaps", "nftsmc")

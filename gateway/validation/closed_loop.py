@@ -29,7 +29,7 @@ from gateway.validation.rigfile import Case, Disturbance, Rig
 from orchestrator.signals import HOIST_LENGTH, IMU, N_TAGLINES, RATES, SENSED, TENSIONS
 
 if TYPE_CHECKING:
-    from orchestrator.scenario import Scenario
+    from orchestrator.system import Scenario
 
 
 # ---- simulation runs -----------------------------------------------------------------------------
