@@ -48,12 +48,13 @@ from gateway.validation.closed_loop import (
 )
 from gateway.validation.report import (
     REPORT_FILES,
-    _json_safe,
     progress_line,
     write_plots,
     write_reports,
 )
-from gateway.validation.results import CHECKS, Validation, _result
+from gateway.validation.report import json_safe as _json_safe
+from gateway.validation.results import CHECKS, Validation
+from gateway.validation.results import check_result as _result
 from gateway.validation.rigfile import SECTIONS, Rig
 from gateway.validation.static_checks import (
     check_deployed_parameters,

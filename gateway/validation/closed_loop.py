@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from gateway.record import CheckResult
-from gateway.validation.results import _result
+from gateway.validation.results import check_result
 from gateway.validation.rigfile import Case, Disturbance, Rig
 from orchestrator.signals import HOIST_LENGTH, IMU, N_TAGLINES, RATES, SENSED, TENSIONS
 
@@ -216,7 +216,7 @@ def detuned_ship(case: Case, rig: Rig) -> dict[str, float]:
     return {k: round(preset[k] * f, 9) for k in ("roll_period", "pitch_period")}
 
 
-def _worker_context() -> multiprocessing.context.BaseContext:
+def worker_context() -> multiprocessing.context.BaseContext:
     methods = multiprocessing.get_all_start_methods()
     return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
@@ -230,7 +230,7 @@ def run_all(
 ) -> dict[str, RunOutcome]:
     """Every run in worker processes; a worker killed by the FMU fails the runs it had."""
     outcomes: dict[str, RunOutcome] = {}
-    with ProcessPoolExecutor(max_workers=workers, mp_context=_worker_context()) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=worker_context()) as pool:
         futures: dict[str, Future] = {
             s.key: pool.submit(simulate, s, rig, fmu, fmu_dir) for s in specs
         }
@@ -385,7 +385,7 @@ def check_swing_reduction(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResu
             "paper_average_reduction": case.paper_average_reduction,
         }
     avgs = ", ".join(f"{k} {v['average_reduction']:.0%}" for k, v in measured.items())
-    return _result(
+    return check_result(
         "swing_reduction",
         problems,
         f"average reduction {avgs} (>= {rig.min_average_reduction:.0%})",
@@ -409,7 +409,7 @@ def check_tension_bands(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult
             problems.append(f"{case.label}: run failed: {run.error}")
         measured[case.label] = _round(tension_extremes(run.series))
     bands = ", ".join(f"[{lo:g}, {hi:g}]" for lo, hi in map(rig.band, range(N_TAGLINES)))
-    return _result(
+    return check_result(
         "tension_bands", problems, f"all commands and tensions inside {bands} N", cases=measured
     )
 
@@ -423,7 +423,7 @@ def check_no_slack(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult:
         problems += [f"{case.label}: {p}" for p in slack_violations(run.series, rig)]
         lowest[case.label] = round(min(tension_extremes(run.series)["meas_min"]), 3)
     low = min(lowest.values()) if lowest else math.nan
-    return _result(
+    return check_result(
         "no_slack",
         problems,
         f"lowest measured tension {low:.2f} N (>= {rig.min_tension:g} N)",
@@ -506,7 +506,7 @@ def check_robust(
     if transients:
         limit = f"<= {gate:g}" if gate is not None else "not gated"
         summary += f", transient <= {max(transients):.2f} x uncontrolled ({limit})"
-    return _result(
+    return check_result(
         name,
         problems,
         summary,
@@ -597,7 +597,7 @@ def check_mean_offset(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult:
         if gate is not None
         else f"not gated for {rig.mode}, reported"
     )
-    return _result(
+    return check_result(
         "mean_offset",
         problems,
         f"largest |offset| of {'/'.join(rig.offset_angles)} with control "
@@ -614,7 +614,7 @@ def check_detuned(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult:
     the design sea's reduction is measured and reported."""
     cases = detuned_cases(rig)
     if not cases:
-        return _result("robust_detuned_sea", [], "no detuned sea in the rig file", runs={})
+        return check_result("robust_detuned_sea", [], "no detuned sea in the rig file", runs={})
     problems, measured = [], {}
     for case in cases:
         on, off = runs[f"{case.slug}/detuned_on"], runs[f"{case.slug}/detuned_off"]
@@ -639,7 +639,7 @@ def check_detuned(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult:
         figures["ship"] = detuned_ship(case, rig)
         measured[tag] = figures
     losses = [f"{k} {v['average_reduction']:.0%}" for k, v in measured.items() if "reduction" in v]
-    return _result(
+    return check_result(
         "robust_detuned_sea",
         problems,
         f"ship periods x {rig.detuned.period_factor:g}: stable, bands held, average reduction "
@@ -664,7 +664,7 @@ def check_determinism(a: RunOutcome, b: RunOutcome) -> CheckResult:
     """Two runs of the same scenario: every recorded array bit-identical."""
     if not a.ok or not b.ok:
         bad = a if not a.ok else b
-        return _result("determinism", [f"{bad.key} failed: {bad.error}"], "")
+        return check_result("determinism", [f"{bad.key} failed: {bad.error}"], "")
     problems = []
     if set(a.series) != set(b.series):
         problems.append("the runs recorded different signals")
@@ -674,7 +674,7 @@ def check_determinism(a: RunOutcome, b: RunOutcome) -> CheckResult:
     if differ:
         problems.append(f"{len(differ)} signals differ, e.g. {', '.join(differ[:3])}")
     n = len(a.series["time"])
-    return _result(
+    return check_result(
         "determinism",
         problems,
         f"{len(a.series)} signals x {n} samples bit-identical ({a.key} vs {b.key})",

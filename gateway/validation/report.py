@@ -21,7 +21,7 @@ from gateway.validation.closed_loop import RunOutcome
 from gateway.validation.results import CHECKS, Validation
 from gateway.validation.rigfile import Rig
 from gateway.validation.signals import N_TAGLINES
-from gateway.validation.timing import _us
+from gateway.validation.timing import format_us as _us
 
 REPORT_FILES = ("report.md", "report.json")
 
@@ -221,12 +221,12 @@ def report_markdown(v: Validation) -> str:
     return "\n".join(parts) + "\n"
 
 
-def _json_safe(value: Any) -> Any:
+def json_safe(value: Any) -> Any:
     """NaN/inf become null, numpy scalars plain numbers (strict JSON)."""
     if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
+        return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
+        return [json_safe(v) for v in value]
     if hasattr(value, "item"):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
@@ -236,7 +236,7 @@ def _json_safe(value: Any) -> Any:
 
 def report_json(v: Validation) -> dict:
     rec = v.record
-    return _json_safe(
+    return json_safe(
         {
             "format": "mtaps-validation-report/1",
             "verdict": rec.verdict,

@@ -37,7 +37,9 @@ CHECKS = (
 )
 
 
-def _result(name: str, problems: Sequence[str], ok_detail: str, **measured: Any) -> CheckResult:
+def check_result(
+    name: str, problems: Sequence[str], ok_detail: str, **measured: Any
+) -> CheckResult:
     """A check that passes when it found no problem; the detail names the first problems."""
     if problems:
         more = f" (+{len(problems) - 3} more)" if len(problems) > 3 else ""

@@ -22,7 +22,7 @@ import zipfile
 from pathlib import Path
 
 from gateway.record import CheckResult
-from gateway.validation.results import _result
+from gateway.validation.results import check_result as _result
 from gateway.validation.rigfile import Case, Rig, ValidationInputError
 
 

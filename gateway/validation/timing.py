@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from gateway.record import CheckResult
-from gateway.validation.closed_loop import _worker_context
-from gateway.validation.results import _result
+from gateway.validation.closed_loop import worker_context as _worker_context
+from gateway.validation.results import check_result as _result
 from gateway.validation.rigfile import Rig
 from gateway.validation.signals import ANGLES, N_TAGLINES, RATES, TENSIONS
 
@@ -288,5 +288,9 @@ def check_open_loop_bands(steps: Mapping[str, Any], rig: Rig) -> CheckResult:
     )
 
 
-def _us(seconds: float) -> str:
+def format_us(seconds: float) -> str:
+    """A duration in microseconds, one decimal."""
     return f"{seconds * 1e6:.1f} us"
+
+
+_us = format_us
