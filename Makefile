@@ -1,4 +1,5 @@
-# mtaps: every target bootstraps .venv from nothing (venv, install, FMU build) first.
+# mtaps: every target bootstraps .venv from nothing (venv, install, FMU build) first. The
+# development install is mtaps[sim,test,dist]; the rig PC installs only mtaps (see README).
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
@@ -13,7 +14,7 @@ FMU_SOURCES := $(shell find fmus -name '*.c' -o -name '*.h' -o -name '*.toml' -o
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,dist]'
+	$(PY) -m pip install --quiet -e '.[sim,test,dist]'
 	touch $@
 
 $(FMU_STAMP): $(STAMP) $(FMU_SOURCES)

@@ -195,7 +195,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="run under SCHED_FIFO priority N (1..99; needs root or CAP_SYS_NICE)",
     )
-    p.set_defaults(func=_cmd_rig_sim)
+    p.set_defaults(func=_cmd_rig_sim, extra="sim")
 
 
 def _realtime(priority: int | None, usage_error: type[Exception]) -> None:

@@ -54,9 +54,8 @@ GUID mismatch, a malformed rig file, a missing ShipMotion.fmu, an unusable signi
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    """Register `mtaps validate`."""
-    from gateway.validation.rigfile import DEFAULT_RIG
-
+    """Register `mtaps validate` (importing nothing of the validation: the rig PC's
+    `mtaps gateway --help` builds this parser too)."""
     p = sub.add_parser(
         "validate",
         help="check a controller FMU against the rig (static, closed loop, robustness, timing)",
@@ -66,7 +65,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("fmu", metavar="FMU", help="the controller FMU to validate")
     p.add_argument(
         "--rig",
-        default=str(DEFAULT_RIG),
+        default=None,  # gateway.validation.rigfile.DEFAULT_RIG, set when the command runs
         metavar="FILE",
         help="rig file: cases, thresholds, bands, loop budget (default: the paper's rig, "
         "gateway/data/paper_rig.toml)",
@@ -97,7 +96,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="sign the record with this Ed25519 private key (PEM; `mtaps keygen DIR`): writes "
         "validation-record.json.sig for `mtaps gateway --trust KEY.pub`",
     )
-    p.set_defaults(func=_cmd_validate)
+    p.set_defaults(func=_cmd_validate, extra="sim")
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
@@ -105,11 +104,13 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from gateway.signing import load_private_key
     from gateway.validate import validate
     from gateway.validation.report import verdict_table
-    from gateway.validation.rigfile import SECTIONS, ValidationInputError, load_rig
+    from gateway.validation.rigfile import DEFAULT_RIG, SECTIONS, ValidationInputError, load_rig
     from gateway.validation.static_checks import check_fmu_file, model_of
     from orchestrator.fmu import FmuError, check_instantiates
     from orchestrator.fmu_archive import FmuArchive
 
+    if args.rig is None:
+        args.rig = str(DEFAULT_RIG)
     if args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
     ship = Path(args.fmus) / "ShipMotion.fmu"

@@ -110,4 +110,4 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--fmus", default="build/fmus", metavar="DIR", help="the built FMUs (default build/fmus)"
     )
-    p.set_defaults(func=_cmd_bound)
+    p.set_defaults(func=_cmd_bound, extra="sim")

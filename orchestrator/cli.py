@@ -20,6 +20,30 @@ from orchestrator.errors import (
     UsageError,
 )
 
+#: The simulation extra (pyproject.toml: mtaps[sim]) by import name. The base install is the rig
+#: PC's (`mtaps gateway`, `mtaps keygen`, `mtaps build-fmus`); a command whose parser sets
+#: extra="sim" (run, tables, sweep, bound, design-controller, validate, rig-sim) needs these.
+#: Building the parser imports none of them: every command imports its work when it runs.
+SIM_MODULES = (
+    "exudyn",
+    "pandas",
+    "matplotlib",
+    "scipy",
+    "control",
+    "tqdm",
+    "pymodbus",
+    "fmu_manipulation_toolbox",
+)
+
+
+def missing_extra(extra: str | None) -> list[str]:
+    """The modules of an extra ("sim") that are not installed (found without importing)."""
+    import importlib.util
+
+    if extra != "sim":
+        return []
+    return [m for m in SIM_MODULES if importlib.util.find_spec(m) is None]
+
 
 def _cmd_build_fmus(args: argparse.Namespace) -> int:
     from fmus.build import BuildError, build_all
@@ -309,7 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stop", type=float, metavar="S", help="stop after S simulated seconds")
     _add_fmus_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=_cmd_run)
+    p.set_defaults(func=_cmd_run, extra="sim")
 
     p = sub.add_parser(
         "tables",
@@ -350,7 +374,7 @@ def build_parser() -> argparse.ArgumentParser:
         "inside the bands) for every case with a positioning scenario and show it as a "
         "column; adds about a minute per full-scale case",
     )
-    p.set_defaults(func=_cmd_tables)
+    p.set_defaults(func=_cmd_tables, extra="sim")
 
     p = sub.add_parser(
         "sweep",
@@ -367,7 +391,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="results directory")
     _add_cluster_options(p)
     _add_fmus_option(p)
-    p.set_defaults(func=_cmd_sweep)
+    p.set_defaults(func=_cmd_sweep, extra="sim")
 
     from gateway.commands import add_commands  # validate, gateway, rig-sim (the rig side)
 
@@ -381,6 +405,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        missing = missing_extra(getattr(args, "extra", None))
+        if missing:
+            raise UsageError(
+                f"needs the simulation parts: install mtaps[sim] ({', '.join(missing)} missing)"
+            )
         return args.func(args)
     except UsageError as exc:
         print(f"mtaps {args.command}: error: {exc}", file=sys.stderr)

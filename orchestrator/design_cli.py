@@ -62,7 +62,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="skip the closed-loop check on the linear model (design.json 'predicted')",
     )
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, extra="sim")
 
 
 def parse_settings(items: list[str]):  # noqa: ANN201
