@@ -517,7 +517,7 @@ def apply_overrides(sc: Any, overrides: Mapping[str, Any]) -> tuple[Any, dict[st
     scale). Keys: ship.preset and ship.<roll|pitch>_<amplitude_deg|period|phase_deg>; F_s_j,
     delta_j, band_scale; anything else is a crane parameter (exudyn_model.params.override:
     dotted, e.g. hook.tagline_drop, or a unique leaf name, e.g. tagline_drop)."""
-    from exudyn_model.params import _leaves, override
+    from exudyn_model.params import leaf_paths, override
     from orchestrator.system import SHIP_PRESETS, plant_params
 
     ship = dict(sc.ship)
@@ -525,7 +525,7 @@ def apply_overrides(sc: Any, overrides: Mapping[str, Any]) -> tuple[Any, dict[st
     bands: dict[str, float] = {}
     band_scale = 1.0
     base = plant_params(sc)
-    leaves = list(_leaves(base))
+    leaves = list(leaf_paths(base))
     if "ship.preset" in overrides:
         preset = overrides["ship.preset"]
         if preset not in SHIP_PRESETS:
