@@ -18,21 +18,12 @@ PACKAGES = ("orchestrator", "gateway", "exudyn_model", "fmus")
 
 # Known when this test was written (issue 12), in modules other helpers are changing: each is
 # to go, and the test fails on any circle or private import that is not listed here. Remove an
-# entry when it is fixed (an entry that no longer occurs is reported by the script, not failed).
+# entry when it is fixed (the script reports an entry that no longer occurs).
 KNOWN_CIRCLES: set[tuple[str, ...]] = {
+    # record imports signing and results.CHECKS inside functions; both import record
     ("gateway.record", "gateway.signing", "gateway.validation.results"),
-    ("orchestrator.scenario", "orchestrator.scenario_checks", "orchestrator.system"),
 }
-KNOWN_PRIVATE: set[str] = {
-    "orchestrator/bound.py: from exudyn_model.params import _leaves",
-    "gateway/validate.py: from gateway.validation.report import _json_safe",
-    "gateway/validate.py: from gateway.validation.results import _result",
-    "gateway/validation/closed_loop.py: from gateway.validation.results import _result",
-    "gateway/validation/report.py: from gateway.validation.timing import _us",
-    "gateway/validation/static_checks.py: from gateway.validation.results import _result",
-    "gateway/validation/timing.py: from gateway.validation.closed_loop import _worker_context",
-    "gateway/validation/timing.py: from gateway.validation.results import _result",
-}
+KNOWN_PRIVATE: set[str] = set()
 
 
 def _unlined(entry: str) -> str:
