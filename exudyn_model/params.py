@@ -255,9 +255,6 @@ def leaf_paths(obj: Any, prefix: str = "") -> dict[str, str]:
     return out
 
 
-_leaves = leaf_paths  # alias until orchestrator/bound.py imports leaf_paths
-
-
 def override(params: CraneParams, values: dict[str, Any]) -> CraneParams:
     """A copy of `params` with leaves replaced; names are dotted paths or unique leaf names."""
     paths = list(leaf_paths(params))
