@@ -40,10 +40,10 @@ from orchestrator.system import (
     MODES,
     POSITIONING,
     SHIP_FMU,
+    SHIP_PRESETS,
     Check,
     Scenario,
 )
-from orchestrator.system import SHIP_PRESETS as SHIP_PRESETS  # rigfile.py imports it here
 
 DEG = math.pi / 180.0
 

@@ -298,7 +298,7 @@ def _parse_rig(raw: dict, path: Path, problems: list[str]) -> Rig:
 
 def _parse_cases(items: Any, problems: list[str]) -> tuple[Case, ...]:
     from exudyn_model.params import PAYLOADS, SUSPENSIONS
-    from orchestrator.scenario import SHIP_PRESETS
+    from orchestrator.system import SHIP_PRESETS
 
     if not isinstance(items, list) or not items:
         problems.append("[[cases]]: at least one case is required")
