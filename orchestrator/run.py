@@ -1,4 +1,10 @@
-"""Run one scenario: build the components, step them, write the results.
+"""Run one scenario: build its system (orchestrator.system.build_system), step it
+(`execute`), write the results.
+
+`execute(system, n_steps, observers)` is the one run loop: `mtaps run` (run_scenario, and
+through it the sweep, the tables and the bound's reference runs) and `mtaps validate`'s
+closed-loop runs call it; `mtaps rig-sim` steps the same Master in real time itself
+(gateway/virtual_rig.py), one step per deadline, with the winch commands set in between.
 
 Results (design.md section 7): timeseries.csv (time plus every signal), metrics.json,
 manifest.json (scenario hash, git commit, FMU sha256, package versions), PNG plots on
