@@ -10,7 +10,7 @@ import pytest
 from exudyn_model.configs import CONFIGS
 from fmus.spec import load_spec
 from orchestrator import signals, system
-from orchestrator.component import BufferedComponent, Component, StepError
+from orchestrator.component import BufferedComponent, StepError
 from orchestrator.fmu import FmuComponent
 
 REPO = Path(__file__).resolve().parents[2]
@@ -57,7 +57,7 @@ def test_build_system_and_execute_on_a_paper_scenario(fmu_dir: Path):
     sc = load_scenario(REPO / "scenarios/paper/table2_sea_state_5_mtaps.toml", fmu_dir)
     built = system.build_system(sc)
     assert [c.name for c in built.components] == list(system.COMPONENTS)
-    assert all(isinstance(c, Component) for c in built.components if c.name != "crane")
+    assert all(isinstance(c, BufferedComponent) for c in built.components)
     assert built.params["crane"]["tension_0_1"] == built.params["controller"]["F_s_1"]
     recorder = Recorder(5)
     done = execute(built, 5, [recorder])
