@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
-from orchestrator.component import Component, StepError
+from orchestrator.component import BufferedComponent, Component, StepError
 from orchestrator.fmu_archive import FmuError
 from orchestrator.sensors import SensorChannel
 
@@ -199,19 +199,20 @@ class Master:
     # ---- internals ----------------------------------------------------------------------
 
     def _compile(self) -> None:
-        """Resolve connections between components that expose their value buffers (FMUs)
-        into direct buffer-to-buffer copies, as libcosim resolves connections to variable
-        transfers; everything else (the crane, sensed signals) keeps the named path."""
+        """Resolve connections between BufferedComponents (the FMUs, the crane) into direct
+        buffer-to-buffer copies, as libcosim resolves connections to variable transfers;
+        everything else (sensed signals, components without buffers) keeps the named path."""
         links: dict[str, list] = {n: [] for n in self.order}
         named: dict[str, list[tuple[str, str]]] = {n: [] for n in self.order}
         sensed = {ch.signal for chans in self._sensed.values() for ch in chans}
         for name in self.order:
-            dst = getattr(self.components[name], "input_buffers", None)
+            dst = self.components[name]
             for port, source in self._feeds[name]:
                 comp, out_port = split(source)
-                src = getattr(self.components.get(comp), "output_buffers", None)
-                if dst is not None and src is not None and source not in sensed:
-                    ins, outs = dst(), src()
+                src = self.components.get(comp)
+                buffered = isinstance(dst, BufferedComponent) and isinstance(src, BufferedComponent)
+                if buffered and source not in sensed:
+                    ins, outs = dst.input_buffers(), src.output_buffers()
                     if port in ins and out_port in outs:
                         links[name].append((*ins[port], *outs[out_port]))
                         continue
