@@ -20,13 +20,14 @@ import json
 import math
 import os
 import re
-import stat
 import tempfile
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
 from typing import Any
+
+from gateway.record_io import RecordError, read_capped
 
 RECORD_NAME = "validation-record.json"
 FORMAT = "mtaps-validation-record/2"
@@ -38,10 +39,6 @@ MAX_RIG_BYTES = 16 << 20
 
 _HEX64 = re.compile(r"[0-9a-f]{64}")
 _UTC = re.compile(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ")
-
-
-class RecordError(ValueError):
-    """The record is missing, malformed, failed, unsigned, or not for the FMU's bytes."""
 
 
 @dataclass(frozen=True)
@@ -95,12 +92,34 @@ _FIELDS: dict[str, type] = {
 _CHECK_FIELDS: dict[str, type] = {"name": str, "passed": bool, "detail": str, "measured": dict}
 
 
-def required_checks() -> tuple[str, ...]:
-    """Every check a passing record must hold (the same list for MtapsController and
-    MtapsPositioner: validate runs all of them on either)."""
-    from gateway.validation.results import CHECKS
+#: Every check a passing record must hold, in the order `mtaps validate` runs them (the same
+#: list for MtapsController and MtapsPositioner: validate runs all of them on either). The
+#: record's schema owns it; gateway.validation.results re-exports it as CHECKS.
+REQUIRED_CHECKS = (
+    "fmi_validation",
+    "fmutool_check",
+    "interface",
+    "exports",
+    "sources",
+    "deployed_parameters",
+    "swing_reduction",
+    "mean_offset",
+    "tension_bands",
+    "no_slack",
+    "robust_noise",
+    "robust_delay",
+    "robust_dropout",
+    "robust_nan_burst",
+    "robust_detuned_sea",
+    "determinism",
+    "timing",
+    "open_loop_bands",
+)
 
-    return CHECKS
+
+def required_checks() -> tuple[str, ...]:
+    """Every check a passing record must hold (REQUIRED_CHECKS)."""
+    return REQUIRED_CHECKS
 
 
 def sha256_bytes(data: bytes) -> str:
@@ -215,25 +234,6 @@ def _finite(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
-
-
-def read_capped(path: Path | str, limit: int, what: str) -> bytes:
-    """At most `limit` bytes of a regular file, read once; RecordError naming it otherwise."""
-    path = Path(path)
-    try:
-        if not stat.S_ISREG(os.stat(path).st_mode):  # a FIFO would block open()
-            raise RecordError(f"{path}: {what} is not a regular file")
-        with open(path, "rb") as f:
-            if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
-                raise RecordError(f"{path}: {what} is not a regular file")
-            data = f.read(limit + 1)
-    except FileNotFoundError:
-        raise RecordError(f"{path}: no {what}") from None
-    except OSError as exc:
-        raise RecordError(f"{path}: cannot read the {what}: {exc.strerror or exc}") from None
-    if len(data) > limit:
-        raise RecordError(f"{path}: {what} larger than {limit >> 20} MiB, refused unread")
-    return data
 
 
 def read_record_bytes(path: Path | str) -> bytes:

@@ -16,7 +16,7 @@ import hashlib
 import os
 from pathlib import Path
 
-from gateway.record import RecordError, read_capped
+from gateway.record_io import RecordError, read_capped
 
 SIGNATURE_SUFFIX = ".sig"
 PRIVATE_NAME = "mtaps-record-key.pem"

@@ -11,30 +11,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gateway.record import CheckResult, Record
+from gateway.record import REQUIRED_CHECKS, CheckResult, Record
 from gateway.validation.rigfile import Rig
 
 #: every check, in the order it is reported
-CHECKS = (
-    "fmi_validation",
-    "fmutool_check",
-    "interface",
-    "exports",
-    "sources",
-    "deployed_parameters",
-    "swing_reduction",
-    "mean_offset",
-    "tension_bands",
-    "no_slack",
-    "robust_noise",
-    "robust_delay",
-    "robust_dropout",
-    "robust_nan_burst",
-    "robust_detuned_sea",
-    "determinism",
-    "timing",
-    "open_loop_bands",
-)
+CHECKS = REQUIRED_CHECKS  # the order validate runs them in
 
 
 def check_result(

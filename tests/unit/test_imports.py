@@ -19,10 +19,7 @@ PACKAGES = ("orchestrator", "gateway", "exudyn_model", "fmus")
 # Known when this test was written (issue 12), in modules other helpers are changing: each is
 # to go, and the test fails on any circle or private import that is not listed here. Remove an
 # entry when it is fixed (the script reports an entry that no longer occurs).
-KNOWN_CIRCLES: set[tuple[str, ...]] = {
-    # record imports signing and results.CHECKS inside functions; both import record
-    ("gateway.record", "gateway.signing", "gateway.validation.results"),
-}
+KNOWN_CIRCLES: set[tuple[str, ...]] = set()
 KNOWN_PRIVATE: set[str] = set()
 
 
