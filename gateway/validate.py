@@ -48,13 +48,12 @@ from gateway.validation.closed_loop import (
 )
 from gateway.validation.report import (
     REPORT_FILES,
+    json_safe,
     progress_line,
     write_plots,
     write_reports,
 )
-from gateway.validation.report import json_safe as _json_safe
-from gateway.validation.results import CHECKS, Validation
-from gateway.validation.results import check_result as _result
+from gateway.validation.results import CHECKS, Validation, check_result
 from gateway.validation.rigfile import SECTIONS, Rig
 from gateway.validation.static_checks import (
     check_deployed_parameters,
@@ -105,7 +104,7 @@ def guarded(name: str, make: Callable[[], CheckResult]) -> CheckResult:
     try:
         return make()
     except Exception as exc:  # a malformed FMU can break fmpy or zipfile in many ways
-        return _result(name, [f"check could not run: {type(exc).__name__}: {exc}"], "")
+        return check_result(name, [f"check could not run: {type(exc).__name__}: {exc}"], "")
 
 
 def not_run(names: Sequence[str], reason: str) -> list[CheckResult]:
@@ -159,7 +158,7 @@ def _validate(
         rig = rig.for_model(model)
 
     def done(result: CheckResult) -> None:
-        result = dataclasses.replace(result, measured=_json_safe(result.measured))
+        result = dataclasses.replace(result, measured=json_safe(result.measured))
         checks.append(result)
         say(progress_line(len(checks), result))
 

@@ -21,7 +21,7 @@ from gateway.validation.closed_loop import RunOutcome
 from gateway.validation.results import CHECKS, Validation
 from gateway.validation.rigfile import Rig
 from gateway.validation.signals import N_TAGLINES
-from gateway.validation.timing import format_us as _us
+from gateway.validation.timing import format_us
 
 REPORT_FILES = ("report.md", "report.json")
 
@@ -201,13 +201,15 @@ def report_markdown(v: Validation) -> str:
             "",
             "## Timing",
             "",
-            f"{t['steps']} steps: wall median {_us(t['wall_median_s'])}, p99 "
-            f"{_us(t['wall_p99_s'])}, p99.99 {_us(t['wall_p99_99_s'])}, "
-            f"max {_us(t['wall_max_s'])}; "
-            f"CPU p99 {_us(t['cpu_p99_s'])}, max {_us(t['cpu_max_s'])}. Repeatable worst case "
+            f"{t['steps']} steps: wall median {format_us(t['wall_median_s'])}, p99 "
+            f"{format_us(t['wall_p99_s'])}, p99.99 {format_us(t['wall_p99_99_s'])}, "
+            f"max {format_us(t['wall_max_s'])}; "
+            f"CPU p99 {format_us(t['cpu_p99_s'])}, max {format_us(t['cpu_max_s'])}. "
+            "Repeatable worst case "
             f"(the {t['rechecked_steps']} slowest inputs re-timed, fastest of the repeats kept): "
-            f"{_us(t['worst_case_s'])}. Budget: p99 {_us(t['p99_budget_s'])}, worst case "
-            f"{_us(t['max_budget_s'])}.",
+            f"{format_us(t['worst_case_s'])}. Budget: p99 {format_us(t['p99_budget_s'])}, "
+            "worst case "
+            f"{format_us(t['max_budget_s'])}.",
         ]
     plots = [f for f in v.files if f.suffix == ".png"]
     if plots:

@@ -22,7 +22,7 @@ import zipfile
 from pathlib import Path
 
 from gateway.record import CheckResult
-from gateway.validation.results import check_result as _result
+from gateway.validation.results import check_result
 from gateway.validation.rigfile import Case, Rig, ValidationInputError
 
 
@@ -46,7 +46,7 @@ def check_fmi_validation(fmu: Path) -> CheckResult:
     from fmpy.validation import validate_fmu
 
     problems = validate_fmu(str(fmu))
-    return _result("fmi_validation", problems, "fmpy.validation: no problem")
+    return check_result("fmi_validation", problems, "fmpy.validation: no problem")
 
 
 def fmutool_path() -> Path | None:
@@ -62,7 +62,7 @@ def check_fmutool(fmu: Path) -> CheckResult:
     """`fmutool -input FMU -check`: generic conformity and semantic checks against FMI 2.0."""
     tool = fmutool_path()
     if tool is None:
-        return _result(
+        return check_result(
             "fmutool_check", ["fmutool not found (pip install fmu-manipulation-toolbox)"], ""
         )
     proc = subprocess.run(
@@ -79,7 +79,7 @@ def check_fmutool(fmu: Path) -> CheckResult:
     for needed in ("compliant with FMI-2.0", "No semantic error"):
         if needed not in out and not problems:
             problems.append(f"fmutool did not report '{needed}'")
-    return _result("fmutool_check", problems, "compliant with FMI-2.0, no semantic error")
+    return check_result("fmutool_check", problems, "compliant with FMI-2.0, no semantic error")
 
 
 #: controller FMU model identifier -> its source folder under fmus/ (its variables.toml)
@@ -134,7 +134,7 @@ def check_interface(fmu: Path) -> CheckResult:
     try:
         md = read_model_description(str(fmu))
     except Exception as exc:  # any unreadable description is the same finding
-        return _result("interface", [f"modelDescription.xml unreadable: {exc}"], "")
+        return check_result("interface", [f"modelDescription.xml unreadable: {exc}"], "")
     problems = []
     if md.fmiVersion != "2.0":
         problems.append(f"fmiVersion is {md.fmiVersion!r}, not '2.0'")
@@ -146,7 +146,7 @@ def check_interface(fmu: Path) -> CheckResult:
             f"model {model!r} is not a controller FMU of mtaps ({', '.join(SPEC_DIRS)}): "
             "no spec to judge its interface by"
         )
-        return _result("interface", problems, "")
+        return check_result("interface", problems, "")
     have = {v.name: v for v in md.modelVariables}
     required = required_variables(model)
     for var in required:
@@ -161,7 +161,7 @@ def check_interface(fmu: Path) -> CheckResult:
         ):
             if want != found:
                 problems.append(f"{var.name}: {what} {found!r}, expected {want!r}")
-    return _result(
+    return check_result(
         "interface",
         problems,
         f"{model}: {len(required)} required variables of fmus/{SPEC_DIRS[model]}/variables.toml "
@@ -198,11 +198,11 @@ def check_exports(fmu: Path) -> CheckResult:
             with zipfile.ZipFile(fmu) as zf:
                 zf.extract(member, tmp)
         except KeyError:
-            return _result("exports", [f"no binary {member} for this platform"], "")
+            return check_result("exports", [f"no binary {member} for this platform"], "")
         try:
             lib = ctypes.CDLL(str(Path(tmp) / member), mode=os.RTLD_NOW | os.RTLD_LOCAL)
         except OSError as exc:
-            return _result("exports", [f"{member} does not load: {exc}"], "")
+            return check_result("exports", [f"{member} does not load: {exc}"], "")
         missing = [name for name in wanted if not hasattr(lib, name)]
         version = ""
         if not missing:
@@ -211,7 +211,7 @@ def check_exports(fmu: Path) -> CheckResult:
     problems = [f"{name} not exported" for name in missing]
     if not missing and version != "2.0":
         problems.append(f"fmi2GetVersion() returns {version!r}, not '2.0'")
-    return _result(
+    return check_result(
         "exports", problems, f"all {len(wanted)} fmi2* functions exported", functions=len(wanted)
     )
 
@@ -236,7 +236,7 @@ def check_sources(fmu: Path) -> CheckResult:
     ]
     if not listed:
         problems.append("modelDescription.xml lists no source files")
-    return _result("sources", problems, f"{len(listed)} source files inside", files=listed)
+    return check_result("sources", problems, f"{len(listed)} source files inside", files=listed)
 
 
 #: parameters of the tension law the gateway deploys as the FMU's start values
@@ -309,7 +309,7 @@ def check_deployed_parameters(fmu: Path, rig: Rig) -> CheckResult:
                 )
                 if text not in problems:
                     problems.append(text)
-    return _result(
+    return check_result(
         "deployed_parameters",
         problems,
         f"the FMU's start values are the validated {rig.mode} parameters "
@@ -353,7 +353,7 @@ def _deployed_positioner(fmu: Path, rig: Rig) -> CheckResult:
     nx = int(start.get("nx", 0))
     design = [n for n in start if n.split("[")[0] in ("y0", "u0", "Ac", "Bc", "Cc")]
     nonzero = sum(1 for n in design if start[n] != 0.0)
-    return _result(
+    return check_result(
         "deployed_parameters",
         problems,
         f"sample_time {start.get('sample_time', math.nan):g} s = the rig's loop period; "

@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from gateway.record import CheckResult
-from gateway.validation.closed_loop import worker_context as _worker_context
-from gateway.validation.results import check_result as _result
+from gateway.validation.closed_loop import worker_context
+from gateway.validation.results import check_result
 from gateway.validation.rigfile import Rig
 from gateway.validation.signals import ANGLES, N_TAGLINES, RATES, TENSIONS
 
@@ -199,7 +199,7 @@ def timing_params(rig: Rig) -> dict[str, float]:
 
 def timed_steps(fmu: Path, rig: Rig) -> dict[str, Any]:
     """measure_steps in a worker process (an FMU that crashes cannot take validate down)."""
-    with ProcessPoolExecutor(max_workers=1, mp_context=_worker_context()) as pool:
+    with ProcessPoolExecutor(max_workers=1, mp_context=worker_context()) as pool:
         try:
             return pool.submit(measure_steps, fmu, timing_params(rig), rig).result()
         except BrokenProcessPool:
@@ -212,7 +212,7 @@ def check_timing(steps: Mapping[str, Any], rig: Rig) -> CheckResult:
     """p99 and repeatable worst-case wall-clock step time against the rig's loop budget (the
     positioner with all NX_MAX states in use)."""
     if "error" in steps:
-        return _result("timing", [steps["error"]], "")
+        return check_result("timing", [steps["error"]], "")
     wall, cpu = steps["wall_ns"] * 1e-9, steps["cpu_ns"] * 1e-9
     worst = float(np.max(steps["recheck_wall_ns"])) * 1e-9
     figures = {
@@ -241,7 +241,7 @@ def check_timing(steps: Mapping[str, Any], rig: Rig) -> CheckResult:
         f"{_us(worst)} (<= {_us(rig.max_budget_s)}; single-sample max {_us(figures['wall_max_s'])}"
         f" wall, {_us(figures['cpu_max_s'])} CPU) over {wall.size} steps"
     )
-    return _result("timing", problems, detail, **figures)
+    return check_result("timing", problems, detail, **figures)
 
 
 def check_open_loop_bands(steps: Mapping[str, Any], rig: Rig) -> CheckResult:
@@ -249,7 +249,7 @@ def check_open_loop_bands(steps: Mapping[str, Any], rig: Rig) -> CheckResult:
     (the pretensions, the positioner's clamp(u0)) with fault = 1 for a non-finite input;
     fault = 0 for credible ones (design.md section 5)."""
     if "error" in steps:
-        return _result("open_loop_bands", [steps["error"]], "")
+        return check_result("open_loop_bands", [steps["error"]], "")
     cmd, fault, bad = steps["cmd"], steps["fault"], steps["bad"]
     lo = np.array([rig.band(j)[0] for j in range(N_TAGLINES)]) - rig.band_tolerance
     hi = np.array([rig.band(j)[1] for j in range(N_TAGLINES)]) + rig.band_tolerance
@@ -278,7 +278,7 @@ def check_open_loop_bands(steps: Mapping[str, Any], rig: Rig) -> CheckResult:
         problems.append(
             f"fault raised for {int(np.count_nonzero(fault[~bad] != 0))} credible inputs"
         )
-    return _result(
+    return check_result(
         "open_loop_bands",
         problems,
         f"{cmd.shape[0]} varied inputs ({int(bad.sum())} non-finite): commands in band, "
