@@ -94,8 +94,8 @@ def design_for_scenario(  # noqa: ANN201
 ):
     """(Design, Scenario, CraneParams) for a scenario file; UsageError-ready ValueErrors."""
     from orchestrator.controller_design import DesignError, design
-    from orchestrator.run import controller_params, plant_params
     from orchestrator.scenario import ScenarioError, parse_scenario
+    from orchestrator.system import controller_params, plant_params
 
     path = Path(path)
     if not path.is_file():

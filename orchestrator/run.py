@@ -40,7 +40,6 @@ from orchestrator.fmu import FmuError
 from orchestrator.master import EventError, Master, Observer, SetupError
 from orchestrator.metrics import compute_metrics
 from orchestrator.system import Check, Scenario, System, build_system, plant_params
-from orchestrator.system import controller_params as controller_params  # design_cli.py uses it
 
 REPO = Path(__file__).resolve().parents[1]
 

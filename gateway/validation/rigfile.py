@@ -220,8 +220,11 @@ def _parse_rig(raw: dict, path: Path, problems: list[str]) -> Rig:
         raw.get("bands"), "bands", problems, {"F_s", "delta", "tolerance_N"} | {"min_tension_N"}
     )
     F_s, delta = bands.items("F_s", float, N_TAGLINES), bands.items("delta", float, N_TAGLINES)
-    if F_s and delta and any(d < 0 or d > f for f, d in zip(F_s, delta, strict=True)):
-        problems.append("[bands]: every delta must be in [0, F_s] (no band below zero tension)")
+    if F_s and delta and any(d < 0 or d >= f for f, d in zip(F_s, delta, strict=True)):
+        problems.append(
+            "[bands]: every delta must be in [0, F_s) (a band reaching 0 N commands a slack "
+            "tagline)"
+        )
     swing = _fields(
         raw.get("swing"), "swing", problems, {"min_average_reduction", "min_angle_reduction"}
     )

@@ -84,3 +84,14 @@ def test_an_fmu_component_used_before_setup_raises_a_step_error(ship_fmu: Path, 
         comp.set_inputs({})  # inputs before set-up are allowed: they apply at set-up
     finally:
         comp.terminate()
+
+
+def test_the_rig_files_bands_are_the_controllers_own():
+    """The rig's bands have one home, MtapsController's variables.toml start values
+    (system.rig_bands); the shipped rig file states them for the validator (an input a user
+    writes for their own rig) and must not drift from them."""
+    from gateway.validation.rigfile import DEFAULT_RIG, load_rig
+    from orchestrator.system import rig_bands
+
+    rig = load_rig(DEFAULT_RIG)
+    assert tuple(rig.band(j) for j in range(4)) == tuple((f - d, f + d) for f, d in rig_bands())
