@@ -83,7 +83,7 @@ from typing import Any
 
 import numpy as np
 
-from orchestrator.signals import ANGLES
+from orchestrator.signals import ANGLES, TAGLINES
 
 ANGLE_INDEX = {a: k for k, a in enumerate(ANGLES)}
 TENSION_INDEX = (8, 9, 10, 11)
@@ -489,7 +489,7 @@ SHIP_SET_KEYS = {
     "ship.pitch_period": ("pitch_period", 1.0),
     "ship.pitch_phase_deg": ("pitch_phase", math.pi / 180.0),
 }
-BAND_SET_KEYS = {f"{k}_{j}" for k in ("F_s", "delta") for j in range(1, 5)} | {"band_scale"}
+BAND_SET_KEYS = {f"{k}_{j}" for k in ("F_s", "delta") for j in TAGLINES} | {"band_scale"}
 #: how close to a band edge (fraction of delta) a command counts as "at the edge"
 EDGE_FRACTION = 1e-3
 
@@ -697,8 +697,8 @@ def compute_bound(
     p = plant_params(sc)
     ship = ship_harmonics(sc.ship)
     cp = controller_params(p, {**sc.controller_params, **bands})
-    F_s = np.array([cp[f"F_s_{j}"] for j in range(1, 5)])
-    delta = band_scale * np.array([cp[f"delta_{j}"] for j in range(1, 5)])
+    F_s = np.array([cp[f"F_s_{j}"] for j in TAGLINES])
+    delta = band_scale * np.array([cp[f"delta_{j}"] for j in TAGLINES])
     angles = case_angles(sc.payload)
     t0 = time.perf_counter()
     plant = linearize(p, F_s, delta)

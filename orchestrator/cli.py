@@ -19,6 +19,7 @@ from orchestrator.errors import (
     EXIT_USAGE,
     UsageError,
 )
+from orchestrator.signals import ANGLES
 
 #: The simulation extra (pyproject.toml: mtaps[sim]) by import name. The base install is the rig
 #: PC's (`mtaps gateway`, `mtaps keygen`, `mtaps build-fmus`); a command whose parser sets
@@ -63,7 +64,7 @@ def _summary(name: str, metrics: dict) -> str:
     a = metrics["angles_deg"]
 
     def stat(key: str) -> str:
-        return " ".join(f"{k}={a[k][key]:.2f}" for k in ("theta1", "psi1", "theta2", "psi2"))
+        return " ".join(f"{k}={a[k][key]:.2f}" for k in ANGLES)
 
     area = metrics["projected_area_m2"]
     st = metrics["stability_time_s"]

@@ -70,7 +70,7 @@ from exudyn_model.linear import (
     ship_phasor,
 )
 from exudyn_model.params import CraneParams
-from orchestrator.signals import ANGLES
+from orchestrator.signals import ANGLES, TAGLINES
 
 #: measurement vector of the positioner (interface 4): the plant's 8 angles and rates, the
 #: ship IMU (the first four ship signals), the 4 tensions; derived so the orders cannot drift
@@ -733,9 +733,9 @@ def simulate(
     uses; per angle half p-p, mean, peak (deg) over the last `window` s and band-edge
     fractions. taglines=False: the uncontrolled run (taglines detached)."""
     p = design_.params
-    F_s = np.array([p[f"F_s_{j}"] for j in range(1, 5)])
-    delta = np.array([p[f"delta_{j}"] for j in range(1, 5)])
-    u0 = np.array([p[f"u0[{j}]"] for j in range(1, 5)]) if taglines else np.zeros(4)
+    F_s = np.array([p[f"F_s_{j}"] for j in TAGLINES])
+    delta = np.array([p[f"delta_{j}"] for j in TAGLINES])
+    u0 = np.array([p[f"u0[{j}]"] for j in TAGLINES]) if taglines else np.zeros(4)
     plant = linearize(params, u0, delta)
     phi, gam_u, gam_d = zoh(plant, h)
     n = phi.shape[0]

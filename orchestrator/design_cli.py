@@ -8,6 +8,7 @@ import tomllib
 from pathlib import Path
 
 from orchestrator.errors import EXIT_OK, UsageError
+from orchestrator.signals import ANGLES, TAGLINES
 
 DESCRIPTION = """\
 Design the positioning controller (MtapsPositioner.fmu) for a scenario: its plant (config,
@@ -123,8 +124,8 @@ def design_for_scenario(  # noqa: ANN201
             p,
             sc.ship,
             sc.step,
-            [cp[f"F_s_{j}"] for j in range(1, 5)],
-            [cp[f"delta_{j}"] for j in range(1, 5)],
+            [cp[f"F_s_{j}"] for j in TAGLINES],
+            [cp[f"delta_{j}"] for j in TAGLINES],
             settings,
         )
     except DesignError as exc:
@@ -144,9 +145,7 @@ def run(args: argparse.Namespace) -> int:
         window = min(sc.window_s, sc.stop)
         unc = simulate(d, p, sc.ship, sc.step, sc.stop, window, taglines=False)
         ctl = simulate(d, p, sc.ship, sc.step, sc.stop, window)
-        rows = [
-            i for i, a in enumerate(("theta1", "psi1", "theta2", "psi2")) if a in d.info["angles"]
-        ]
+        rows = [i for i, a in enumerate(ANGLES) if a in d.info["angles"]]
         red = [1.0 - ctl["amplitude_deg"][i] / unc["amplitude_deg"][i] for i in rows]
         d.info["predicted"] = {
             "note": "discrete linear model with the clamp, same start and window as the scenario",
