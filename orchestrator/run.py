@@ -228,8 +228,12 @@ def run_scenario(
     result.steps_done, result.time_reached = done.steps_done, done.time_reached
     result.fmu_sha256 = done.fmu_sha256
     result.error, result.error_kind = done.error, done.error_kind
+    if done.error_kind == "interrupted" and recorder.rows:
+        # Ctrl-C can land between a step and its recording: report what the CSV holds
+        result.steps_done = min(done.steps_done, recorder.rows - 1)
+        result.time_reached = float(recorder.data[recorder.rows - 1, 0])
     if done.error_kind == "interrupted":
-        result.error = RunError(f"run: interrupted at t = {done.time_reached:.6g} s")
+        result.error = RunError(f"run: interrupted at t = {result.time_reached:.6g} s")
     elif done.error_kind == "run" and not isinstance(done.error, StepError):
         t, exc = done.time_reached, done.error
         result.error = RunError(f"master: at t = {t:.6g} s: {type(exc).__name__}: {exc}")
