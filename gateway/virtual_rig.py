@@ -161,6 +161,29 @@ class RigPlant:
 # ---- the Modbus server process ---------------------------------------------------------------
 
 
+def register_blocks(codec: Codec) -> list:
+    """The pymodbus simulator blocks that serve a register map: its read block (read-only to
+    clients) and its write block, zero at start, in address order (pymodbus wants them so)."""
+    from pymodbus.simulator import DataType, SimData
+
+    blocks = [
+        SimData(
+            address=codec.read_address,
+            count=codec.read_count,
+            values=0,
+            datatype=DataType.REGISTERS,
+            readonly=True,
+        ),
+        SimData(
+            address=codec.write_address,
+            count=codec.write_count,
+            values=0,
+            datatype=DataType.REGISTERS,
+        ),
+    ]
+    return sorted(blocks, key=lambda b: b.address)
+
+
 def serve_registers(
     regmap: RegisterMap,
     shared: object,
@@ -197,25 +220,9 @@ def serve_registers(
 
     async def main() -> None:
         from pymodbus.server import ModbusTcpServer
-        from pymodbus.simulator import DataType, SimData, SimDevice
+        from pymodbus.simulator import SimDevice
 
-        blocks = [
-            SimData(
-                address=codec.read_address,
-                count=codec.read_count,
-                values=0,
-                datatype=DataType.REGISTERS,
-                readonly=True,
-            ),
-            SimData(
-                address=codec.write_address,
-                count=codec.write_count,
-                values=0,
-                datatype=DataType.REGISTERS,
-            ),
-        ]
-        blocks.sort(key=lambda b: b.address)
-        device = SimDevice(id=regmap.device_id, simdata=blocks, action=on_request)
+        device = SimDevice(id=regmap.device_id, simdata=register_blocks(codec), action=on_request)
         server = ModbusTcpServer(device, address=(host, port))
         try:
             await server.serve_forever(background=True)

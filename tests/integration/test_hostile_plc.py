@@ -317,7 +317,9 @@ class PymodbusHostilePlc:
 
         from pymodbus.constants import ExcCodes
         from pymodbus.server import ModbusTcpServer
-        from pymodbus.simulator import DataType, SimData, SimDevice
+        from pymodbus.simulator import SimDevice
+
+        from gateway.virtual_rig import register_blocks
 
         logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
         state, codec = self.state, self.state.codec
@@ -345,22 +347,9 @@ class PymodbusHostilePlc:
                 return ExcCodes.DEVICE_FAILURE
             return None
 
-        blocks = [
-            SimData(
-                address=codec.read_address,
-                count=codec.read_count,
-                values=0,
-                datatype=DataType.REGISTERS,
-                readonly=True,
-            ),
-            SimData(
-                address=codec.write_address,
-                count=codec.write_count,
-                values=0,
-                datatype=DataType.REGISTERS,
-            ),
-        ]
-        device = SimDevice(id=state.regmap.device_id, simdata=blocks, action=on_request)
+        device = SimDevice(
+            id=state.regmap.device_id, simdata=register_blocks(codec), action=on_request
+        )
 
         async def main() -> None:
             self._server = ModbusTcpServer(device, address=("127.0.0.1", self.port))
