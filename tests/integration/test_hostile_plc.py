@@ -372,7 +372,8 @@ def regmap() -> RegisterMap:
 def _wait_for(what: str, cond: object) -> None:
     end = time.monotonic() + WAIT_S
     while not cond():
-        assert time.monotonic() < end, f"waited {WAIT_S} s for {what}"
+        if time.monotonic() >= end:  # a guard against hanging, not a speed check
+            pytest.fail(f"{what} did not happen within {WAIT_S} s")
         time.sleep(0.01)
 
 
