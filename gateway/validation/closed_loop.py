@@ -167,12 +167,9 @@ def _sensor_table(rig: Rig, delay_steps: int = 0, noise: bool = False) -> dict[s
     return out
 
 
-def run_specs(rig: Rig) -> list[RunSpec]:
-    """Every simulation the validation needs: per case off and on, the robustness runs, and
-    the repeat of one run for the determinism check."""
-    specs = []
-    burst = rig.nan_burst
-    nan_events = tuple(
+def nan_burst_events(burst: Disturbance) -> tuple[dict, ...]:
+    """Scenario events that set each of the burst's controller inputs to NaN for its span."""
+    return tuple(
         {
             "time": burst.start_s,
             "until": burst.start_s + burst.duration_s,
@@ -182,6 +179,13 @@ def run_specs(rig: Rig) -> list[RunSpec]:
         }
         for name in burst.signals
     )
+
+
+def run_specs(rig: Rig) -> list[RunSpec]:
+    """Every simulation the validation needs: per case off and on, the robustness runs, and
+    the repeat of one run for the determinism check."""
+    specs = []
+    nan_events = nan_burst_events(rig.nan_burst)
     for case in rig.cases:
         c = case.slug
         specs += [RunSpec(f"{c}/off", case, False), RunSpec(f"{c}/on", case, True)]

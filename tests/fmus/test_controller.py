@@ -342,25 +342,19 @@ def test_hook_on_an_anchor_is_a_fault(ctrl):
 # ---- parameters ---------------------------------------------------------------------------
 
 
-def test_band_reaching_below_zero_is_refused_at_initialization(controller_fmu, open_fmu):
+@pytest.mark.parametrize("delta_2", [40.0, 25.0], ids=["below-zero", "zero"])
+def test_band_reaching_zero_or_below_is_refused_at_initialization(
+    controller_fmu, open_fmu, delta_2
+):
+    """delta_j >= F_s_j puts the band's lower edge at or below 0 N: a tagline commanded slack
+    (F_s_2 = 25 N)."""
     fmu = open_fmu(controller_fmu).instantiate()
     fmu.slave.setupExperiment(startTime=0.0)
-    fmu.set(delta_2=40.0)  # F_s_2 = 25
+    fmu.set(delta_2=delta_2)
     fmu.slave.enterInitializationMode()
     with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
         fmu.slave.exitInitializationMode()
-    assert "delta_2 >= F_s_2" in fmu.messages()
-
-
-def test_band_reaching_zero_is_refused_too(controller_fmu, open_fmu):
-    """delta_j = F_s_j puts the band's lower edge at 0 N: a tagline commanded slack."""
-    fmu = open_fmu(controller_fmu).instantiate()
-    fmu.slave.setupExperiment(startTime=0.0)
-    fmu.set(delta_2=25.0)  # F_s_2 = 25
-    fmu.slave.enterInitializationMode()
-    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
-        fmu.slave.exitInitializationMode()
-    assert "would reach 0 N (slack)" in fmu.messages()
+    assert "delta_2 >= F_s_2: the band of tagline 2 would reach 0 N (slack)" in fmu.messages()
 
 
 @pytest.mark.parametrize("name,value", [("K", -1.0), ("B", math.nan), ("mode", 3)])

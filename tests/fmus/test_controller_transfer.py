@@ -12,12 +12,11 @@ max_transient_swing_ratio refuses it; the ramp keeps it under the gate (0.82 x, 
 from __future__ import annotations
 
 import dataclasses
-import math
 from pathlib import Path
 
 import pytest
 
-from gateway.validation.closed_loop import RunSpec, robust_problems, simulate
+from gateway.validation.closed_loop import RunSpec, nan_burst_events, robust_problems, simulate
 from gateway.validation.rigfile import DEFAULT_RIG, load_rig
 
 
@@ -30,16 +29,7 @@ def _burst_runs(fmu: Path, model: str, start_s: float, transfer_s: float | None)
     burst = dataclasses.replace(rig.nan_burst, start_s=start_s)
     rig = dataclasses.replace(rig, controller_params=params, nan_burst=burst)
     case = next(c for c in rig.cases if c.condition == "rig_condition_2" and c.payload == "sbp")
-    events = tuple(
-        {
-            "time": burst.start_s,
-            "until": burst.start_s + burst.duration_s,
-            "target": f"controller.{name}",
-            "kind": "input",
-            "value": math.nan,
-        }
-        for name in burst.signals
-    )
+    events = nan_burst_events(burst)
     off = simulate(RunSpec(f"{case.slug}/off", case, False), rig, fmu, fmu.parent)
     on = simulate(
         RunSpec(f"{case.slug}/nan_burst", case, True, events=events), rig, fmu, fmu.parent
