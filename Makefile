@@ -11,7 +11,7 @@ FMU_STAMP := $(FMU_DIR)/.built
 FMU_SOURCES := $(shell find fmus -name '*.c' -o -name '*.h' -o -name '*.toml' -o -name '*.py' | grep -v __pycache__) \
 	$(wildcard exudyn_model/*.py) orchestrator/component.py orchestrator/signals.py
 
-.PHONY: setup demo test test-fast test-slow lint bench clean
+.PHONY: setup demo test test-fast test-slow lint bench mutation clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -47,6 +47,12 @@ bench: setup
 	$(PY) bench/cosim_step.py --fmus $(FMU_DIR)
 	$(PY) bench/tables_workers.py --fmus $(FMU_DIR)
 	$(PY) bench/gateway_loop.py --fmus $(FMU_DIR)
+
+# Mutation score (not CI; about an hour on 2 cores): Python modules by mutmut, then the
+# hand-written C mutants of the FMUs. Reports in build/mutation.
+mutation: setup
+	$(PY) -m pip install --quiet -e '.[sim,test,dist,osp,mutation]'
+	$(PY) bench/mutation.py --fmus $(FMU_DIR) --out build/mutation
 
 clean:
 	rm -rf build $(VENV) .pytest_cache .ruff_cache .hypothesis
