@@ -190,12 +190,23 @@ def main(argv: list[str] | None = None) -> int:
         "--fmus", type=Path, default=ROOT / "build" / "fmus", help="built FMUs the tests load"
     )
     p.add_argument("--children", type=int, default=os.cpu_count() or 2, help="parallel mutants")
+    p.add_argument(
+        "--tests",
+        action="append",
+        metavar="FILE",
+        help="replace the test selection (with one --group only), e.g. to try a new test file",
+    )
     p.add_argument("--show-survivors", action="store_true", help="print each survivor's diff")
     args = p.parse_args(argv)
     if not (args.fmus / "MtapsController.fmu").exists():
         print(f"mutation: no built FMUs in {args.fmus}: run `make setup` first", file=sys.stderr)
         return 2
     groups = [g for g in GROUPS if not args.group or g.name in args.group]
+    if args.tests:
+        if len(groups) != 1:
+            print("mutation: --tests needs exactly one --group", file=sys.stderr)
+            return 2
+        groups = [Group(groups[0].name, groups[0].modules, tuple(args.tests))]
     equivalent = load_equivalent()
     args.out.mkdir(parents=True, exist_ok=True)
     report: dict[str, dict] = {}
