@@ -165,6 +165,18 @@ class ExudynCrane:
                 f"hoist rope now spans {length:.6g} m",
             )
 
+    @property
+    def handles(self) -> CraneHandles | None:
+        """The built model's Exudyn indices (None before setup and after terminate), for
+        read-only views of its state (exudyn_model.geometry); nothing here changes the plant."""
+        return self._handles
+
+    @property
+    def structure_pose(self) -> tuple[list[float], list[list[float]]]:
+        """O2 (world, m) and the crane attitude (crane -> world) the structure was last moved
+        to: the pose the solver used at the last step's end (after setup: at t0)."""
+        return self._struct[0], self._struct[1]
+
     def get_outputs(self) -> dict[str, float]:
         if self._handles is None:
             raise StepError(self.name, math.nan, "get_outputs before setup")

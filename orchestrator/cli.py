@@ -100,6 +100,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             stop=args.stop,
             plot=args.plot,
             progress=not args.quiet and sys.stderr.isatty(),
+            record_geometry=args.record_geometry,
+            show=args.show,
         )
         if res.error is not None:
             print(
@@ -335,6 +337,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stop", type=float, metavar="S", help="stop after S simulated seconds")
     _add_fmus_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--record-geometry",
+        action="store_true",
+        help="also write DIR/geometry.csv (jib, rope, taglines, hook/ASPD, beam in the inertial "
+        "frame, every step) for `mtaps animate`",
+    )
+    p.add_argument(
+        "--show",
+        action="store_true",
+        help="watch the plant in Exudyn's renderer at real time (needs a display; without one "
+        "it says so and runs on)",
+    )
     p.set_defaults(func=_cmd_run, extra="sim")
 
     p = sub.add_parser(
@@ -403,6 +417,7 @@ def build_parser() -> argparse.ArgumentParser:
     __import__("orchestrator.export_cli").export_cli.add_parser(sub)  # export-osp
     __import__("orchestrator.osp_cli").osp_cli.add_parser(sub)  # run-osp
     __import__("orchestrator.operability_cli").operability_cli.add_parser(sub)  # operability
+    __import__("orchestrator.animate_cli").animate_cli.add_parser(sub)  # animate
     return parser
 
 

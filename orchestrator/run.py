@@ -8,7 +8,10 @@ closed-loop runs call it; `mtaps rig-sim` steps the same Master in real time its
 
 Results (design.md section 7): timeseries.csv (time plus every signal), metrics.json,
 manifest.json (scenario hash, git commit, FMU sha256, package versions), PNG plots on
-request. Any failure stops the run cleanly (a StepError, an FmuError, any exception out of a
+request, geometry.csv on request (`record_geometry`: what `mtaps animate` draws,
+orchestrator/geometry.py; manifest.json's "geometry" says whether it was recorded). `show`
+opens Exudyn's renderer on the plant when a display is available (exudyn_model/show.py).
+Any failure stops the run cleanly (a StepError, an FmuError, any exception out of a
 component, Ctrl-C): the rows recorded so far are written and manifest.json says
 "completed": false, "partial": true, with steps_done, the time reached, the error (one line
 naming the component, the time and the cause) and its kind:
@@ -202,8 +205,12 @@ def run_scenario(
     stop: float | None = None,
     plot: bool = False,
     progress: bool = True,
+    record_geometry: bool = False,
+    show: bool = False,
 ) -> RunResult:
-    """Run `sc` (optionally only to `stop` s) and write its results into `out_dir`."""
+    """Run `sc` (optionally only to `stop` s) and write its results into `out_dir`;
+    `record_geometry` also writes geometry.csv, `show` opens Exudyn's renderer (or says
+    on stderr that there is no display, and runs on)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     stop = sc.stop if stop is None else min(stop, sc.stop)
@@ -211,6 +218,8 @@ def run_scenario(
     recorder = Recorder(n_steps)
     bar = Progress(stop, sc.name, progress)
     result = RunResult(out_dir=out_dir, metrics=None)
+    extra: list = []  # the geometry recorder, the renderer view
+    geometry = None
     try:
         try:
             system = build_system(sc)
@@ -223,7 +232,20 @@ def run_scenario(
     except KeyboardInterrupt as exc:
         done = Execution(error=exc, error_kind="interrupted")
     else:
-        done = execute(system, n_steps, [recorder, bar])
+        crane = next((c for c in system.components if c.name == "crane"), None)
+        if record_geometry and crane is not None:
+            from orchestrator.geometry import GeometryRecorder
+
+            geometry = GeometryRecorder(crane, n_steps)
+            extra.append(geometry)
+        if show and crane is not None:
+            from exudyn_model.show import RendererView
+
+            extra.append(RendererView(crane, "mtaps run"))
+        done = execute(system, n_steps, [recorder, bar, *extra])
+    for view in extra:
+        if hasattr(view, "close"):
+            view.close()
     bar.close()
     result.steps_done, result.time_reached = done.steps_done, done.time_reached
     result.fmu_sha256 = done.fmu_sha256
@@ -238,7 +260,13 @@ def run_scenario(
         t, exc = done.time_reached, done.error
         result.error = RunError(f"master: at t = {t:.6g} s: {type(exc).__name__}: {exc}")
     recorder.write_csv(out_dir / "timeseries.csv")
-    _write_manifest(sc, out_dir, result)
+    geometry_entry = None
+    if geometry is not None:
+        from orchestrator.geometry import GEOMETRY_FILE, manifest_entry
+
+        geometry.write_csv(out_dir / GEOMETRY_FILE)
+        geometry_entry = manifest_entry(plant_params(sc), system.params, geometry.rows)
+    _write_manifest(sc, out_dir, result, geometry_entry)
     if result.error is None and recorder.rows > 1:
         series = recorder.series()
         result.metrics = compute_metrics(
@@ -282,7 +310,9 @@ def _git_commit() -> str:
         return "unknown"
 
 
-def _write_manifest(sc: Scenario, out_dir: Path, result: RunResult) -> None:
+def _write_manifest(
+    sc: Scenario, out_dir: Path, result: RunResult, geometry: dict | None = None
+) -> None:
     versions = {}
     for pkg in ("mtaps", "fmpy", "exudyn", "numpy", "pandas", "matplotlib"):
         try:
@@ -317,5 +347,7 @@ def _write_manifest(sc: Scenario, out_dir: Path, result: RunResult) -> None:
         "partial": result.error is not None,
         "error": " ".join(str(result.error).split()) if result.error else None,
         "error_kind": result.error_kind or None,
+        # geometry.csv's description when it was recorded (orchestrator/geometry.py), else null
+        "geometry": geometry,
     }
     (out_dir / "manifest.json").write_text(json.dumps(manifest, indent=2))

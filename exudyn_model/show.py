@@ -1,0 +1,94 @@
+"""`mtaps run --show`: Exudyn's own OpenGL renderer on the running plant, when a display is
+available.
+
+Exudyn's renderer (GLFW) needs a display: without DISPLAY or WAYLAND_DISPLAY it is not
+tried, and `display_problem` says so in one line; a renderer that does not start says so too.
+Either way the run goes on without the view (the results are the run's purpose; `mtaps
+animate` draws a recorded run without a display). The view runs the simulation at real time
+(sim seconds = wall seconds): faster than that, a lift flashes past in a few seconds. It
+shows the solver's current state (copied into Exudyn's visualization configuration each
+communication point; the solver's own state is not touched, so the results are the same).
+Not bundled into Crane.fmu.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
+import exudyn as exu
+
+if TYPE_CHECKING:
+    from exudyn_model.component import ExudynCrane
+
+#: redraw at most this often, wall-clock s
+REDRAW_S = 1.0 / 30.0
+
+
+def display_problem() -> str | None:
+    """Why no renderer can open here (one line), or None when a display is set."""
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return "no display (neither DISPLAY nor WAYLAND_DISPLAY is set)"
+    return None
+
+
+class RendererView:
+    """Observer: starts the renderer on `crane`'s system at the first observation and
+    redraws it at real time; `problem` holds why it is not showing (printed once to stderr
+    with `label`), and `close` stops it."""
+
+    def __init__(self, crane: ExudynCrane, label: str = "mtaps run") -> None:
+        self.crane = crane
+        self.label = label
+        self.problem: str | None = display_problem()
+        self._renderer = None
+        self._t0 = self._wall0 = 0.0
+        self._drawn = 0.0
+        if self.problem:
+            self._say()
+
+    def _say(self) -> None:
+        print(f"{self.label}: --show: {self.problem}; running without the 3D view", file=sys.stderr)
+
+    def _start(self, t: float) -> None:
+        mbs = self.crane.mbs
+        renderer = mbs.GetSystemContainer().renderer
+        try:
+            started = renderer.Start()
+        except Exception as exc:  # GLFW / OpenGL refused
+            started, why = False, f"{type(exc).__name__}: {exc}"
+        else:
+            why = "the renderer did not start (no OpenGL or GLFW on this display?)"
+        if not started:
+            self.problem = f"Exudyn's renderer cannot open a window: {why}"
+            self._say()
+            return
+        self._renderer = renderer
+        self._t0, self._wall0 = t, time.monotonic()
+
+    def observe(self, k: int, t: float, signals: Mapping[str, float]) -> None:
+        if self.problem:
+            return
+        if self._renderer is None:
+            self._start(t)
+            if self._renderer is None:
+                return
+        mbs = self.crane.mbs
+        now = time.monotonic()
+        ahead = (t - self._t0) - (now - self._wall0)
+        if now - self._drawn >= REDRAW_S or ahead > 0:
+            vis = exu.ConfigurationType.Visualization
+            data = mbs.systemData
+            data.SetODE2Coordinates(data.GetODE2Coordinates(), configuration=vis)
+            data.SetODE2Coordinates_t(data.GetODE2Coordinates_t(), configuration=vis)
+            mbs.SendRedrawSignal()
+            self._renderer.DoIdleTasks(waitSeconds=max(0.0, ahead), printPauseMessage=False)
+            self._drawn = time.monotonic()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.Stop()
+            self._renderer = None
