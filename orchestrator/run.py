@@ -232,7 +232,11 @@ def run_scenario(
     except KeyboardInterrupt as exc:
         done = Execution(error=exc, error_kind="interrupted")
     else:
-        crane = next((c for c in system.components if c.name == "crane"), None)
+        # the Exudyn plant (what exudyn_model.geometry and .show read); None for another kind
+        crane = next(
+            (c for c in system.components if c.name == "crane" and hasattr(c, "handles")),
+            None,
+        )
         if record_geometry and crane is not None:
             from orchestrator.geometry import GeometryRecorder
 

@@ -13,14 +13,15 @@ from exudyn_model.component import ExudynCrane
 from exudyn_model.configs import rig
 from exudyn_model.geometry import COLUMNS, GeometryReader
 from exudyn_model.kinematics import crane_attitude, ship_attitude, swing_angles
+from exudyn_model.params import override
 from orchestrator.animate import frame_data, frame_times, sample_at, tension_fraction
 from orchestrator.geometry import Geometry, GeometryError, load_geometry
 
 SHIP = {"roll": 0.05, "pitch": -0.03, "heave": 0.2}
 
 
-def _crane(suspension: str, payload: str, steps: int = 0) -> ExudynCrane:
-    crane = ExudynCrane(rig(suspension, payload))
+def _crane(suspension: str, payload: str, steps: int = 0, slew: float = 0.0) -> ExudynCrane:
+    crane = ExudynCrane(override(rig(suspension, payload), {"geometry.slew": slew}))
     crane.set_inputs(SHIP)
     crane.setup(0.0, {"theta1_0": 0.04, "theta2_0": 0.09, "psi2_0": -0.05, "tension_0": 25.0})
     for k in range(steps):
@@ -38,8 +39,9 @@ def _read(crane: ExudynCrane) -> dict[str, np.ndarray]:
 def test_jib_and_ship_at_t0_are_the_ship_pose_applied_to_the_crane_frame_points():
     """At set-up the structure stands at the ship's input pose: every jib point is
     O2 + Rx(roll) Ry(pitch) Rz(slew) p with O2 = [0, 0, heave] + Rx Ry base_offset, computed
-    here with the numpy kinematics (the build-time form), O1 = [0, 0, heave]."""
-    crane = _crane("aspd", "sbp")
+    here with the numpy kinematics (the build-time form), O1 = [0, 0, heave]; the crane slewed
+    0.4 rad, so the ship's axes are not the crane's."""
+    crane = _crane("aspd", "sbp", slew=0.4)
     g = crane.params.geometry
     pts = _read(crane)
     att = crane_attitude(SHIP["roll"], SHIP["pitch"], g.slew)
