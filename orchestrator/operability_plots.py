@@ -6,11 +6,26 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 def plot_operability(spec: Any, cells: list[dict[str, Any]], controller: str, out: Path) -> Path:
-    """Write out/operability_<controller>.png and return its path."""
+    """Write out/operability_<controller>.png (`operability_figure`) and return its path."""
+    fig = operability_figure(spec, cells, controller)
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    path = Path(out) / f"operability_{controller}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def operability_figure(spec: Any, cells: list[dict[str, Any]], controller: str) -> Figure:
+    """The diagram as a matplotlib Figure (what `plot_operability` writes)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -56,11 +71,7 @@ def plot_operability(spec: Any, cells: list[dict[str, Any]], controller: str, ou
         ax.set_ylabel("Hs / m")
         ax.set_title("" if heading is None else f"heading {heading:g} deg", fontsize=9)
     fig.suptitle(f"{spec.name}: {controller} (green pass, red fail)\n{label}", fontsize=9)
-    fig.tight_layout()
-    path = Path(out) / f"operability_{controller}.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def find_cell(

@@ -1,6 +1,10 @@
 """Figures like the paper's: swing angles over time (Figs. 8/9, 13, 16, 20) and the hook
 and beam horizontal trajectories with their convex hulls (Figs. 10, 17, 21). Degrees only
-here, at the edge."""
+here, at the edge.
+
+Each figure has a builder that returns the matplotlib Figure (`angles_figure`,
+`trajectories_figure`, `run_figures`, `compare_figures`: what a test or an interactive caller
+inspects) and a writer that saves and closes it (`plot_*`)."""
 
 from __future__ import annotations
 
@@ -23,16 +27,15 @@ ANGLES = (
 )
 
 
-def _save(fig: plt.Figure, title: str, path: Path) -> Path:
-    """Title, lay out, write and close a figure."""
-    fig.suptitle(title)
+def _save(fig: plt.Figure, path: Path) -> Path:
+    """Lay out, write and close a figure."""
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
 
 
-def plot_angles(runs: Mapping[str, Mapping[str, np.ndarray]], path: Path, title: str) -> Path:
+def angles_figure(runs: Mapping[str, Mapping[str, np.ndarray]], title: str) -> plt.Figure:
     """One panel per angle; one line per run (e.g. without / with control). The beam's
     panels are left out when no run has a beam (regular payload)."""
     has_beam = any(
@@ -51,12 +54,18 @@ def plot_angles(runs: Mapping[str, Mapping[str, np.ndarray]], path: Path, title:
     for ax in axes[-1]:
         ax.set_xlabel("time / s")
     axes[0, 0].legend(loc="upper right", fontsize=8)
-    return _save(fig, title, path)
+    fig.suptitle(title)
+    return fig
 
 
-def plot_trajectories(
-    runs: Mapping[str, Mapping[str, np.ndarray]], path: Path, title: str, window_s: float
-) -> Path:
+def plot_angles(runs: Mapping[str, Mapping[str, np.ndarray]], path: Path, title: str) -> Path:
+    """`angles_figure` written to `path`."""
+    return _save(angles_figure(runs, title), path)
+
+
+def trajectories_figure(
+    runs: Mapping[str, Mapping[str, np.ndarray]], title: str, window_s: float
+) -> plt.Figure:
     """Horizontal (crane-frame x2-y2) paths of hook and beam CoM over the evaluation window."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 5))
     for ax, body in zip(axes, ("hook", "beam"), strict=True):
@@ -74,21 +83,38 @@ def plot_trajectories(
         ax.axis("equal")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    return _save(fig, title, path)
+    fig.suptitle(title)
+    return fig
+
+
+def plot_trajectories(
+    runs: Mapping[str, Mapping[str, np.ndarray]], path: Path, title: str, window_s: float
+) -> Path:
+    """`trajectories_figure` written to `path`."""
+    return _save(trajectories_figure(runs, title, window_s), path)
+
+
+def run_figures(
+    series: Mapping[str, np.ndarray], name: str, window_s: float
+) -> dict[str, plt.Figure]:
+    """One run's figures by file name, each titled with the scenario's name."""
+    return {
+        "angles.png": angles_figure({name: series}, name),
+        "trajectories.png": trajectories_figure({name: series}, name, window_s),
+    }
 
 
 def plot_run(
     series: Mapping[str, np.ndarray], out_dir: Path, name: str, window_s: float
 ) -> list[Path]:
+    """`run_figures` written into `out_dir`."""
     out_dir = Path(out_dir)
-    return [
-        plot_angles({name: series}, out_dir / "angles.png", name),
-        plot_trajectories({name: series}, out_dir / "trajectories.png", name, window_s),
-    ]
+    return [_save(fig, out_dir / file) for file, fig in run_figures(series, name, window_s).items()]
 
 
-def plot_compare(run_dirs: Mapping[str, Path], out_dir: Path) -> list[Path]:
-    """Several runs (e.g. without and with control) in the same figures."""
+def compare_figures(run_dirs: Mapping[str, Path]) -> dict[str, plt.Figure]:
+    """Several runs (e.g. without and with control) in the same figures, by file name; the
+    trajectories' window is half the first run's length."""
     import pandas as pd
 
     runs = {}
@@ -97,8 +123,14 @@ def plot_compare(run_dirs: Mapping[str, Path], out_dir: Path) -> list[Path]:
         frame = pd.read_csv(Path(d) / "timeseries.csv")
         runs[name] = {c: frame[c].to_numpy() for c in frame.columns}
         window = window or float(frame["time"].iloc[-1]) / 2
+    title = " vs ".join(runs)
+    return {
+        "compare_angles.png": angles_figure(runs, title),
+        "compare_trajectories.png": trajectories_figure(runs, title, window),
+    }
+
+
+def plot_compare(run_dirs: Mapping[str, Path], out_dir: Path) -> list[Path]:
+    """`compare_figures` written into `out_dir`."""
     out_dir = Path(out_dir)
-    return [
-        plot_angles(runs, out_dir / "compare_angles.png", " vs ".join(runs)),
-        plot_trajectories(runs, out_dir / "compare_trajectories.png", " vs ".join(runs), window),
-    ]
+    return [_save(fig, out_dir / file) for file, fig in compare_figures(run_dirs).items()]
