@@ -269,9 +269,7 @@ CASES = [
 ]  # fmt: skip
 
 
-@pytest.mark.parametrize(
-    "top,body,wanted", [c[1:] for c in CASES], ids=[c[0] for c in CASES]
-)
+@pytest.mark.parametrize("top,body,wanted", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
 def test_each_problem_names_its_key_and_value(tmp_path, fmu_dir, top, body, wanted):
     """One problem (or the listed ones), each at its [table].key with the value and bound."""
     base = RIG

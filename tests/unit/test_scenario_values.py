@@ -205,19 +205,25 @@ def test_controller_parameter_events_are_checked_against_the_relations_in_time_o
     """nftsmc_beta <= nftsmc_alpha must hold after every change, taken in time order (not the
     file's): lowering alpha at 1.5 s after beta was lowered at 0.5 s breaks it, at 1.5 s."""
     ev = "[[events]]\ntime = {t}\ntarget = 'controller.{name}'\nvalue = {v}\n"
-    ok = RIG + ev.format(t=1.5, name="nftsmc_alpha", v=1.4) + ev.format(
-        t=0.5, name="nftsmc_beta", v=1.3
+    ok = (
+        RIG
+        + ev.format(t=1.5, name="nftsmc_alpha", v=1.4)
+        + ev.format(t=0.5, name="nftsmc_beta", v=1.3)
     )
     assert [e.time for e in load(tmp_path, fmu_dir, ok).events] == [1.5, 0.5]
-    bad = RIG + ev.format(t=1.5, name="nftsmc_alpha", v=1.2) + ev.format(
-        t=0.5, name="nftsmc_beta", v=1.3
+    bad = (
+        RIG
+        + ev.format(t=1.5, name="nftsmc_alpha", v=1.2)
+        + ev.format(t=0.5, name="nftsmc_beta", v=1.3)
     )
     [problem] = refused(tmp_path, fmu_dir, bad)
     assert problem.startswith("[[events]] #1: value: ")
     assert "nftsmc_beta = 1.3" in problem and "nftsmc_alpha (set at 1.5 s) = 1.2" in problem
     assert "MtapsController" in problem
-    both = RIG + ev.format(t=0.5, name="nftsmc_alpha", v=1.2) + ev.format(
-        t=1.5, name="nftsmc_beta", v=1.3
+    both = (
+        RIG
+        + ev.format(t=0.5, name="nftsmc_alpha", v=1.2)
+        + ev.format(t=1.5, name="nftsmc_beta", v=1.3)
     )
     found = refused(tmp_path, fmu_dir, both)
     assert [p.split(": value: ")[0] for p in found] == ["[[events]] #1", "[[events]] #2"]
@@ -250,9 +256,7 @@ def test_an_fmu_named_relative_to_the_scenario_or_left_empty(tmp_path, fmu_dir):
     assert sc.controller_fmu == fmu_dir / "MtapsController.fmu"
 
 
-def test_a_params_file_relative_to_the_scenario_is_merged_under_explicit_params(
-    tmp_path, fmu_dir
-):
+def test_a_params_file_relative_to_the_scenario_is_merged_under_explicit_params(tmp_path, fmu_dir):
     (tmp_path / "d").mkdir()
     (tmp_path / "d" / "p.toml").write_text("K = 4\nB = 0.5\n")
     sc = load(tmp_path, fmu_dir, RIG + '[controller]\nparams_file = "d/p.toml"\n'
@@ -321,8 +325,8 @@ def test_an_irregular_sea_at_its_bounds(tmp_path, fmu_dir):
     assert sc.ship["seed"] == 0 and sc.sea["seed"] == 0  # 0 is a seed, not "the default"
     assert sc.ship["n_components"] == 1024 and sc.ship["hs"] == 0.0
     assert sc.sea["gamma_from"] == "given" and sc.sea["heading_deg"] == 0.0
-    sc = load(tmp_path, fmu_dir, RIG + sea.replace("heading_deg = 0.0", "heading_deg = 359.5") + "gamma = 1.0\n"
-              "n_components = 1\n")  # fmt: skip
+    sea = sea.replace("heading_deg = 0.0", "heading_deg = 359.5")
+    sc = load(tmp_path, fmu_dir, RIG + sea + "gamma = 1.0\nn_components = 1\n")
     assert sc.ship["heading"] == pytest.approx(359.5 * math.pi / 180, rel=1e-15)
     assert sc.ship["gamma"] == 1.0 and sc.ship["n_components"] == 1
     assert sc.sea["n_components"] == 1
