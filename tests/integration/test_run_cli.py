@@ -24,7 +24,7 @@ SCENARIO = """
 name = "{name}"
 [time]
 stop = {stop}
-step = 0.01
+step = {step}
 [evaluation]
 window_s = {window}
 [master]
@@ -59,14 +59,46 @@ def write(
     algorithm: str = "jacobi",
     mode: str = "tension_law",
     extra: str = "",
+    step: float = 0.01,
 ) -> Path:
     path = tmp_path / f"{name}.toml"
     path.write_text(
         SCENARIO.format(
-            name=name, stop=stop, window=window, algorithm=algorithm, mode=mode, extra=extra
+            name=name,
+            stop=stop,
+            step=step,
+            window=window,
+            algorithm=algorithm,
+            mode=mode,
+            extra=extra,
         )
     )
     return path
+
+
+#: The rig's tension bands [F_s - delta, F_s + delta] per tagline, N: the paper's calibrated
+#: F_s 30/25/25/30 N and delta 15/12/12/15 N (section 5), written out here rather than read
+#: from the code under test.
+RIG_BANDS = {
+    "controller.tension_cmd_1": (15.0, 45.0),
+    "controller.tension_cmd_2": (13.0, 37.0),
+    "controller.tension_cmd_3": (13.0, 37.0),
+    "controller.tension_cmd_4": (15.0, 45.0),
+}
+
+
+def check_commands_in_bands(ts: pd.DataFrame) -> None:
+    """Every tagline's command, by name, stays in its band, and the law acts on each one (a
+    command stuck at its pretension would pass the band trivially). The run swings about
+    8 deg, far beyond the 0.5 deg at which the gain rule saturates the band, so the clamp
+    binds: some command sits exactly on its upper edge, none beyond."""
+    on_edge = []
+    for name, (lo, hi) in RIG_BANDS.items():
+        cmd = ts[name]
+        assert cmd.between(lo, hi).all(), (name, cmd.min(), cmd.max(), (lo, hi))
+        assert cmd.std() > 1.0, (name, cmd.std())  # measured 4.0-5.3 N
+        on_edge.append(cmd.max() == hi)
+    assert any(on_edge), {n: ts[n].max() for n in RIG_BANDS}
 
 
 def check_manifest(
@@ -122,9 +154,7 @@ def test_closed_loop_run_writes_results(tmp_path, fmus):
     assert {"crane.theta1", "controller.tension_cmd_1", "ship.roll"} <= set(ts.columns)
     for png in ("angles.png", "trajectories.png"):
         assert (out / png).stat().st_size > 10_000
-    # the controller's commands stay in the rig's bands
-    assert ts["controller.tension_cmd_1"].between(15.0, 45.0).all()
-    assert ts["controller.tension_cmd_2"].between(13.0, 37.0).all()
+    check_commands_in_bands(ts)
 
 
 def test_controlled_swings_less_than_uncontrolled(tmp_path, fmus):
@@ -159,24 +189,36 @@ def test_two_runs_are_bit_identical(tmp_path, fmus):
     ).read_bytes()
 
 
-def test_jacobi_and_gauss_seidel_agree_within_bound(tmp_path, fmus):
-    series = {}
-    for algorithm in ("jacobi", "gauss-seidel"):
-        out = tmp_path / algorithm
-        proc = run_mtaps(
-            "run",
-            write(tmp_path, algorithm, algorithm=algorithm),
-            "--out",
-            out,
-            "--fmus",
-            fmus,
-            "--quiet",
-        )
-        assert proc.returncode == 0, proc.stderr
-        series[algorithm] = pd.read_csv(out / "timeseries.csv")
-    diff = (series["jacobi"]["crane.theta1"] - series["gauss-seidel"]["crane.theta1"]).abs().max()
-    # Gauss-Seidel removes one 10 ms sample of delay in the loop: a small but real difference.
-    assert 0.0 < math.degrees(diff) < 0.5
+def test_jacobi_and_gauss_seidel_differ_by_one_step_of_delay(tmp_path, fmus):
+    """Jacobi steps every FMU from the values of the last communication point; Gauss-Seidel
+    passes the crane's fresh outputs on within the step. The two differ by one step h of
+    delay in the loop, a perturbation of order h, so the largest angle difference over the
+    run is first order in h: halving h halves it. A scheme that adds more delay than one
+    step, none, or a delay that does not scale with h fails."""
+    diff: dict[float, dict[str, float]] = {}
+    for step in (0.01, 0.005):
+        series = {}
+        for algorithm in ("jacobi", "gauss-seidel"):
+            name = f"{algorithm}_{step:g}"
+            out = tmp_path / name
+            path = write(tmp_path, name, algorithm=algorithm, step=step)
+            proc = run_mtaps("run", path, "--out", out, "--fmus", fmus, "--quiet")
+            assert proc.returncode == 0, proc.stderr
+            series[algorithm] = pd.read_csv(out / "timeseries.csv")
+        diff[step] = {
+            a: math.degrees(
+                (series["jacobi"][f"crane.{a}"] - series["gauss-seidel"][f"crane.{a}"]).abs().max()
+            )
+            for a in ("theta1", "psi1")
+        }
+    # First order: the ratio is 1/2 up to O(h) terms (measured 0.486 theta1, 0.499 psi1).
+    for a in ("theta1", "psi1"):
+        assert 0.42 < diff[0.005][a] / diff[0.01][a] < 0.58, diff
+    # The size at h = 10 ms, from a reference run of this scenario: theta1 0.069 deg, psi1
+    # 0.101 deg (5 ms: 0.034, 0.050), i.e. about 1 % of the 8 deg swing. +-25 % leaves room for
+    # plant or noise changes that keep the scheme; a second step of delay (x2) does not fit.
+    assert 0.052 < diff[0.01]["theta1"] < 0.087, diff
+    assert 0.075 < diff[0.01]["psi1"] < 0.126, diff
 
 
 def test_step_failure_leaves_partial_results_and_exits_nonzero(tmp_path, fmus):
@@ -285,12 +327,16 @@ def test_positioning_mode_runs_end_to_end(tmp_path, fmus):
     # u2 - u0_2 = -200 x = -(u1 - u0_1): the [controller.params] value, not the file's 1.0
     inside = (cmd1 - 30.0).abs() < 11.9
     assert ((cmd2 - 25.0)[inside] + (cmd1 - 30.0)[inside]).abs().max() < 1e-9
-    assert data["controller.tension_cmd_3"].eq(25.0).all()  # untouched rows stay at u0 = F_s
+    for name, (lo, hi) in RIG_BANDS.items():
+        assert data[name].between(lo, hi).all(), name
+    # untouched rows stay at u0 = F_s
+    assert data["controller.tension_cmd_3"].eq(25.0).all()
+    assert data["controller.tension_cmd_4"].eq(30.0).all()
 
 
 def test_positioning_with_missing_params_file_is_exit_2(tmp_path, fmus):
     text = SCENARIO.format(
-        name="p", stop=1.0, window=1.0, algorithm="jacobi", mode="positioning", extra=""
+        name="p", stop=1.0, step=0.01, window=1.0, algorithm="jacobi", mode="positioning", extra=""
     )
     path = tmp_path / "p.toml"
     path.write_text(text.replace(POS_MODE, POS_MODE + '\nparams_file = "d.toml"'))
