@@ -49,9 +49,12 @@ FORMATS = (".gif", ".mp4", ".png")
 #: one panel's size and the colour bar's strip, inches (x dpi = pixels)
 PANEL_IN = (4.8, 4.0)
 COLORBAR_IN = 0.8
-#: the tension colours: low edge blue, pretension pale, high edge red; out of band
-CMAP = "coolwarm"
-UNDER, OVER = "#1b1b6b", "#ff00ff"
+#: the tension colours: low edge blue, pretension green, high edge red (every one visible on
+#: the white panes, unlike a diverging map's pale middle); below / above the band
+BAND_COLOURS = ("#2b50d6", "#1f9e4a", "#d62828")
+UNDER, OVER = "#0b0b40", "#ff00ff"
+#: the GIF's palette size (one palette for all frames)
+GIF_COLORS = 255
 TAGLINE_ANCHORS = ("F", "S", "N", "K")
 JIB_LINES = (("O2", "D"), ("E", "F"), ("H", "M_S", "S"), ("H", "M_N", "N"))
 #: the ASPD box's 12 edges, as corner indices of (+-1, +-1, +-1) in binary order
@@ -112,6 +115,14 @@ def _reach(geom: Geometry) -> float:
     o1 = geom.point("O1")[0]
     names = ("D", "F", "S", "N", "K")
     return max(1e-3, max(float((geom.point(n)[0] - o1) @ e1) for n in names))
+
+
+def tension_cmap() -> Any:
+    """The taglines' colour map over the band fraction (0 low edge, 0.5 F_s, 1 high edge)."""
+    from matplotlib.colors import LinearSegmentedColormap
+
+    cmap = LinearSegmentedColormap.from_list("tension_band", BAND_COLOURS)
+    return cmap.with_extremes(under=UNDER, over=OVER)
 
 
 def tension_fraction(tension: np.ndarray, bands: Sequence[Any]) -> np.ndarray:
@@ -204,10 +215,8 @@ class Panel:
     "anchors", "hook", "aspd", "beam", "text"), updated in place frame by frame."""
 
     def __init__(self, ax: Any, title: str, lo: np.ndarray, hi: np.ndarray, view: str) -> None:
-        import matplotlib
-
         self.ax = ax
-        self.cmap = matplotlib.colormaps[CMAP].with_extremes(under=UNDER, over=OVER)
+        self.cmap = tension_cmap()
         ax.set_title(title, fontsize=9)
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
@@ -421,7 +430,7 @@ def _write_gif(figure: Figure, times: np.ndarray, out: Path, fps: float, bar: An
         figure.draw(float(t))
         im = Image.fromarray(_rgb(figure).copy())
         if palette is None:
-            palette = im.quantize(colors=255, method=Image.Quantize.MEDIANCUT)
+            palette = im.quantize(colors=GIF_COLORS, method=Image.Quantize.MEDIANCUT)
         frames.append(im.quantize(palette=palette, dither=Image.Dither.NONE))
         bar.update(1)
     frames[0].save(

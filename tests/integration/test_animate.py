@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from orchestrator.animate import build_figure, frame_size, render
+from orchestrator.animate import build_figure, frame_size, render, tension_cmap
 from orchestrator.geometry import load_geometry
 from orchestrator.run import run_scenario
 from orchestrator.scenario import load_scenario
@@ -100,7 +100,7 @@ def test_a_frames_artists_hold_the_recorded_positions_at_that_time(runs):
         assert art[f"tagline_{j}"].get_visible()
     lo, hi = ([15.0, 45.0], [13.0, 37.0], [13.0, 37.0], [15.0, 45.0])[0]
     fraction = (series["crane.tension_meas_1"] - lo) / (hi - lo)
-    cmap = matplotlib.colormaps["coolwarm"]
+    cmap = tension_cmap()
     assert matplotlib.colors.to_rgba(art["tagline_1"].get_color()) == pytest.approx(
         cmap(fraction), abs=1e-6
     )
