@@ -54,6 +54,8 @@ def _current(path: Path) -> bool:
 
     if not all((path / name).is_file() for name in BUILT_FMUS):
         return False
+    if os.environ.get("MTAPS_FMU_DIR_UNCHECKED") == "1":
+        return True  # deliberately altered builds: the C mutation runner (bench/c_mutants.py)
     for model_dir in model_dirs():
         for version, sub in (("2.0", path), ("3.0", path / "fmi3")):
             md = read_model_description(str(sub / f"{_spec_name(model_dir)}.fmu"))

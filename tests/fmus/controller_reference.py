@@ -1,7 +1,15 @@
-"""An independent Python statement of the controller, for checking the FMU.
+"""A Python restatement of the controller: geometry (Eqs. 10-17), and the C code's decisions.
 
-Written from the equations documented in fmus/controller/model.c (paper Eqs. 10-17, 25-28,
-51-52, 55-59, 69-72 with the stated sign and allocation decisions), not from the C code.
+The geometry (``anchors``, ``directions``: the jib points of Eqs. 12-16, the hook of Eq. 10,
+the tagline directions of Eq. 17) is physics the tests may lean on. ``tension_law`` and
+``nftsmc`` restate what fmus/controller/model.c decides (the sign departure, the Eq. 51
+branch rule "theta1_dot <= 0: tagline 1 active", the allocation F_s +- dF / c, NFTSMC's
+re-derived hook model): a comparison with them is a TRANSCRIPTION check (does the C do what
+its header says), not a check of the design: test_controller.py's *_matches_reference tests
+and test_controller_properties.py's one labelled transcription test. The design is checked by
+hand-computed cases (test_controller.py, test_controller_cases.py) and physical properties
+(band, rest, dissipation, mirror symmetry, fail-safe: test_controller_properties.py; energy:
+test_dissipation.py, which uses tension_law only as the printed-Eq. 51 plant).
 """
 
 from __future__ import annotations
