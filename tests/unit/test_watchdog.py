@@ -249,3 +249,151 @@ def test_a_healthy_out_of_band_command_is_clamped_and_counted():
     assert clock.cycle(fmu=out(1000.0, -50.0)) == (0, [F_S + DELTA, 13.0])  # both edges
     assert clock.cycle(fmu=out(-1.0e9, 37.0)) == (0, [F_S - DELTA, 37.0])  # the edge itself
     assert wd.clamped == before + 3
+
+
+def test_describe_healthy_and_a_single_bit():
+    assert describe_fault(0) == "healthy"
+    assert describe_fault(B["fmu_fault"]) == "fmu_fault"
+
+
+def test_defaults_hold_three_cycles_then_ramp_over_two_seconds():
+    """Watchdog's defaults (LoopConfig's too): 3 recovering cycles, a 2 s hand-back ramp; a
+    fresh watchdog has counted nothing."""
+    wd = Watchdog(INPUTS, SPECS, heartbeat_timeout=0.05)
+    assert (wd.clamped, wd.handbacks) == (0, 0)
+    clock = Clock(wd)
+    healthy_run(clock, 30)  # start-up ramp under way
+    clock.cycle(values=None)
+    seq = healthy_run(clock, 5)
+    assert [b for b, _ in seq] == [B["recovering"]] * 3 + [0, 0]
+    # w = 1/200, 2/200 of the way from F_s to 40 N: a 2 s ramp at 100 Hz
+    assert [c[0] for _, c in seq[3:]] == pytest.approx([F_S + 10.0 / 200, F_S + 20.0 / 200])
+    assert wd.clamped == 0
+
+
+def test_the_start_is_a_hand_back_from_the_safe_state():
+    """With no heartbeat watch (timeout infinite) the first cycle is healthy: it still starts
+    with `recover_cycles` in the safe state, then the ramp from F_s; with recover_cycles = 0
+    the ramp starts at the first commanding cycle itself (weight 0 there, the safe command)."""
+    wd = Watchdog(INPUTS, SPECS, heartbeat_timeout=math.inf, recover_cycles=2, handback_s=0.0)
+    clock = Clock(wd)
+    seq = healthy_run(clock, 3)
+    assert seq == [(B["recovering"], [F_S, 25.0])] * 2 + [(0, [40.0, 20.0])]
+    wd = Watchdog(INPUTS, SPECS, heartbeat_timeout=math.inf, recover_cycles=0, handback_s=0.1)
+    clock = Clock(wd)
+    seq = healthy_run(clock, 3)
+    assert [b for b, _ in seq] == [0, 0, 0]
+    assert [c[0] for _, c in seq] == pytest.approx([F_S, F_S + 1.0, F_S + 2.0])
+    assert wd.handbacks == 1
+
+
+def test_a_reconnect_is_no_heartbeat():
+    """After new_connection the first heartbeat value read is not a move: a PLC whose counter
+    stands still across the reconnect goes stale when it would have without it."""
+    wd = watchdog()
+    clock = Clock(wd)
+    healthy_run(clock, 20)
+    wd.new_connection()
+    stale = [clock.cycle(beat_moves=False)[0] for _ in range(6)]
+    assert [bool(b & B["heartbeat_stale"]) for b in stale] == [False] * 5 + [True]
+
+
+def test_heartbeat_stale_only_after_more_than_its_timeout():
+    """Unchanged for exactly the timeout is not stale yet (binary-exact times)."""
+    wd = Watchdog(INPUTS, SPECS, heartbeat_timeout=0.5)
+    wd.check(0.5, GOOD, 1, True)
+    wd.check(1.0, GOOD, 2, True)  # the move, at 1.0
+    assert wd.check(1.5, GOOD, 2, True) == 0
+    assert wd.check(1.75, GOOD, 2, True) == B["heartbeat_stale"]
+
+
+def test_a_read_missing_either_half_failed():
+    wd = watchdog()
+    Clock(wd).cycle()
+    assert wd.check(1.0, None, 7, True) == B["read_failed"]
+    assert wd.check(1.0, GOOD, None, True) == B["read_failed"]
+
+
+def test_input_at_its_range_limits_is_in_range():
+    wd = watchdog()
+    clock = Clock(wd)
+    healthy_run(clock, 30)
+    for theta1 in (-0.5, 0.5):
+        assert clock.cycle(values={"theta1": theta1, "tension_meas_1": 200.0})[0] == 0
+    assert clock.cycle(values={"theta1": 0.1, "tension_meas_1": -5.0})[0] == 0
+
+
+@pytest.mark.parametrize(
+    ("kw", "bits"),
+    [
+        ({"values": None, "extra": B["write_failed"]}, B["read_failed"] | B["write_failed"]),
+        ({"beat_moves": False, "extra": B["write_failed"]}, "stale+write"),
+        (
+            {"values": {"theta1": 0.6, "tension_meas_1": math.nan}},
+            B["input_out_of_range"] | B["non_finite_input"],
+        ),
+        (
+            {"values": {"theta1": math.nan, "tension_meas_1": 1.0e3}},
+            B["input_out_of_range"] | B["non_finite_input"],
+        ),
+        ({"values": None, "fmu_ok": False}, B["read_failed"] | B["fmu_error"]),
+    ],
+)
+def test_every_fault_of_a_cycle_is_reported_together(kw, bits):
+    """Several faults in one cycle: every one of their bits, none hiding another."""
+    wd = watchdog()
+    clock = Clock(wd)
+    healthy_run(clock, 30)
+    if bits == "stale+write":
+        for _ in range(5):
+            clock.cycle(beat_moves=False)
+        bits = B["heartbeat_stale"] | B["write_failed"]
+    got, cmds = clock.cycle(**kw)
+    assert got == bits, describe_fault(got)
+    assert cmds == [F_S, 25.0]
+
+
+def test_fmu_outputs_checked_together_and_by_name():
+    """An FMU fault with a non-finite command raises both bits; a command the FMU did not
+    return is non-finite; an FMU with no fault output at all is healthy."""
+    wd = watchdog(handback_s=0.0)
+    clock = Clock(wd)
+    healthy_run(clock, 30)
+    both = B["fmu_fault"] | B["non_finite_output"]
+    assert clock.cycle(fmu=out(math.inf, 20.0, fault=1.0)) == (both, [F_S, 25.0])
+    healthy_run(clock, 5)
+    assert clock.cycle(fmu={"tension_cmd_1": 40.0, "fault": 0.0}) == (
+        B["non_finite_output"],
+        [F_S, 25.0],
+    )
+    healthy_run(clock, 5)
+    assert clock.cycle(fmu={"tension_cmd_1": 40.0, "tension_cmd_2": 20.0}) == (0, [40.0, 20.0])
+
+
+def test_an_episode_ramps_if_any_of_its_faults_was_the_gateways():
+    """A read failure then the FMU's own fault in the same episode: the gateway-side cause
+    still brings the hand-back ramp (the episode's causes add up, the last does not decide)."""
+    wd = watchdog(handback_s=0.1)
+    clock = Clock(wd)
+    healthy_run(clock, 30)
+    n = wd.handbacks
+    clock.cycle(values=None)
+    clock.cycle(fmu=out(40.0, 20.0, fault=1.0))
+    seq = healthy_run(clock, 4)
+    assert wd.handbacks == n + 1
+    assert seq[3][1] == pytest.approx([F_S + 0.1 * (40.0 - F_S), 25.0 + 0.1 * (20.0 - 25.0)])
+
+
+def test_weight_is_zero_while_the_safe_state_holds():
+    """`weight` (the log's handback column): 0 in a fault and the recovering cycles that
+    follow, even when the fault cuts a ramp short."""
+    wd = watchdog(handback_s=0.1)
+    clock = Clock(wd)
+    healthy_run(clock, 30)
+    clock.cycle(values=None)
+    healthy_run(clock, 3 + 4)
+    assert 0.0 < wd.weight < 1.0
+    clock.cycle(values=None)
+    assert wd.weight == 0.0
+    clock.cycle()
+    assert wd.weight == 0.0
