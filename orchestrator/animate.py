@@ -69,11 +69,9 @@ class AnimationError(ValueError):
 
 
 def frame_size(n_panels: int, dpi: float) -> tuple[int, int]:
-    """The picture's size in pixels (width, height) for `n_panels` panels at `dpi`."""
-    return (
-        round((n_panels * PANEL_IN[0] + COLORBAR_IN) * dpi),
-        round(PANEL_IN[1] * dpi),
-    )
+    """The picture's size in pixels (width, height) for `n_panels` panels at `dpi`: inches
+    times dpi, cut to whole pixels as matplotlib's Agg canvas does."""
+    return int((n_panels * PANEL_IN[0] + COLORBAR_IN) * dpi), int(PANEL_IN[1] * dpi)
 
 
 def common_span(geoms: Sequence[Geometry]) -> tuple[float, float]:

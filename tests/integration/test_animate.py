@@ -139,6 +139,11 @@ def test_side_by_side_panels_share_the_time_and_show_their_own_run(runs):
     assert np.linalg.norm(ends[0] - ends[1]) > 1e-4
     assert not figure.panels[0].artists["tagline_1"].get_visible()
     assert "taglines detached" in figure.panels[0].artists["text"].get_text()
+    # 10.4 in x 64 dpi = 665.6 px: the canvas (and frame_size) cut it to 665
+    figure = build_figure([load_geometry(runs["without"]), load_geometry(runs["with"])], dpi=64)
+    figure.draw(t)
+    height, width = np.asarray(figure.fig.canvas.buffer_rgba()).shape[:2]
+    assert (width, height) == frame_size(2, 64) == (665, 256)
 
 
 def test_the_gif_has_a_frame_per_tenth_of_a_second_at_the_figures_size(runs, tmp_path):
