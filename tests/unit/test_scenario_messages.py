@@ -56,6 +56,9 @@ CASES = [
      [("[time].stop: ", "1.0000001 s", "whole number of 0.01 s steps")]),
     ("unknown time key", "", "[time]\nstop = 1.0\nstp = 1\n",
      [("[time].stp: ", "unknown key")]),
+    ("stop zero", "", "[time]\nstop = 0\n", [("[time].stop: ", "> 0", "got 0")]),
+    ("stop missing", "", "[time]\nstep = 0.01\n", [("[time].stop: ", "required")]),
+    ("step zero", "", "[time]\nstop = 1.0\nstep = 0.0\n", [("[time].step: ", "> 0", "got 0")]),
     # ---- [evaluation] ----
     ("window longer than run", "", RIG + "[evaluation]\nwindow_s = 2.5\n",
      [("[evaluation].window_s: ", "2.5 s", "longer than the run (2.0 s)")]),
@@ -70,6 +73,8 @@ CASES = [
      [("[plant.initial].theta1_deg: ", "90.5 deg", "[-90, 90] deg")]),
     ("initial beyond -90", "", RIG + "[plant.initial]\npsi2_deg = -91\n",
      [("[plant.initial].psi2_deg: ", "-91 deg", "[-90, 90] deg")]),
+    ("initial not a number", "", RIG + "[plant.initial]\ntheta2_deg = 'x'\n",
+     [("[plant.initial].theta2_deg: ", "must be a number", "got 'x'")]),
     ("initial unknown angle", "", RIG + "[plant.initial]\nphi_deg = 1\n",
      [("[plant.initial].phi_deg: ", "unknown key")]),
     ("taglines not a bool", "", '[time]\nstop = 2.0\n[plant]\nconfig = "rig"\ntaglines = 1\n',
@@ -265,6 +270,7 @@ CASES = [
      [("[ship].n_components: ", "[1, 1024]", "got 1025")]),
     # ---- the top level and the name ----
     ("unknown top key", "colour = 1\n", None, [("colour: ", "unknown key")]),
+    ("name not a string", "name = 3\n", None, [("name: ", "must be a string", "got 3")]),
     ("bad name", 'name = "a/b"\n', None, [("name: ", "'a/b'")]),
 ]  # fmt: skip
 

@@ -369,3 +369,30 @@ def test_a_name_from_the_file_stem_is_named_as_such(tmp_path, fmu_dir):
     assert problem.startswith("name (taken from the file name; set `name`): 'has space'")
     path.write_text('name = "ok"\n' + RIG)
     assert load_scenario(path, fmu_dir).name == "ok"
+
+
+def test_a_paper_link_names_one_of_tables_2_to_5_and_defaults_to_the_uncontrolled_column(
+    tmp_path, fmu_dir
+):
+    for number in (2, 3, 4, 5):
+        sc = load(tmp_path, fmu_dir, f"[paper]\ntable = {number}\ncase = 'SS4'\n" + RIG)
+        assert sc.paper == {"table": number, "case": "SS4", "column": "without"}
+    for number in (1, 6, "'2'"):
+        [problem] = refused(tmp_path, fmu_dir, f"[paper]\ntable = {number}\ncase = 'x'\n" + RIG)
+        assert problem.startswith("[paper].table: ") and f"got {number}" in problem
+
+
+def test_the_positioner_sample_time_precedence_and_tolerance(tmp_path, fmu_dir):
+    """[controller.params] wins over the params_file, which wins over the FMU's start; the
+    tolerance is 1e-9 of a step."""
+    (tmp_path / "d.toml").write_text("sample_time = 0.02\n")
+    base = RIG + '[controller]\nmode = "positioning"\n'
+    sc = load(tmp_path, fmu_dir, base + "[controller.params]\nnx = 1\n")
+    assert sc.controller_params == {"nx": 1.0}  # no design file: nothing zeroed
+    sc = load(tmp_path, fmu_dir, base + 'params_file = "d.toml"\n[controller.params]\n'
+              "sample_time = 0.01\n")  # fmt: skip
+    assert sc.controller_params["sample_time"] == 0.01
+    [problem] = refused(tmp_path, fmu_dir, base + 'params_file = "d.toml"\n')
+    assert problem.startswith("[time].step: 0.01 s differs") and "sample_time 0.02 s" in problem
+    [problem] = refused(tmp_path, fmu_dir, base + "[controller.params]\nsample_time = 0.0100001\n")
+    assert problem.startswith("[time].step: 0.01 s differs")
