@@ -24,6 +24,10 @@ SWEEP12 = REPO / "scenarios" / "sweeps" / "fig12_ss4_R_decreasing.toml"
 DEVIATIONS = tomllib.loads((REPO / "scenarios" / "known_deviations.toml").read_text())
 KNOWN = [d for d in DEVIATIONS.get("deviation", []) if d["test"] == "fig11_trend"]
 KNOWN12 = [d for d in DEVIATIONS.get("deviation", []) if d["test"] == "fig12_trend"]
+#: how far a known deviation's recorded stability time may be from today's run (s): the
+#: figures are recorded to 0.1 s and the runs are deterministic, so 0.2 s only absorbs the
+#: rounding; a stability time that moves more is a change to read the entry's reason against
+TOLERANCE_S = 0.2
 
 
 @pytest.fixture(scope="module")
@@ -102,3 +106,31 @@ def test_aspd_shortens_stability_time_most_for_a_heavy_beam(sweep12):
     gain = {m: 0.0 if h == a else h - a for m, (h, a) in figures.items()}
     assert gain[masses[-1]] > 0, f"(MTAS, MTAPS) stability time per beam mass: {figures}"
     assert gain[masses[-1]] > gain[masses[0]], f"(MTAS, MTAPS) per beam mass: {figures}"
+
+
+def _stale(entry: dict, rows: pd.DataFrame, key: str) -> list[str]:
+    """Where the entry's `measured` stability times (per suspension, at the entry's `at`
+    values of `key`; NaN = never) are not today's."""
+    out = []
+    assert sorted(set(rows[key])) == entry["at"], (entry["at"], sorted(set(rows[key])))
+    for suspension, recorded in entry["measured"].items():
+        for value, want in zip(entry["at"], recorded, strict=True):
+            got = _stability(rows, value, suspension, key)
+            want = math.inf if math.isnan(want) else want
+            if not (got == want or abs(got - want) <= TOLERANCE_S):
+                out.append(f"{suspension} at {value}: recorded {want} s, today {got:.1f} s")
+    return out
+
+
+def test_the_fig11_known_deviation_is_todays(sweep):
+    """The stability times scenarios/known_deviations.toml records for Fig. 11 are today's."""
+    (entry,) = KNOWN
+    stale = _stale(entry, sweep, "plant.params.payload.length")
+    assert not stale, "fig11_trend is stale: " + "; ".join(stale)
+
+
+def test_the_fig12_known_deviation_is_todays(sweep12):
+    """The stability times scenarios/known_deviations.toml records for Fig. 12 are today's."""
+    (entry,) = KNOWN12
+    stale = _stale(entry, sweep12, "plant.params.payload.mass")
+    assert not stale, "fig12_trend is stale: " + "; ".join(stale)
