@@ -419,26 +419,34 @@ def _rgb(figure: Figure) -> np.ndarray:
 
 
 def _write_gif(figure: Figure, times: np.ndarray, out: Path, fps: float, bar: Any) -> None:
-    """Pillow GIF: every frame mapped onto the first frame's palette (no dithering)."""
-    from PIL import Image
+    """Pillow GIF, written frame by frame as it is drawn (memory stays one frame, not the
+    whole film: 1200 frames held for Pillow's save_all took 0.7 GB): every frame mapped onto
+    the first frame's palette (no dithering) and only the rectangle that changed since the
+    previous frame stored, drawn over it (what save_all does too)."""
+    from PIL import GifImagePlugin, Image, ImageChops
 
-    frames = []
-    palette = None
-    for t in times:
-        figure.draw(float(t))
-        im = Image.fromarray(_rgb(figure).copy())
-        if palette is None:
-            palette = im.quantize(colors=GIF_COLORS, method=Image.Quantize.MEDIANCUT)
-        frames.append(im.quantize(palette=palette, dither=Image.Dither.NONE))
-        bar.update(1)
-    frames[0].save(
-        out,
-        save_all=True,
-        append_images=frames[1:],
-        duration=max(10, round(1000.0 / fps)),
-        loop=0,
-        optimize=False,
-    )
+    duration = max(10, round(1000.0 / fps))
+    palette = previous = None
+    with out.open("wb") as fp:
+        for t in times:
+            figure.draw(float(t))
+            im = Image.fromarray(_rgb(figure).copy())
+            if palette is None:
+                palette = im.quantize(colors=GIF_COLORS, method=Image.Quantize.MEDIANCUT)
+            frame = im.quantize(palette=palette, dither=Image.Dither.NONE)
+            if previous is None:
+                header, _ = GifImagePlugin.getheader(frame, info={"loop": 0, "duration": duration})
+                fp.write(b"".join(header))
+                box: tuple[int, int, int, int] | None = (0, 0, *frame.size)
+            else:
+                box = ImageChops.difference(frame.convert("L"), previous.convert("L")).getbbox()
+                box = box or (0, 0, 1, 1)  # unchanged: one pixel, to keep the frame and its time
+            part = frame.crop(box)
+            for chunk in GifImagePlugin.getdata(part, offset=box[:2], duration=duration):
+                fp.write(chunk)
+            previous = frame
+            bar.update(1)
+        fp.write(b";")
 
 
 def _write_mp4(
