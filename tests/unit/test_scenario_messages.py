@@ -35,12 +35,18 @@ def problems_of(tmp_path: Path, fmu_dir: Path, body: str, top: str = "", base: s
 
 def expect(found: list[str], *wanted: tuple[str, ...]) -> None:
     """Exactly one problem per `wanted` entry, in order; each starts with its location
-    (entry[0]) and contains the other parts."""
+    (entry[0], often with the rule's first words) and contains the other parts; a part
+    ending in "$" is how the message ends (its last hint)."""
     assert len(found) == len(wanted), found
     for problem, (where, *parts) in zip(found, wanted, strict=True):
-        assert problem.startswith(where), (problem, where)
+        if where.endswith("$"):  # a short rule with no value in it: the whole message
+            assert problem == where[:-1], (problem, where)
+        assert problem.startswith(where.removesuffix("$")), (problem, where)
         for part in parts:
-            assert part in problem, (problem, part)
+            if part.endswith("$"):
+                assert problem.endswith(part[:-1]), (problem, part)
+            else:
+                assert part in problem, (problem, part)
 
 
 # (id, text before [time], text after the [plant] table, expected problems)
@@ -49,7 +55,7 @@ CASES = [
     ("stop too long", "", "[time]\nstop = 1000001.0\nstep = 0.01\n",
      [("[time].stop: ", "1000001.0 s", "longer than", "1e+06 s")]),
     ("too many steps", "", "[time]\nstop = 1000000.0\nstep = 0.01\n",
-     [("[time]: ", "1e+08 steps", "more than the 2e+07")]),
+     [("[time]: ", "1e+08 steps", "more than the 2e+07", "use a longer step or a shorter run$")]),
     ("step too short", "", "[time]\nstop = 1.0\nstep = 0.0000009\n",
      [("[time].step: ", "9e-07 s", "shorter than the 1e-06 s")]),
     ("stop not whole", "", "[time]\nstop = 1.0000001\n",
@@ -93,7 +99,7 @@ CASES = [
     ("unknown controller key", "", RIG + "[controller]\nmod = 1\n",
      [("[controller].mod: ", "unknown key")]),
     ("params_file empty", "", RIG + '[controller]\nparams_file = ""\n',
-     [("[controller].params_file: ", "must name a file")]),
+     [("[controller].params_file: must name a file$",)]),
     ("params_file not a string", "", RIG + "[controller]\nparams_file = 3\n",
      [("[controller].params_file: ", "must be a string, got 3")]),
     ("positioning on MtapsController", "",
@@ -106,24 +112,25 @@ CASES = [
        "MtapsPositioner.fmu (MtapsPositioner) has none")]),
     ("positioner sample time", "",
      RIG + '[controller]\nmode = "positioning"\n[controller.params]\nsample_time = 0.02\n',
-     [("[time].step: ", "0.01 s differs", "sample_time 0.02 s")]),
+     [("[time].step: ", "0.01 s differs", "sample_time 0.02 s",
+       "(its design holds for one sample time; set [time].step", "for this step)$")]),
     ("positioner nx beyond its slots", "",
      RIG + '[controller]\nmode = "positioning"\n[controller.params]\nnx = 33\n',
      [("[controller.params].nx: ", "33 is outside [0, 32]", "(MtapsPositioner's range)")]),
     ("controller fmu missing", "", RIG + '[controller]\nfmu = "missing.fmu"\n',
-     [("[controller].fmu: ", "FMU file {dir}/missing.fmu not found", "(check the path)")]),
+     [("[controller].fmu: FMU file {dir}/missing.fmu not found", "(check the path)$")]),
     ("ship fmu missing", "", RIG + '[ship]\nfmu = "missing.fmu"\n',
-     [("[ship].fmu: ", "FMU file {dir}/missing.fmu not found", "(check the path)")]),
+     [("[ship].fmu: FMU file {dir}/missing.fmu not found", "(check the path)$")]),
     ("controller fmu not an fmu", "", RIG + '[controller]\nfmu = "s.toml"\n',
      [("[controller].fmu: ", "{dir}/s.toml", "not a valid FMU")]),
     ("ship fmu not an fmu", "", RIG + '[ship]\nfmu = "s.toml"\n',
      [("[ship].fmu: ", "{dir}/s.toml", "not a valid FMU")]),
     # ---- [paper] ----
-    ("paper not a table", 'paper = 3\n', None, [("paper: ", "must be a table")]),
+    ("paper not a table", 'paper = 3\n', None, [("paper: must be a table$",)]),
     ("paper table 6", "", RIG + "[paper]\ntable = 6\ncase = 'SS4'\n",
      [("[paper].table: ", "2, 3, 4 or 5", "got 6")]),
     ("paper case missing", "", RIG + "[paper]\ntable = 2\n",
-     [("[paper].case: ", "required")]),
+     [("[paper].case: required (a case of paper-tables.csv)$",)]),
     ("paper column", "", RIG + "[paper]\ntable = 2\ncase = 'x'\ncolumn = 'bad'\n",
      [("[paper].column: ", "'without'", "'positioning'", "got 'bad'")]),
     ("paper unknown key", "", RIG + "[paper]\ntable = 5\ncase = 'x'\nextra = 1\n",
@@ -157,7 +164,8 @@ CASES = [
      RIG + "[sensors.theta2]\nquantization = 1\nquantization_deg = 1\n",
      [("[sensors.theta2].quantization: ", "not both")]),
     ("delay the whole run", "", RIG + "[sensors.theta1]\ndelay_s = 2.0\n",
-     [("[sensors.theta1].delay_s: ", "2.0 s is not shorter than the run (2.0 s)")]),
+     [("[sensors.theta1].delay_s: 2.0 s is not shorter than the run (2.0 s)",
+      "controller would never see this sensor$")]),
     ("delay not whole", "", RIG + "[sensors.theta1]\ndelay_s = 0.015\n",
      [("[sensors.theta1].delay_s: ", "0.015 s", "whole number of 0.01 s steps")]),
     ("delay negative", "", RIG + "[sensors.theta1]\ndelay_s = -0.01\n",
@@ -165,7 +173,8 @@ CASES = [
     ("sensor unknown key", "", RIG + "[sensors.theta1]\nwhatever = 1\n",
      [("[sensors.theta1].whatever: ", "unknown key")]),
     # ---- [[events]] ----
-    ("events not an array", "events = 3\n", None, [("events: ", "[[events]]")]),
+    ("events not an array",
+      "events = 3\n", None, [("events: must be an array of tables ([[events]])$",)]),
     ("event not a table", "events = [3]\n", None, [("[[events]] #1: ", "must be a table")]),
     ("event unknown key", "", RIG + '[[events]]\ntime = 1.0\ntarget = "controller.K"\n'
      "value = 1.0\nfoo = 1\n", [("[[events]] #1: foo: ", "unknown key")]),
@@ -204,7 +213,8 @@ CASES = [
      'value = 1.0\n[[events]]\ntime = 1.0\ntarget = "controller.K"\nvalue = "x"\n',
      [("[[events]] #2: value: ", "got 'x'")]),
     # ---- [[checks]] ----
-    ("checks not an array", "checks = 1\n", None, [("checks: ", "[[checks]]")]),
+    ("checks not an array",
+      "checks = 1\n", None, [("checks: must be an array of tables ([[checks]])$",)]),
     ("check not a table", "checks = [1]\n", None, [("[[checks]] #1: ", "needs a 'metric'")]),
     ("check metric not a string", "", RIG + "[[checks]]\nmetric = 1\nmax = 1\n",
      [("[[checks]] #1: ", "needs a 'metric'")]),
@@ -223,7 +233,7 @@ CASES = [
      'max = 1\n[[checks]]\nmetric = "x"\n', [("[[checks]] #2: ", "needs 'min' or 'max'")]),
     # ---- [[connections]] ----
     ("connections not an array", "connections = 1\n", None,
-     [("connections: ", "[[connections]]")]),
+     [("connections: must be an array of tables ([[connections]])$",)]),
     ("connection not a table", "connections = [1]\n", None,
      [("[[connections]] #1: ", "exactly 'source' and 'target'")]),
     ("connection extra key", "", RIG + '[[connections]]\nsource = "ship.roll"\n'
@@ -243,10 +253,12 @@ CASES = [
       ("connection source 'ship.rolll': ", "ship has no output 'rolll'", "'roll'")]),
     ("tension command disconnected", "", RIG + '[[connections]]\nsource = ""\n'
      'target = "crane.tension_cmd_2"\n',
-     [("crane.tension_cmd_2: ", "not connected", "taglines = false")]),
+     [("crane.tension_cmd_2: not connected and has no start value",
+      "(connect it, or set [plant] taglines = false)$")]),
     # ---- [ship] ----
     ("irregular key in a regular sea", "", RIG + "[ship]\nhs_m = 1\n",
-     [("[ship].hs_m: ", "belongs to an irregular sea")]),
+     [("[ship].hs_m: belongs to an irregular sea: set spectrum = 'jonswap' or ",
+      "'pierson_moskowitz' (or remove it for a regular sea)$")]),
     ("regular period zero", "", RIG + "[ship]\nroll_period = 0\n",
      [("[ship].roll_period: ", "> 0", "got 0")]),
     ("regular amplitude not a number", "", RIG + "[ship]\nroll_amplitude_deg = 'x'\n",
@@ -256,7 +268,8 @@ CASES = [
      "heading_deg = 360.0\n", [("[ship].heading_deg: ", "[0, 360) deg", "got 360")]),
     ("gamma with pierson moskowitz", "", RIG + '[ship]\nspectrum = "pierson_moskowitz"\n'
      "hs_m = 2.0\ntp_s = 8.0\nheading_deg = 10.0\ngamma = 1.0\n",
-     [("[ship].gamma: ", "Pierson-Moskowitz", "gamma = 1")]),
+     [("[ship].gamma: Pierson-Moskowitz is JONSWAP with gamma = 1: remove gamma, or use",
+      "spectrum = 'jonswap'$")]),
     ("gamma nan", "", RIG + '[ship]\nspectrum = "jonswap"\nhs_m = 2.0\ntp_s = 8.0\n'
      "heading_deg = 10.0\ngamma = nan\n", [("[ship].gamma: ", "finite", "got nan")]),
     ("gamma above 10", "", RIG + '[ship]\nspectrum = "jonswap"\nhs_m = 2.0\ntp_s = 8.0\n'
