@@ -225,6 +225,10 @@ class Panel:
         ax.set_ylabel("y0 (m)", fontsize=7, labelpad=-8)
         ax.set_zlabel("z0 (m)", fontsize=7, labelpad=-8)
         ax.tick_params(labelsize=6, pad=-3)
+        hidden = {"side": "y", "top": "z"}.get(view)  # the axis the view looks along
+        if hidden:
+            getattr(ax, f"set_{hidden}ticks")([])
+            getattr(ax, f"set_{hidden}label")("")
         nan = [np.nan]
         a: dict[str, Any] = {}
         (a["deck"],) = ax.plot(nan, nan, nan, color="#7a5c3a", lw=1.2)
