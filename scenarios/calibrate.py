@@ -7,6 +7,7 @@ nothing else: the controlled rows are never looked at, so the control results st
 the model rather than an input to it.
 
     python scenarios/calibrate.py [--workers 2] [--out scenarios/calibration.json]
+    python scenarios/calibrate.py --reduced   # the reduced search the unit test reruns
 
 Method (deterministic, so the result is reproducible):
 1. a coarse grid over slew {0, 90 deg} x jib-foot height above the rotation centre x L1 x
@@ -20,6 +21,12 @@ same). A run that fails or flips over costs 10.
 The result (parameters, every cell ours vs paper, the cost, the evaluation count) goes to
 scenarios/calibration.json; exudyn_model/configs.py takes its values from there by hand and a
 unit test keeps the two equal.
+
+`--reduced` runs the same search on REDUCED (four grid points, two Nelder-Mead iterations,
+10-s runs: seconds, not hours) into tests/data/golden/calibration_reduced.json; the unit test
+reruns it and compares, so a change to the search (grid, cost, simplex rules, overrides)
+shows in the fast suite. 10-s costs are not the 120-s ones: it checks that the search
+reproduces, while tests/paper checks that calibration.json still fits.
 """
 
 from __future__ import annotations
@@ -30,6 +37,7 @@ import json
 import math
 import sys
 import tomllib
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -53,6 +61,16 @@ PARAMS: dict[str, tuple[str, list[float], float, float]] = {
 }
 SLEWS_DEG = [0.0, 90.0]
 
+#: the reduced search (`--reduced`, tests/unit/test_calibration.py): four points of the grid
+#: around its stored best, two Nelder-Mead iterations, runs of 10 s judged on their last 5 s
+REDUCED: dict[str, Any] = {
+    "slews_deg": [0.0, 90.0],
+    "grid": {"foot_height_m": [-15.0, -25.0], "hoist_length_m": [2.0], "beam_length_m": [4.0]},
+    "iterations": 2,
+    "run": {"time.stop": 10.0, "evaluation.window_s": 5.0},
+}
+REDUCED_OUT = REPO / "tests" / "data" / "golden" / "calibration_reduced.json"
+
 
 def targets() -> dict[tuple[int, str], float]:
     """Table 2's uncontrolled amplitudes, deg, by (sea state, angle)."""
@@ -72,10 +90,19 @@ def point_overrides(slew_deg: float, values: dict[str, float]) -> dict[str, Any]
 
 
 class Evaluator:
-    """Runs candidate parameter sets (both sea states each) on one Dask cluster."""
+    """Runs candidate parameter sets (both sea states each) on one Dask cluster, or one
+    after another in this process with workers = 0. `run_overrides` (scenario keys, e.g.
+    "time.stop") apply to every run."""
 
-    def __init__(self, workers: int, fmu_dir: Path, out_dir: Path) -> None:
+    def __init__(
+        self,
+        workers: int,
+        fmu_dir: Path,
+        out_dir: Path,
+        run_overrides: dict[str, Any] | None = None,
+    ) -> None:
         self.workers, self.fmu_dir, self.out_dir = workers, fmu_dir, out_dir
+        self.run_overrides = dict(run_overrides or {})
         self.target = targets()
         self.history: list[dict[str, Any]] = []
         self.base = {ss: tomllib.loads(Path(str(BASE).format(ss)).read_text()) for ss in SEA_STATES}
@@ -85,10 +112,14 @@ class Evaluator:
         for slew, values in candidates:
             for ss in SEA_STATES:
                 k = len(self.history) * 2 + len(args)
-                raw = apply_point(self.base[ss], point_overrides(slew, values))
+                point = {**self.run_overrides, **point_overrides(slew, values)}
+                raw = apply_point(self.base[ss], point)
                 raw["name"] = f"calibrate_{k:04d}"
                 args.append((k, raw, str(BASE).format(ss), str(self.fmu_dir), str(self.out_dir)))
-        results = map_on_dask(run_point, args, self.workers, None)
+        if self.workers == 0:
+            results = [run_point(*a) for a in args]
+        else:
+            results = map_on_dask(run_point, args, self.workers, None)
         costs = []
         for i, (slew, values) in enumerate(candidates):
             amps: dict[str, float] = {}
@@ -162,34 +193,77 @@ def nelder_mead(
     return as_values(simplex[i]), costs[i]
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--iterations", type=int, default=15, help="Nelder-Mead iterations")
-    ap.add_argument("--fmus", default=str(REPO / "build" / "fmus"))
-    ap.add_argument("--work", default="/tmp/mtaps-calibrate", help="scratch directory")
-    ap.add_argument("--out", default=str(REPO / "scenarios" / "calibration.json"))
-    args = ap.parse_args(argv)
-
-    ev = Evaluator(args.workers, Path(args.fmus).resolve(), Path(args.work))
-    names = list(PARAMS)
-    grid = [
+def grid_points(
+    grid: dict[str, Sequence[float]], slews_deg: Sequence[float]
+) -> list[tuple[float, dict[str, float]]]:
+    """Stage 1's points: every slew x the product of the parameters' grid values."""
+    names = list(grid)
+    return [
         (slew, dict(zip(names, combo, strict=True)))
-        for slew in SLEWS_DEG
-        for combo in itertools.product(*(PARAMS[n][1] for n in names))
+        for slew in slews_deg
+        for combo in itertools.product(*(grid[n] for n in names))
     ]
+
+
+def search(
+    ev: Evaluator, grid: list[tuple[float, dict[str, float]]], iterations: int
+) -> dict[str, Any]:
+    """Stage 1 (the grid) then stage 2 (Nelder-Mead from its best point, slew held), unrounded:
+    the fitted slew, values and cost, the final point's amplitudes, every grid point's cost,
+    the grid's best point, every point evaluated (the search's path) and their count."""
     print(f"stage 1: {len(grid)} grid points x {len(SEA_STATES)} sea states", flush=True)
     grid_costs = ev.run(grid)
     best = min(range(len(grid)), key=lambda i: grid_costs[i])
     slew, start = grid[best]
     print(f"best grid point: slew {slew} deg, {start}, cost {grid_costs[best]:.4f}", flush=True)
-    print(f"stage 2: Nelder-Mead, {args.iterations} iterations", flush=True)
-    values, cost = nelder_mead(ev, slew, start, args.iterations)
+    print(f"stage 2: Nelder-Mead, {iterations} iterations", flush=True)
+    values, cost = nelder_mead(ev, slew, start, iterations)
     final = next(h for h in ev.history if h["cost"] == cost and h["slew_deg"] == slew)
+    return {
+        "slew_deg": slew,
+        "values": values,
+        "cost": cost,
+        "amplitudes_deg": final["amplitudes_deg"],
+        "grid": [
+            {"slew_deg": s, **v, "cost": c} for (s, v), c in zip(grid, grid_costs, strict=True)
+        ],
+        "grid_best": {"slew_deg": slew, **start, "cost": grid_costs[best]},
+        "trials": [{k: v for k, v in h.items() if k != "amplitudes_deg"} for h in ev.history],
+        "evaluations": len(ev.history),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--workers", type=int, default=2, help="0: in this process, no cluster")
+    ap.add_argument("--iterations", type=int, default=15, help="Nelder-Mead iterations")
+    ap.add_argument("--fmus", default=str(REPO / "build" / "fmus"))
+    ap.add_argument("--work", default="/tmp/mtaps-calibrate", help="scratch directory")
+    ap.add_argument("--out", help="default scenarios/calibration.json (--reduced: REDUCED_OUT)")
+    ap.add_argument("--reduced", action="store_true", help="the reduced search (REDUCED)")
+    args = ap.parse_args(argv)
+
+    if args.reduced:
+        ev = Evaluator(args.workers, Path(args.fmus).resolve(), Path(args.work), REDUCED["run"])
+        grid = grid_points(REDUCED["grid"], REDUCED["slews_deg"])
+        found = search(ev, grid, REDUCED["iterations"])
+        reduced = {
+            "what": "calibrate.py's search on its REDUCED grid (a reproducibility check)",
+            "command": "python scenarios/calibrate.py --reduced",
+            "reduced": REDUCED,
+            **found,
+        }
+        Path(args.out or REDUCED_OUT).write_text(json.dumps(reduced, indent=2) + "\n")
+        print(json.dumps(reduced, indent=2))
+        return 0
+
+    ev = Evaluator(args.workers, Path(args.fmus).resolve(), Path(args.work))
+    found = search(ev, grid_points({n: PARAMS[n][1] for n in PARAMS}, SLEWS_DEG), args.iterations)
+    slew, values, cost = found["slew_deg"], found["values"], found["cost"]
     cells = {
         f"ss{ss}.{a}": {
             "paper_deg": paper,
-            "ours_deg": round(final["amplitudes_deg"][f"ss{ss}.{a}"], 3),
+            "ours_deg": round(found["amplitudes_deg"][f"ss{ss}.{a}"], 3),
         }
         for (ss, a), paper in ev.target.items()
     }
@@ -203,9 +277,11 @@ def main(argv: list[str] | None = None) -> int:
         "rms_ratio_error_pct": round(100 * (math.exp(math.sqrt(cost)) - 1), 1),
         "cells": cells,
         "evaluations": len(ev.history),
-        "grid_best": {"slew_deg": slew, **start, "cost": round(grid_costs[best], 5)},
+        "grid_best": {**found["grid_best"], "cost": round(found["grid_best"]["cost"], 5)},
     }
-    Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
+    Path(args.out or REPO / "scenarios" / "calibration.json").write_text(
+        json.dumps(result, indent=2) + "\n"
+    )
     Path(args.work, "history.json").write_text(json.dumps(ev.history, indent=1))
     print(json.dumps(result, indent=2))
     return 0

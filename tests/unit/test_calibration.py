@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from pathlib import Path
+
+import pytest
 
 from exudyn_model.configs import CALIBRATED, DEG, full_scale
 from orchestrator.system import LINEAR_SWING_RAD, default_controller_params, design_gains
@@ -67,3 +70,64 @@ def test_gain_rule_follows_a_scenarios_narrower_band():
     assert (narrow["K"], narrow["B"]) == design_gains(6.0, p.hoist.length, p.gravity)
     explicit = controller_params(p, {"delta_1": 6.0, "B": 100.0})
     assert explicit["B"] == 100.0  # an explicit gain is kept
+
+
+def load_calibrate():
+    """scenarios/calibrate.py as a module (scenarios/ is not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("calibrate", REPO / "scenarios" / "calibrate.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def without(d: dict, *keys: str) -> dict:
+    return {k: v for k, v in d.items() if k not in keys}
+
+
+def test_the_search_reproduces_on_its_reduced_grid(fmu_dir, tmp_path):
+    """calibrate.py's search (grid, cost, Nelder-Mead, the scenario overrides) rerun on its
+    REDUCED grid (10-s runs), in this process, against what `calibrate.py --reduced` stored
+    through a Dask cluster: every point it evaluated in order (the grid, then each simplex
+    and trial point) with its cost, the fitted values and cost. The runs are bit-reproducible
+    here, so 1e-6 relative leaves room only for another machine's libm; a change to the
+    search moves a cost or a trial point by far more. Regenerate the file (only when the
+    search or the plant is meant to change) with `python scenarios/calibrate.py --reduced`."""
+    cal = load_calibrate()
+    stored = json.loads(cal.REDUCED_OUT.read_text())
+    assert stored["reduced"] == cal.REDUCED, "REDUCED changed: run calibrate.py --reduced"
+    ev = cal.Evaluator(0, fmu_dir, tmp_path, cal.REDUCED["run"])
+    grid = cal.grid_points(cal.REDUCED["grid"], cal.REDUCED["slews_deg"])
+    found = cal.search(ev, grid, cal.REDUCED["iterations"])
+
+    # the search's own rules, whatever is on file
+    costs = [g["cost"] for g in found["grid"]]
+    assert found["grid_best"]["cost"] == min(costs) < costs[0]  # stage 1 takes the minimum
+    assert found["cost"] == min(t["cost"] for t in found["trials"])  # stage 2 keeps the best
+    assert found["cost"] < found["grid_best"]["cost"]  # and improved on the grid
+    # ... and where it lands: the full calibration on file (120-s runs, 36 points, 15
+    # iterations) has the same grid best and a fit within one step of its grid (10 m, 3 m,
+    # 6 m) of the reduced one's (measured 1.7 m, 0 m, 0.4 m)
+    full = json.loads((REPO / "scenarios" / "calibration.json").read_text())
+    assert without(found["grid_best"], "cost") == without(full["grid_best"], "cost")
+    assert found["slew_deg"] == full["slew_deg"]
+    for name, (_, values, _, _) in cal.PARAMS.items():
+        step = min(b - a for a, b in itertools.pairwise(values))
+        assert abs(found["values"][name] - full[name]) < step, (name, found["values"], full)
+
+    # the stored run of the same search, point by point
+    assert found["evaluations"] == stored["evaluations"] == len(ev.history)
+    for got, want in zip(found["trials"], stored["trials"], strict=True):
+        assert got["errors"] == want["errors"] == [], got
+        point = without(got, "cost", "errors")
+        assert point == pytest.approx(without(want, "cost", "errors"), rel=0, abs=1e-9)
+        assert got["cost"] == pytest.approx(want["cost"], rel=1e-6), (got, want)
+    assert [without(g, "cost") for g in found["grid"]] == [
+        without(g, "cost") for g in stored["grid"]
+    ]
+    assert costs == pytest.approx([g["cost"] for g in stored["grid"]], rel=1e-6)
+    assert found["slew_deg"] == stored["slew_deg"]
+    assert found["values"] == pytest.approx(stored["values"], rel=0, abs=1e-9)
+    assert found["cost"] == pytest.approx(stored["cost"], rel=1e-6)
+    assert found["amplitudes_deg"] == pytest.approx(stored["amplitudes_deg"], rel=1e-6)
