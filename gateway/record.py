@@ -8,9 +8,10 @@ figures, and the verdict.
 
 Reading is strict (format "mtaps-validation-record/2"): UTF-8 JSON object of at most
 MAX_RECORD_BYTES, no duplicate keys, no NaN, every field present with its type and nothing
-else, every required check (gateway.validation.results.CHECKS) present once, and the verdict
-the one the checks give. Anything else is a RecordError with one line naming the file and the
-field. A record can also carry a detached Ed25519 signature (gateway.signing).
+else, the names the gateway prints (paths, model, mode, version, check names) printable, a
+real UTC time, every required check (gateway.validation.results.CHECKS) present once, and the
+verdict the one the checks give. Anything else is a RecordError with one line naming the
+file and the field. A record can also carry a detached Ed25519 signature (gateway.signing).
 """
 
 from __future__ import annotations
@@ -90,6 +91,9 @@ _FIELDS: dict[str, type] = {
     "mode": str,
 }
 _CHECK_FIELDS: dict[str, type] = {"name": str, "passed": bool, "detail": str, "measured": dict}
+#: fields the gateway prints or opens (and check names): a newline or an escape sequence in
+#: one would break a one-line message or forge a line of the gateway's output
+_PRINTED = ("fmu", "rig_file", "model", "mode", "mtaps_version")
 
 
 #: Every check a passing record must hold, in the order `mtaps validate` runs them (the same
@@ -288,12 +292,15 @@ def parse_record(data: bytes, source: Path | str) -> Record:
     if fmt != FORMAT:
         raise RecordError(f"{where}: format {fmt!r}, expected {FORMAT!r}")
     _check_fields(raw, _FIELDS, where, "")
+    for name in _PRINTED:
+        if not raw[name].isprintable():
+            raise RecordError(f"{where}: {name} {raw[name]!r} holds a non-printable character")
     for name in ("fmu_sha256", "rig_sha256"):
         if not _HEX64.fullmatch(raw[name]):
             raise RecordError(f"{where}: {name} is not 64 lower-case hex digits")
     if raw["verdict"] not in ("pass", "fail"):
         raise RecordError(f"{where}: verdict {raw['verdict']!r}, expected 'pass' or 'fail'")
-    if not _UTC.fullmatch(raw["created_utc"]):
+    if not _is_utc(raw["created_utc"]):
         raise RecordError(
             f"{where}: created_utc {raw['created_utc']!r} is not YYYY-MM-DDTHH:MM:SSZ"
         )
@@ -306,6 +313,10 @@ def parse_record(data: bytes, source: Path | str) -> Record:
         _check_fields(item, _CHECK_FIELDS, where, label + ".")
         if not item["name"]:
             raise RecordError(f"{where}: {label}.name is empty")
+        if not item["name"].isprintable():
+            raise RecordError(
+                f"{where}: {label}.name {item['name']!r} holds a non-printable character"
+            )
         if item["name"] in seen:
             raise RecordError(f"{where}: check {item['name']!r} listed twice")
         seen.add(item["name"])
@@ -317,6 +328,21 @@ def parse_record(data: bytes, source: Path | str) -> Record:
         raise RecordError(f"{where}: verdict 'fail' contradicts its checks (all passed)")
     fields = {k: v for k, v in raw.items() if k not in ("format", "checks")}
     return Record(**fields, checks=tuple(checks))
+
+
+def _is_utc(text: str) -> bool:
+    """Whether `text` is a real UTC time written YYYY-MM-DDTHH:MM:SSZ (no month 13)."""
+    try:
+        datetime.strptime(text, "%Y-%m-%dT%H:%M:%SZ")
+    except ValueError:
+        return False
+    return _UTC.fullmatch(text) is not None  # strptime also takes "2026-1-2T3:4:5Z"
+
+
+def _shown(text: str) -> str:
+    """A key from the record as a refusal message shows it: as is if printable, else its
+    repr (see _PRINTED)."""
+    return text if text.isprintable() else repr(text)
 
 
 def _json_type(value: Any) -> str:
@@ -343,7 +369,7 @@ def _check_fields(obj: dict, fields: dict[str, type], where: str, prefix: str) -
             )
     unknown = sorted(set(obj) - set(fields))
     if unknown:
-        raise RecordError(f"{where}: unknown field {prefix}{unknown[0]}")
+        raise RecordError(f"{where}: unknown field {prefix}{_shown(unknown[0])}")
 
 
 def check_rig_file(record: Record, source: Path | str) -> None:
@@ -384,8 +410,7 @@ def require_valid(
         )
     if not record.passed:
         raise RecordError(
-            f"{fmu}: its validation record {record_path} says FAIL "
-            f"(failed: {', '.join(record.failed_checks) or 'no checks'})"
+            f"{fmu}: its validation record {record_path} says FAIL ({verdict_of(record.checks)[1]})"
         )
     check_rig_file(record, record_path)
     return record

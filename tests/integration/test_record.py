@@ -205,6 +205,10 @@ EDITS = {
     "model_null": (_set("model", None), "model is of type null"),
     "created_garbage": (_set("created_utc", "yesterday"), "created_utc 'yesterday'"),
     "unknown_field": (_set("approved_by", "me"), "unknown field approved_by"),
+    # a newline in a name would break the one-line refusal (and could forge a gateway line)
+    "unknown_field_newline": (_set("a\nvalidated: ok", 1), "unknown field 'a\\nvalidated: ok'"),
+    "fmu_newline": (_set("fmu", "/x\nvalidated: /y"), "fmu '/x\\nvalidated: /y' holds a non-"),
+    "created_month_13": (_set("created_utc", "2026-13-01T00:00:00Z"), "created_utc '2026-13-"),
     "unknown_check_field": (_set("checks.0.waived", True), "unknown field checks[0].waived"),
     "old_format": (_set("format", "mtaps-validation-record/1"), "older format"),
     "other_format": (_set("format", "mtaps-validation-report/1"), "format 'mtaps-validation-"),
