@@ -72,14 +72,25 @@ GROUPS = (
             "tests/unit/test_component_misuse.py",
         ),
     ),
-    Group("sensors", ("orchestrator/sensors.py",), ("tests/unit/test_sensors_faults.py",)),
+    Group(
+        "sensors",
+        ("orchestrator/sensors.py",),
+        ("tests/unit/test_sensors_faults.py", "tests/unit/test_sensors_channel.py"),
+    ),
     Group(
         "watchdog",
         ("gateway/watchdog.py", "gateway/loop.py"),
-        ("tests/unit/test_watchdog.py", "tests/integration/test_gateway.py"),
+        # the loop in this process against a real Modbus server (test_loop_gateway): the
+        # subprocess runs of tests/integration/test_gateway.py are invisible to mutmut's
+        # per-function coverage and would only cost time
+        ("tests/unit/test_watchdog.py", "tests/unit/test_loop_gateway.py"),
     ),
     Group("codec", ("gateway/codec.py",), ("tests/unit/test_register_map.py",)),
-    Group("record", ("gateway/record.py",), ("tests/integration/test_record.py",)),
+    Group(
+        "record",
+        ("gateway/record.py",),
+        ("tests/unit/test_record_schema.py", "tests/integration/test_record.py"),
+    ),
 )
 
 

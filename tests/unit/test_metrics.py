@@ -162,3 +162,204 @@ def test_stability_time_needs_no_dwell_today():
 def test_reduction_ratio():
     assert m.reduction_ratio(0.95, 6.52) == pytest.approx(1 - 0.95 / 6.52)
     assert math.isnan(m.reduction_ratio(1.0, 0.0))
+
+
+def test_reduction_ratio_for_an_uncontrolled_value_below_one():
+    """Any positive uncontrolled value is a valid reference (0.5 deg of swing is common)."""
+    assert m.reduction_ratio(0.25, 0.5) == 0.5
+    assert math.isnan(m.reduction_ratio(0.25, -0.5))
+
+
+def _assert_cycle(hull: np.ndarray, expected: list[list[float]]) -> None:
+    """`hull` is `expected` as a cycle: the same vertices in the same order, any start."""
+    rows = [list(map(float, r)) for r in hull]
+    assert len(rows) == len(expected), rows
+    k = rows.index(expected[0]) if expected[0] in rows else -1
+    assert k >= 0 and rows[k:] + rows[:k] == expected, rows
+
+
+def test_convex_hull_is_counter_clockwise_without_collinear_points():
+    """The documented contract: the hull's vertices counter-clockwise (from any vertex); points
+    on an edge are not vertices; three points on one line give the segment's two ends."""
+    tri = m.convex_hull(np.array([[0.0, 1.0], [1.0, 0.0], [0.0, 0.0]]))  # given clockwise
+    _assert_cycle(tri, [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    line = m.convex_hull(np.array([[2.0, 2.0], [0.0, 0.0], [1.0, 1.0]]))
+    _assert_cycle(line, [[0.0, 0.0], [2.0, 2.0]])
+    s = np.linspace(0, 1, 5)
+    x = np.concatenate([s, np.ones_like(s), 1 - s, np.zeros_like(s)]) * 2.0
+    y = np.concatenate([np.zeros_like(s), s, np.ones_like(s), 1 - s]) * 2.0
+    square = m.convex_hull(np.column_stack([x, y]))  # 16 distinct points, 12 on edges
+    _assert_cycle(square, [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
+    kite = m.convex_hull(np.array([[1.0, 1.0], [0.0, 0.0], [2.0, 0.0], [1.0, -2.0], [1.0, 0.0]]))
+    _assert_cycle(kite, [[0.0, 0.0], [1.0, -2.0], [2.0, 0.0], [1.0, 1.0]])
+
+
+def test_projected_area_of_a_triangle():
+    """Three corners are enough for an area: 0.5 * 4 m * 3 m."""
+    assert m.projected_area(np.array([0.0, 4.0, 0.0, 0.0]), np.array([0.0, 0.0, 3.0, 0.0])) == 6.0
+
+
+def test_inertial_angles_hand_computed_cases():
+    """Rotations about one axis, by hand from Eq. 10 (v = [cos psi sin theta, -sin psi,
+    -cos psi cos theta]) and crane_attitude = Rx(roll) Ry(pitch) Rz(slew):
+    - pitch p, psi = 0: Ry adds to theta: theta' = theta - p (40 - 10 = 30 deg);
+    - pitch p, theta = 0, psi: x' = -sin p cos psi, z' = -cos p cos psi, y unchanged:
+      theta' = -p, psi' = psi;
+    - roll 60 deg, theta 45 deg, psi 0: y' = sin r cos theta, z' = -cos r cos theta:
+      theta' = atan(tan 45 / cos 60) = atan 2, psi' = -asin(sin 60 cos 45) = -asin(sqrt(6)/4)."""
+    d = math.radians
+    one = np.ones(1)
+    th, ps = m.inertial_angles(d(40.0) * one, 0 * one, 0 * one, d(10.0) * one, 0.0)
+    assert (th[0], ps[0]) == pytest.approx((d(30.0), 0.0), abs=1e-12)
+    th, ps = m.inertial_angles(0 * one, d(25.0) * one, 0 * one, d(10.0) * one, 0.0)
+    assert (th[0], ps[0]) == pytest.approx((-d(10.0), d(25.0)), abs=1e-12)
+    th, ps = m.inertial_angles(d(45.0) * one, 0 * one, d(60.0) * one, 0 * one, 0.0)
+    assert (th[0], ps[0]) == pytest.approx(
+        (math.atan(2.0), -math.asin(math.sqrt(6) / 4)), abs=1e-12
+    )
+
+
+def test_inertial_angles_of_a_sideways_rope_are_never_nan():
+    """psi = +-90 deg (the rope along the crane's -+y), no ship motion: inertial psi is
+    +-90 deg for every heading; rounding in the rotations must not push asin's argument past
+    +-1 (at some headings it reaches 1 + 2e-16) and give NaN."""
+    for deg in range(360):
+        for psi in (math.pi / 2, -math.pi / 2):
+            th, ps = m.inertial_angles(
+                np.zeros(1), np.array([psi]), np.zeros(1), np.zeros(1), math.radians(deg)
+            )
+            assert ps[0] == pytest.approx(psi, abs=1e-7), (deg, psi)
+            assert math.isfinite(th[0])
+
+
+def _series_a() -> dict[str, np.ndarray]:
+    """41 samples, 0..20 s every 0.5 s; window 10 s = samples 20..40 (t = 10..20 s).
+
+    Hook at rest in the crane frame (theta1 = psi1 = 0), beam theta2 = 4.05 - 0.2 t deg
+    (in the window 2.05 -> 0.05 deg in 0.1 deg steps), psi2 = 0; the ship pitched 1 deg, no roll
+    signal at all. Hook path: a far point before the window, then the triangle (0,0), (2,0),
+    (0,1); beam path in the window: the rectangle 1 m x 3 m. Tension j: 10 j N, 5 N lower at
+    t = 1 s (before the window), 7 N higher at t = 15 s."""
+    t = np.arange(41) * 0.5
+    zero = np.zeros_like(t)
+    hook_x, hook_y, beam_x, beam_y = zero.copy(), zero.copy(), zero.copy(), zero.copy()
+    hook_x[3], hook_y[3] = 10.0, 10.0
+    hook_x[25], hook_y[30] = 2.0, 1.0
+    beam_x[22:24], beam_y[23:25] = 1.0, 3.0  # (1,0), (1,3), (0,3) and (0,0)
+    series = {
+        "time": t, "ship.pitch": zero + math.radians(1.0),
+        "crane.theta1": zero, "crane.psi1": zero,
+        "crane.theta2": np.radians(4.05 - 0.2 * t), "crane.psi2": zero,
+        "crane.hook_x": hook_x, "crane.hook_y": hook_y,
+        "crane.beam_x": beam_x, "crane.beam_y": beam_y,
+    }  # fmt: skip
+    for j in range(1, 5):
+        tension = zero + 10.0 * j
+        tension[2], tension[30] = 10.0 * j - 5.0, 10.0 * j + 7.0
+        series[f"crane.tension_meas_{j}"] = tension
+    return series
+
+
+def test_compute_metrics_every_value_by_hand():
+    """Every number of metrics.json for _series_a, by hand.
+
+    Beam theta2 in the window: x_k = 2.05 - 0.1 k deg, k = 0..20: amplitude 1, mean 1.05,
+    max_abs 2.05, mean x^2 = 2.05^2 - 0.41 * 10 + 0.01 * 2870 / 21. Inertially (pitch 1 deg,
+    about y): theta2 - 1 deg (1.05 -> -0.95), and the hook at rest in the tilted crane frame
+    leans -1 deg in the world. The beam leaves the 0.5 deg band for the last time at 17.5 s
+    (0.55 deg) and is inside from 18 s (0.45 deg). Tension extremes span the whole run (a
+    slack or overloaded tagline at any time counts), areas the window only."""
+    out = m.compute_metrics(_series_a(), window_s=10.0, band_deg=0.5)
+    zero = {"amplitude": 0.0, "mean": 0.0, "max_abs": 0.0, "rms": 0.0}
+    mean_sq = 2.05**2 - 0.41 * 10 + 0.01 * 2870 / 21
+    assert out["angles_deg"] == {
+        "theta1": zero, "psi1": zero, "psi2": zero,
+        "theta2": pytest.approx(
+            {"amplitude": 1.0, "mean": 1.05, "max_abs": 2.05, "rms": math.sqrt(mean_sq)},
+            abs=1e-9,
+        ),
+    }  # fmt: skip
+    mean_sq_inertial = 1.05**2 - 0.21 * 10 + 0.01 * 2870 / 21
+    inertial = {
+        "theta1": {"amplitude": 0.0, "mean": -1.0, "max_abs": 1.0, "rms": 1.0},
+        "psi1": zero,
+        "theta2": {
+            "amplitude": 1.0, "mean": 0.05, "max_abs": 1.05, "rms": math.sqrt(mean_sq_inertial)
+        },
+        "psi2": zero,
+    }  # fmt: skip
+    assert out["angles_inertial_deg"] == {
+        a: pytest.approx(v, abs=1e-9) for a, v in inertial.items()
+    }
+    assert out["projected_area_m2"] == {"hook": 1.0, "beam": 3.0}
+    assert out["tension_N"] == {"min": [5.0, 15.0, 25.0, 35.0], "max": [17.0, 27.0, 37.0, 47.0]}
+    assert out["stability_time_s"] == 18.0
+
+
+def test_compute_metrics_without_a_ship_signal_is_the_crane_frame():
+    """A run without a ship (no `ship.roll`, no `ship.pitch`): the crane frame is the inertial
+    frame, so both sets of statistics agree (and are numbers, not NaN)."""
+    series = _series_a()
+    del series["ship.pitch"]
+    series["crane.theta1"] = np.radians(0.1 * series["time"])
+    series["crane.psi1"] = np.radians(-0.05 * series["time"])
+    out = m.compute_metrics(series, window_s=10.0, band_deg=0.5)
+    assert out["angles_deg"]["theta1"]["max_abs"] == pytest.approx(2.0, abs=1e-9)
+    for a in m.ANGLES:
+        assert out["angles_inertial_deg"][a] == pytest.approx(out["angles_deg"][a], abs=1e-9), a
+
+
+def test_metrics_do_not_depend_on_the_storage_precision():
+    """A series kept as float32 (a compact recording, float32 registers) gives the metrics of
+    the same values in float64, and integer counts do not wrap: the statistics are computed
+    in double precision whatever the input's dtype."""
+    s64 = _series_a()
+    s64["crane.theta1"] = np.radians(0.3 * np.sin(s64["time"]))
+    s64["crane.psi1"] = np.radians(0.2 * np.cos(s64["time"]))
+    s64["crane.hook_x"] = s64["crane.hook_x"] + 0.1 * np.sin(s64["time"])
+    s32 = {k: v.astype(np.float32) for k, v in s64.items()}
+    s64 = {k: v.astype(np.float32).astype(float) for k, v in s64.items()}  # the same values
+    assert m.compute_metrics(s32, 10.0, 0.5) == m.compute_metrics(s64, 10.0, 0.5)
+    th, ps, r, p = np.radians(
+        np.array([[3.0, -20.0, 7.0], [1.5, 9.0, -4.0], [1.0, 4.0, -2.0], [-3.0, 0.5, 2.0]])
+    ).astype(np.float32)
+    got = m.inertial_angles(th, ps, r, p, 0.3)
+    want = m.inertial_angles(
+        th.astype(float), ps.astype(float), r.astype(float), p.astype(float), 0.3
+    )
+    np.testing.assert_array_equal(got, want)
+    x32 = np.array([0.1, 0.3], dtype=np.float32)
+    assert m.amplitude(x32) == 0.5 * (float(x32[1]) - float(x32[0]))
+    assert m.amplitude(np.array([-20000, 20000], dtype=np.int16)) == 20000.0  # no int16 wrap
+
+
+def test_summary_line_names_every_statistic_and_the_stability_time():
+    """The line `mtaps run` prints: half p-p, peak |angle| and offset per angle (2 decimals),
+    the areas (3 significant digits) and the stability time (1 decimal, or "never")."""
+    stats = {
+        "theta1": {"amplitude": 1.234, "max_abs": 5.678, "mean": -0.5},
+        "psi1": {"amplitude": 0.1, "max_abs": 0.2, "mean": 0.0},
+        "theta2": {"amplitude": 2.0, "max_abs": 3.0, "mean": 1.004},
+        "psi2": {"amplitude": 0.015, "max_abs": 0.025, "mean": -0.019},
+    }
+    metrics = {
+        "angles_deg": stats,
+        "projected_area_m2": {"hook": 0.012345, "beam": 3.0},
+        "stability_time_s": 12.34,
+    }
+    assert m.summary_line("sc", metrics) == (
+        "sc: amplitude/deg theta1=1.23 psi1=0.10 theta2=2.00 psi2=0.01; "
+        "peak/deg theta1=5.68 psi1=0.20 theta2=3.00 psi2=0.03; "
+        "offset/deg theta1=-0.50 psi1=0.00 theta2=1.00 psi2=-0.02; "
+        "area/m2 hook=0.0123 beam=3; stable after 12.3 s"
+    )
+    metrics["stability_time_s"] = math.nan
+    assert m.summary_line("sc", metrics).endswith("; stable after never")
+
+
+def test_window_includes_its_first_sample_in_a_long_run():
+    """The window is the last window_s seconds including the sample at its start, also where
+    1 ps is below the resolution of t (t ~ 2e4 s: a 5.5 h irregular-sea run, 1 s samples)."""
+    t = np.arange(20001) * 1.0
+    w = m.window_mask(t, 60.0)
+    assert w.sum() == 61 and t[w][0] == 19940.0
