@@ -53,3 +53,15 @@ STEP_ERROR_ON_TRIGGER = {
         f"    if (R(VR_hoist_length) > {ERROR_TRIGGER_HOIST_LENGTH_M!r}) return 1; /* variant */\n"
     ),
 }
+
+# A controller that pushes the payload off its pretension equilibrium without much oscillation:
+# the tension law's commands of the pair 1 (F) / 3 (N) biased by +/- 8 N, still clamped into the
+# bands. On the rig model (condition 1, beam in the ASPD) theta1 settles about 2.3 deg further
+# toward F than under the real law, with a half peak-to-peak that still passes a swing gate.
+OFFSET_BIAS_N = 8.0
+BIASED_PAIR = {
+    _CLAMP: (
+        "R(CMD[j]) = clamp((isfinite(t[j]) ? t[j] : R(FS[j]))"
+        f" + (j == 0 ? {OFFSET_BIAS_N!r} : j == 2 ? -{OFFSET_BIAS_N!r} : 0.0), lo, hi);"
+    ),
+}

@@ -177,70 +177,156 @@ HIL_S = 20.0
 T_POS_FREEZE = 3.0  # plant time of the heartbeat freeze in the positioner's HIL run
 
 
-def test_hil_control_reduces_swing_and_keeps_bands(validated_fmu, tmp_path):
-    """The rig under the gateway at 100 Hz for 20 s (+2 s): swing lower than the uncontrolled
-    rig (taglines at pretension, no gateway) over the same plant-time window; no tension
-    outside its band in the rig log."""
-    fmu, record = validated_fmu
+ANGLES = ("theta1", "psi1", "theta2", "psi2")
+#: How far the controller may move an angle's offset from where the taglines at pretension hold
+#: it (the uncontrolled rig under the gateway test): the tension law damps the swing about that
+#: equilibrium and must not shift it. Measured for the real law on the rig model: 0.1-0.7 deg
+#: (theta2 the largest); a bias of 8 N on one tagline pair moves theta1 by 2.3 deg.
+MAX_OFFSET_SHIFT_DEG = 1.0
+#: Peak |angle| with control at most this x the uncontrolled peak (the real-time run is not
+#: bit-reproducible: the same 5 % as the per-angle amplitude).
+MAX_PEAK_RATIO = 1.05
+
+
+def _peaks(rig: pd.DataFrame, lo: float, hi: float) -> dict[str, float]:
+    w = rig[(rig.t >= lo) & (rig.t < hi)]
+    return {a: float(np.degrees(w[a].abs().max())) for a in ANGLES}
+
+
+def _swing_figures(rig: pd.DataFrame, lo: float, hi: float) -> dict[str, dict[str, float]]:
+    """Per angle over plant time [lo, hi), deg: half peak-to-peak (the oscillation), offset
+    (offset_fit with the ship's harmonics removed) and peak |angle|."""
+    return {
+        "amplitude": _amplitudes(rig, lo, hi),
+        "offset": _offsets(rig, lo, hi, ANGLES),
+        "peak": _peaks(rig, lo, hi),
+    }
+
+
+def swing_problems(ctrl: dict, free: dict) -> list[str]:
+    """The HIL swing check, controlled against uncontrolled figures (_swing_figures over the
+    same plant-time window). Half peak-to-peak alone is blind to the mean: a controller that
+    parks the payload at a steady offset with little oscillation would pass it. So besides the
+    oscillation (all four angles together below 0.8 x uncontrolled, no angle above 1.05 x)
+    each angle's offset must stay within MAX_OFFSET_SHIFT_DEG of the uncontrolled one (the
+    taglines at pretension already pull theta1 about 6 deg toward F: the law must not move that
+    equilibrium) and its peak |angle| at most MAX_PEAK_RATIO x the uncontrolled peak. Each
+    problem names the angle and the figure."""
+    amp_c, amp_f = ctrl["amplitude"], free["amplitude"]
+    out = []
+    total_c = sum(a * a for a in amp_c.values()) ** 0.5
+    total_f = sum(a * a for a in amp_f.values()) ** 0.5
+    if not total_c < 0.8 * total_f:
+        out.append(f"swing not reduced: {total_c:.2f} vs {total_f:.2f} deg (all angles)")
+    for a in ANGLES:
+        if not amp_c[a] < 1.05 * amp_f[a]:
+            out.append(f"{a} amplitude grew: {amp_c[a]:.2f} vs {amp_f[a]:.2f} deg")
+        shift = ctrl["offset"][a] - free["offset"][a]
+        if not abs(shift) <= MAX_OFFSET_SHIFT_DEG:
+            out.append(
+                f"{a} offset moved {shift:+.2f} deg ({ctrl['offset'][a]:+.2f} vs "
+                f"{free['offset'][a]:+.2f} deg uncontrolled; limit {MAX_OFFSET_SHIFT_DEG:g} deg)"
+            )
+        if not ctrl["peak"][a] <= MAX_PEAK_RATIO * free["peak"][a]:
+            out.append(
+                f"{a} peak |angle| grew: {ctrl['peak'][a]:.2f} vs {free['peak'][a]:.2f} deg "
+                f"(limit {MAX_PEAK_RATIO:g} x)"
+            )
+    return out
+
+
+def _report(ctrl: dict, free: dict) -> str:
+    return ", ".join(
+        f"{a} {ctrl['amplitude'][a]:.2f}/{ctrl['offset'][a]:+.2f}/{ctrl['peak'][a]:.2f} vs "
+        f"{free['amplitude'][a]:.2f}/{free['offset'][a]:+.2f}/{free['peak'][a]:.2f} deg"
+        for a in ANGLES
+    )
+
+
+def _hil_against_free(tmp: Path, fmu: Path, *gw_args: object) -> tuple:
+    """`fmu` through the gateway against rig-sim (condition 1, beam in the ASPD) for HIL_S
+    (+2 s), beside an uncontrolled rig-sim (taglines at pretension, no gateway); the two rig
+    logs, the share of the run under gateway command and the judged window."""
     p_ctrl, p_free = _free_port(), _free_port()
     rig_args = ("--condition", 1, "--payload", "sbp", "--duration", HIL_S + 2.0)
-    free = _start_rig(tmp_path, "rig_free", p_free, *rig_args)
-    gw = _start_gateway(tmp_path, fmu, p_ctrl, "--record", record)
+    free = _start_rig(tmp, "rig_free", p_free, *rig_args)
+    gw = _start_gateway(tmp, fmu, p_ctrl, *gw_args)
     try:
-        ctrl = _start_rig(tmp_path, "rig_ctrl", p_ctrl, *rig_args)
-        assert ctrl.wait(90) == 0, _output(tmp_path, "rig_ctrl")
-        assert free.wait(90) == 0, _output(tmp_path, "rig_free")
+        ctrl = _start_rig(tmp, "rig_ctrl", p_ctrl, *rig_args)
+        assert ctrl.wait(90) == 0, _output(tmp, "rig_ctrl")
+        assert free.wait(90) == 0, _output(tmp, "rig_free")
     finally:
-        assert _stop(gw) == 0, _output(tmp_path, "gw")
+        assert _stop(gw) == 0, _output(tmp, "gw")
         _stop(free)
-    assert "validated:" in _output(tmp_path, "gw")
-    rig = pd.read_csv(tmp_path / "rig_ctrl.csv")
-    base = pd.read_csv(tmp_path / "rig_free.csv")
-    window = (HIL_S - 8.0, HIL_S + 2.0)  # the last 10 s of plant time, the same in both runs
+    rig = pd.read_csv(tmp / "rig_ctrl.csv")
+    base = pd.read_csv(tmp / "rig_free.csv")
     under = rig[rig.t >= 2.0]
     share = float((under.source == 1).mean())
+    window = (HIL_S - 8.0, HIL_S + 2.0)  # the last 10 s of plant time, the same in both runs
+    return rig, base, share, window
+
+
+def test_hil_control_reduces_swing_and_keeps_bands(validated_fmu, tmp_path):
+    """The rig under the gateway at 100 Hz for 20 s (+2 s), against the uncontrolled rig
+    (taglines at pretension, no gateway) over the same plant-time window: swing_problems finds
+    nothing (oscillation lower, offsets where the pretensions hold them, peaks not higher); no
+    tension outside its band in the rig log."""
+    fmu, record = validated_fmu
+    rig, base, share, window = _hil_against_free(tmp_path, fmu, "--record", record)
+    assert "validated:" in _output(tmp_path, "gw")
     # On a loaded machine the gateway can stall past the rig's command timeout (the winches
     # then hold pretension); most of the run must still be under its command.
     assert share > 0.75, f"the gateway commanded only {100 * share:.0f} % of the run"
-    amp_ctrl = _amplitudes(rig, *window)
-    amp_free = _amplitudes(base, *window)
-    report = ", ".join(
-        f"{a} {amp_ctrl[a]:.2f} vs {amp_free[a]:.2f} deg"
-        for a in ("theta1", "psi1", "theta2", "psi2")
-    )
+    ctrl, free = _swing_figures(rig, *window), _swing_figures(base, *window)
+    report = _report(ctrl, free)
     print(
-        f"HIL amplitudes over plant time {window[0]:.1f}..{window[1]:.1f} s "
+        f"HIL half p-p/offset/peak over plant time {window[0]:.1f}..{window[1]:.1f} s "
         f"({100 * share:.1f} % under gateway command): {report}"
     )
-    # The swing (all four angles together) is lower with the gateway; no single angle may grow
-    # by more than 5 % (psi2 is barely reduced by the tension law on this rig: 6.99 vs 7.49
-    # deg measured, and the real-time run is not bit-reproducible).
-    total_ctrl = sum(a * a for a in amp_ctrl.values()) ** 0.5
-    total_free = sum(a * a for a in amp_free.values()) ** 0.5
-    assert total_ctrl < 0.8 * total_free, f"swing not reduced: {report}"
-    for angle in ("theta1", "psi1", "theta2", "psi2"):
-        assert amp_ctrl[angle] < 1.05 * amp_free[angle], f"{angle} grew: {report}"
+    # psi2 is barely reduced by the tension law on this rig (6.99 vs 7.49 deg measured)
+    problems = swing_problems(ctrl, free)
+    assert not problems, f"{problems}: {report}"
     _assert_in_bands(rig, "received")
     _assert_in_bands(rig, "applied")
     print(_output(tmp_path, "gw").strip().splitlines()[-2])
 
 
+def test_hil_swing_check_sees_an_offset(tmp_path):
+    """A controller that biases one tagline pair (tests/variants.py BIASED_PAIR: +/- 8 N on
+    taglines 1 and 3, inside the bands) through the gateway: its oscillation may pass the half
+    peak-to-peak gate, but it moves theta1 off the pretension equilibrium by about 2 deg, and
+    the swing check fails naming the angle and the figure."""
+    from tests.variants import BIASED_PAIR
+
+    fmu = build_controller_variant(tmp_path / "variant", BIASED_PAIR)
+    rig, base, share, window = _hil_against_free(tmp_path, fmu, "--allow-unvalidated")
+    assert share > 0.75, f"the gateway commanded only {100 * share:.0f} % of the run"
+    ctrl, free = _swing_figures(rig, *window), _swing_figures(base, *window)
+    problems = swing_problems(ctrl, free)
+    print(f"biased pair through the gateway: {_report(ctrl, free)}; problems {problems}")
+    moved = [p for p in problems if p.startswith("theta1 offset moved +")]
+    assert moved, problems
+    shift = ctrl["offset"]["theta1"] - free["offset"]["theta1"]
+    assert f"{shift:+.2f} deg" in moved[0] and "limit 1 deg" in moved[0]
+    assert shift > 1.5, f"theta1 offset moved only {shift:+.2f} deg"
+    _assert_in_bands(rig, "received")
+
+
 # ---- hardware in the loop: the positioner --------------------------------------------------------
 
 
-def _offsets(rig: pd.DataFrame, lo: float, hi: float) -> dict[str, float]:
-    """Offset from the crane-frame vertical of theta1 and psi1 over [lo, hi), deg: the
-    constant of a fit with the ship's harmonics (rig condition 1: 6 s roll, 10 s pitch), as
-    validate's mean_offset check takes it (a 10 s window is 1.67 roll periods: a plain mean
-    keeps up to a fifth of the swing amplitude)."""
+def _offsets(
+    rig: pd.DataFrame, lo: float, hi: float, angles: tuple[str, ...] = ("theta1", "psi1")
+) -> dict[str, float]:
+    """Offset from the crane-frame vertical of each angle over [lo, hi), deg: the constant of
+    a fit with the ship's harmonics (rig condition 1: 6 s roll, 10 s pitch), as validate's
+    mean_offset check takes it (a 10 s window is 1.67 roll periods: a plain mean keeps up to a
+    fifth of the swing amplitude)."""
     from gateway.validation.closed_loop import offset_fit
 
     w = rig[(rig.t >= lo) & (rig.t < hi)]
     t = w.t.to_numpy()
-    return {
-        a: float(np.degrees(offset_fit(t, w[a].to_numpy(), (6.0, 10.0))))
-        for a in ("theta1", "psi1")
-    }
+    return {a: float(np.degrees(offset_fit(t, w[a].to_numpy(), (6.0, 10.0)))) for a in angles}
 
 
 @pytest.fixture(scope="module")
@@ -694,3 +780,83 @@ def test_refuses_a_rate_off_the_positioners_sample_time(fmu_dir, tmp_path):
     assert r.returncode == 2, r.stderr
     assert "--rate 50 Hz" in r.stderr and "sample_time 0.01 s" in r.stderr, r.stderr
     assert not (tmp_path / "gw.csv").exists()
+
+
+# ---- the gateway's own clamp, end to end -------------------------------------------------------
+
+CLAMP_S = 10.0  # plant time of the no-clamp run
+
+
+def _stepped(gw: pd.DataFrame) -> pd.Series:
+    """Rows whose cycle stepped the FMU: no fault bit but `recovering` (the FMU steps in those
+    cycles too) and the warning `overrun`."""
+    return (gw.fault & ~(FAULT_BITS["recovering"] | FAULT_BITS["overrun"])) == 0
+
+
+def _replay_raw(fmu: Path, gw: pd.DataFrame) -> pd.DataFrame:
+    """The FMU's own commands in every cycle that stepped it, before any clamp of the gateway:
+    a fresh instance of the same FMU (the gateway's Controller) stepped at the same times with
+    the inputs the gateway logged. The tension law is memoryless but for its own transfer
+    ramp, which sees the same step times, so this is what the gateway got from the FMU (to the
+    log's 7 significant digits of the inputs)."""
+    from gateway.loop import Controller
+
+    ctrl = Controller(fmu)
+    try:
+        ctrl.start(0.0)
+        fed = [n for n in ctrl.fmu.inputs if n in gw.columns]
+        rows = []
+        for row in gw[_stepped(gw)].itertuples(index=False):
+            out = ctrl.step(row.k * PERIOD, PERIOD, {n: float(getattr(row, n)) for n in fed})
+            assert out is not None, f"replayed step at k = {row.k} failed"
+            rows.append({"k": row.k, **{f"raw_{j}": out[f"tension_cmd_{j}"] for j in range(1, 5)}})
+    finally:
+        ctrl.terminate()
+    return pd.DataFrame(rows)
+
+
+def test_hil_gateway_clamps_an_fmu_that_leaves_its_bands(tmp_path):
+    """The no-clamp controller variant (Eq. 52 removed from the FMU) through the gateway: its
+    own commands leave the tension bands (shown by replaying its steps), yet every command the
+    gateway wrote, and every tension the rig received and applied, is inside its band. Only the
+    gateway's clamp stands between such an FMU and the winches: each command it wrote is the
+    FMU's command clamped to the band, and the summary counts the clamped commands."""
+    from tests.variants import NO_CLAMP
+
+    fmu = build_controller_variant(tmp_path / "variant", NO_CLAMP)
+    port = _free_port()
+    gw_proc = _start_gateway(tmp_path, fmu, port, "--allow-unvalidated")
+    try:
+        rig_proc = _start_rig(tmp_path, "rig", port, "--condition", 1, "--duration", CLAMP_S)
+        assert rig_proc.wait(90) == 0, _output(tmp_path, "rig")
+    finally:
+        assert _stop(gw_proc) == 0, _output(tmp_path, "gw")
+    gw = pd.read_csv(tmp_path / "gw.csv")
+    rig = pd.read_csv(tmp_path / "rig.csv")
+    summary = json.loads((tmp_path / "gw.summary.json").read_text())
+    commanding = gw[(gw.fault & ~FAULT_BITS["overrun"]) == 0]
+    assert len(commanding) > 0.5 * CLAMP_S / PERIOD, "the gateway hardly commanded"
+    raw = _replay_raw(fmu, gw).set_index("k")
+    both = commanding.set_index("k").join(raw, how="inner")
+    assert len(both) == len(commanding)
+    left = 0
+    for j in range(1, 5):
+        lo, hi = F_S[j - 1] - DELTA[j - 1], F_S[j - 1] + DELTA[j - 1]
+        cmd, own = both[f"tension_cmd_{j}"], both[f"raw_{j}"]
+        outside = (own < lo) | (own > hi)
+        left += int(outside.sum())
+        # written: the FMU's command at the band edge; inside it, as the FMU commanded it
+        # (cycles of the start-up hand-back ramp excepted: handback < 1)
+        full = both.handback == 1.0
+        np.testing.assert_allclose(
+            cmd[full], own[full].clip(lo, hi), rtol=0, atol=1e-3, err_msg=f"tension_cmd_{j}"
+        )
+        assert cmd.between(lo - TOL, hi + TOL).all(), f"tension_cmd_{j} written outside the band"
+    assert left > 0.05 * len(both), f"the FMU's own commands left a band only {left} times"
+    assert summary["clamped_commands"] == left, (summary["clamped_commands"], left)
+    _assert_in_bands(rig, "received")
+    _assert_in_bands(rig, "applied")
+    print(
+        f"no-clamp FMU through the gateway: {left} of {4 * len(both)} FMU commands outside "
+        f"their band, {summary['clamped_commands']} clamped by the gateway"
+    )
