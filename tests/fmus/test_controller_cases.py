@@ -128,3 +128,40 @@ def test_fault_thresholds_are_inclusive_and_exact(ctrl, name, edge):
         outside = float(np.nextafter(edge, 0.0))
     assert command(fmu, **{**meas, name: outside}) == [30.0, 25.0, 25.0, 30.0]
     assert fmu.get("fault") == [1], (name, outside)
+
+
+# ---- NFTSMC (mode 2), hand-computed from Eqs. 55/59 on the point-mass pendulum ----------
+# No beam (m2 = 0), no measured tension: the drift is gravity's alone, b_th = -g sin th / L1
+# (the pendulum), b_ps = -g sin ps cos th / L1; input gains g_th = cos th / (m1 L1 cos ps),
+# g_ps = -cos ps / (m1 L1) (psi1 > 0 is toward -y2). m1 = 0.1 kg, L1 = 4 m, the rig's
+# constants alpha = 2, beta = 5/3, k1 = 0.2, k2 = 0.5, k = 20, eta = 4.
+NF = {"mode": 2, "m1": 0.1, "m2": 0.0}
+BETA, K2 = 5.0 / 3.0, 0.5
+
+
+def test_nftsmc_psi_axis_hand_computed(ctrl):
+    """Kills nftsmc_g_ps_sign. psi1_dot = 0.3 at psi1 = 0 (moving toward N): b_ps = 0,
+    s = k2 0.3^(5/3), eq = 0.3^(1/3) / (beta k2), fy = (-eq - 20 s - 4) / g_ps
+    = (eq + 20 s + 4) m1 L1 = +2.459 N (toward +y2, against the motion); the pretensions'
+    resultant is 0 in the 3-4-5 geometry, so tagline 2 (to S, +y2) adds fy / 0.6."""
+    fmu = ctrl(ref.EASY_GEOMETRY, **NF)
+    s = K2 * 0.3**BETA
+    eq = 0.3 ** (2 - BETA) / (BETA * K2)
+    fy = (eq + 20 * s + 4) * 0.1 * 4.0
+    assert fy == pytest.approx(2.459, abs=1e-3)
+    assert command(fmu, psi1_dot=0.3) == pytest.approx([30, 25 + fy / 0.6, 25, 30], abs=1e-12)
+    assert fmu.get("fy")[0] == pytest.approx(fy, abs=1e-12)
+
+
+def test_nftsmc_compensates_gravity_on_a_displaced_hook(ctrl):
+    """Kills nftsmc_gravity_sign. theta1 = 0.1 rad at rest: e = 0.1, e_d = 0,
+    s = 0.1 + 0.2 * 0.1^2 = 0.102, eq = 0; b_th = -9.81 sin(0.1) / 4;
+    fx = (-b_th - 20 s - 4 sgn s) / g_th = (m1 L1 / cos 0.1) (9.81 sin 0.1 / 4 - 2.04 - 4)
+    = 0.40201 * (0.24484 - 6.04) = -2.330 N: the resultant asked for (4.7 N above the pretensions'
+    -7.07 N here, so unclamped: tagline 1 adds it)."""
+    fmu = ctrl(ref.EASY_GEOMETRY, **NF)
+    fx = (0.1 * 4.0 / math.cos(0.1)) * (9.81 * math.sin(0.1) / 4.0 - 20 * 0.102 - 4)
+    assert fx == pytest.approx(-2.330, abs=1e-3)
+    t = command(fmu, theta1=0.1)
+    assert fmu.get("fault") == [0] and 30.0 < t[0] < 45.0 and t[1:] == [25.0, 25.0, 30.0]
+    assert fmu.get("fx")[0] == pytest.approx(fx, abs=1e-12)

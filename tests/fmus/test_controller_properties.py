@@ -42,20 +42,22 @@ SETTINGS = settings(
 )
 
 EXTREMES = st.sampled_from([math.nan, math.inf, -math.inf, 1e300, -1e300, 0.0, -0.0, 5e-324])
-
-
-def wide(lo: float, hi: float) -> st.SearchStrategy[float]:
-    """Mostly credible values, often extreme or garbage ones."""
-    return st.one_of(st.floats(lo, hi), st.floats(allow_nan=True, allow_infinity=True), EXTREMES)
-
-
-INPUTS = st.fixed_dictionaries(
+GARBAGE = st.one_of(st.floats(allow_nan=True, allow_infinity=True), EXTREMES)
+# finite, mostly credible: up to 10 % beyond each credibility limit, so the limits are crossed
+FINITE = st.fixed_dictionaries(
     {
-        **{a: wide(-1.2 * ANGLE_MAX, 1.2 * ANGLE_MAX) for a in ANGLES},
-        **{r: wide(-1.2 * RATE_MAX, 1.2 * RATE_MAX) for r in RATES},
-        **{m: wide(-20.0, 200.0) for m in MEAS},
-        "hoist_length": wide(0.0, 3.0),
+        **{a: st.floats(-1.1 * ANGLE_MAX, 1.1 * ANGLE_MAX) for a in ANGLES},
+        **{r: st.floats(-1.1 * RATE_MAX, 1.1 * RATE_MAX) for r in RATES},
+        **{m: st.floats(-20.0, 200.0) for m in MEAS},
+        "hoist_length": st.floats(0.01, 3.0),
     }
+)
+# any input: a finite state with up to three of its values replaced by garbage (none in many
+# examples, so the law runs as often as the safe state)
+INPUTS = st.builds(
+    lambda base, bad: {**base, **bad},
+    FINITE,
+    st.dictionaries(st.sampled_from(INPUT_NAMES), GARBAGE, max_size=3),
 )
 GAINS = st.fixed_dictionaries(
     {"K": st.floats(0.0, 1e6), "B": st.floats(0.0, 1e6), "mode": st.sampled_from([0, 1, 2])}
@@ -125,7 +127,7 @@ def expected_fault(x: dict[str, float]) -> bool:
 )
 @given(x=INPUTS, gains=GAINS)
 def test_band_always_holds_and_fault_is_exact(controller, x, gains):
-    """Bites: ctrl_clamp_removed, ctrl_band_off_by_one, ctrl_nan_angle_not_flagged.
+    """Bites: ctrl_clamp_removed, ctrl_nan_angle_not_flagged.
 
     Runs with the bumpless transfer on (transfer_s at its default, stepped between
     examples, so ramps into and out of the safe state start and overlap at random)."""
@@ -143,16 +145,6 @@ def test_band_always_holds_and_fault_is_exact(controller, x, gains):
     controller.slave.doStep(0.0, 0.01)  # only the ramp advances; the band holds after it
     for value, (lo, hi) in zip(controller.get(*CMD), BAND, strict=True):
         assert lo <= value <= hi
-
-
-FINITE = st.fixed_dictionaries(
-    {
-        **{a: st.floats(-1.1 * ANGLE_MAX, 1.1 * ANGLE_MAX) for a in ANGLES},
-        **{r: st.floats(-1.1 * RATE_MAX, 1.1 * RATE_MAX) for r in RATES},
-        **{m: st.floats(-20.0, 200.0) for m in MEAS},
-        "hoist_length": st.floats(0.01, 3.0),
-    }
-)
 
 
 @SETTINGS
