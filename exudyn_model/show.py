@@ -2,7 +2,10 @@
 available.
 
 Exudyn's renderer (GLFW) needs a display: without DISPLAY or WAYLAND_DISPLAY it is not
-tried, and `display_problem` says so in one line; a renderer that does not start says so too.
+tried, and `display_problem` says so in one line. With one, a throw-away process opens and
+closes the renderer first: on a display that cannot be opened (DISPLAY=:99 with no X server)
+Exudyn's render thread aborts the whole process ("X11: Failed to open display", SIGABRT), which
+must not take the run with it; a probe that fails is said in one line too.
 Either way the run goes on without the view (the results are the run's purpose; `mtaps
 animate` draws a recorded run without a display). The view runs the simulation at real time
 (sim seconds = wall seconds): faster than that, a lift flashes past in a few seconds. It
@@ -14,6 +17,7 @@ Not bundled into Crane.fmu.
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
 import time
 from collections.abc import Mapping
@@ -28,10 +32,35 @@ if TYPE_CHECKING:
 REDRAW_S = 1.0 / 30.0
 
 
-def display_problem() -> str | None:
-    """Why no renderer can open here (one line), or None when a display is set."""
+#: the probe: open Exudyn's renderer, let it draw, close it
+_PROBE = (
+    "import exudyn as exu\n"
+    "sc = exu.SystemContainer()\n"
+    "sc.AddSystem()\n"
+    "ok = sc.renderer.Start()\n"
+    "sc.renderer.DoIdleTasks(waitSeconds=0.2, printPauseMessage=False)\n"
+    "sc.renderer.Stop()\n"
+    "raise SystemExit(0 if ok else 3)\n"
+)
+
+
+def display_problem(probe: bool = True) -> str | None:
+    """Why no renderer can open here (one line), or None when one can: a display must be set
+    and, with `probe`, a throw-away process must open Exudyn's renderer on it."""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         return "no display (neither DISPLAY nor WAYLAND_DISPLAY is set)"
+    if not probe:
+        return None
+    where = os.environ.get("WAYLAND_DISPLAY") or os.environ.get("DISPLAY")
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-c", _PROBE], capture_output=True, text=True, timeout=30
+        )
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"Exudyn's renderer could not be tried on display {where}: {exc}"
+    if proc.returncode != 0:
+        said = " ".join(proc.stderr.split())[:160] or f"exit status {proc.returncode}"
+        return f"Exudyn's renderer cannot open a window on display {where} ({said})"
     return None
 
 
