@@ -160,6 +160,7 @@ def export_info(system: ExportedSystem) -> dict:
         "step_s": system.step,
         "window_s": float(sc.window_s),
         "band_deg": float(sc.band_deg),
+        "stability_dwell_s": float(sc.dwell_s),
         "suspension": sc.suspension,
         "slew_rad": float(plant_params(sc).geometry.slew),
         "checks": [{"metric": c.metric, "min": c.min, "max": c.max} for c in sc.checks],

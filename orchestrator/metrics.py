@@ -12,7 +12,8 @@ against a non-tilting vertical (heading kept, roll and pitch removed: what the p
 the world).
 - reduction ratio: 1 - controlled / uncontrolled (of amplitude, or of max_abs);
 - projected area: area of the convex hull of a horizontal trajectory over the window;
-- stability time: first time after which every angle stays inside a band to the end.
+- stability time: first time after which every angle stays inside a band to the end, and
+  stays there for at least a dwell (DEFAULT_DWELL_S) before the run ends.
 """
 
 from __future__ import annotations
@@ -114,8 +115,23 @@ def projected_area(x: np.ndarray, y: np.ndarray) -> float:
     return 0.5 * abs(float(np.dot(hx, np.roll(hy, -1)) - np.dot(hy, np.roll(hx, -1))))
 
 
-def stability_time(t: np.ndarray, angles_rad: Sequence[np.ndarray], band_deg: float) -> float:
-    """First time after which every angle stays within +-band to the end; NaN if never."""
+#: How long (s) every angle must have stayed inside the band before the run ends for the run to
+#: count as settled ([evaluation] stability_dwell_s). A run that enters the band shortly before
+#: it ends has not shown that it stays: 5 s is more than one period of the slowest free swing of
+#: either plant (the rig's hook pendulum about 2.2 s, the full-scale hook and beam about 4 s), so
+#: a dip between two swing peaks is not called stable. Without it the stability time of a run
+#: inside the band at its last sample only would be that sample's time.
+DEFAULT_DWELL_S = 5.0
+
+
+def stability_time(
+    t: np.ndarray,
+    angles_rad: Sequence[np.ndarray],
+    band_deg: float,
+    dwell_s: float = DEFAULT_DWELL_S,
+) -> float:
+    """First time after which every angle stays within +-band to the end of the run, if that
+    is at least `dwell_s` before the end; NaN if never (or too late to tell)."""
     t = np.asarray(t, dtype=float)
     band = math.radians(band_deg)
     outside = np.zeros(len(t), dtype=bool)
@@ -124,7 +140,9 @@ def stability_time(t: np.ndarray, angles_rad: Sequence[np.ndarray], band_deg: fl
     if outside[-1]:
         return math.nan
     idx = np.nonzero(outside)[0]
-    return float(t[0]) if len(idx) == 0 else float(t[idx[-1] + 1])
+    settled = float(t[0]) if len(idx) == 0 else float(t[idx[-1] + 1])
+    # 1e-9 s: a dwell of whole steps is met on the grid despite the times' rounding
+    return settled if float(t[-1]) - settled >= dwell_s - 1e-9 else math.nan
 
 
 def compute_metrics(
@@ -134,6 +152,7 @@ def compute_metrics(
     crane: str = "crane",
     slew: float = 0.0,
     ship: str = "ship",
+    dwell_s: float = DEFAULT_DWELL_S,
 ) -> dict:
     """metrics.json content (the keys of docs/design.md section 7).
 
@@ -175,7 +194,9 @@ def compute_metrics(
         "min": [float(np.min(x)) for x in tensions],
         "max": [float(np.max(x)) for x in tensions],
     }
-    out["stability_time_s"] = stability_time(t, [series[f"{crane}.{a}"] for a in angles], band_deg)
+    out["stability_time_s"] = stability_time(
+        t, [series[f"{crane}.{a}"] for a in angles], band_deg, dwell_s
+    )
     return out
 
 

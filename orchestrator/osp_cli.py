@@ -36,6 +36,7 @@ _INFO_KEYS = {
     "scenario_sha256": str,
     "window_s": (int, float),
     "band_deg": (int, float),
+    "stability_dwell_s": (int, float),
     "slew_rad": (int, float),
     "checks": list,
 }
@@ -209,7 +210,13 @@ def _cmd_run_osp(args: argparse.Namespace) -> int:
         )
         return EXIT_INTERRUPTED if kind == "interrupted" else EXIT_CHECK_FAILED
     series = recorder.series()
-    metrics = compute_metrics(series, info["window_s"], info["band_deg"], slew=info["slew_rad"])
+    metrics = compute_metrics(
+        series,
+        info["window_s"],
+        info["band_deg"],
+        slew=info["slew_rad"],
+        dwell_s=info["stability_dwell_s"],
+    )
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=True))
     if args.plot:
         from orchestrator.plots import plot_run

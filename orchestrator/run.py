@@ -274,7 +274,11 @@ def run_scenario(
     if result.error is None and recorder.rows > 1:
         series = recorder.series()
         result.metrics = compute_metrics(
-            series, sc.window_s, sc.band_deg, slew=plant_params(sc).geometry.slew
+            series,
+            sc.window_s,
+            sc.band_deg,
+            slew=plant_params(sc).geometry.slew,
+            dwell_s=sc.dwell_s,
         )
         (out_dir / "metrics.json").write_text(json.dumps(result.metrics, indent=2, allow_nan=True))
         result.failed_checks = evaluate_checks(result.metrics, sc.checks)

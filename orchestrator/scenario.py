@@ -18,6 +18,7 @@ from typing import Any
 
 from exudyn_model.params import PAYLOADS, SUSPENSIONS, CraneParams
 from orchestrator.master import ALGORITHMS, Connection, Event
+from orchestrator.metrics import DEFAULT_DWELL_S
 from orchestrator.problems import Fields, did_you_mean
 from orchestrator.raos import RaoError, read_raos
 from orchestrator.scenario_checks import (
@@ -136,9 +137,10 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
         problems.append(f"[time].stop: {stop} s is not a whole number of {step} s steps")
 
     ev = root.table("evaluation", prefix="[evaluation].")
-    ev.keys({"window_s", "band_deg"})
+    ev.keys({"window_s", "band_deg", "stability_dwell_s"})
     window = ev.number("window_s", stop or 0.0, positive=True)
     band = ev.number("band_deg", 0.5, positive=True)
+    dwell = ev.number("stability_dwell_s", DEFAULT_DWELL_S, minimum=0.0)
     if window is not None and stop is not None and window > stop:
         problems.append(f"[evaluation].window_s: {window} s is longer than the run ({stop} s)")
     if band is not None and band > 90.0:
@@ -267,6 +269,7 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
         step=step,
         window_s=window,
         band_deg=band,
+        dwell_s=dwell,
         algorithm=algorithm,
         plant_config=config,
         payload=payload,

@@ -23,6 +23,7 @@ from exudyn_model.ports import CRANE_INPUTS as CRANE_INPUTS
 from exudyn_model.ports import CRANE_OUTPUTS as CRANE_OUTPUTS
 from orchestrator.component import Component
 from orchestrator.master import Connection, Event, Master, Observer
+from orchestrator.metrics import DEFAULT_DWELL_S
 from orchestrator.sensors import SensorChannel, SensorSpec
 from orchestrator.signals import (
     ANGLES,
@@ -259,6 +260,8 @@ class Scenario:
     #: came from, heading_deg, seed, n_components, raos {path, sha256} or None), for the
     #: manifest; None for a regular sea. `ship` holds the FMU parameters it gives.
     sea: dict[str, Any] | None = None
+    #: [evaluation] stability_dwell_s (orchestrator.metrics.DEFAULT_DWELL_S unless given)
+    dwell_s: float = DEFAULT_DWELL_S
 
     @property
     def n_steps(self) -> int:

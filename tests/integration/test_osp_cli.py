@@ -39,10 +39,13 @@ max = 0.1
 
 
 def short_scenario(folder: Path) -> Path:
-    """Table 4 condition 1 with control, 5 s, evaluated over the last 2 s, band 8 deg."""
+    """Table 4 condition 1 with control, 5 s, evaluated over the last 2 s, band 8 deg,
+    stability dwell 0.5 s."""
     text = SOURCE.read_text()
     text = re.sub(r"(?m)^stop = .*$", "stop = 5.0", text)
-    text = re.sub(r"(?m)^window_s = .*$", "window_s = 2.0\nband_deg = 8.0", text)
+    text = re.sub(
+        r"(?m)^window_s = .*$", "window_s = 2.0\nband_deg = 8.0\nstability_dwell_s = 0.5", text
+    )
     path = folder / SOURCE.name
     path.write_text(text + EXTRA)
     return path
@@ -109,7 +112,8 @@ def assert_same_metrics(ours_dir: Path, osp_dir: Path) -> dict[str, float]:
 def test_run_osp_writes_the_metrics_and_lines_mtaps_run_writes(runs):
     tmp = runs["tmp"]
     ours = assert_same_metrics(tmp / "run", tmp / "libcosim")
-    # the export carried the window (2 s of 5) and the band (8 deg: settles at about 4.4 s)
+    # the export carried the window (2 s of 5), the band (8 deg: settles at about 4.4 s) and
+    # the dwell (0.5 s; the default 5 s would give never)
     assert 3.0 < ours["stability_time_s"] < 5.0
     # the same summary line and the same failed check, and both exit 1 for it
     assert runs["run"].returncode == runs["osp"].returncode == 1, runs["osp"].stderr

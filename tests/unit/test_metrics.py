@@ -138,25 +138,55 @@ def test_stability_time_and_window():
     assert t[w][0] == pytest.approx(15.0)
 
 
-def test_stability_time_needs_no_dwell_today():
-    """The documented contract is "stays within the band to the end", with no minimum dwell.
-
-    Inside the band at the last sample only therefore returns that sample's time (not NaN);
-    issue 15 asks for a dwell, which would change the paper tables' stability_time_s, so this
-    pins today's rule until that is decided. Out at the last sample is never stable.
-    """
+def test_stability_time_needs_its_dwell():
+    """Settled = inside the band from that time to the end AND for at least the dwell before the
+    run ends (5 s by default): inside at the last sample only is not stable. On a 1 s grid over
+    0..10 s, with one angle outside (2 deg against a 0.5 deg band) up to sample k:
+    - k = 9: inside at t = 10 s only (0 s of dwell): never;
+    - k = 5: inside from t = 6 s, 4 s before the end: never with the default 5 s, 6.0 with 4 s
+      (exactly the dwell counts), never with 4.5 s;
+    - k = 4: inside from t = 5 s, 5 s before the end: 5.0 with the default."""
     t = np.linspace(0.0, 10.0, 11)
-    a = np.radians(np.array([2.0] * 10 + [0.1]))  # outside until the very last sample
-    assert m.stability_time(t, [a], band_deg=0.5) == t[-1] == 10.0
-    a_out = np.radians(np.array([0.1] * 10 + [2.0]))  # inside until the very last sample
-    assert math.isnan(m.stability_time(t, [a_out], band_deg=0.5))
-    # every angle counts: one angle outside at sample 7 holds the time at t[8]
+
+    def outside_until(k: int) -> np.ndarray:
+        return np.radians(np.where(np.arange(11) <= k, 2.0, 0.1))
+
+    assert m.DEFAULT_DWELL_S == 5.0
+    assert math.isnan(m.stability_time(t, [outside_until(9)], band_deg=0.5))
+    assert math.isnan(m.stability_time(t, [outside_until(9)], band_deg=0.5, dwell_s=0.5))
+    assert m.stability_time(t, [outside_until(9)], band_deg=0.5, dwell_s=0.0) == 10.0
+    assert math.isnan(m.stability_time(t, [outside_until(5)], band_deg=0.5))
+    assert m.stability_time(t, [outside_until(5)], band_deg=0.5, dwell_s=4.0) == 6.0
+    assert math.isnan(m.stability_time(t, [outside_until(5)], band_deg=0.5, dwell_s=4.5))
+    assert m.stability_time(t, [outside_until(4)], band_deg=0.5) == 5.0
+    # a dwell of whole steps on a grid whose times carry rounding (0.1 s steps) is met
+    t01 = np.arange(101) * 0.1
+    a01 = np.radians(np.where(np.arange(101) <= 49, 2.0, 0.1))  # inside from 5.0 s, 5.0 s left
+    assert m.stability_time(t01, [a01], band_deg=0.5) == t01[50]
+    # out at the last sample is never stable, whatever the dwell
+    a_out = np.radians(np.array([0.1] * 10 + [2.0]))
+    assert math.isnan(m.stability_time(t, [a_out], band_deg=0.5, dwell_s=0.0))
+    # every angle counts: one angle outside at sample 3 holds the time at t[4]
     b = np.zeros(11)
-    b[7] = np.radians(-0.6)
-    assert m.stability_time(t, [np.zeros(11), b], band_deg=0.5) == t[8] == 8.0
+    b[3] = np.radians(-0.6)
+    assert m.stability_time(t, [np.zeros(11), b], band_deg=0.5) == t[4] == 4.0
     # the band edge itself is inside (|a| > band is outside)
     edge = np.full(11, np.radians(0.5))
     assert m.stability_time(t, [edge], band_deg=0.5) == 0.0
+
+
+def test_compute_metrics_passes_the_dwell_on():
+    """compute_metrics' stability time uses the dwell it is given (a run settled 4 s before its
+    end: never by default, 6.0 s with a 4 s dwell)."""
+    t = np.linspace(0.0, 10.0, 11)
+    theta1 = np.radians(np.where(np.arange(11) <= 5, 2.0, 0.1))
+    zero = np.zeros(11)
+    series = {"time": t, "crane.theta1": theta1, "crane.psi1": zero, "crane.theta2": zero}
+    series |= {"crane.psi2": zero}
+    series |= {f"crane.{p}": zero for p in ("hook_x", "hook_y", "beam_x", "beam_y")}
+    series |= {f"crane.tension_meas_{j}": zero for j in range(1, 5)}
+    assert math.isnan(m.compute_metrics(series, 5.0, 0.5)["stability_time_s"])
+    assert m.compute_metrics(series, 5.0, 0.5, dwell_s=4.0)["stability_time_s"] == 6.0
 
 
 def test_reduction_ratio():
@@ -269,7 +299,7 @@ def test_compute_metrics_every_value_by_hand():
     leans -1 deg in the world. The beam leaves the 0.5 deg band for the last time at 17.5 s
     (0.55 deg) and is inside from 18 s (0.45 deg). Tension extremes span the whole run (a
     slack or overloaded tagline at any time counts), areas the window only."""
-    out = m.compute_metrics(_series_a(), window_s=10.0, band_deg=0.5)
+    out = m.compute_metrics(_series_a(), window_s=10.0, band_deg=0.5, dwell_s=2.0)  # 2 s left
     zero = {"amplitude": 0.0, "mean": 0.0, "max_abs": 0.0, "rms": 0.0}
     mean_sq = 2.05**2 - 0.41 * 10 + 0.01 * 2870 / 21
     assert out["angles_deg"] == {
