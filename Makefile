@@ -25,12 +25,18 @@ $(FMU_STAMP): $(STAMP) $(FMU_SOURCES)
 
 setup: $(FMU_STAMP)
 
-# The paper's Table 4, condition 1 (rig, regular payload), without and with the tension law,
-# then every paper scenario side by side with the paper's tables, with the positioning
-# controller's column and the bound (mtaps bound) of every case that has one.
+# The paper's Table 4, condition 1 (rig, regular payload), without and with the tension law;
+# the lift as a picture (the rig's slender beam in the ASPD, Table 5 condition 1, the first
+# 30 s without and with the tension law side by side in results/demo/compare.gif); then every
+# paper scenario side by side with the paper's tables, with the positioning controller's
+# column and the bound (mtaps bound) of every case that has one.
 demo: setup
 	$(MTAPS) run scenarios/rig/condition_1_regular_off.toml scenarios/rig/condition_1_regular_mtas.toml \
 		--out results/demo --plot --fmus $(FMU_DIR)
+	$(MTAPS) run scenarios/paper/table5_condition_1_without.toml scenarios/paper/table5_condition_1_with.toml \
+		--out results/demo/aspd --stop 30 --record-geometry --fmus $(FMU_DIR)
+	$(MTAPS) animate results/demo/aspd/table5_condition_1_without results/demo/aspd/table5_condition_1_with \
+		--out results/demo/compare.gif
 	$(MTAPS) tables --out results/tables --fmus $(FMU_DIR) --bound
 
 lint: $(STAMP)
@@ -52,7 +58,9 @@ bench: setup
 # hand-written C mutants of the FMUs. Reports in build/mutation.
 mutation: setup
 	$(PY) -m pip install --quiet -e '.[sim,test,dist,osp,mutation]'
-	$(PY) bench/mutation.py --fmus $(FMU_DIR) --out build/mutation
+	$(PY) bench/mutation.py --fmus $(FMU_DIR) --out build/mutation; py=$$?; \
+	$(PY) bench/c_mutants.py --fmus $(FMU_DIR) --out build/mutation/c_mutants.json \
+		--work build/mutation/c; c=$$?; exit $$(( py || c ))
 
 clean:
 	rm -rf build $(VENV) .pytest_cache .ruff_cache .hypothesis
