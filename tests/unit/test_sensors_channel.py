@@ -46,6 +46,14 @@ def test_the_stages_act_in_order_delay_bias_noise_quantisation():
     assert readings(spec, [0.0, 1.0, 2.0]) == [0.0, 0.0, 1.0]
 
 
+def test_a_delay_of_three_steps_reports_the_first_value_until_it_has_three_behind_it():
+    """delay_steps = 3 on true values 1, 2, .., 7: reading n is the true value of step n - 3;
+    before three steps have passed the sensor reports the oldest sample it has, the first
+    true value, not 0."""
+    out = readings(SensorSpec(delay_steps=3), [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0])
+    assert out == [1.0, 1.0, 1.0, 1.0, 2.0, 3.0, 4.0]
+
+
 def test_noise_is_gaussian_with_the_given_standard_deviation():
     """4000 readings of a constant 5.0 with noise_std 0.01 (seeded, so the figures are fixed):
     mean within 4 standard errors of 5.0, sample deviation within 5 % of 0.01, no reading
