@@ -259,6 +259,15 @@ def amplitudes(series: Mapping[str, np.ndarray], angles: Sequence[str], window_s
     return {a: amplitude(np.asarray(series[f"crane.{a}"])[w]) for a in angles}
 
 
+def peaks(series: Mapping[str, np.ndarray], angles: Sequence[str], window_s: float) -> dict:
+    """Peak |angle| (rad) of each angle over the evaluation window: what an engineer checks
+    against a limit, and what half peak-to-peak does not see (a steady offset)."""
+    from orchestrator.metrics import window_mask
+
+    w = window_mask(series["time"], window_s)
+    return {a: float(np.max(np.abs(np.asarray(series[f"crane.{a}"])[w]))) for a in angles}
+
+
 def tension_extremes(series: Mapping[str, np.ndarray]) -> dict[str, list[float]]:
     """Smallest and largest commanded and measured tension of each tagline over the run, N."""
     cmd = [np.asarray(series[f"controller.tension_cmd_{j}"]) for j in range(1, N_TAGLINES + 1)]
@@ -384,6 +393,11 @@ def check_swing_reduction(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResu
         measured[case.label] = {
             "amplitude_off_deg": _deg(a_off),
             "amplitude_on_deg": _deg(a_on),
+            # reported beside the half peak-to-peak it is judged on: the offset is gated by
+            # mean_offset where the rig file sets a gate (the tension law's pretension offset
+            # is not: gateway/data/paper_rig.toml)
+            "peak_off_deg": _deg(peaks(off.series, case.angles, rig.window_s)),
+            "peak_on_deg": _deg(peaks(on.series, case.angles, rig.window_s)),
             "reduction": {a: round(r, 4) for a, r in red.items()},
             "average_reduction": round(float(np.mean(list(red.values()))), 4),
             "paper_average_reduction": case.paper_average_reduction,

@@ -41,16 +41,24 @@ def verdict_table(checks: Sequence[CheckResult]) -> str:
 
 
 def reduction_table(check: CheckResult) -> str:
-    """Per case and angle: amplitude without and with control, reduction, the paper's claim."""
+    """Per case and angle: amplitude (half peak-to-peak) without and with control, reduction,
+    the paper's claim, and the peak |angle| without and with control beside it (half
+    peak-to-peak is blind to an offset; the peak is not)."""
     lines = [
-        "| case | angle | without / deg | with / deg | reduction | case average | paper average |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| case | angle | without / deg | with / deg | reduction | case average | paper average "
+        "| peak without / deg | peak with / deg |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for label, c in check.measured.get("cases", {}).items():
         paper, avg = _fmt(c["paper_average_reduction"], ".1%"), _fmt(c["average_reduction"], ".1%")
+        peak_off, peak_on = c.get("peak_off_deg", {}), c.get("peak_on_deg", {})
         for a, r in c["reduction"].items():
             off, on = _fmt(c["amplitude_off_deg"][a], ".3f"), _fmt(c["amplitude_on_deg"][a], ".3f")
-            lines.append(f"| {label} | {a} | {off} | {on} | {_fmt(r, '.1%')} | {avg} | {paper} |")
+            p_off, p_on = _fmt(peak_off.get(a), ".3f"), _fmt(peak_on.get(a), ".3f")
+            lines.append(
+                f"| {label} | {a} | {off} | {on} | {_fmt(r, '.1%')} | {avg} | {paper} "
+                f"| {p_off} | {p_on} |"
+            )
     return "\n".join(lines)
 
 

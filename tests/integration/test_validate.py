@@ -127,6 +127,16 @@ def test_real_controller_figures_are_in_the_record(real_validation):
     assert set(cases) == {c.label for c in rig.cases}
     for figures in cases.values():
         assert figures["average_reduction"] >= rig.min_average_reduction
+        # the peak |angle| beside the half peak-to-peak it is judged on: never below it, and
+        # with the tension law theta1's peak holds the pretensions' offset (about 6 deg toward
+        # F) that half peak-to-peak does not see
+        for a, amp in figures["amplitude_on_deg"].items():
+            assert (
+                figures["peak_on_deg"][a] >= amp
+                and figures["peak_off_deg"][a] >= (figures["amplitude_off_deg"][a])
+            )
+        theta1 = figures["peak_on_deg"]["theta1"] - figures["amplitude_on_deg"]["theta1"]
+        assert theta1 > 3.0, figures
     extremes = checks["tension_bands"].measured["cases"]
     for e in extremes.values():
         for j in range(4):
@@ -143,6 +153,11 @@ def test_real_controller_figures_are_in_the_record(real_validation):
         assert r["transient_swing_ratio"] <= rig.max_transient_swing_ratio
 
 
+def report_cases(report: dict) -> dict:
+    (swing,) = [c for c in report["checks"] if c["name"] == "swing_reduction"]
+    return swing["measured"]["cases"]
+
+
 def test_report_files_are_written(real_validation):
     _, out, _ = real_validation
     report = json.loads((out / "report.json").read_text())
@@ -150,6 +165,13 @@ def test_report_files_are_written(real_validation):
     assert [c["name"] for c in report["checks"]] == list(CHECKS)
     md = (out / "report.md").read_text()
     assert "## Verdict" in md and "paper average" in md
+    assert "| peak without / deg | peak with / deg |" in md
+    for label, c in report_cases(report).items():  # every row shows its run's peaks
+        row = f"| {label} | theta1 | "
+        line = next(x for x in md.splitlines() if x.startswith(row))
+        assert line.endswith(
+            f"| {c['peak_off_deg']['theta1']:.3f} | {c['peak_on_deg']['theta1']:.3f} |"
+        ), line
     pngs = sorted(p.name for p in out.glob("*.png"))
     assert len(pngs) == 8  # angles and tensions for each of the four cases
     for name in pngs:
