@@ -366,13 +366,29 @@ CATALOGUE: tuple[CMutant, ...] = (
         CORE + CTRL,
         "fmi2GetInteger reads the variable after the one asked for",
     ),
+    # (vr > N_VARIABLES in check_vr is not here: it reads core_variables[N], past the table,
+    # whose bytes decide the outcome; on these builds they match no type, so every call
+    # with N is still refused, and no test can tell it from the real code without a
+    # sanitizer. The two below are the observable value-reference bugs next to it.)
     _m(
-        "core_vr_bound_off_by_one",
+        "core_vr_type_unchecked",
         CORE_C,
-        {"if (vr >= N_VARIABLES ||": "if (vr > N_VARIABLES ||"},
-        S2 + C2,
+        {
+            "if (vr >= N_VARIABLES || core_variables[vr].type != type) {": (
+                "if (vr >= N_VARIABLES || ((void)type, 0)) {"
+            )
+        },
+        C2,
         CORE,
-        "value reference N (one past the last) accepted",
+        "a value reference of the other type accepted (getReal of an Integer variable)",
+    ),
+    _m(
+        "fmi3_time_vr_off_by_one",
+        FMI3_C,
+        {"#define VR_TIME N_VARIABLES": "#define VR_TIME (N_VARIABLES - 1)"},
+        S3,
+        SHIP,
+        "FMI 3.0's `time` at the last model variable's reference (one too low)",
     ),
     _m(
         "core_restore_omits_time",
@@ -414,11 +430,42 @@ CATALOGUE: tuple[CMutant, ...] = (
         CORE + CTRL,
         "a parameter exactly at its min is refused",
     ),
+    _m(
+        "core_refused_value_written",
+        CORE_C,
+        {
+            "|| !settable(m, vr[k], value[k], function))\n            return CORE_ERROR;\n"
+            "    for (k = 0; k < nvr; ++k) m->v.real[vr[k]] = value[k];": (
+                "|| (m->v.real[vr[k]] = value[k], !settable(m, vr[k], value[k], function)))\n"
+                "            return CORE_ERROR;\n"
+                "    for (k = 0; k < nvr; ++k) m->v.real[vr[k]] = value[k];"
+            )
+        },
+        C2,
+        CORE,
+        "fmi2SetReal writes a value before refusing it (a parameter outside its range is used)",
+    ),
+    _m(
+        "core_max_exclusive",
+        CORE_C,
+        {
+            "(var->has_max && !(value <= var->max)) ||\n            !isfinite(value)": (
+                "(var->has_max && !(value < var->max)) ||\n            !isfinite(value)"
+            )
+        },
+        C2,
+        CORE,
+        "a parameter exactly at its max is refused",
+    ),
     # ---- the layers: the communication point passed through -----------------------------------
     _m(
         "fmi2_step_ignores_point",
         FMI2_C,
-        {_STEP2: _STEP2.replace("currentCommunicationPoint", "M(c)->v.time")},
+        {
+            _STEP2: _STEP2.replace(
+                "currentCommunicationPoint", "((void)currentCommunicationPoint, M(c)->v.time)"
+            )
+        },
         S2,
         SHIP,
         "fmi2DoStep steps from the FMU's own time, not the master's point",
@@ -426,7 +473,11 @@ CATALOGUE: tuple[CMutant, ...] = (
     _m(
         "fmi3_step_ignores_point",
         FMI3_C,
-        {_STEP3: _STEP3.replace("currentCommunicationPoint", "m->v.time")},
+        {
+            _STEP3: _STEP3.replace(
+                "currentCommunicationPoint", "((void)currentCommunicationPoint, m->v.time)"
+            )
+        },
         S3,
         SHIP,
         "fmi3DoStep steps from the FMU's own time, not the master's point",

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2LastSuccessfulTime
@@ -107,6 +108,51 @@ def test_get_and_set_address_the_variable_asked_for(fmu_dir, open_fmu):
     assert fmu.get(*names) == values
     fmu.set(mode=2)
     assert fmu.get("mode", "fault") == [2, 0]
+
+
+def test_a_value_reference_names_a_variable_of_one_type(fmu_dir, open_fmu):
+    """Kills core_vr_type_unchecked: FMI 2.0 addresses a variable by its reference and its
+    type together. fmi2GetReal/SetReal of the Integer `mode`, fmi2GetInteger/SetInteger of the
+    Real `K`, are unknown references (an error with a log line, nothing written), not reads of
+    an unused slot."""
+    fmu = open_fmu(fmu_dir / "MtapsController.fmu").initialize({"mode": 2, "K": 7.0})
+    mode, k = fmu.vr["mode"], fmu.vr["K"]
+    for call, args, vr in (
+        (fmu.slave.getReal, ([mode],), mode),
+        (fmu.slave.setReal, ([mode], [1.0]), mode),
+        (fmu.slave.getInteger, ([k],), k),
+        (fmu.slave.setInteger, ([k], [1]), k),
+    ):
+        with pytest.raises(FMICallException):
+            call(*args)
+        assert f"unknown value reference {vr}" in fmu.messages(), call
+
+
+@pytest.mark.parametrize(
+    "name,lo,hi",
+    [("transfer_s", 0.0, 10.0), ("luff", -math.pi / 2, math.pi / 2), ("mode", 0, 2)],
+)
+def test_a_parameter_range_includes_both_ends(fmu_dir, open_fmu, name, lo, hi):
+    """Kills core_min_exclusive, core_max_exclusive, core_refused_value_written:
+    variables.toml's min and max are inclusive (FMI: min <= value <= max), so a parameter
+    may be set to exactly either end; the next representable value outside is refused and
+    the parameter keeps the value it had."""
+    fmu = open_fmu(fmu_dir / "MtapsController.fmu").instantiate()
+    fmu.slave.setupExperiment(startTime=0.0)
+    fmu.slave.enterInitializationMode()  # luff is fixed: settable until initialization ends
+    integer = isinstance(lo, int)
+    for edge in (lo, hi):
+        fmu.set(**{name: edge})
+        assert fmu.get(name) == [edge]
+    fmu.set(**{name: (lo + hi) / 2 if not integer else 1})
+    kept = fmu.get(name)
+    below = lo - 1 if integer else float(np.nextafter(lo, -math.inf))
+    above = hi + 1 if integer else float(np.nextafter(hi, math.inf))
+    for outside in (below, above):
+        with pytest.raises(FMICallException):
+            fmu.set(**{name: outside})
+        assert f"parameter '{name}'" in fmu.messages()
+        assert fmu.get(name) == kept
 
 
 # ---- FMU state: every variable restored -------------------------------------------------
