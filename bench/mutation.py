@@ -52,7 +52,11 @@ class Group:
 
 
 GROUPS = (
-    Group("metrics", ("orchestrator/metrics.py",), ("tests/unit/test_metrics.py",)),
+    Group(
+        "metrics",
+        ("orchestrator/metrics.py",),
+        ("tests/unit/test_metrics.py", "tests/unit/test_metrics_precision.py"),
+    ),
     Group(
         "scenario",
         ("orchestrator/scenario.py",),
