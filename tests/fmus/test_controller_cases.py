@@ -130,6 +130,28 @@ def test_fault_thresholds_are_inclusive_and_exact(ctrl, name, edge):
     assert fmu.get("fault") == [1], (name, outside)
 
 
+INPUTS = [*REST, *(f"tension_meas_{j}" for j in range(1, 5))]
+
+
+@pytest.mark.parametrize("name", INPUTS)
+def test_a_nan_in_any_input_is_a_fault(ctrl, name):
+    """Kills ctrl_nan_angle_not_flagged, ctrl_psi2_dot_unchecked: NaN compares false with
+    everything, so a check written as "beyond the limit" lets it through; the beam angles
+    theta2, psi2 and the rates other than theta1_dot, psi1_dot are not used by the law of
+    mode 1, so nothing downstream would notice either. Each of the 13 inputs NaN in turn,
+    the others credible and a swing under way (theta1_dot = -0.1, tagline 1 active at
+    30 + 5 / 0.8 = 36.25 N): fault = 1 and every tagline at its pretension at once
+    (transfer_s = 0), and it clears with the input."""
+    fmu = ctrl(K=0.0, B=50.0, transfer_s=0.0)
+    good = {**{f"tension_meas_{j}": 28.0 for j in range(1, 5)}, "theta1_dot": -0.1}
+    assert command(fmu, **good) == pytest.approx([36.25, 25.0, 25.0, 30.0], abs=1e-12)
+    assert fmu.get("fault") == [0]
+    assert command(fmu, **{**good, name: math.nan}) == [30.0, 25.0, 25.0, 30.0]
+    assert fmu.get("fault") == [1]
+    assert command(fmu, **good) == pytest.approx([36.25, 25.0, 25.0, 30.0], abs=1e-12)
+    assert fmu.get("fault") == [0]
+
+
 # ---- NFTSMC (mode 2), hand-computed from Eqs. 55/59 on the point-mass pendulum ----------
 # No beam (m2 = 0), no measured tension: the drift is gravity's alone, b_th = -g sin th / L1
 # (the pendulum), b_ps = -g sin ps cos th / L1; input gains g_th = cos th / (m1 L1 cos ps),
