@@ -45,6 +45,7 @@ CTRL = (
 CORE = (T + "test_fmu_contract.py", T + "test_fmi_core.py", T + "test_state_restore.py")
 SHIP = (T + "test_ship_motion.py", T + "test_fmu_contract.py")
 POS = (T + "test_positioner.py",)
+SHIP_IRR = (T + "test_ship_irregular.py",)
 
 
 @dataclass(frozen=True)
@@ -531,6 +532,47 @@ CATALOGUE: tuple[CMutant, ...] = (
         SHIP,
         "frequency in Hz used as rad/s",
     ),
+    # ---- ShipMotion's irregular sea (sea = 1) ----------------------------------------------
+    _m(
+        "ship_irregular_rate_sign",
+        SHP,
+        {"xd[d] += w * (p[2 + 2 * d]": "xd[d] -= w * (p[2 + 2 * d]"},
+        S2,
+        SHIP_IRR,
+        "irregular sea: every rate with the wrong sign (not the derivative of its angle)",
+    ),
+    _m(
+        "ship_phase_draw_off_by_one",
+        SHP,
+        {"uniform(seed, 2u * (uint64_t)k + 1u)": "uniform(seed, 2u * (uint64_t)k + 2u)"},
+        S2,
+        SHIP_IRR,
+        "component k's phase from draw 2k+2 (component k+1's frequency draw), not 2k+1",
+    ),
+    _m(
+        "ship_jonswap_sigma_swapped",
+        SHP,
+        {"w <= wp ? 0.07 : 0.09": "w <= wp ? 0.09 : 0.07"},
+        S2,
+        SHIP_IRR,
+        "JONSWAP peak width sigma: 0.09 below the peak and 0.07 above (DNV: the reverse)",
+    ),
+    _m(
+        "ship_roll_rao_sign",
+        SHP,
+        {"roll_static = {0.0, -k * sb": "roll_static = {0.0, k * sb"},
+        S2,
+        SHIP_IRR,
+        "parametric roll RAO with the wrong sign (starboard up for a wave rising to port)",
+    ),
+    _m(
+        "ship_table_phase_long_arc",
+        SHP,
+        {"remainder(PHASE(d, j + 1) - PHASE(d, j), TWO_PI)": ("(PHASE(d, j + 1) - PHASE(d, j))")},
+        S2,
+        SHIP_IRR,
+        "tabulated RAO phase interpolated the long way round across the +-pi wrap",
+    ),
     # ---- MtapsPositioner --------------------------------------------------------------------
     _m(
         "pos_output_gain_sign",
@@ -555,6 +597,15 @@ CATALOGUE: tuple[CMutant, ...] = (
         P2,
         POS,
         "measurement deviation y0 - y instead of y - y0",
+    ),
+    _m(
+        "pos_tension_check_off_by_one",
+        POSI,
+        {"R(Y[NY - NU + k]);": "R(Y[NY - NU - 1 + k]);"},
+        P2,
+        POS,
+        "tension credibility checked on y[11..14] (pitch_dot .. tension_meas_3): tagline 4's "
+        "measurement never checked",
     ),
     _m(
         "pos_clamp_swapped",

@@ -239,9 +239,14 @@ def input_names(path: Path) -> set[str]:
 
 
 def _up_to_date(folder: Path, version: str) -> bool:
+    """Every FMU there, built from the current sources (or, with MTAPS_FMU_DIR_UNCHECKED=1,
+    taken as it is: the C mutation runner's deliberately altered builds)."""
+    unchecked = os.environ.get("MTAPS_FMU_DIR_UNCHECKED") == "1"
     for name, sub in MODELS.items():
         path = folder / f"{name}.fmu"
-        if not path.is_file() or read_model_description(str(path)).guid != expected_guid(
+        if not path.is_file():
+            return False
+        if not unchecked and read_model_description(str(path)).guid != expected_guid(
             FMUS_DIR / sub, version
         ):
             return False

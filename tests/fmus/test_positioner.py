@@ -170,6 +170,8 @@ BAD = [
     ("roll_dot", -10.5),
     ("tension_meas_3", 2.0e6),  # beyond tension_meas_max
     ("tension_meas_2", -11.0),  # below tension_meas_min
+    ("tension_meas_4", 1.5e6),  # the last input checked too (finite: no overflow catches it)
+    ("tension_meas_1", -10.5),
 ]  # fmt: skip
 
 

@@ -116,14 +116,17 @@ def parametric_rao(w: np.ndarray, heading: float, p: Mapping[str, float]) -> dic
 @pytest.fixture(scope="module")
 def ships(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """{"2.0": ShipMotion.fmu, "3.0": ...} built from the current sources ($MTAPS_FMU_DIR's
-    when their GUIDs say they are current)."""
+    when their GUIDs say they are current, or whatever they are with
+    MTAPS_FMU_DIR_UNCHECKED=1: the C mutation runner's deliberately altered builds)."""
     model_dir = FMUS_DIR / "ship_motion"
     prebuilt = os.environ.get("MTAPS_FMU_DIR")
     if prebuilt:
         root = Path(prebuilt) if Path(prebuilt).is_absolute() else REPO / prebuilt
         paths = {"2.0": root / "ShipMotion.fmu", "3.0": root / FMI3_SUBDIR / "ShipMotion.fmu"}
+        unchecked = os.environ.get("MTAPS_FMU_DIR_UNCHECKED") == "1"
         if all(
-            p.is_file() and read_model_description(str(p)).guid == expected_guid(model_dir, v)
+            p.is_file()
+            and (unchecked or read_model_description(str(p)).guid == expected_guid(model_dir, v))
             for v, p in paths.items()
         ):
             return paths
