@@ -213,6 +213,14 @@ CATALOGUE: tuple[CMutant, ...] = (
         "each tagline's band uses the next tagline's delta",
     ),
     _m(
+        "ctrl_band_to_zero_accepted",
+        CTL,
+        {"if (R(VR_delta_1) >= R(VR_F_s_1))": "if (R(VR_delta_1) > R(VR_F_s_1))"},
+        C2,
+        CTRL,
+        "delta_1 = F_s_1 accepted: tagline 1's band reaches 0 N (a slack command)",
+    ),
+    _m(
         "ctrl_band_upper_is_fs",
         CTL,
         {_BAND: _BAND.replace("hi = R(FS[j]) + R(DELTA[j])", "hi = R(FS[j])")},
@@ -606,6 +614,26 @@ CATALOGUE: tuple[CMutant, ...] = (
         POS,
         "tension credibility checked on y[11..14] (pitch_dot .. tension_meas_3): tagline 4's "
         "measurement never checked",
+    ),
+    _m(
+        "pos_band_to_zero_accepted",
+        POSI,
+        {"if (R(DELTA[j]) >= R(FS[j])) return": "if (R(DELTA[j]) > R(FS[j])) return"},
+        P2,
+        POS,
+        "delta_j = F_s_j accepted: a band reaches 0 N (a slack command)",
+    ),
+    _m(
+        "pos_ramp_reversed",
+        POSI,
+        {
+            "cmd = clamp(cmd + w * (from - cmd), lo, hi);": (
+                "cmd = clamp(cmd + (1.0 - w) * (from - cmd), lo, hi);"
+            )
+        },
+        P2,
+        POS,
+        "the transfer ramp runs backwards (a step at the fault, then a ramp back)",
     ),
     _m(
         "pos_clamp_swapped",

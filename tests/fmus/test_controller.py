@@ -342,19 +342,23 @@ def test_hook_on_an_anchor_is_a_fault(ctrl):
 # ---- parameters ---------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("delta_2", [40.0, 25.0], ids=["below-zero", "zero"])
+@pytest.mark.parametrize("j", [1, 2, 3, 4])
+@pytest.mark.parametrize("above_fs", [15.0, 0.0], ids=["below-zero", "zero"])
 def test_band_reaching_zero_or_below_is_refused_at_initialization(
-    controller_fmu, open_fmu, delta_2
+    controller_fmu, open_fmu, j, above_fs
 ):
     """delta_j >= F_s_j puts the band's lower edge at or below 0 N: a tagline commanded slack
-    (F_s_2 = 25 N)."""
+    (rig F_s = 30/25/25/30 N; delta_j = F_s_j exactly is the band reaching 0 N, refused too).
+    Kills ctrl_band_to_zero_accepted."""
+    fs = (30.0, 25.0, 25.0, 30.0)[j - 1]
     fmu = open_fmu(controller_fmu).instantiate()
     fmu.slave.setupExperiment(startTime=0.0)
-    fmu.set(delta_2=delta_2)
+    fmu.set(**{f"delta_{j}": fs + above_fs})
     fmu.slave.enterInitializationMode()
     with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
         fmu.slave.exitInitializationMode()
-    assert "delta_2 >= F_s_2: the band of tagline 2 would reach 0 N (slack)" in fmu.messages()
+    want = f"delta_{j} >= F_s_{j}: the band of tagline {j} would reach 0 N (slack)"
+    assert want in fmu.messages()
 
 
 @pytest.mark.parametrize("name,value", [("K", -1.0), ("B", math.nan), ("mode", 3)])

@@ -292,6 +292,25 @@ def test_nx_limits_checked_when_initialization_ends(positioner_fmu, open_fmu, nx
         assert "nx must be in 0..32" in fmu.messages()
 
 
+@pytest.mark.parametrize("j", [1, 2, 3, 4])
+def test_a_band_reaching_zero_is_refused_when_initialization_ends(positioner_fmu, open_fmu, j):
+    """delta_j = F_s_j puts tagline j's lower band edge at exactly 0 N: the safe command and
+    every clamp could then ask for a slack tagline, so it is refused like delta_j > F_s_j
+    (kills pos_band_to_zero_accepted); delta_j just under F_s_j is a valid band."""
+    fs = F_S[j - 1]
+    for delta, ok in ((fs, False), (math.nextafter(fs, 0.0), True)):
+        fmu = open_fmu(positioner_fmu).instantiate()
+        fmu.slave.setupExperiment(startTime=0.0)
+        fmu.set(**{**BASE, f"delta_{j}": delta})
+        fmu.slave.enterInitializationMode()
+        if ok:
+            fmu.slave.exitInitializationMode()
+        else:
+            with pytest.raises(FMICallException):
+                fmu.slave.exitInitializationMode()
+            assert "delta_j >= F_s_j: a band would reach 0 N (slack)" in fmu.messages()
+
+
 def test_full_size_controller_steps(pos):
     """nx = 32 with every matrix entry in use: still in band, state finite, no fault."""
     params = {"nx": 32}
