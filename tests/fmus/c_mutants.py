@@ -286,6 +286,14 @@ CATALOGUE: tuple[CMutant, ...] = (
         "bumpless transfer: a fault change starts no ramp after the first step",
     ),
     _m(
+        "ctrl_ramp_never_ends",
+        CTL,
+        {"R(VR_transfer_left) - h : 0.0;": "R(VR_transfer_left) : 0.0;"},
+        C2,
+        CTRL,
+        "the transfer timer does not count the communication steps down: the ramp never ends",
+    ),
+    _m(
         "ctrl_ramp_reversed",
         CTL,
         {_RAMP: _RAMP.replace("+ w *", "+ (1.0 - w) *")},
@@ -379,6 +387,26 @@ CATALOGUE: tuple[CMutant, ...] = (
     # whose bytes decide the outcome; on these builds they match no type, so every call
     # with N is still refused, and no test can tell it from the real code without a
     # sanitizer. The two below are the observable value-reference bugs next to it.)
+    _m(
+        "core_set_real_not_dirty",
+        CORE_C,
+        {
+            "for (k = 0; k < nvr; ++k) m->v.real[vr[k]] = value[k];\n    m->dirty = 1;": (
+                "for (k = 0; k < nvr; ++k) m->v.real[vr[k]] = value[k];"
+            )
+        },
+        C2,
+        CTRL,
+        "fmi2SetReal does not mark the outputs stale: direct feedthrough answers the old inputs",
+    ),
+    _m(
+        "core_step_outputs_not_recomputed",
+        CORE_C,
+        {"m->v.time = t + h;\n    model_calculate(m);": "m->v.time = t + h;"},
+        S2,
+        SHIP,
+        "after doStep the outputs are those of the step's start, not of t + h",
+    ),
     _m(
         "core_vr_type_unchecked",
         CORE_C,
