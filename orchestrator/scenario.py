@@ -117,6 +117,8 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
     bad_name = name_problem(name, from_stem="name" not in raw)
     if bad_name:
         problems.append(bad_name)
+    paper_ref = root.string("paper_ref", "")
+    description = root.string("description", "")
 
     time = root.table("time", prefix="[time].")
     time.keys({"stop", "step"})
@@ -263,8 +265,8 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
     return Scenario(
         path=path,
         name=name,
-        paper_ref=root.string("paper_ref", ""),
-        description=root.string("description", ""),
+        paper_ref=paper_ref,
+        description=description,
         stop=stop,
         step=step,
         window_s=window,

@@ -284,6 +284,9 @@ CASES = [
     # ---- the top level and the name ----
     ("unknown top key", "colour = 1\n", None, [("colour: ", "unknown key")]),
     ("name not a string", "name = 3\n", None, [("name: ", "must be a string", "got 3")]),
+    ("paper_ref not a string", "paper_ref = 4\n", None, [("paper_ref: must be a string, got 4$",)]),
+    ("description not a string", "description = 1979-05-27\n", None,
+     [("description: must be a string, got datetime.date(1979, 5, 27)$",)]),
     ("bad name", 'name = "a/b"\n', None, [("name: ", "'a/b'")]),
 ]  # fmt: skip
 
