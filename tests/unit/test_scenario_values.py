@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from orchestrator.master import Connection, Event
-from orchestrator.scenario import ScenarioError, load_scenario
+from orchestrator.scenario import ScenarioError, load_scenario, parse_scenario
 from orchestrator.sensors import SensorSpec
 from orchestrator.system import Check
 
@@ -396,3 +396,44 @@ def test_the_positioner_sample_time_precedence_and_tolerance(tmp_path, fmu_dir):
     assert problem.startswith("[time].step: 0.01 s differs") and "sample_time 0.02 s" in problem
     [problem] = refused(tmp_path, fmu_dir, base + "[controller.params]\nsample_time = 0.0100001\n")
     assert problem.startswith("[time].step: 0.01 s differs")
+
+
+def test_a_missing_or_unreadable_file_is_one_problem_naming_it(tmp_path, fmu_dir):
+    for missing in (tmp_path / "missing.toml", tmp_path):  # nothing there; a directory
+        with pytest.raises(ScenarioError) as err:
+            load_scenario(missing, fmu_dir)
+        assert (err.value.path, err.value.problems) == (missing, ["file not found"])
+        assert str(err.value) == f"{missing}: file not found"
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[time\nstop = 1\n")
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(str(bad), fmu_dir)
+    assert err.value.path == bad
+    assert err.value.problems == [
+        "not valid TOML: Expected ']' at the end of a table declaration (at line 1, column 6)"
+    ]
+    bad.write_bytes(b'name = "\xff"\n')
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(bad, fmu_dir)
+    [problem] = err.value.problems
+    assert err.value.path == bad
+    assert problem.startswith("not valid TOML: ") and "can't decode byte 0xff" in problem
+
+
+def test_the_default_fmu_directory_is_build_fmus_under_the_working_directory(
+    tmp_path, fmu_dir, monkeypatch
+):
+    (tmp_path / "build").mkdir()
+    (tmp_path / "build" / "fmus").symlink_to(Path(fmu_dir).resolve(), target_is_directory=True)
+    path = tmp_path / "s.toml"
+    path.write_text(RIG)
+    monkeypatch.chdir(tmp_path)
+    for sc in (load_scenario(path), parse_scenario(tomllib.loads(RIG), path)):
+        assert sc.ship_fmu == Path("build/fmus/ShipMotion.fmu")
+        assert sc.controller_fmu == Path("build/fmus/MtapsController.fmu")
+    monkeypatch.chdir(tmp_path / "build")  # no build/fmus here
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    assert err.value.problems[0].startswith(
+        "[ship].fmu: FMU file build/fmus/ShipMotion.fmu not found (build the FMUs: "
+    )
