@@ -65,6 +65,11 @@ CASES = [
     ("stop zero", "", "[time]\nstop = 0\n", [("[time].stop: ", "> 0", "got 0")]),
     ("stop missing", "", "[time]\nstep = 0.01\n", [("[time].stop: ", "required")]),
     ("step zero", "", "[time]\nstop = 1.0\nstep = 0.0\n", [("[time].step: ", "> 0", "got 0")]),
+    # without a stop nothing is compared with it (the window, a delay, an event's time)
+    ("stop missing, with times", "", "[time]\nstep = 0.01\n[plant]\nconfig = 'rig'\n"
+     "[evaluation]\nwindow_s = 5.0\n[sensors.theta1]\ndelay_s = 5.0\n"
+     "[[events]]\ntime = 7.0\ntarget = 'controller.K'\nvalue = 1.0\n",
+     [("[time].stop: required$",)]),
     # ---- [evaluation] ----
     ("window longer than run", "", RIG + "[evaluation]\nwindow_s = 2.5\n",
      [("[evaluation].window_s: ", "2.5 s", "longer than the run (2.0 s)")]),
@@ -124,6 +129,12 @@ CASES = [
      [("[controller].fmu: FMU file {dir}/missing.fmu not found", "(check the path)$")]),
     ("ship fmu missing", "", RIG + '[ship]\nfmu = "missing.fmu"\n',
      [("[ship].fmu: FMU file {dir}/missing.fmu not found", "(check the path)$")]),
+    # an FMU missing: no port is known, so sensors, events and connections wait for it
+    ("ports unknown", "", RIG + '[ship]\nfmu = "nope.fmu"\n[sensors.thetaa1]\nbias = 1.0\n'
+     '[[events]]\ntime = 1.0\ntarget = "crane.nope"\nkind = "input"\nvalue = 1.0\n'
+     '[[connections]]\nsource = "ship.nope"\ntarget = "crane.roll"\n'
+     '[[connections]]\nsource = ""\ntarget = "crane.tension_cmd_1"\n',
+     [("[ship].fmu: FMU file {dir}/nope.fmu not found (check the path)$",)]),
     ("controller fmu not an fmu", "", RIG + '[controller]\nfmu = "s.toml"\n',
      [("[controller].fmu: ", "{dir}/s.toml", "not a valid FMU")]),
     ("ship fmu not an fmu", "", RIG + '[ship]\nfmu = "s.toml"\n',
