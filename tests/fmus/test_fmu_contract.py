@@ -85,8 +85,9 @@ def test_start_time_is_respected_in_both_layers(fmu_dir, fmu3_dir, version):
 
 @pytest.mark.parametrize("model", ["ShipMotion", "MtapsController"])
 def test_value_reference_one_past_the_last_is_refused(fmu_dir, open_fmu, model):
-    """Kills core_vr_bound_off_by_one: value references are 0..N-1 (N variables in the
-    description); N itself is unknown for get and set."""
+    """Value references are 0..N-1 (N variables in the description); N itself is unknown
+    for get and set. (Not a catalogue kill: check_vr accepting N would read past the
+    variable table, which these builds happen to refuse anyway; see c_mutants.py.)"""
     fmu = open_fmu(fmu_dir / f"{model}.fmu").initialize()
     n = len(fmu.md.modelVariables)
     assert max(v.valueReference for v in fmu.md.modelVariables) == n - 1
