@@ -28,6 +28,7 @@ from gateway.codec import Codec
 from gateway.loop import (
     FAULT_BITS,
     Controller,
+    CycleLog,
     Gateway,
     LoopConfig,
     bind_map,
@@ -610,6 +611,7 @@ def test_dynamic_law():
 
     assert dynamic_law(SimpleNamespace(parameters={"nx": 3}, md=md())) is True
     assert dynamic_law(SimpleNamespace(parameters={"nx": 0}, md=md("x[1]"))) is False
+    assert dynamic_law(SimpleNamespace(parameters={"nx": 1}, md=md())) is True
     assert dynamic_law(SimpleNamespace(parameters={}, md=md("x[1]", "t_left"))) is True
     assert dynamic_law(SimpleNamespace(parameters={}, md=md("x"))) is True
     assert dynamic_law(SimpleNamespace(parameters={}, md=md("xi", "transfer_left"))) is False
@@ -632,6 +634,8 @@ def test_percentiles_nearest_rank():
     assert percentiles(values) == [3.0, 5.0]
     assert percentiles(values, (20.0, 21.0, 100.0)) == [1.0, 2.0, 5.0]
     assert percentiles(array("d", [7.0])) == [7.0, 7.0]
+    # nearest rank of 200 values: the 100th and the 198th smallest
+    assert percentiles(array("d", range(200))) == [99.0, 197.0]
     assert all(math.isnan(v) for v in percentiles(array("d"), (50.0, 90.0, 99.0)))
     assert len(percentiles(array("d"), (50.0, 90.0, 99.0))) == 3
 
@@ -640,14 +644,14 @@ def test_format_summary_line():
     s = {
         "cycles": 1200, "rate_hz": 100.0, "duration_s": 12.0,
         "latency_s": {"p50": 250e-6, "p99": 1.5e-3, "max": 4.0e-3},
-        "jitter_s": {"p50": 10e-6, "p99": 80e-6, "max": 2.0e-3},
+        "jitter_s": {"p50": 10e-6, "p99": 80e-6, "max": 1.5},
         "deadline_misses": 3, "miss_rate": 0.0025, "skipped_slots": 4, "overruns": 1,
         "fault_cycles": 9, "fault_episodes": 2, "reconnects": 1, "late_replies_dropped": 5,
         "fmu_resets": 1, "state_resets": 2, "handbacks": 3, "clamped_commands": 17,
     }  # fmt: skip
     assert format_summary(s) == (
         "1200 cycles at 100 Hz over 12.0 s; latency p50/p99/max 250/1500/4000 us; start "
-        "jitter p50/p99/max 10/80/2000 us; deadline misses 3 (0.250 %, 4 slots skipped); "
+        "jitter p50/p99/max 10/80/1500000 us; deadline misses 3 (0.250 %, 4 slots skipped); "
         "overruns > 1 period 1; fault cycles 9 in 2 episode(s); reconnects 1; late replies "
         "dropped 5; FMU resets 1; state resets 2; hand-backs 3; clamped commands 17"
     )
@@ -678,3 +682,523 @@ def test_stop_ends_the_loop_after_the_current_cycle(controller_fmu, plc, clock):
     summary = gw.run()
     assert summary["cycles"] == 5 and len(plc.writes) == 6
     assert plc.writes[-1]["fault"] == B["stopped"]
+
+
+# ---- the hand-back through the loop, by the law's kind -----------------------------------------
+
+
+def _clamped(values: list[float], specs) -> list[float]:
+    return [min(s.hi, max(s.lo, v)) for v, s in zip(values, specs, strict=True)]
+
+
+def test_a_memoryless_law_is_handed_back_over_the_configured_ramp(controller_fmu, plc, clock):
+    """MtapsController (no dynamic state) with an 8-period hand-back: after the start's stale
+    cycle and 3 recovering cycles (the last safe one at slot 3), slot k commands F_s + w (law
+    - F_s) with w = (k - 3) / 8, the law itself from slot 11 on; one hand-back, and the
+    summary says 8 periods."""
+    gw = make_gateway(controller_fmu, plc, handback_s=8 * P)
+    assert gw.dynamic_law is False
+    summary = run(gw, 16)
+    ctrl = Controller(controller_fmu)
+    ctrl.start(0.0)
+    fed = {k: v for k, v in SENSORS.items() if k in ctrl.fmu.inputs}
+    law = [None] + [[ctrl.step(k * P, P, fed)[c] for c in CMDS] for k in range(1, 16)]
+    ctrl.terminate()
+    writes = plc.writes
+    assert [w["fault"] for w in writes[:16]] == [B["heartbeat_stale"]] + [B["recovering"]] * 3 + [
+        0
+    ] * 12
+    for k in range(4, 16):
+        w = min(1.0, (k - 3) / 8)
+        want = [f + w * (c - f) for f, c in zip(F_S, law[k], strict=True)]
+        assert writes[k]["cmds"] == pytest.approx(want, abs=1e-4), k
+    assert abs(writes[4]["cmds"][3] - law[4][3]) > 5.0  # the ramp is visible (tagline 4)
+    assert summary["handback_s"] == 8 * P and summary["handbacks"] == 1
+
+
+# ---- the loop around a stand-in controller -------------------------------------------------------
+
+
+class StandIn:
+    """A controller without an FMU (Controller's interface): commands `cmds`, counts its
+    steps and resets; `local` names the FMU's local variables (none: a stateless law);
+    `started` False: its first instantiation failed, it needs a reset before it steps;
+    `parameters` the FMU's (nx > 0: a dynamic law); its steps at the times `fail_at` fail
+    (as Controller.step does: None, and not ok until a reset); `fault_output` False: an
+    FMU without a fault output."""
+
+    def __init__(
+        self,
+        cmds: list[float],
+        local: tuple[str, ...] = (),
+        started: bool = True,
+        parameters: dict[str, float] | None = None,
+        fail_at: tuple[float, ...] = (),
+        fault_output: bool = True,
+        reset_fails: int = 0,
+    ) -> None:
+        names = [(n, "input") for n in SENSORS] + [(c, "output") for c in CMDS]
+        names += [("fault", "output")] * fault_output + [(n, "local") for n in local]
+        self.fmu = SimpleNamespace(
+            inputs=dict.fromkeys(SENSORS),
+            parameters=parameters or {},
+            md=SimpleNamespace(
+                modelVariables=[SimpleNamespace(name=n, causality=c) for n, c in names]
+            ),
+        )
+        self.cmds = cmds
+        self.fail_at = fail_at
+        self.fault_output = fault_output
+        self.reset_fails = reset_fails
+        self.ok = started
+        self.steps: list[float] = []
+        self.resets: list[float] = []
+        self.terminated = False
+
+    def step(self, t: float, h: float, inputs) -> dict[str, float]:
+        assert set(inputs) == set(SENSORS) and h == P
+        self.steps.append(t)
+        if t in self.fail_at:
+            self.ok = False
+            return None
+        out = dict(zip(CMDS, self.cmds, strict=True))
+        return {**out, "fault": 0.0} if self.fault_output else out
+
+    def reset(self, t: float) -> bool:
+        self.resets.append(t)
+        self.ok = self.reset_fails <= 0
+        self.reset_fails -= 1
+        return self.ok
+
+    def terminate(self) -> None:
+        self.terminated = True
+
+
+def stand_in_gateway(
+    controller_fmu, server: LoopbackPlc, ctrl: StandIn, timeout: float = 2.0, **cfg
+) -> Gateway:
+    ins, outs, params = _fmu_io(controller_fmu)
+    specs, problems, _ = bind_map(server.map, ins, outs, params)
+    assert not problems
+    client = PlcClient(server.map, "127.0.0.1", server.port, timeout=timeout)
+    settings = {"rate": RATE, "spin_s": 0.0, "handback_s": 0.0, "log": None, **cfg}
+    return Gateway(ctrl, client, specs, LoopConfig(**settings))
+
+
+def test_a_stateless_fmu_kept_from_stepping_is_never_reset(controller_fmu, plc, clock):
+    """No local variables, no state to fall behind the plant: 10 refused reads (more than
+    state_reset_s = 4 periods) leave the instance as it is; the same gaps re-instantiate an
+    FMU with a local state once per gap, in the cycle the gap grows past 4 periods."""
+    plc.refuse_reads = set(range(8, 18)) | set(range(24, 34))
+    law = StandIn([31.0, 26.0, 24.0, 29.0])
+    summary = run(stand_in_gateway(controller_fmu, plc, law, state_reset_s=4 * P), 40)
+    assert summary["state_resets"] == 0 and law.resets == [] and law.terminated
+    assert plc.writes[39]["cmds"] == pytest.approx(law.cmds) and plc.writes[39]["fault"] == 0
+    plc.reads, plc.writes = 0, []
+    stateful = StandIn([31.0, 26.0, 24.0, 29.0], local=("x[1]",))
+    summary = run(stand_in_gateway(controller_fmu, plc, stateful, state_reset_s=4 * P), 40)
+    # last steps at slots 6 and 22 (reads 7, 23): 5 periods later, at slots 11 and 27
+    assert stateful.resets == [11 * P, 27 * P]
+    assert summary["state_resets"] == 2 and summary["fmu_resets"] == 0
+
+
+def test_a_failed_state_reset_is_retried_as_an_fmu_failure(controller_fmu, plc, clock):
+    """The state reset at slot 11 fails (the instance is then not ok: fmu_error): it is
+    retried fmu_retry_s = 4 periods later, at slot 15, and counted as an FMU reset."""
+    plc.refuse_reads = set(range(8, 18))
+    law = StandIn([31.0, 26.0, 24.0, 29.0], local=("x[1]",), reset_fails=1)
+    gw = stand_in_gateway(controller_fmu, plc, law, state_reset_s=4 * P, fmu_retry_s=4 * P)
+    summary = run(gw, 24)
+    assert law.resets == [11 * P, 15 * P]
+    assert (summary["state_resets"], summary["fmu_resets"]) == (0, 1)
+    faults = [w["fault"] for w in plc.writes]
+    assert faults[12:16] == [B["read_failed"] | B["fmu_error"]] * 4
+
+
+def test_fmu_resets_retry_every_fmu_retry_s_until_one_works(controller_fmu, plc, clock):
+    """Steps at slots 8 and 30 fail (fmu_retry_s = 4 periods): the first reset, at slot 12,
+    fails too, the next at 16 works; reads refused at slots 17-19 then keep the fresh
+    instance from stepping for 3 periods (> state_reset_s = 2): no state reset, it has no
+    state yet. The second failure is reset at slot 34: 2 FMU resets."""
+    plc.refuse_reads = {18, 19, 20}
+    law = StandIn([31.0, 26.0, 24.0, 29.0], local=("x[1]",), fail_at=(8 * P, 30 * P), reset_fails=1)
+    gw = stand_in_gateway(controller_fmu, plc, law, state_reset_s=2 * P, fmu_retry_s=4 * P)
+    summary = run(gw, 40)
+    assert law.resets == [12 * P, 16 * P, 34 * P]
+    assert (summary["fmu_resets"], summary["state_resets"]) == (2, 0)
+    assert 20 * P in law.steps and 17 * P not in law.steps
+
+
+def test_a_controller_that_never_started_is_instantiated_at_once(controller_fmu, plc, clock):
+    """A controller whose instance is not up (ok False) at the first cycle: fmu_error with the
+    safe state there, re-instantiated after that first cycle without waiting (on a monotonic
+    clock that starts at 0), then 3 recovering cycles and its commands."""
+    clock.now = 0.0
+    law = StandIn([31.0, 26.0, 24.0, 29.0], started=False)
+    summary = run(stand_in_gateway(controller_fmu, plc, law, fmu_retry_s=8 * P), 8)
+    faults = [w["fault"] for w in plc.writes]
+    assert faults == [B["heartbeat_stale"] | B["fmu_error"]] + [B["recovering"]] * 3 + [0] * 4 + [
+        B["stopped"]
+    ]
+    assert summary["fmu_resets"] == 1 and law.resets == [0.0]
+    assert law.steps == [k * P for k in range(1, 8)]
+    assert plc.writes[4]["cmds"] == pytest.approx(law.cmds)
+
+
+# ---- small parts, continued --------------------------------------------------------------------
+
+
+def test_set_realtime_asks_fifo_for_this_process(monkeypatch):
+    import os
+
+    calls = []
+    monkeypatch.setattr(os, "sched_setscheduler", lambda *args: calls.append(args))
+    loop.set_realtime(42)
+    ((pid, policy, param),) = calls
+    assert (pid, policy, param.sched_priority) == (0, os.SCHED_FIFO, 42)
+
+
+def test_controller_reset_survives_a_refused_terminate_and_reports_a_failed_one(
+    controller_fmu, monkeypatch
+):
+    """An instance in its error state may refuse fmi2Terminate: the reset still builds the new
+    instance (named as the first); an instantiation that fails is False and leaves it not ok."""
+    import orchestrator.fmu
+
+    ctrl = Controller(controller_fmu)
+    ctrl.start(0.0)
+    first = ctrl.fmu
+    real_terminate = first.terminate
+
+    def refuse() -> None:
+        raise RuntimeError("fmi2Terminate refused")
+
+    monkeypatch.setattr(first, "terminate", refuse)
+    try:
+        assert ctrl.reset(0.5) is True and ctrl.ok is True
+        assert ctrl.fmu is not first and ctrl.fmu.name == first.name == "controller"
+        assert ctrl.step(0.5, P, {"theta1": 0.0})["tension_cmd_1"] == pytest.approx(30.0)
+
+        def broken(*args, **kwargs):
+            raise OSError("no memory")
+
+        monkeypatch.setattr(orchestrator.fmu, "FmuComponent", broken)
+        assert ctrl.reset(1.0) is False and ctrl.ok is False
+    finally:
+        real_terminate()
+        ctrl.terminate()
+
+
+def test_cycle_log_rows_written_in_full(tmp_path):
+    """The CSV in a folder that does not exist yet, one row by hand (a row without a handback
+    weight is all the FMU's: 1); closing twice is harmless; latency and jitter kept."""
+    path = tmp_path / "runs" / "today" / "gw.csv"
+    log = CycleLog(path, ["theta1"], ["tension_cmd_1"])
+    log.row(3, 1024.5, 1.0e-5, 2.5e-4, 1, 256, 7, [0.12345678], [30.0], math.nan, 0.01)
+    log.row(4, 1024.51, -2.0e-6, 3.0e-4, 0, 0, 8, [math.nan], [41.25], 0.0, 0.01, 0.375)
+    log.close()
+    log.close()
+    assert path.read_text() == (
+        "k,t,wall,jitter_s,latency_s,late,fault,plc_heartbeat,theta1,tension_cmd_1,fmu_fault,"
+        "handback\n"
+        "3,0.030000,1024.500000,1e-05,0.00025,1,256,7,0.1234568,30,nan,1\n"
+        "4,0.040000,1024.510000,-2e-06,0.0003,0,0,8,nan,41.25,0,0.375\n"
+    )
+    assert list(log.latency) == [2.5e-4, 3.0e-4] and list(log.jitter) == [1.0e-5, -2.0e-6]
+
+
+def test_a_dynamic_law_is_handed_back_without_the_gateways_ramp(controller_fmu, plc, clock):
+    """A law with a dynamic state (nx > 0, as MtapsPositioner) with the same 8-period
+    hand-back configured: the gateway hands back at once (its commands, from the first
+    commanding cycle), no ramp counted, and the summary says 0 s."""
+    law = StandIn([40.0, 20.0, 30.0, 21.0], local=("x[1]", "x[2]"), parameters={"nx": 2.0})
+    gw = stand_in_gateway(controller_fmu, plc, law, handback_s=8 * P)
+    assert gw.dynamic_law is True
+    summary = run(gw, 8)
+    writes = plc.writes
+    assert [w["fault"] for w in writes] == [B["heartbeat_stale"]] + [B["recovering"]] * 3 + [
+        0
+    ] * 4 + [B["stopped"]]
+    assert all(w["cmds"] == pytest.approx(law.cmds) for w in writes[4:8])
+    assert summary["handback_s"] == 0.0 and summary["handbacks"] == 0
+
+
+def test_a_failed_step_is_retried_fmu_retry_s_after_the_failure(controller_fmu, plc, clock):
+    """The step of slot 8 fails (read at 9 periods after the loop's first read time - P):
+    fmu_error from slot 8, the retry due fmu_retry_s = 8 periods after that read, so the
+    instance is re-instantiated after slot 16 (at t = 16 P) and steps again from slot 17:
+    3 recovering cycles, then its commands."""
+    law = StandIn([31.0, 26.0, 24.0, 29.0], fail_at=(8 * P,))
+    summary = run(stand_in_gateway(controller_fmu, plc, law, fmu_retry_s=8 * P), 22)
+    faults = [w["fault"] for w in plc.writes]
+    assert faults[8:22] == [B["fmu_error"]] * 9 + [B["recovering"]] * 3 + [0, 0]
+    assert law.resets == [16 * P] and summary["fmu_resets"] == 1
+    assert law.steps == [k * P for k in range(1, 9)] + [k * P for k in range(17, 22)]
+    assert summary["first_fault_s"]["fmu_error"] == 8 * P
+
+
+def test_a_fault_from_the_start_resets_no_state_that_never_stepped(controller_fmu, plc, clock):
+    """Reads refused from the first one for 10 cycles (more than state_reset_s = 4 periods):
+    the stateful FMU has not stepped yet, so there is no state to reset."""
+    plc.refuse_reads = set(range(1, 11))
+    law = StandIn([31.0, 26.0, 24.0, 29.0], local=("x[1]",))
+    summary = run(stand_in_gateway(controller_fmu, plc, law, state_reset_s=4 * P), 16)
+    assert summary["state_resets"] == 0 and law.resets == []
+    assert law.steps[0] == 11 * P  # read 11 answered, first sight of the heartbeat; 12 steps
+
+
+def test_reconnects_are_spaced_by_reconnect_s(controller_fmu, plc, clock, tmp_path):
+    """The PLC drops the connection at reads 8 and 9 (cycles 7 and 8; reconnect_s = 4
+    periods). Cycle 7's write re-opens it at once (the last attempt was at the start), cycle 8
+    loses it again: no attempt before 4 periods after cycle 7's, so cycles 8-10 write nothing
+    (the heartbeat column of their failed reads -1); cycle 11, exactly 4 periods later,
+    reconnects, reads and writes write_failed, then 3 recovering cycles."""
+    plc.drop_at_read = {8, 9}
+    gw = stand_in_gateway(
+        controller_fmu, plc, StandIn([31.0, 26.0, 24.0, 29.0]), reconnect_s=4 * P,
+        log=tmp_path / "gw.csv",
+    )  # fmt: skip
+    summary = run(gw, 16)
+    assert summary["reconnects"] == 2
+    faults = [w["fault"] for w in plc.writes]
+    assert faults[7] == B["read_failed"] and len(faults) == 8 + 5 + 1
+    assert faults[8:] == [B["write_failed"]] + [B["recovering"]] * 3 + [0, B["stopped"]]
+    rows = (tmp_path / "gw.csv").read_text().splitlines()[1:]
+    beats = [int(r.split(",")[7]) for r in rows]
+    assert beats[7:12] == [-1, -1, -1, -1, 1001]
+    lines = [int(r.split(",")[6]) for r in rows]
+    assert lines[8:11] == [B["read_failed"]] + [B["read_failed"] | B["write_failed"]] * 2
+
+
+def test_an_fmu_without_a_fault_output_is_logged_nan(controller_fmu, plc, clock, tmp_path):
+    """The fault output is optional (a law without one is healthy): its log column is nan on
+    every row, whether the FMU stepped or not."""
+    law = StandIn([31.0, 26.0, 24.0, 29.0], fault_output=False)
+    run(stand_in_gateway(controller_fmu, plc, law, log=tmp_path / "gw.csv"), 6)
+    rows = [r.split(",") for r in (tmp_path / "gw.csv").read_text().splitlines()]
+    assert rows[0][-2] == "fmu_fault" and [r[-2] for r in rows[1:]] == ["nan"] * 6
+    assert [int(r[6]) for r in rows[1:]] == [B["heartbeat_stale"]] + [B["recovering"]] * 3 + [
+        0,
+        0,
+    ]
+    assert plc.writes[5]["cmds"] == pytest.approx(law.cmds)
+
+
+def test_the_gateway_heartbeat_wraps_after_65535_and_never_repeats(controller_fmu, plc, clock):
+    """The PLC watches the gateway heartbeat change every write: at the end of its 16-bit
+    range it goes 65534, 65535, 0, 1, never the same value twice in a row."""
+    gw = stand_in_gateway(controller_fmu, plc, StandIn([31.0, 26.0, 24.0, 29.0]))
+    gw._gw_beat = 65532  # as after 65532 writes
+    run(gw, 4)
+    assert [w["beat"] for w in plc.writes] == [65533, 65534, 65535, 0, 1]
+
+
+def test_the_loop_prints_each_change_of_fault_once(controller_fmu, plc, clock, capsys):
+    """One line per new fault and per return to health (the recovering cycles and a fault
+    repeated unchanged print nothing): the start's stale heartbeat, healthy after the 3
+    recovering cycles, reads 8-9 refused (slots 7-8), healthy again at slot 12."""
+    plc.refuse_reads = {8, 9}
+    run(stand_in_gateway(controller_fmu, plc, StandIn([31.0, 26.0, 24.0, 29.0])), 16)
+    assert capsys.readouterr().out.splitlines() == [
+        f"gateway: t = {0.0:.2f} s: heartbeat_stale",
+        f"gateway: t = {4 * P:.2f} s: healthy",
+        f"gateway: t = {7 * P:.2f} s: read_failed",
+        f"gateway: t = {12 * P:.2f} s: healthy",
+    ]
+
+
+def test_a_duration_shorter_than_a_period_still_runs_one_cycle(controller_fmu, plc, clock):
+    gw = stand_in_gateway(controller_fmu, plc, StandIn([31.0, 26.0, 24.0, 29.0]))
+    gw.cfg.duration = 0.25 * P
+    summary = gw.run()
+    assert (summary["slots"], summary["cycles"], len(plc.writes)) == (1, 1, 2)
+    assert summary["duration_s"] == P
+
+
+def test_a_connection_lost_at_the_first_read_waits_reconnect_s_from_the_start(
+    controller_fmu, plc, clock
+):
+    """The loop connects just before its first slot; the PLC drops that connection at the
+    first read (slot 0): the next attempt is due reconnect_s = 4 periods after that connect,
+    at slot 3, whose write is the first (write_failed, the heartbeat not yet seen moving)."""
+    plc.drop_at_read = {1}
+    gw = stand_in_gateway(controller_fmu, plc, StandIn([31.0, 26.0, 24.0, 29.0]), reconnect_s=4 * P)
+    summary = run(gw, 6)
+    assert summary["reconnects"] == 1
+    assert [w["fault"] for w in plc.writes] == [
+        B["write_failed"] | B["heartbeat_stale"],
+        B["recovering"],
+        B["recovering"],
+        B["stopped"],
+    ]
+
+
+def test_a_wake_up_exactly_one_period_late_is_no_overrun(controller_fmu, plc, clock):
+    """Woken exactly one period after cycle 9's deadline: not more than a period, so no
+    overrun bit, and (the cycle taking no time) it ends on the next deadline, not past it."""
+    gw = stand_in_gateway(controller_fmu, plc, StandIn([31.0, 26.0, 24.0, 29.0]))
+
+    def on_write(n: int) -> None:
+        if n == 9:
+            clock.oversleep = P
+
+    plc.on_write = on_write
+    summary = run(gw, 14)
+    assert [w["fault"] for w in plc.writes[4:14]] == [0] * 10
+    assert (summary["overruns"], summary["deadline_misses"], summary["skipped_slots"]) == (0, 0, 0)
+    assert summary["jitter_s"]["max"] == P and summary["cycles"] == 14
+
+
+def test_two_late_wake_ups_are_two_overruns_the_first_one_kept(controller_fmu, plc, clock):
+    """Wake-ups 1.5 periods late before slots 9 and 14 (slot 10 skipped after the first):
+    each cycle writes `overrun` itself, 2 overruns, 2 misses, 2 skipped slots, and the summary's
+    first overrun is the first one's slot."""
+    gw = stand_in_gateway(controller_fmu, plc, StandIn([31.0, 26.0, 24.0, 29.0]))
+
+    def on_write(n: int) -> None:
+        if n in (9, 13):
+            clock.oversleep = 1.5 * P
+
+    plc.on_write = on_write
+    summary = run(gw, 20)
+    faults = [w["fault"] for w in plc.writes]
+    assert [i for i, f in enumerate(faults[:-1]) if f] == [0, 1, 2, 3, 9, 13]
+    assert faults[9] == faults[13] == B["overrun"]
+    assert (summary["overruns"], summary["deadline_misses"], summary["skipped_slots"]) == (2, 2, 2)
+    assert summary["first_fault_s"]["overrun"] == 9 * P
+    # 18 cycles, 2 of them 1.5 periods late: the median on time, the 99th percentile late
+    assert summary["jitter_s"] == {"p50": 0.0, "p99": 1.5 * P, "max": 1.5 * P}
+
+
+class SpinClock(FakeClock):
+    """A clock that also moves by `tick` on every reading (a busy wait ends)."""
+
+    tick = 2.0**-16
+
+    def monotonic(self) -> float:
+        self.now += self.tick
+        return self.now
+
+
+def test_the_loop_sleeps_to_spin_s_before_the_deadline_then_spins(controller_fmu, plc, monkeypatch):
+    """spin_s = P/4: the loop sleeps until P/4 before each deadline and busy-waits the rest, so
+    each cycle starts within a clock tick after its deadline, never later (sleeping past the
+    deadline would start it P/4 late)."""
+    spin = SpinClock()
+    monkeypatch.setattr(loop, "time", spin)
+    gw = stand_in_gateway(controller_fmu, plc, StandIn([31.0, 26.0, 24.0, 29.0]), spin_s=P / 4)
+    summary = run(gw, 8)
+    assert summary["cycles"] == 8 and summary["deadline_misses"] == 0
+    assert 0.0 <= summary["jitter_s"]["max"] <= 2 * SpinClock.tick
+
+
+def test_a_cycle_taking_exactly_one_period_is_on_time(controller_fmu, plc, clock, tmp_path):
+    """The log's late column: slot 5 takes exactly one period (it ends on the next deadline:
+    on time, 0), slot 8 takes 1.5 periods (late, 1; slot 9 skipped); every other row 0."""
+    slow = {6: P, 9: 1.5 * P}  # write number -> time the cycle took
+
+    def on_write(n: int) -> None:
+        clock.now += slow.get(n, 0.0)
+
+    plc.on_write = on_write
+    gw = stand_in_gateway(
+        controller_fmu, plc, StandIn([31.0, 26.0, 24.0, 29.0]), log=tmp_path / "gw.csv"
+    )
+    summary = run(gw, 14)
+    rows = [r.split(",") for r in (tmp_path / "gw.csv").read_text().splitlines()[1:]]
+    assert [int(r[0]) for r in rows] == [*range(9), *range(10, 14)]
+    assert {int(r[0]): r[5] for r in rows if r[5] != "0"} == {8: "1"}
+    assert (summary["deadline_misses"], summary["skipped_slots"]) == (1, 1)
+
+
+class FlushLog:
+    """sys.stdout that records what was written and when it was flushed."""
+
+    def __init__(self) -> None:
+        self.events: list[str] = []
+
+    def write(self, text: str) -> int:
+        self.events.append(text)
+        return len(text)
+
+    def flush(self) -> None:
+        self.events.append("<flush>")
+
+
+def test_each_status_line_is_flushed_at_once(controller_fmu, plc, clock, monkeypatch):
+    """A status line must reach a piped log while the loop runs, not when a buffer fills."""
+    import sys
+
+    out = FlushLog()
+    monkeypatch.setattr(sys, "stdout", out)
+    plc.refuse_reads = {8}
+    run(stand_in_gateway(controller_fmu, plc, StandIn([31.0, 26.0, 24.0, 29.0])), 14)
+    monkeypatch.undo()
+    text = "".join(e for e in out.events if e != "<flush>")
+    assert text.count("\n") == 4 and text.startswith("gateway: t = 0.00 s: heartbeat_stale\n")
+    newlines = [i for i, e in enumerate(out.events) if e.endswith("\n")]
+    assert all(out.events[i + 1] == "<flush>" for i in newlines)
+
+
+def test_overruns_at_the_end_of_a_cycle_by_its_exact_length(controller_fmu, plc, clock):
+    """Slot 4 takes exactly 2 periods: it ends one period after the next deadline, not more:
+    a miss, no overrun (slots 5 and 6 skipped: it ends on slot 6's deadline). Slots 9 and 14
+    take 2.5 periods each: overruns, raised in the writes of slots 12 and 17 (each skipping
+    2 slots): 2 overruns, 3 misses, 6 skipped slots."""
+    slow = {5: 2.0 * P, 8: 2.5 * P, 11: 2.5 * P}  # write number -> time the cycle took
+
+    def on_write(n: int) -> None:
+        clock.now += slow.get(n, 0.0)
+
+    plc.on_write = on_write
+    summary = run(stand_in_gateway(controller_fmu, plc, StandIn([31.0, 26.0, 24.0, 29.0])), 20)
+    faults = [w["fault"] for w in plc.writes]
+    assert [i for i, f in enumerate(faults[:-1]) if f] == [0, 1, 2, 3, 8, 11]
+    assert faults[8] == faults[11] == B["overrun"]
+    assert (summary["overruns"], summary["deadline_misses"], summary["skipped_slots"]) == (2, 3, 6)
+    assert summary["cycles"] == 14 and summary["first_fault_s"]["overrun"] == 12 * P
+
+
+def test_a_gateway_stopped_before_its_first_cycle(controller_fmu, plc, clock):
+    """No cycle ran: the safe state with `stopped` is still written, and the summary has no
+    figures to give (nan), not an error."""
+    law = StandIn([31.0, 26.0, 24.0, 29.0])
+    gw = stand_in_gateway(controller_fmu, plc, law)
+    gw.stop()
+    summary = run(gw, 0)
+    assert [w["fault"] for w in plc.writes] == [B["stopped"]]
+    assert plc.writes[0]["cmds"] == pytest.approx(F_S) and law.steps == [] and law.terminated
+    assert (summary["cycles"], summary["deadline_misses"]) == (0, 0)
+    assert summary["slots"] == 0 and math.isnan(summary["miss_rate"])
+    for key in ("latency_s", "jitter_s"):
+        assert all(math.isnan(summary[key][q]) for q in ("p50", "p99", "max")), key
+
+
+def test_a_plc_connection_that_fails_to_close_loses_no_summary(controller_fmu, plc, clock):
+    gw = stand_in_gateway(controller_fmu, plc, StandIn([31.0, 26.0, 24.0, 29.0]))
+
+    def close() -> None:
+        raise OSError("close failed")
+
+    gw.plc.close = close
+    summary = run(gw, 3)
+    assert summary["cycles"] == 3 and plc.writes[-1]["fault"] == B["stopped"]
+
+
+def test_the_summary_counts_the_clients_dropped_late_replies(controller_fmu, plc, clock):
+    """The client drops a late reply by its transaction id (tests/integration/
+    test_hostile_plc.py); the summary reports the client's count, here 2 from before the run."""
+    gw = stand_in_gateway(controller_fmu, plc, StandIn([31.0, 26.0, 24.0, 29.0]))
+    gw.plc._modbus.dropped_late = 2
+    assert run(gw, 2)["late_replies_dropped"] == 2
+
+
+def test_the_summary_file_is_indented_json(controller_fmu, plc, clock, tmp_path):
+    """Beside the log, the summary for people and tools: JSON, two-space indent, one key a
+    line, a final newline."""
+    law = StandIn([31.0, 26.0, 24.0, 29.0])
+    summary = run(stand_in_gateway(controller_fmu, plc, law, log=tmp_path / "gw.csv"), 2)
+    text = (tmp_path / "gw.summary.json").read_text()
+    assert text.startswith('{\n  "rate_hz": 128.0,\n  "cycles": 2,\n  "slots": 2,\n')
+    assert '\n  "latency_s": {\n    "p50": 0.0,\n' in text and text.endswith("\n}\n")
+    assert json.loads(text) == summary
