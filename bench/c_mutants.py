@@ -5,12 +5,14 @@
 
 ``--fmus`` is a complete FMU folder built from the current sources (`mtaps build-fmus`); it
 is only read. Without it (or when it is not current) the real FMUs are built into the work
-folder first. Two controls run before the mutants: the real FMUs, and a null mutant (a
-comment added to model_core.c, so every C GUID changes and nothing else) through the union
-of all selections: both must pass, so a kill means the mutated behaviour, not the harness or
-the GUID. Each mutant then runs ``pytest -x -q`` on its selection in a subprocess with
-MTAPS_FMU_DIR at its folder. Prints a table (killed/survived, the killing test), writes JSON
-to --out, exits 1 if a mutant survives, fails to build, or a control fails.
+folder first. Controls run before the mutants: the real FMUs through the union of all
+selections, and null mutants (a comment added to model_core.c, so every C GUID changes and
+nothing else; one added to Crane.fmu's status_shim.c) through the union of the selections of
+the mutants that rebuild the same FMUs: all must pass, so a kill means the mutated
+behaviour, not the harness or the GUID. Each mutant then runs ``pytest -x -q`` on its
+selection in a subprocess with MTAPS_FMU_DIR at its folder. Prints a table (killed/survived,
+the killing test), writes JSON to --out, exits 1 if a mutant survives, fails to build, or a
+control fails.
 """
 
 from __future__ import annotations
@@ -32,13 +34,27 @@ sys.path.insert(0, str(REPO))
 from fmus.build import FMI3_SUBDIR, build_all, expected_guid, model_dirs  # noqa: E402
 from tests.fmus.c_mutants import ALL_BUILDS, CATALOGUE, CMutant, build_mutant  # noqa: E402
 
-NULL = CMutant(
-    "null_guid_only",
-    "common/model_core.c",
-    {"#define STATE_MAGIC": "/* null mutant: a new GUID, the same code */\n#define STATE_MAGIC"},
-    tuple(sorted({b for m in CATALOGUE for b in m.builds})),
-    (),
-    "control: only the GUIDs change",
+NULLS = (
+    CMutant(
+        "null_guid_only",
+        "common/model_core.c",
+        {
+            "#define STATE_MAGIC": (
+                "/* null mutant: a new GUID, the same code */\n#define STATE_MAGIC"
+            )
+        },
+        tuple(sorted({b for m in CATALOGUE for b in m.builds if b != "Crane.fmu"})),
+        (),
+        "control: only the GUIDs change",
+    ),
+    CMutant(
+        "null_crane_shim",
+        "crane/status_shim.c",
+        {"#define INNER_NAME": "/* null mutant: a new GUID, the same code */\n#define INNER_NAME"},
+        ("Crane.fmu",),
+        (),
+        "control: only Crane.fmu's GUID changes",
+    ),
 )
 _FAILED = re.compile(r"^(FAILED|ERROR) (\S+)")
 
@@ -114,15 +130,24 @@ def main() -> int:
     real = _real_fmus(args.fmus.resolve() if args.fmus else None, work)
     every_test = tuple(dict.fromkeys(t for m in chosen for t in m.tests))
 
+    def selection(null: CMutant) -> tuple[str, ...]:
+        """The tests of the chosen mutants that rebuild one of the null mutant's FMUs."""
+        return tuple(
+            dict.fromkeys(t for m in chosen if set(m.builds) & set(null.builds) for t in m.tests)
+        )
+
     controls = {}
-    for label, folder in (
-        ("real", lambda: real),
-        ("null", lambda: build_mutant(NULL, real, work / NULL.name)),
-    ):
-        result = run_tests(folder(), every_test)
+    runs = [("real", lambda: real, every_test)]
+    for null in NULLS:
+        if selection(null):  # a null for every kind of build the chosen mutants make
+            runs.append(
+                (null.name, lambda n=null: build_mutant(n, real, work / n.name), selection(null))
+            )
+    for label, folder, tests in runs:
+        result = run_tests(folder(), tests)
         controls[label] = result
         print(
-            f"control {label:5s} {'ok' if result['passed'] else 'FAILED'}  {result['summary']}",
+            f"control {label:15s} {'ok' if result['passed'] else 'FAILED'}  {result['summary']}",
             flush=True,
         )
 

@@ -46,6 +46,15 @@ CORE = (T + "test_fmu_contract.py", T + "test_fmi_core.py", T + "test_state_rest
 SHIP = (T + "test_ship_motion.py", T + "test_fmu_contract.py")
 POS = (T + "test_positioner.py",)
 SHIP_IRR = (T + "test_ship_irregular.py",)
+CRANE = tuple(  # the shim's contract, not the plant (no Exudyn comparison, no rebuild test)
+    T + "test_crane_fmu.py::" + name
+    for name in (
+        "test_fixed_parameter_after_initialisation_is_refused",
+        "test_bad_configuration_is_fmi2_error_in_fmpy",
+        "test_nan_input_during_a_step_names_input_and_time",
+        "test_bad_configuration_in_libcosim_reports_an_error_and_the_host_lives",
+    )
+)
 
 
 @dataclass(frozen=True)
@@ -72,6 +81,7 @@ CORE_C, FMI2_C, FMI3_C = "common/model_core.c", "common/fmi2_layer.c", "common/f
 C2, C3 = ("MtapsController.fmu",), ("fmi3/MtapsController.fmu",)
 S2, S3 = ("ShipMotion.fmu",), ("fmi3/ShipMotion.fmu",)
 P2 = ("MtapsPositioner.fmu",)
+SHIM, CR = "crane/status_shim.c", ("Crane.fmu",)
 
 _DFX = "const double dFx = -(K * R(VR_theta1) + B * R(VR_theta1_dot));"
 _DFY = "const double dFy = K * R(VR_psi1) + B * R(VR_psi1_dot);"
@@ -609,6 +619,43 @@ CATALOGUE: tuple[CMutant, ...] = (
         SHIP_IRR,
         "tabulated RAO phase interpolated the long way round across the +-pi wrap",
     ),
+    # ---- Crane.fmu's status shim (fmus/crane/status_shim.c, in front of pythonfmu) --------
+    _m(
+        "shim_error_not_settled",
+        SHIM,
+        {"    if (s->errors > 0 && status < fmi2Error) return fmi2Error;\n": ""},
+        CR,
+        CRANE,
+        "an error the slave logs during a call no longer makes the call's status fmi2Error",
+    ),
+    _m(
+        "shim_errors_not_reset",
+        SHIM,
+        {"s->errors = 0;": "(void)0;     "},
+        CR,
+        CRANE,
+        "the error count is not reset per call: after one error every later call fails",
+    ),
+    _m(
+        "shim_errors_need_logging_on",
+        SHIM,
+        {"(status >= fmi2Warning || s->logging_on)": "(s->logging_on)"},
+        CR,
+        CRANE,
+        "warnings and errors reach the host only with logging on (fmpy's default is off)",
+    ),
+    _m(
+        "shim_deferred_error_fails_at_once",
+        SHIM,
+        {
+            "if (status >= fmi2Error && !deferred) s->errors++;": (
+                "if (status >= fmi2Error) s->errors++;"
+            )
+        },
+        CR,
+        CRANE,
+        "an error deferred for libcosim fails its own call (libcosim then ends the process)",
+    ),
     # ---- MtapsPositioner --------------------------------------------------------------------
     _m(
         "pos_output_gain_sign",
@@ -726,8 +773,17 @@ def build_mutant(mutant: CMutant, base: Path, out: Path) -> Path:
         (fmu_dir / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(Path(base) / rel, fmu_dir / rel)
     folder, filename = mutant.source.split("/")
-    shutil.copytree(FMUS_DIR / folder, src / folder)
+    shutil.copytree(FMUS_DIR / folder, src / folder, ignore=shutil.ignore_patterns("__pycache__"))
     _apply(src / folder / filename, mutant.edits, mutant.name)
+    if folder == "crane":  # Crane.fmu: pythonfmu's slave behind status_shim.c (fmus/crane)
+        import fmus.crane.build as crane_build
+
+        if mutant.builds != ("Crane.fmu",):
+            raise AssertionError(f"mutant {mutant.name}: fmus/crane builds Crane.fmu only")
+        # build_crane_fmu reads the shim and the slave's sources from its HERE: the copy
+        with mock.patch.object(crane_build, "HERE", src / "crane"):
+            crane_build.build_crane_fmu(fmu_dir)
+        return fmu_dir
     common = src / "common" if folder == "common" else fmus.build.COMMON_DIR
     # build_fmu takes the shared core from fmus.build.COMMON_DIR: point it at the copy
     with mock.patch.object(fmus.build, "COMMON_DIR", common):
