@@ -284,6 +284,12 @@ CASES = [
     ("regular amplitude not a number", "", RIG + "[ship]\nroll_amplitude_deg = 'x'\n",
      [("[ship].roll_amplitude_deg: ", "must be a number")]),
     ("unknown ship key", "", RIG + "[ship]\nroll = 1\n", [("[ship].roll: ", "unknown key")]),
+    ("regular keys in an irregular sea", "", RIG + '[ship]\nspectrum = "pierson_moskowitz"\n'
+     'hs_m = 2.0\ntp_s = 8.0\nheading_deg = 10.0\npreset = "calm"\nroll_period = 8.0\n',
+     [("[ship].preset: a preset is a regular sea; with spectrum = 'pierson_moskowitz' the "
+       "motion comes from the spectrum and the RAOs (remove it, or remove spectrum)$",),
+      ("[ship].roll_period: a regular-sea field; with spectrum = 'pierson_moskowitz' the "
+       "motion comes from the spectrum and the RAOs (remove it, or remove spectrum)$",)]),
     ("heading 360", "", RIG + '[ship]\nspectrum = "jonswap"\nhs_m = 2.0\ntp_s = 8.0\n'
      "heading_deg = 360.0\n", [("[ship].heading_deg: ", "[0, 360) deg", "got 360")]),
     ("gamma with pierson moskowitz", "", RIG + '[ship]\nspectrum = "pierson_moskowitz"\n'
