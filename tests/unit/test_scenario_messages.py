@@ -75,6 +75,8 @@ CASES = [
      [("[evaluation].window_s: ", "2.5 s", "longer than the run (2.0 s)")]),
     ("band above 90", "", RIG + "[evaluation]\nband_deg = 90.5\n",
      [("[evaluation].band_deg: ", "90.5 deg", "(0, 90] deg")]),
+    ("dwell negative", "", RIG + "[evaluation]\nstability_dwell_s = -0.5\n",
+     [("[evaluation].stability_dwell_s: must be >= 0.0, got -0.5$",)]),
     ("unknown evaluation key", "", RIG + "[evaluation]\nband = 1\n",
      [("[evaluation].band: ", "unknown key")]),
     ("unknown master key", "", RIG + "[master]\nalgo = 1\n",

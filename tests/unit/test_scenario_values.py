@@ -39,6 +39,7 @@ def test_what_a_minimal_scenario_leaves_out_is_the_documented_default(tmp_path, 
     assert sc.name == "minimal"  # the file's stem
     assert (sc.paper_ref, sc.description, sc.paper) == ("", "", None)
     assert (sc.stop, sc.step, sc.window_s, sc.band_deg) == (3.0, 0.01, 3.0, 0.5)
+    assert sc.dwell_s == 5.0
     assert sc.algorithm == "jacobi"
     assert (sc.plant_config, sc.payload, sc.suspension) == ("full_scale", "sbp", "aspd")
     assert (sc.plant_overrides, sc.initial) == ({}, {})
@@ -165,6 +166,7 @@ def test_the_bounds_themselves_are_accepted(tmp_path, fmu_dir):
     assert sc.stop == 1.000000001
     sc = load(tmp_path, fmu_dir, RIG + "[evaluation]\nwindow_s = 2.0\nband_deg = 90.0\n")
     assert (sc.window_s, sc.band_deg) == (2.0, 90.0)
+    assert load(tmp_path, fmu_dir, RIG + "[evaluation]\nstability_dwell_s = 0\n").dwell_s == 0.0
     sc = load(tmp_path, fmu_dir, RIG + "[plant.initial]\ntheta1_deg = -90.0\n")
     assert sc.initial == {"theta1_0": -math.pi / 2}
     sc = load(tmp_path, fmu_dir, RIG + "[sensors]\nseed = 0\n[sensors.theta1]\ndelay_s = 1.99\n")
