@@ -304,6 +304,9 @@ CASES = [
      "heading_deg = 10.0\ngamma = 10.5\n", [("[ship].gamma: ", "[1, 10]", "got 10.5")]),
     ("raos not a string", "", RIG + '[ship]\nspectrum = "jonswap"\nhs_m = 2.0\ntp_s = 8.0\n'
      "heading_deg = 10.0\nraos = 3\n", [("[ship].raos: ", "must be a string, got 3")]),
+    ("raos empty", "", RIG + '[ship]\nspectrum = "jonswap"\nhs_m = 2.0\ntp_s = 8.0\n'
+     'heading_deg = 10.0\nraos = ""\n',
+     [("[ship].raos: must name a raos.csv file (or leave raos out: the default RAOs)$",)]),
     ("unknown spectrum", "", RIG + '[ship]\nspectrum = "jonsw"\nhs_m = 2.0\ntp_s = 8.0\n'
      "heading_deg = 10.0\n", [("[ship].spectrum: ", "'jonswap'", "got 'jonsw'")]),
     ("n_components above 1024", "", RIG + '[ship]\nspectrum = "jonswap"\nhs_m = 2.0\n'
