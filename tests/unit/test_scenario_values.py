@@ -439,3 +439,17 @@ def test_the_default_fmu_directory_is_build_fmus_under_the_working_directory(
     assert err.value.problems[0].startswith(
         "[ship].fmu: FMU file build/fmus/ShipMotion.fmu not found (build the FMUs: "
     )
+
+
+def test_a_raos_file_without_the_seas_heading_is_named_at_ship_raos(tmp_path, fmu_dir):
+    lines = (REPO / "scenarios" / "raos" / "example_crane_vessel.csv").read_text().splitlines()
+    rows = [line for line in lines if not line.startswith("#")]
+    head_0 = [rows[0]] + [r for r in rows[1:] if r.split(",")[2] == "0"]  # heading 0 only
+    (tmp_path / "one.csv").write_text("\n".join(head_0) + "\n")
+    sea = '[ship]\nspectrum = "jonswap"\nhs_m = 2.0\ntp_s = 8.0\nraos = "one.csv"\n'
+    assert load(tmp_path, fmu_dir, RIG + sea + "heading_deg = 0.0\n").ship["heading"] == 0.0
+    [problem] = refused(tmp_path, fmu_dir, RIG + sea + "heading_deg = 90.0\n")
+    assert problem == (
+        f"[ship].raos: {tmp_path / 'one.csv'} has RAOs only at heading 0 deg; heading 90 deg "
+        "needs RAOs there or at headings around it"
+    )
