@@ -162,6 +162,10 @@ CASES = [
      [("[sensors].theta1: ", "must be a table")]),
     ("sensor unknown output", "", RIG + "[sensors.thetaa1]\nnoise_std = 1\n",
      [("[sensors].thetaa1: ", "no output 'thetaa1'", "'theta1'")]),
+    ("every sensor is checked", "", RIG + "[sensors]\ntheta1 = 3\n[sensors.thetaa1]\nbias = 1\n"
+     "[sensors.psi1]\nnoise_std = -1\n",
+     [("[sensors].theta1: ", "must be a table"), ("[sensors].thetaa1: ", "no output 'thetaa1'"),
+      ("[sensors.psi1].noise_std: ", ">= 0", "got -1")]),
     ("deg on a non-angle", "", RIG + "[sensors.hook_x]\nnoise_std_deg = 1\n",
      [("[sensors.hook_x].noise_std_deg: ", "'hook_x' is not an angle")]),
     ("deg on a tension", "", RIG + "[sensors.tension_meas_1]\nbias_deg = 1\n",

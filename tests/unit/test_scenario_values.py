@@ -453,3 +453,19 @@ def test_a_raos_file_without_the_seas_heading_is_named_at_ship_raos(tmp_path, fm
         f"[ship].raos: {tmp_path / 'one.csv'} has RAOs only at heading 0 deg; heading 90 deg "
         "needs RAOs there or at headings around it"
     )
+
+
+def test_a_positioner_design_file_is_a_whole_design(tmp_path, fmu_dir):
+    """The y0/u0/Ac/Bc/Cc entries a design file leaves out are 0, not the deployed design's
+    (u0[1] deployed is 15 N)."""
+    (tmp_path / "d.toml").write_text('sample_time = 0.01\nnx = 1\n"Ac[1,1]" = -0.5\n')
+    text = RIG + '[controller]\nmode = "positioning"\nparams_file = "d.toml"\n'
+    params = load(tmp_path, fmu_dir, text).controller_params
+    counts: dict[str, int] = {}
+    for k in params:
+        counts[k.split("[")[0]] = counts.get(k.split("[")[0], 0) + 1
+    # MtapsPositioner's slots: y0[16], u0[4], Ac[32,32], Bc[32,20], Cc[4,32]
+    assert counts == {"y0": 16, "u0": 4, "Ac": 1024, "Bc": 640, "Cc": 128, "sample_time": 1,
+                      "nx": 1}  # fmt: skip
+    given = {"Ac[1,1]": -0.5, "sample_time": 0.01, "nx": 1.0}
+    assert {k: v for k, v in params.items() if v != 0.0} == given
