@@ -1202,3 +1202,94 @@ def test_the_summary_file_is_indented_json(controller_fmu, plc, clock, tmp_path)
     assert text.startswith('{\n  "rate_hz": 128.0,\n  "cycles": 2,\n  "slots": 2,\n')
     assert '\n  "latency_s": {\n    "p50": 0.0,\n' in text and text.endswith("\n}\n")
     assert json.loads(text) == summary
+
+
+def test_bind_map_keeps_the_maps_safe_value_and_needs_both_limits(controller_fmu):
+    """A safe value in the map wins over the FMU's own (F_s) when it is in the band; an
+    output without the FMU's band needs both min and max (one is no band), and a problem with
+    one output does not hide the others."""
+    import dataclasses
+
+    regmap = load_map(DEFAULT_MAP)
+    where = str(DEFAULT_MAP)
+    ins, outs, params = _fmu_io(controller_fmu)
+    mine = dataclasses.replace(regmap.output("tension_cmd_2"), safe=33.0)
+    edited = dataclasses.replace(regmap, outputs=(regmap.outputs[0], mine, *regmap.outputs[2:]))
+    specs, problems, _ = bind_map(edited, ins, outs, params)
+    assert problems == [] and [s.safe for s in specs] == [30.0, 33.0, 25.0, 30.0]
+    half = dataclasses.replace(regmap.output("tension_cmd_1"), min=None)
+    edited = dataclasses.replace(regmap, outputs=(half, *regmap.outputs[1:]))
+    no1 = {k: v for k, v in params.items() if k not in ("F_s_1", "delta_1")}
+    specs, problems, _ = bind_map(edited, ins, outs, no1)
+    assert problems == [
+        f"{where}: outputs.tension_cmd_1: no band (the FMU has no F_s_1/delta_1; give min and max)"
+    ]
+    assert [s.register.name for s in specs] == CMDS[1:]
+
+
+def test_bind_map_takes_a_one_value_band_and_goes_on_past_a_bad_safe_value(controller_fmu):
+    """min = max is a band (one value, commanded whatever the FMU says); a safe value outside
+    its band is a problem for that output only, the outputs after it are still bound."""
+    import dataclasses
+
+    regmap = load_map(DEFAULT_MAP)
+    where = str(DEFAULT_MAP)
+    ins, outs, params = _fmu_io(controller_fmu)
+    fixed = dataclasses.replace(regmap.output("tension_cmd_4"), min=30.0, max=30.0)
+    edited = dataclasses.replace(regmap, outputs=(*regmap.outputs[:3], fixed))
+    specs, problems, _ = bind_map(edited, ins, outs, params)
+    assert problems == [] and (specs[3].lo, specs[3].hi, specs[3].safe) == (30.0, 30.0, 30.0)
+    odd = dataclasses.replace(regmap.output("tension_cmd_1"), safe=70.0)
+    edited = dataclasses.replace(regmap, outputs=(odd, *regmap.outputs[1:]))
+    no1 = {k: v for k, v in params.items() if k not in ("F_s_1", "delta_1")}
+    specs, problems, _ = bind_map(edited, ins, outs, no1)
+    assert problems == [f"{where}: outputs.tension_cmd_1: safe value 70.0 outside [0.0, 60.0]"]
+    assert [s.register.name for s in specs] == CMDS[1:]
+
+
+def test_a_controller_that_is_no_fmu_is_refused_naming_it(tmp_path):
+    from orchestrator.fmu import FmuError
+
+    path = tmp_path / "MtapsController.fmu"
+    path.write_bytes(b"not a zip")
+    with pytest.raises(FmuError) as err:
+        Controller(path)
+    assert str(err.value) == (
+        f"controller: FMU {path} refused: not a valid FMU (not a zip archive: File is not a "
+        "zip file)"
+    )
+
+
+def test_controller_terminate_closes_its_archive_whatever_the_instance_says(
+    controller_fmu, monkeypatch
+):
+    """terminate() frees the instance and closes the archive it opened from the path, even
+    when the instance refuses fmi2Terminate or the archive's close fails; an archive the
+    caller passed in is the caller's to close."""
+    from orchestrator.fmu_archive import FmuArchive
+
+    ctrl = Controller(controller_fmu)
+    ctrl.start(0.0)
+    archive, instance = ctrl.source, ctrl.fmu
+    real_terminate = instance.terminate
+
+    def refuse() -> None:
+        raise RuntimeError("fmi2Terminate refused")
+
+    monkeypatch.setattr(instance, "terminate", refuse)
+    ctrl.terminate()
+    assert archive.closed and ctrl._own is None
+    real_terminate()
+    ctrl = Controller(controller_fmu)
+    own = ctrl.source
+
+    def close_fails() -> None:
+        raise OSError("busy")
+
+    monkeypatch.setattr(own, "close", close_fails)
+    ctrl.terminate()  # no exception
+    assert ctrl._own is None
+    with FmuArchive.open(controller_fmu, name="controller") as theirs:
+        ctrl = Controller(theirs)
+        ctrl.terminate()
+        assert not theirs.closed and ctrl.path == controller_fmu

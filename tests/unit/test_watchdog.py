@@ -260,7 +260,7 @@ def test_defaults_hold_three_cycles_then_ramp_over_two_seconds():
     """Watchdog's defaults (LoopConfig's too): 3 recovering cycles, a 2 s hand-back ramp; a
     fresh watchdog has counted nothing."""
     wd = Watchdog(INPUTS, SPECS, heartbeat_timeout=0.05)
-    assert (wd.clamped, wd.handbacks) == (0, 0)
+    assert (wd.clamped, wd.handbacks, wd.weight) == (0, 0, 0.0)  # nothing of the FMU's yet
     clock = Clock(wd)
     healthy_run(clock, 30)  # start-up ramp under way
     clock.cycle(values=None)
