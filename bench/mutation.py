@@ -61,10 +61,14 @@ GROUPS = (
         "scenario",
         ("orchestrator/scenario.py",),
         (
-            "tests/unit/test_scenario_properties.py",
+            # not test_scenario_properties.py: its hypothesis tests are 90 s of the 114 s and
+            # rerun for every surviving mutant (a run of hours); the hand-written cases below
+            # kill what they kill (a sample of 220 mutants: the same survivors)
             "tests/unit/test_scenario_irregular.py",
             "tests/unit/test_deg_conversions.py",
             "tests/unit/test_default_wiring.py",
+            "tests/unit/test_scenario_values.py",
+            "tests/unit/test_scenario_messages.py",
         ),
     ),
     Group(
@@ -74,6 +78,7 @@ GROUPS = (
             "tests/unit/test_master.py",
             "tests/unit/test_system.py",
             "tests/unit/test_component_misuse.py",
+            "tests/unit/test_master_contract.py",
         ),
     ),
     Group(
