@@ -63,7 +63,7 @@ GROUPS = (
         (
             # not test_scenario_properties.py: its hypothesis tests are 90 s of the 114 s and
             # rerun for every surviving mutant (a run of hours); the hand-written cases below
-            # kill what they kill (a sample of 220 mutants: the same survivors)
+            # are the selection
             "tests/unit/test_scenario_irregular.py",
             "tests/unit/test_deg_conversions.py",
             "tests/unit/test_default_wiring.py",
@@ -94,7 +94,11 @@ GROUPS = (
         # per-function coverage and would only cost time
         ("tests/unit/test_watchdog.py", "tests/unit/test_loop_gateway.py"),
     ),
-    Group("codec", ("gateway/codec.py",), ("tests/unit/test_register_map.py",)),
+    Group(
+        "codec",
+        ("gateway/codec.py",),
+        ("tests/unit/test_register_map.py", "tests/unit/test_codec_registers.py"),
+    ),
     Group(
         "record",
         ("gateway/record.py",),
