@@ -136,6 +136,9 @@ def _mutmut_table(group: Group) -> str:
         'pytest_add_cli_args = ["-m", "not slow", "-p", "no:cacheprovider"]\n'
         'mutants_dir = "mutants"\n'
         "use_git_change_detection = false\n"
+        # a mutant's CPU-time limit is 2 x multiplier x (its tests' time + 1 s): mutmut's 15
+        # let each of record's endless-read-loop mutants burn 6 min; 5 still allows 10 x
+        "timeout_multiplier = 5.0\n"
     )
 
 
