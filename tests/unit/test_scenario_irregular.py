@@ -160,6 +160,14 @@ def test_pierson_moskowitz_is_gamma_1_and_a_given_gamma_is_kept(tmp_path, fmu_di
     assert sc.ship["gamma"] == 1.0 and sc.sea["gamma_from"] == "pierson_moskowitz"
     sc = load(tmp_path, fmu_dir, SEA + "gamma = 3.3\n")
     assert sc.ship["gamma"] == 3.3 and sc.sea["gamma_from"] == "given"
+    # a steep sea, where DNV's rule would give more than 1 (Tp / sqrt(Hs) = 4: exp(5.75 - 4.6)
+    # = 3.158): Pierson-Moskowitz is still 1, JONSWAP takes the rule
+    steep = SEA.replace("hs_m = 2.0", "hs_m = 4.0")
+    sc = load(tmp_path, fmu_dir, steep.replace("jonswap", "pierson_moskowitz"))
+    assert sc.ship["gamma"] == 1.0
+    sc = load(tmp_path, fmu_dir, steep)
+    assert sc.ship["gamma"] == pytest.approx(math.exp(5.75 - 1.15 * 4.0), rel=1e-12)
+    assert sc.sea["gamma_from"] == "DNV-RP-C205 3.5.5.5"
 
 
 @pytest.mark.parametrize(
