@@ -119,8 +119,8 @@ def projected_area(x: np.ndarray, y: np.ndarray) -> float:
 #: count as settled ([evaluation] stability_dwell_s). A run that enters the band shortly before
 #: it ends has not shown that it stays: 5 s is at least one period of the slowest free swing
 #: (ASPD + beam under the pretensions, exudyn_model.linear's eigenvalues: rig 2.6 s, full scale
-#: 4.4 s), so a dip between two swing peaks is not called stable. Without it the stability time of a run
-#: inside the band at its last sample only would be that sample's time.
+#: 4.4 s), so a dip between two swing peaks is not called stable. Without it the stability
+#: time of a run inside the band at its last sample only would be that sample's time.
 DEFAULT_DWELL_S = 5.0
 
 
