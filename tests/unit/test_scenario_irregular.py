@@ -257,7 +257,21 @@ def test_a_raos_csv_must_cover_the_sea(tmp_path, fmu_dir):
     shutil.copy(EXAMPLE, tmp_path / "raos.csv")  # 0.15-2.94 rad/s
     load(tmp_path, fmu_dir, SEA.replace("8.0", "6.5") + 'raos = "raos.csv"\n')  # 3 wp = 2.90
     [problem] = problems(tmp_path, fmu_dir, SEA.replace("8.0", "6.0") + 'raos = "raos.csv"\n')
-    assert "do not cover the sea's band" in problem and "up to 3.142 rad/s" in problem
+    assert problem == (  # 0.5 and 3 x 2 pi / 6 s
+        f"[ship].raos: {tmp_path / 'raos.csv'}: its frequencies 0.15-2.94 rad/s do not cover the "
+        "sea's band (0.5-3 x 2 pi / tp_s) 0.5236-3.142 rad/s (add rows up to 3.142 rad/s)"
+    )
+
+
+def test_gamma_beside_pierson_moskowitz_is_one_problem_whatever_its_value(tmp_path, fmu_dir):
+    """gamma is refused beside Pierson-Moskowitz and not read further: an out-of-range gamma
+    there is the same one problem, not a second one about its range."""
+    pm = SEA.replace("jonswap", "pierson_moskowitz")
+    for gamma in ("3.3", "0.5"):
+        assert problems(tmp_path, fmu_dir, pm + f"gamma = {gamma}\n") == [
+            "[ship].gamma: Pierson-Moskowitz is JONSWAP with gamma = 1: remove gamma, or use "
+            "spectrum = 'jonswap'"
+        ]
 
 
 # ---- wide inputs: accepted and set up by the FMU, or named ---------------------------------
