@@ -55,10 +55,10 @@ STEP_ERROR_ON_TRIGGER = {
 }
 
 # A controller that pushes the payload off its pretension equilibrium without much oscillation:
-# the tension law's commands of the pair 1 (F) / 3 (N) biased by +/- 8 N, still clamped into the
-# bands. On the rig model (condition 1, beam in the ASPD) theta1 settles about 2.3 deg further
-# toward F than under the real law, with a half peak-to-peak that still passes a swing gate.
-OFFSET_BIAS_N = 8.0
+# the tension law's commands of the pair 1 (F) / 3 (N) biased by +/- 16 N, still clamped into the
+# bands (8 N moved theta1 by 1.6-3.0 deg through the gateway, too close to the real law's 0.1-1.0
+# deg run-to-run spread), with a half peak-to-peak that still passes a swing gate.
+OFFSET_BIAS_N = 16.0
 BIASED_PAIR = {
     _CLAMP: (
         "R(CMD[j]) = clamp((isfinite(t[j]) ? t[j] : R(FS[j]))"
