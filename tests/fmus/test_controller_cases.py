@@ -17,18 +17,10 @@ import pytest
 
 from tests.fmus import controller_reference as ref
 
-CMD = [f"tension_cmd_{j}" for j in range(1, 5)]
-REST = {
-    "theta1": 0.0,
-    "psi1": 0.0,
-    "theta1_dot": 0.0,
-    "psi1_dot": 0.0,
-    "theta2": 0.0,
-    "psi2": 0.0,
-    "theta2_dot": 0.0,
-    "psi2_dot": 0.0,
-    "hoist_length": 4.0,
-}
+# the commands and the rest state of the hand-computed cases in test_controller.py
+from tests.fmus.test_controller import CMD
+from tests.fmus.test_controller import STATE0 as REST
+
 # The 3-4-5 geometry with the longitudinal jib lengthened to L_EF = 16/3 m: F = (25/3, 0, 0),
 # the hook 4 m below D = (3, 0, 0) at theta = psi = 0, so F - P1 = (16/3, 0, 4), |.| = 20/3:
 # u1 = (0.8, 0, 0.6); K - P1 = (-3, 0, 4): u4 = (-0.6, 0, 0.8); u2, u3 = (0, +-0.6, 0.8).
