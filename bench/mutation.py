@@ -183,7 +183,13 @@ def run_group(
 ) -> tuple[dict[str, str], float]:
     """Stage ``group``, run mutmut over it and return its statuses and wall time (s)."""
     stage_dir = stage(group, work)
-    env = dict(os.environ, MTAPS_FMU_DIR=str(fmu_dir.resolve()), PYTHONDONTWRITEBYTECODE="1")
+    env = dict(
+        os.environ,
+        MTAPS_FMU_DIR=str(fmu_dir.resolve()),
+        PYTHONDONTWRITEBYTECODE="1",
+        # tests/conftest.py then runs each mutant's tests fastest first (-x stops at the kill)
+        MTAPS_MUTATION_STATS=str((stage_dir / "mutants" / "mutmut-stats.json").resolve()),
+    )
     start = time.perf_counter()
     with open(stage_dir / "mutmut.log", "w") as log:
         subprocess.run(

@@ -799,6 +799,7 @@ def _connections(
         problems.append("connections: must be an array of tables ([[connections]])")
         items = []
     seen: dict[str, int] = {}
+    disconnected: list[str] = []  # checked below like any target: a typo must not pass silently
     for n, item in enumerate(items):
         where = f"[[connections]] #{n + 1}: "
         if not isinstance(item, dict) or set(item) - {"source", "target"}:
@@ -818,10 +819,13 @@ def _connections(
             wiring[target] = source
         else:
             wiring.pop(target, None)
+            disconnected.append(target)
     if ports is not None:
         for target, source in wiring.items():
             _check_port(target, "inputs", ports, problems, "connection target")
             _check_port(source, "outputs", ports, problems, "connection source")
+        for target in disconnected:
+            _check_port(target, "inputs", ports, problems, "disconnected target")
         # Every input of the crane that matters must be driven or have a start value.
         for cmd in TENSION_CMDS:
             target = f"crane.{cmd}"

@@ -26,6 +26,23 @@ from fmus.build import build_all
 REPO = Path(__file__).resolve().parents[1]
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Under `bench/mutation.py` only: run the tests fastest first, by the durations mutmut
+    recorded (MTAPS_MUTATION_STATS names its stats file). mutmut runs a mutant's tests with
+    -x in an arbitrary order, so a mutant a 0.1 s case kills would otherwise often wait for a
+    12 s property test first; the order changes no verdict."""
+    stats = os.environ.get("MTAPS_MUTATION_STATS")
+    if not stats or not Path(stats).is_file():
+        return
+    import json
+
+    try:
+        durations = json.loads(Path(stats).read_text()).get("duration_by_test", {})
+    except (OSError, ValueError):
+        return
+    items.sort(key=lambda item: durations.get(item.nodeid, 0.0))
+
+
 def run_mtaps(*args: object, timeout: float = 600) -> subprocess.CompletedProcess:
     """The `mtaps` CLI in a fresh interpreter, from the repository root."""
     env = {**os.environ, "PYTHONPATH": str(REPO)}

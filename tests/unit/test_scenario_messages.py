@@ -65,6 +65,11 @@ CASES = [
     ("stop zero", "", "[time]\nstop = 0\n", [("[time].stop: ", "> 0", "got 0")]),
     ("stop missing", "", "[time]\nstep = 0.01\n", [("[time].stop: ", "required")]),
     ("step zero", "", "[time]\nstop = 1.0\nstep = 0.0\n", [("[time].step: ", "> 0", "got 0")]),
+    # a bad step is one problem: the positioner's sample time and the sensors' delays are not
+    # compared with it (nor with a stand-in)
+    ("step too short, positioner and delay", "", "[time]\nstop = 1.0\nstep = 0.0000009\n"
+     '[controller]\nmode = "positioning"\n[sensors.theta1]\ndelay_s = 0.02\n',
+     [("[time].step: ", "9e-07 s", "shorter than the 1e-06 s")]),
     # without a stop nothing is compared with it (the window, a delay, an event's time)
     ("stop missing, with times", "", "[time]\nstep = 0.01\n[plant]\nconfig = 'rig'\n"
      "[evaluation]\nwindow_s = 5.0\n[sensors.theta1]\ndelay_s = 5.0\n"
@@ -75,12 +80,18 @@ CASES = [
      [("[evaluation].window_s: ", "2.5 s", "longer than the run (2.0 s)")]),
     ("band above 90", "", RIG + "[evaluation]\nband_deg = 90.5\n",
      [("[evaluation].band_deg: ", "90.5 deg", "(0, 90] deg")]),
+    ("window zero", "", RIG + "[evaluation]\nwindow_s = 0\n",
+     [("[evaluation].window_s: must be > 0, got 0.0$",)]),
+    ("band zero", "", RIG + "[evaluation]\nband_deg = 0.0\n",
+     [("[evaluation].band_deg: must be > 0, got 0.0$",)]),
     ("dwell negative", "", RIG + "[evaluation]\nstability_dwell_s = -0.5\n",
      [("[evaluation].stability_dwell_s: must be >= 0.0, got -0.5$",)]),
     ("unknown evaluation key", "", RIG + "[evaluation]\nband = 1\n",
      [("[evaluation].band: ", "unknown key")]),
     ("unknown master key", "", RIG + "[master]\nalgo = 1\n",
      [("[master].algo: ", "unknown key")]),
+    ("unknown algorithm", "", RIG + '[master]\nalgorithm = "gauss"\n',
+     [("[master].algorithm: ", "'jacobi'", "got 'gauss'")]),
     # ---- [plant] ----
     ("initial beyond 90", "", RIG + "[plant.initial]\ntheta1_deg = 90.5\n",
      [("[plant.initial].theta1_deg: ", "90.5 deg", "[-90, 90] deg")]),
@@ -94,9 +105,27 @@ CASES = [
      [("[plant].taglines: ", "true or false", "got 1")]),
     ("unknown plant key", "", '[time]\nstop = 2.0\n[plant]\nconfig = "rig"\ncfg = 1\n',
      [("[plant].cfg: ", "unknown key")]),
+    ("unknown config", "", '[time]\nstop = 2.0\n[plant]\nconfig = "lab"\n',
+     [("[plant].config: ", "'full_scale'", "'rig'", "got 'lab'")]),
+    ("unknown payload", "", RIG + 'payload = "box"\n',
+     [("[plant].payload: ", "'sbp'", "'none'", "got 'box'")]),
+    ("unknown suspension", "", RIG + 'suspension = "claw"\n',
+     [("[plant].suspension: ", "'hook'", "'aspd'", "got 'claw'")]),
+    ("unknown plant parameter", "", RIG + "[plant.params]\nnope = 1.0\n",
+     [("[plant.params].nope: unknown parameter$",)]),
+    # the controller's hoist length band against the plant's hoist (rig: 1.2 m)
+    ("hoist outside the controller band", "", RIG + "[controller.params]\n"
+     "hoist_length_min = 2.0\n",
+     [("[plant.params].hoist.length: 1.2 m is outside MtapsController's hoist length band "
+       "[2, 500] m (hoist_length_min/max)", "hold the pretensions on every step$")]),
     # ---- [controller] ----
     ("controller param infinite", "", RIG + "[controller.params]\nK = inf\n",
      [("[controller.params].K: ", "finite number", "got inf")]),
+    # a parameter already refused is not checked again in the FMU's relations
+    ("controller param infinite in a relation", "", RIG + "[controller.params]\ndelta_1 = inf\n",
+     [("[controller.params].delta_1: must be a finite number, got inf$",)]),
+    ("unknown mode", "", RIG + '[controller]\nmode = "pid"\n',
+     [("[controller].mode: ", "'tension_law'", "got 'pid'")]),
     ("mode in params", "", RIG + "[controller.params]\nmode = 1\n",
      [("[controller.params].mode: ", "[controller].mode")]),
     ("unknown controller param", "", RIG + "[controller.params]\nKx = 1.0\n",
@@ -120,13 +149,17 @@ CASES = [
     ("positioner sample time", "",
      RIG + '[controller]\nmode = "positioning"\n[controller.params]\nsample_time = 0.02\n',
      [("[time].step: ", "0.01 s differs", "sample_time 0.02 s",
-       "(its design holds for one sample time; set [time].step", "for this step)$")]),
+       "s (its design holds for one sample time; set [time].step or use a design for this "
+       "step)$")]),
     ("positioner nx a fraction", "",
      RIG + '[controller]\nmode = "positioning"\n[controller.params]\nnx = 1.5\n',
      [("[controller.params].nx: nx is an Integer, got 1.5 (MtapsPositioner's range)$",)]),
     ("positioner nx beyond its slots", "",
      RIG + '[controller]\nmode = "positioning"\n[controller.params]\nnx = 33\n',
      [("[controller.params].nx: ", "33 is outside [0, 32]", "(MtapsPositioner's range)")]),
+    # a bad fmu value is one problem: the built default stands in, not a file of that name
+    ("controller fmu not a string", "", RIG + "[controller]\nfmu = 3\n",
+     [("[controller].fmu: must be a string, got 3$",)]),
     ("controller fmu missing", "", RIG + '[controller]\nfmu = "missing.fmu"\n',
      [("[controller].fmu: FMU file {dir}/missing.fmu not found", "(check the path)$")]),
     ("ship fmu missing", "", RIG + '[ship]\nfmu = "missing.fmu"\n',
@@ -138,9 +171,12 @@ CASES = [
      '[[connections]]\nsource = ""\ntarget = "crane.tension_cmd_1"\n',
      [("[ship].fmu: FMU file {dir}/nope.fmu not found (check the path)$",)]),
     ("controller fmu not an fmu", "", RIG + '[controller]\nfmu = "s.toml"\n',
-     [("[controller].fmu: ", "{dir}/s.toml", "not a valid FMU")]),
+     [("[controller].fmu: controller: FMU {dir}/s.toml refused: not a valid FMU",)]),
     ("ship fmu not an fmu", "", RIG + '[ship]\nfmu = "s.toml"\n',
-     [("[ship].fmu: ", "{dir}/s.toml", "not a valid FMU")]),
+     [("[ship].fmu: ship: FMU {dir}/s.toml refused: not a valid FMU",)]),
+    ("both fmus not fmus", "", RIG + '[ship]\nfmu = "s.toml"\n[controller]\nfmu = "s.toml"\n',
+     [("[ship].fmu: ship: FMU {dir}/s.toml refused",),
+      ("[controller].fmu: controller: FMU {dir}/s.toml refused",)]),
     # ---- [paper] ----
     ("paper not a table", 'paper = 3\n', None, [("paper: must be a table$",)]),
     ("paper table 6", "", RIG + "[paper]\ntable = 6\ncase = 'SS4'\n",
@@ -229,9 +265,29 @@ CASES = [
     ("event out of range", "", RIG + '[[events]]\ntime = 1.0\ntarget = "controller.B"\n'
      "value = -1.0\n", [("[[events]] #1: value: ", "controller.B = -1.0",
                          "-1 is outside [0, 1e+09]")]),
+    ("event on a fixed parameter", "", RIG + '[[events]]\ntime = 1.0\n'
+     "target = 'controller.delta_1'\nvalue = 5.0\n",
+     [("[[events]] #1: target: controller.delta_1 = 5.0: ", "(tunable ones: B, K, mode, ")]),
     ("second event numbered 2", "", RIG + '[[events]]\ntime = 1.0\ntarget = "controller.K"\n'
      'value = 1.0\n[[events]]\ntime = 1.0\ntarget = "controller.K"\nvalue = "x"\n',
      [("[[events]] #2: value: ", "got 'x'")]),
+    # a refused event does not end the checking: every one after it is checked too
+    ("every event is checked", "events = [3, {time = -1.0, target = 'controller.K', value = 1.0},"
+     " {time = 1.0, target = 'controller.K', value = 1.0, kind = 'x'},"
+     " {time = 1.0, target = 'controllerK', value = 1.0},"
+     " {time = 1.0, target = 'controller.K', value = 'x'},"
+     " {time = 1.0, target = 'controller.B', value = -1.0},"
+     " {time = 1.0, target = 'controller.B', value = -2.0}]\n", None,
+     [("[[events]] #1: must be a table$",), ("[[events]] #2: time: ", "got -1.0"),
+      ("[[events]] #3: kind: ", "got 'x'"), ("[[events]] #4: target: ", "got 'controllerK'"),
+      ("[[events]] #5: value: ", "got 'x'"), ("[[events]] #6: value: ", "controller.B = -1.0"),
+      ("[[events]] #7: value: ", "controller.B = -2.0")]),
+    # the relations are checked against the controller's set-up values, so not while its
+    # parameters are refused (nothing to check the events' values against)
+    ("event relations wait for a valid controller", "", RIG + "[controller.params]\nK = inf\n"
+     "[[events]]\ntime = 1.0\ntarget = 'controller.nftsmc_alpha'\nvalue = 1.2\n"
+     "[[events]]\ntime = 1.5\ntarget = 'controller.nftsmc_beta'\nvalue = 1.3\n",
+     [("[controller.params].K: must be a finite number, got inf$",)]),
     # ---- [[checks]] ----
     ("checks not an array",
       "checks = 1\n", None, [("checks: must be an array of tables ([[checks]])$",)]),
@@ -249,6 +305,9 @@ CASES = [
                                 ("[[checks]] #1: max: ", "finite number", "got inf")]),
     ("check min above max", "", RIG + '[[checks]]\nmetric = "angles_deg.theta1.amplitude"\n'
      "min = 2\nmax = 1\n", [("[[checks]] #1: min: ", "2 is above max 1")]),
+    ("every check is checked", "checks = [1, {metric = 'x'}, {metric = 'nope', max = 1}]\n",
+     None, [("[[checks]] #1: ", "needs a 'metric'"), ("[[checks]] #2: ", "needs 'min' or 'max'"),
+            ("[[checks]] #3: metric: ", "'nope'")]),
     ("second check numbered 2", "", RIG + '[[checks]]\nmetric = "angles_deg.theta1.amplitude"\n'
      'max = 1\n[[checks]]\nmetric = "x"\n', [("[[checks]] #2: ", "needs 'min' or 'max'")]),
     # ---- [[connections]] ----
@@ -275,6 +334,17 @@ CASES = [
      'target = "crane.pitch"\n[[connections]]\nsource = "ship.roll"\ntarget = "crane.roll.x"\n',
      [("connection source 'ship.roll.y': ship has no output 'roll.y'", "'roll'"),
       ("connection target 'crane.roll.x': crane has no input 'roll.x'", "'roll'")]),
+    ("every connection is checked", "connections = [1, {source = 1, target = 'crane.roll'},"
+     " {source = 'ship.roll', target = 'crane.pitch'},"
+     " {source = 'ship.pitch', target = 'crane.pitch'},"
+     " {source = 'ship.roll', target = 'crane.rol'}]\n", None,
+     [("[[connections]] #1: ", "exactly 'source' and 'target'"),
+      ("[[connections]] #2: ", "must be strings"),
+      ("[[connections]] #4: ", "'crane.pitch' already has a driver (connection #3)"),
+      ("connection target 'crane.rol': ", "crane has no input 'rol'")]),
+    ("disconnecting an unknown input", "", RIG + '[[connections]]\nsource = ""\n'
+     'target = "crane.tension_cmd_5"\n',
+     [("disconnected target 'crane.tension_cmd_5': crane has no input 'tension_cmd_5'",)]),
     ("tension command disconnected", "", RIG + '[[connections]]\nsource = ""\n'
      'target = "crane.tension_cmd_2"\n',
      [("crane.tension_cmd_2: not connected and has no start value",
@@ -287,6 +357,8 @@ CASES = [
      [("[ship].preset: ", "'calm'", "'rig_condition_2'", "got 'storm'")]),
     ("regular period zero", "", RIG + "[ship]\nroll_period = 0\n",
      [("[ship].roll_period: ", "> 0", "got 0")]),
+    ("regular amplitude beyond ShipMotion's range", "", RIG + "[ship]\nroll_amplitude_deg = 91\n",
+     [("[ship].roll_amplitude_deg: 91 deg is outside [0, 90] deg", "(ShipMotion's range)$")]),
     ("regular amplitude not a number", "", RIG + "[ship]\nroll_amplitude_deg = 'x'\n",
      [("[ship].roll_amplitude_deg: ", "must be a number")]),
     ("unknown ship key", "", RIG + "[ship]\nroll = 1\n", [("[ship].roll: ", "unknown key")]),

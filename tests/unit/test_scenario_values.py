@@ -37,6 +37,7 @@ def refused(tmp_path: Path, fmu_dir: Path, text: str) -> list[str]:
 def test_what_a_minimal_scenario_leaves_out_is_the_documented_default(tmp_path, fmu_dir):
     sc = load(tmp_path, fmu_dir, "[time]\nstop = 3.0\n", name="minimal.toml")
     assert sc.name == "minimal"  # the file's stem
+    assert sc.path == tmp_path / "minimal.toml"
     assert (sc.paper_ref, sc.description, sc.paper) == ("", "", None)
     assert (sc.stop, sc.step, sc.window_s, sc.band_deg) == (3.0, 0.01, 3.0, 0.5)
     assert sc.dwell_s == 5.0
@@ -195,10 +196,41 @@ def test_taglines_follow_the_plant_flag_and_the_mode(tmp_path, fmu_dir):
     assert "crane.tension_cmd_1" not in targets and "crane.tension_cmd_2" in targets
 
 
+def test_the_built_fmus_take_the_whole_default_wiring(tmp_path, fmu_dir):
+    """The ports read from the built FMUs' model descriptions carry every default link (each
+    controller input among them); the positioner, which has no hoist_length input, every link
+    but that one."""
+    from orchestrator.system import DEFAULT_WIRING
+
+    def links(text: str) -> set[tuple[str, str]]:
+        return {(c.source, c.target) for c in load(tmp_path, fmu_dir, text).connections}
+
+    assert links(RIG) == set(DEFAULT_WIRING)
+    hoist = ("crane.hoist_length", "controller.hoist_length")
+    assert hoist in DEFAULT_WIRING
+    assert links(RIG + '[controller]\nmode = "positioning"\n') == set(DEFAULT_WIRING) - {hoist}
+
+
+def test_a_connection_with_a_target_only_disconnects_it(tmp_path, fmu_dir):
+    """`source` defaults to "", a disconnection (the documented way to leave an input at its
+    start value)."""
+    body = '[time]\nstop = 2.0\n[plant]\nconfig = "rig"\ntaglines = false\n'
+    sc = load(tmp_path, fmu_dir, body + '[[connections]]\ntarget = "crane.tension_cmd_3"\n')
+    targets = {c.target for c in sc.connections}
+    assert "crane.tension_cmd_3" not in targets and "crane.tension_cmd_4" in targets
+
+
 def test_an_input_event_without_until_is_one_event(tmp_path, fmu_dir):
     sc = load(tmp_path, fmu_dir, RIG + "[[events]]\ntime = 0.5\ntarget = 'crane.heave'\n"
               "kind = 'input'\nvalue = -2\n")  # fmt: skip
     assert sc.events == [Event(time=0.5, target="crane.heave", value=-2.0, kind="input")]
+
+
+def test_an_event_at_time_zero_is_accepted(tmp_path, fmu_dir):
+    """time >= 0: a change at the start of the run is an event like any other."""
+    sc = load(tmp_path, fmu_dir, RIG + "[[events]]\ntime = 0\ntarget = 'controller.K'\n"
+              "value = 2.0\n")  # fmt: skip
+    assert sc.events == [Event(time=0.0, target="controller.K", value=2.0, kind="parameter")]
 
 
 def test_controller_parameter_events_are_checked_against_the_relations_in_time_order(
@@ -283,6 +315,37 @@ def test_a_params_file_entry_out_of_range_names_the_file_and_key(tmp_path, fmu_d
     found = refused(tmp_path, fmu_dir, RIG + '[controller]\nparams_file = "p.toml"\n'
                     "[controller.params]\nK = 1\n")  # fmt: skip
     assert len(found) == 2 and not any(": K:" in p for p in found), found
+
+
+def test_a_params_file_value_breaking_a_relation_names_the_file(tmp_path, fmu_dir):
+    """A relation the FMU enforces, broken by a params_file entry against a value derived
+    from the plant: the problem names the file the user would edit."""
+    (tmp_path / "p.toml").write_text("delta_1 = 1e6\n")
+    found = refused(tmp_path, fmu_dir, RIG + '[controller]\nparams_file = "p.toml"\n')
+    assert found == [
+        "[controller].params_file p.toml: delta_1 = 1e+06 and F_s_1 (derived from [plant]) = 30: "
+        "MtapsController needs delta_1 < F_s_1 (the band F_s_1 +- delta_1 would reach 0 N: slack)"
+    ]
+
+
+def test_the_derived_pretension_follows_the_payload_carried(tmp_path, fmu_dir):
+    """At full scale the bands scale with the hanging weight (hook + payload), so the loader's
+    relation check sees the payload the scenario names: with no payload, F_s_1 is the sbp's
+    times m_hook / (m_hook + m_beam)."""
+    from exudyn_model.configs import full_scale
+
+    def derived_fs1(payload: str) -> float:
+        text = f'[time]\nstop = 2.0\n[plant]\npayload = "{payload}"\n'
+        [problem] = refused(tmp_path, fmu_dir, text + "[controller.params]\ndelta_1 = 1e8\n")
+        head = "[controller.params].delta_1 = 1e+08 and F_s_1 (derived from [plant]) = "
+        assert problem.startswith(head), problem
+        return float(problem[len(head) :].split(":")[0])
+
+    sbp = full_scale("aspd", "sbp")
+    ratio = sbp.hook.mass / (sbp.hook.mass + sbp.payload.mass)
+    # the message shows 6 digits
+    assert derived_fs1("none") == pytest.approx(derived_fs1("sbp") * ratio, rel=5e-5)
+    assert derived_fs1("regular") == pytest.approx(derived_fs1("sbp"), rel=5e-5)
 
 
 def test_bad_params_files_name_the_file(tmp_path, fmu_dir):
