@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -28,14 +29,12 @@ REPO = Path(__file__).resolve().parents[1]
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Under `bench/mutation.py` only: run the tests fastest first, by the durations mutmut
-    recorded (MTAPS_MUTATION_STATS names its stats file). mutmut runs a mutant's tests with
-    -x in an arbitrary order, so a mutant a 0.1 s case kills would otherwise often wait for a
-    12 s property test first; the order changes no verdict."""
+    recorded (MTAPS_MUTATION_STATS names its stats file). mutmut passes a mutant's tests in
+    set order with -x, which varies from run to run; this order is reproducible and changes
+    no verdict (measured: no speed-up of the scenario group, whose tests all take ~50 ms)."""
     stats = os.environ.get("MTAPS_MUTATION_STATS")
     if not stats or not Path(stats).is_file():
         return
-    import json
-
     try:
         durations = json.loads(Path(stats).read_text()).get("duration_by_test", {})
     except (OSError, ValueError):
