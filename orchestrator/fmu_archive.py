@@ -25,13 +25,16 @@ import contextlib
 import hashlib
 import io
 import os
+import pickle
 import re
 import shutil
 import stat
 import struct
 import tempfile
+import threading
 import weakref
 import zipfile
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -174,7 +177,7 @@ class FmuArchive:
         self._data = data
         self.sha256 = hashlib.sha256(data).hexdigest()
         self._members, self._dirs = _vet_zip(data, self._where, limits)
-        self.model_description = _read_model_description(data, self._where)
+        self.model_description = DESCRIPTIONS.get(self.sha256, data, self._where)
         self._library_member = _vet_model_description(
             self.model_description, set(self._members), self._where
         )
@@ -476,6 +479,58 @@ def _vet_zip(data: bytes, where: Where, limits: ArchiveLimits) -> tuple[list[str
     if MODEL_DESCRIPTION not in files:
         raise FmuError(where("not a valid FMU (no modelDescription.xml)"))
     return files, dirs
+
+
+class DescriptionCache:
+    """Parsed model descriptions by archive SHA-256, so the same FMU bytes are parsed once per
+    process (a scenario load opens two FMUs and FMPy's parse was 73 % of it; sweeps, validate
+    and the test suite load the same files again and again).
+
+    - The key is the digest of the whole archive, so any changed byte is a new parse, and the
+      DTD and UTF-8 checks ran on exactly the bytes the entry stands for.
+    - Only a description that parsed and passed those checks is stored; a refused archive is
+      parsed (and refused) again on every open.
+    - The entry is a pickle of FMPy's ModelDescription, and every get() returns a fresh
+      unpickled copy: a caller that edits its description cannot change what the next open
+      sees. The pickle is made here, in memory, from our own parse; it is never read from disk.
+    - At most `max_entries` descriptions are kept (least recently used goes first)."""
+
+    def __init__(self, max_entries: int = 16) -> None:
+        self.max_entries = max_entries
+        self._entries: OrderedDict[str, bytes] = OrderedDict()
+        self._lock = threading.Lock()
+        self.parses = 0  # descriptions parsed (cache misses that parsed), for tests and bench
+
+    def get(self, sha256: str, data: bytes, where: Where) -> Any:
+        """The description of the archive `data` whose digest is `sha256`."""
+        with self._lock:
+            blob = self._entries.get(sha256)
+            if blob is not None:
+                self._entries.move_to_end(sha256)
+        if blob is None:
+            md = _read_model_description(data, where)  # FmuError for a refused one
+            blob = pickle.dumps(md, protocol=pickle.HIGHEST_PROTOCOL)
+            with self._lock:
+                self.parses += 1
+                self._entries[sha256] = blob
+                self._entries.move_to_end(sha256)
+                while len(self._entries) > self.max_entries:
+                    self._entries.popitem(last=False)
+        return pickle.loads(blob)  # our own in-memory pickle (see the docstring)
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def __contains__(self, sha256: object) -> bool:
+        return sha256 in self._entries
+
+    def clear(self) -> None:
+        with self._lock:
+            self._entries.clear()
+
+
+#: the process's description cache (FmuArchive.open uses it)
+DESCRIPTIONS = DescriptionCache()
 
 
 def _read_model_description(data: bytes, where: Where) -> Any:
