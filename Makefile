@@ -54,7 +54,7 @@ bench: setup
 	$(PY) bench/tables_workers.py --fmus $(FMU_DIR)
 	$(PY) bench/gateway_loop.py --fmus $(FMU_DIR)
 
-# Mutation score (not CI; 75 min on 2 quiet cores): Python modules by mutmut, then the
+# Mutation score (not CI; 53 min on 2 quiet cores): Python modules by mutmut, then the
 # hand-written C mutants of the FMUs. Reports in build/mutation.
 mutation: setup
 	$(PY) -m pip install --quiet -e '.[sim,test,dist,osp,mutation]'
