@@ -493,13 +493,15 @@ class DescriptionCache:
     - The entry is a pickle of FMPy's ModelDescription, and every get() returns a fresh
       unpickled copy: a caller that edits its description cannot change what the next open
       sees. The pickle is made here, in memory, from our own parse; it is never read from disk.
+    - A description pickle cannot copy is returned uncached (none of ours; a guard so that
+      an odd FMPy object can never turn an accepted FMU into a crash).
     - At most `max_entries` descriptions are kept (least recently used goes first)."""
 
     def __init__(self, max_entries: int = 16) -> None:
         self.max_entries = max_entries
         self._entries: OrderedDict[str, bytes] = OrderedDict()
         self._lock = threading.Lock()
-        self.parses = 0  # descriptions parsed (cache misses that parsed), for tests and bench
+        self.parses = 0  # descriptions parsed and accepted (the misses), for tests and benches
 
     def get(self, sha256: str, data: bytes, where: Where) -> Any:
         """The description of the archive `data` whose digest is `sha256`."""
@@ -509,13 +511,18 @@ class DescriptionCache:
                 self._entries.move_to_end(sha256)
         if blob is None:
             md = _read_model_description(data, where)  # FmuError for a refused one
-            blob = pickle.dumps(md, protocol=pickle.HIGHEST_PROTOCOL)
             with self._lock:
                 self.parses += 1
+            try:
+                blob = pickle.dumps(md, protocol=pickle.HIGHEST_PROTOCOL)
+            except (pickle.PicklingError, TypeError, AttributeError, RecursionError):
+                return md  # a description FMPy parsed but pickle cannot copy: used uncached
+            with self._lock:
                 self._entries[sha256] = blob
                 self._entries.move_to_end(sha256)
                 while len(self._entries) > self.max_entries:
                     self._entries.popitem(last=False)
+            return md  # this parse is nobody else's: the stored pickle is the shared one
         return pickle.loads(blob)  # our own in-memory pickle (see the docstring)
 
     def __len__(self) -> int:

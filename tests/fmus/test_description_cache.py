@@ -9,12 +9,14 @@ the checks that follow the parse, and no caller can change what the next open se
 from __future__ import annotations
 
 import hashlib
+import pickle
 import shutil
 import threading
 from pathlib import Path
 
 import pytest
 
+from orchestrator import fmu_archive
 from orchestrator.fmu_archive import DESCRIPTIONS, DescriptionCache, FmuArchive, FmuError
 from tests.fmus import hostile
 
@@ -174,3 +176,21 @@ def test_threads_opening_the_same_fmu_all_get_the_right_description(controller):
     assert len(got) == 30
     assert all(g == expected for g in got)
     assert len(DESCRIPTIONS) == 1
+
+
+def test_a_description_pickle_cannot_copy_is_used_uncached(controller, monkeypatch):
+    """Fault injection: pickle refusing the description leaves the open working (the parse
+    is used as it is) and stores nothing, so every open parses again."""
+
+    def refuse(*args, **kwargs):
+        raise pickle.PicklingError("cannot pickle this description")
+
+    DESCRIPTIONS.clear()
+    monkeypatch.setattr(fmu_archive.pickle, "dumps", refuse)
+    before = DESCRIPTIONS.parses
+    for _ in range(2):
+        with FmuArchive.open(controller, name="a") as arc:
+            assert arc.model_identifier == "MtapsController"
+            assert len(arc.model_description.modelVariables) > 10
+    assert len(DESCRIPTIONS) == 0
+    assert DESCRIPTIONS.parses == before + 2
