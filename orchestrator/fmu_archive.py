@@ -177,7 +177,7 @@ class FmuArchive:
         self._data = data
         self.sha256 = hashlib.sha256(data).hexdigest()
         self._members, self._dirs = _vet_zip(data, self._where, limits)
-        self.model_description = DESCRIPTIONS.get(self.sha256, data, self._where)
+        self.model_description = DESCRIPTIONS.get(data, self._where)
         self._library_member = _vet_model_description(
             self.model_description, set(self._members), self._where
         )
@@ -503,8 +503,10 @@ class DescriptionCache:
         self._lock = threading.Lock()
         self.parses = 0  # descriptions parsed and accepted (the misses), for tests and benches
 
-    def get(self, sha256: str, data: bytes, where: Where) -> Any:
-        """The description of the archive `data` whose digest is `sha256`."""
+    def get(self, data: bytes, where: Where) -> Any:
+        """The description of the archive `data` (the key is its digest, computed here so that
+        no caller can pair a digest with other bytes)."""
+        sha256 = hashlib.sha256(data).hexdigest()
         with self._lock:
             blob = self._entries.get(sha256)
             if blob is not None:

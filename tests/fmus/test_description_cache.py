@@ -135,7 +135,7 @@ def test_the_cache_keeps_at_most_max_entries_least_recently_used_first(fmu_dir):
     shas = {m: hashlib.sha256(d).hexdigest() for m, d in datas.items()}
 
     def get(m: str):
-        return cache.get(shas[m], datas[m], lambda cause: f"{m}: {cause}")
+        return cache.get(datas[m], lambda cause: f"{m}: {cause}")
 
     assert get("MtapsController").modelName == "MtapsController"
     assert get("ShipMotion").modelName == "ShipMotion"
