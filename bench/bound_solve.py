@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from orchestrator.bound import LPSettings, compute_bound
+from orchestrator.control.bound import LPSettings, compute_bound
 
 CASES = {
     "rig1_aspd": ("scenarios/paper/table5_condition_1_with.toml", {}),

@@ -24,7 +24,7 @@ from pathlib import Path
 from orchestrator.fmu import FmuComponent
 from orchestrator.master import Connection, Master
 from orchestrator.run import build_master
-from orchestrator.scenario import load_scenario
+from orchestrator.scenario.reader import load_scenario
 
 LINKS = [
     ("roll", "theta1"),
@@ -116,8 +116,8 @@ def exported_vs_mtaps_run(fmus: Path, seconds: float) -> tuple[float, float, flo
     in deg) for the Table 4 condition 1 'with' scenario shortened to `seconds`."""
     import math
 
-    from orchestrator.export_osp import export_scenario
-    from orchestrator.osp_run import run_exported
+    from orchestrator.osp.export_osp import export_scenario
+    from orchestrator.osp.run import run_exported
     from orchestrator.run import Recorder, execute
     from orchestrator.system import build_system
 

@@ -59,16 +59,16 @@ GROUPS = (
     ),
     Group(
         "scenario",
-        ("orchestrator/scenario.py",),
+        ("orchestrator/scenario/reader.py",),
         (
             # not test_scenario_properties.py: its hypothesis tests are 90 s of the 114 s and
             # rerun for every surviving mutant (a run of hours); the hand-written cases below
             # are the selection
-            "tests/unit/test_scenario_irregular.py",
-            "tests/unit/test_deg_conversions.py",
-            "tests/unit/test_default_wiring.py",
-            "tests/unit/test_scenario_values.py",
-            "tests/unit/test_scenario_messages.py",
+            "tests/scenario/test_scenario_irregular.py",
+            "tests/scenario/test_deg_conversions.py",
+            "tests/scenario/test_default_wiring.py",
+            "tests/scenario/test_scenario_values.py",
+            "tests/scenario/test_scenario_messages.py",
         ),
     ),
     Group(

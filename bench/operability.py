@@ -28,8 +28,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from orchestrator import operability as op  # noqa: E402
-from orchestrator import operability_spec as ops  # noqa: E402
+from orchestrator.operability import spec as ops  # noqa: E402
+from orchestrator.operability import study as op  # noqa: E402
 
 REALISTIC = {"hs": 6, "tp": 5, "seeds": 10, "controllers": 2, "duration_s": 1200.0}
 

@@ -1,5 +1,5 @@
 """Where the crane's parts are, in the inertial frame, read from a built crane's Exudyn state:
-what a 3D view draws (orchestrator.geometry records it, orchestrator.animate draws it).
+what a 3D view draws (orchestrator.views.geometry records it, orchestrator.views.animate draws it).
 
 Read-only: it reads the structure's pose and the bodies' nodes (GetObjectParameter,
 GetNodeOutput) and sets nothing, so a run that records it gives the same results to the last

@@ -75,7 +75,7 @@ def _cmd_build_fmus(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from orchestrator.metrics import summary_line
     from orchestrator.run import run_scenario
-    from orchestrator.scenario import ScenarioError, load_scenario
+    from orchestrator.scenario.reader import ScenarioError, load_scenario
 
     scenarios = []
     problems = []
@@ -120,7 +120,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             status = max(status, EXIT_CHECK_FAILED)
         results[sc.name] = target
     if args.plot and len(results) > 1:
-        from orchestrator.plots import plot_compare
+        from orchestrator.views.plots import plot_compare
 
         plot_compare(results, out)
     print(f"results in {out.resolve()}")
@@ -144,8 +144,8 @@ def _duplicate_names(scenarios: list) -> list[str]:
 
 def _cmd_tables(args: argparse.Namespace) -> int:
     from orchestrator import tables
-    from orchestrator.plots import plot_compare
-    from orchestrator.scenario import ScenarioError
+    from orchestrator.scenario.reader import ScenarioError
+    from orchestrator.views.plots import plot_compare
 
     if args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
@@ -193,7 +193,7 @@ def _cmd_tables(args: argparse.Namespace) -> int:
 
 def _bound_of(path: str, fmu_dir: str) -> dict[str, dict[str, float]]:
     """One case's bound as table statistics per angle (runs in a worker process)."""
-    from orchestrator.bound import LPSettings, compute_bound
+    from orchestrator.control.bound import LPSettings, compute_bound
 
     result = compute_bound(path, {}, settings=LPSettings(control_dt=0.4), fmu_dir=fmu_dir)
     return {
@@ -207,7 +207,7 @@ def _table_bounds(scenarios: list, fmu_dir: Path, workers: int) -> dict:
     scenario, on that scenario's plant and bands: {(table, case): {angle: statistics}}."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from orchestrator.bound import BoundError
+    from orchestrator.control.bound import BoundError
 
     picks = {
         (sc.paper["table"], sc.paper["case"]): str(sc.path)
@@ -412,12 +412,14 @@ def build_parser() -> argparse.ArgumentParser:
     from gateway.commands import add_commands  # validate, gateway, rig-sim (the rig side)
 
     add_commands(sub)
-    __import__("orchestrator.bound_cli").bound_cli.add_parser(sub)  # mtaps bound
-    __import__("orchestrator.design_cli").design_cli.add_parser(sub)  # design-controller
-    __import__("orchestrator.export_cli").export_cli.add_parser(sub)  # export-osp
-    __import__("orchestrator.osp_cli").osp_cli.add_parser(sub)  # run-osp
-    __import__("orchestrator.operability_cli").operability_cli.add_parser(sub)  # operability
-    __import__("orchestrator.animate_cli").animate_cli.add_parser(sub)  # animate
+    from orchestrator.control import bound_cli, design_cli
+    from orchestrator.operability import cli as operability_cli
+    from orchestrator.osp import export_cli, run_cli
+    from orchestrator.views import animate_cli
+
+    # bound, design-controller, export-osp, run-osp, operability, animate (in --help's order)
+    for command in (bound_cli, design_cli, export_cli, run_cli, operability_cli, animate_cli):
+        command.add_parser(sub)
     return parser
 
 

@@ -9,7 +9,7 @@ closed-loop runs call it; `mtaps rig-sim` steps the same Master in real time its
 Results (design.md section 7): timeseries.csv (time plus every signal), metrics.json,
 manifest.json (scenario hash, git commit, FMU sha256, package versions), PNG plots on
 request, geometry.csv on request (`record_geometry`: what `mtaps animate` draws,
-orchestrator/geometry.py; manifest.json's "geometry" says whether it was recorded). `show`
+orchestrator/views/geometry.py; manifest.json's "geometry" says whether it was recorded). `show`
 opens Exudyn's renderer on the plant when a display is available (exudyn_model/show.py).
 Any failure stops the run cleanly (a StepError, an FmuError, any exception out of a
 component, Ctrl-C): the rows recorded so far are written and manifest.json says
@@ -238,7 +238,7 @@ def run_scenario(
             None,
         )
         if record_geometry and crane is not None:
-            from orchestrator.geometry import GeometryRecorder
+            from orchestrator.views.geometry import GeometryRecorder
 
             geometry = GeometryRecorder(crane, n_steps)
             extra.append(geometry)
@@ -266,7 +266,7 @@ def run_scenario(
     recorder.write_csv(out_dir / "timeseries.csv")
     geometry_entry = None
     if geometry is not None:
-        from orchestrator.geometry import GEOMETRY_FILE, manifest_entry
+        from orchestrator.views.geometry import GEOMETRY_FILE, manifest_entry
 
         geometry.write_csv(out_dir / GEOMETRY_FILE)
         geometry_entry = manifest_entry(plant_params(sc), system.params, geometry.rows)
@@ -283,7 +283,7 @@ def run_scenario(
         (out_dir / "metrics.json").write_text(json.dumps(result.metrics, indent=2, allow_nan=True))
         result.failed_checks = evaluate_checks(result.metrics, sc.checks)
         if plot:
-            from orchestrator.plots import plot_run
+            from orchestrator.views.plots import plot_run
 
             plot_run(series, out_dir, sc.name, sc.window_s)
     return result
@@ -355,7 +355,7 @@ def _write_manifest(
         "partial": result.error is not None,
         "error": " ".join(str(result.error).split()) if result.error else None,
         "error_kind": result.error_kind or None,
-        # geometry.csv's description when it was recorded (orchestrator/geometry.py), else null
+        # geometry.csv's description when recorded (orchestrator/views/geometry.py), else null
         "geometry": geometry,
     }
     (out_dir / "manifest.json").write_text(json.dumps(manifest, indent=2))

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from orchestrator.scenario import ScenarioError, parse_scenario
+from orchestrator.scenario.reader import ScenarioError, parse_scenario
 
 OVERRIDE_TABLES = ("plant.params.", "controller.params.")
 

@@ -5,7 +5,7 @@ gain rule; `build_system(scenario)` turns a checked Scenario into the components
 and set-up values the master steps (`orchestrator.run.execute`).
 
 `mtaps run`, `mtaps validate`'s closed loop, the sweep, the tables and `mtaps rig-sim` all
-build their system from here; scenario.py checks a scenario's names against the ports
+build their system from here; scenario/reader.py checks a scenario's names against the ports
 declared here.
 """
 
@@ -210,9 +210,9 @@ def controller_params(p: CraneParams, overrides: Mapping[str, float]) -> dict[st
 
 
 # ---- a run's description --------------------------------------------------------------------
-# What a scenario file says (orchestrator/scenario.py reads and checks it into a Scenario):
-# a new scenario field is a field here, its reading and checking in scenario.py, and its use in
-# build_system below.
+# What a scenario file says (orchestrator/scenario/reader.py reads and checks it into a
+# Scenario): a new scenario field is a field here, its reading and checking in
+# scenario/reader.py, and its use in build_system below.
 
 
 @dataclass(frozen=True)

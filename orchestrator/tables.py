@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.metrics import reduction_ratio
-from orchestrator.scenario import load_scenario
+from orchestrator.scenario.reader import load_scenario
 from orchestrator.system import Scenario
 
 PAPER_CSV = Path(__file__).resolve().parent / "data" / "paper-tables.csv"
@@ -195,7 +195,7 @@ def compare(
     and offset (`ours_mean_deg`), and the reductions of the first two. Beside the paper's
     columns: runs of scenarios with `[paper] column = "positioning"` (no paper value), and,
     if `bounds` is given ({case or (table, case): {angle: amplitude_deg, or {"amplitude",
-    "mean", "max_abs"}}}, e.g. from orchestrator.bound), a "bound" column, its reductions
+    "mean", "max_abs"}}}, e.g. from orchestrator.control.bound), a "bound" column, its reductions
     against our uncontrolled run.
     """
     by_cell = {(s.paper["table"], s.paper["case"], s.paper["column"]): s.name for s in scenarios}

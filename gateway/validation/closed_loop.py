@@ -80,7 +80,7 @@ def run_params(rig: Rig) -> dict[str, float]:
 
 def build_scenario(spec: RunSpec, rig: Rig, fmu: Path, fmu_dir: Path) -> Scenario:
     """The run as a scenario dict, through parse_scenario with the FMU under test."""
-    from orchestrator.scenario import parse_scenario
+    from orchestrator.scenario.reader import parse_scenario
     from orchestrator.sensors import SensorSpec
     from orchestrator.system import CONTROLLED_MODES
 

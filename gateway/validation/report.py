@@ -278,7 +278,7 @@ def write_reports(v: Validation) -> None:
 
 def write_plots(rig: Rig, runs: Mapping[str, RunOutcome], out_dir: Path) -> list[Path]:
     """Per case: swing angles without/with control, and tensions with their bands."""
-    from orchestrator.plots import plot_angles
+    from orchestrator.views.plots import plot_angles
 
     files = []
     for case in rig.cases:

@@ -6,7 +6,7 @@ Froude-Krylov quasi-static response of a box-shaped waterplane -- heave follows 
 elevation averaged over the waterplane, pitch and roll its mean slopes along x1 and y1 --
 through a 1-DOF oscillator per DOF. This script evaluates the same formulas, in Python, at
 12 headings (every 30 deg) and 64 frequencies (dense around the lightly damped roll
-resonance), and writes them in the raos.csv format of orchestrator/raos.py.
+resonance), and writes them in the raos.csv format of orchestrator/scenario/raos.py.
 tests/integration/test_irregular_run.py checks that ShipMotion driven by this table moves as
 it does with its default RAO.
 
@@ -28,7 +28,7 @@ HEADINGS_DEG = tuple(range(0, 360, 30))
 
 def frequencies() -> list[float]:
     """64 frequencies 0.15-2.94 rad/s (wave periods 42-2.1 s; a sea of Tp >= 6.41 s is
-    covered, orchestrator/scenario_checks.RAO_BAND): 0.05 rad/s steps to 0.35, 0.01 around
+    covered, orchestrator.scenario.checks.RAO_BAND): 0.05 rad/s steps to 0.35, 0.01 around
     the roll resonance (0.40-0.58 rad/s; its half-power width is 2 x 0.05 x 0.48 rad/s), 0.06
     above (the waterplane's sin(u)/u factors oscillate in w there). 64 is ShipMotion's limit;
     coarser steps to reach shorter seas cost more accuracy than they gain (measured: 0.015
@@ -77,7 +77,7 @@ def defaults() -> dict[str, float]:
 
 
 HEADER = """\
-# Example raos.csv (orchestrator/raos.py describes the format): ShipMotion's parametric
+# Example raos.csv (orchestrator/scenario/raos.py describes the format): ShipMotion's parametric
 # default RAO tabulated by scenarios/raos/make_example.py.
 # A {rao_length:g} m x {rao_beam:g} m crane vessel: roll natural period {rao_roll_period:g} s at \
 {rao_roll_damping:g} of critical damping,

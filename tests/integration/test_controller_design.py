@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.controller_design import matrices
+from orchestrator.control.design import matrices
 from orchestrator.run import run_scenario
-from orchestrator.scenario import load_scenario
+from orchestrator.scenario.reader import load_scenario
 from tests.conftest import run_mtaps
 
 REPO = Path(__file__).resolve().parents[2]

@@ -34,7 +34,7 @@ def golden_rows(fmu_dir: Path) -> tuple[list[str], np.ndarray]:
     """The snapshot's columns and rows: time and the swing angles of GOLDEN_SCENARIO run to
     GOLDEN_STOP_S, at every GOLDEN_EVERY-th communication point."""
     from orchestrator.run import Recorder, execute
-    from orchestrator.scenario import load_scenario
+    from orchestrator.scenario.reader import load_scenario
     from orchestrator.system import build_system
 
     sc = load_scenario(GOLDEN_SCENARIO, fmu_dir)

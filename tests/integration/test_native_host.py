@@ -156,7 +156,7 @@ def crane_dir(tmp_path_factory: pytest.TempPathFactory, fmu_dir: Path) -> Path:
 
 def load(name: str, fmu_dir: Path):
     """The scenario `name`, `STOP` s long, with the FMUs of this test run."""
-    from orchestrator.scenario import load_scenario
+    from orchestrator.scenario.reader import load_scenario
 
     sc = load_scenario(SCENARIOS / f"{name}.toml", fmu_dir=fmu_dir)
     return dataclasses.replace(sc, stop=STOP)
@@ -164,7 +164,7 @@ def load(name: str, fmu_dir: Path):
 
 def export_system(sc, crane_dir: Path, out_dir: Path) -> Path:
     """`mtaps export-osp` of the scenario into `out_dir`: its OspSystemStructure.xml."""
-    from orchestrator.export_osp import OSP_FILE, export_scenario
+    from orchestrator.osp.export_osp import OSP_FILE, export_scenario
 
     export_scenario(sc, crane_dir, out_dir)
     return out_dir / OSP_FILE

@@ -38,7 +38,7 @@ import pandas as pd
 import pytest
 
 from orchestrator.run import run_scenario
-from orchestrator.scenario import parse_scenario
+from orchestrator.scenario.reader import parse_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 STOP_S, LAST_S = 20.0, 5.0

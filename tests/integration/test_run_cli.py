@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from orchestrator.scenario import load_scenario
+from orchestrator.scenario.reader import load_scenario
 from tests.conftest import run_mtaps
 
 REPO = Path(__file__).resolve().parents[2]

@@ -12,14 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.bound import (
+from orchestrator.control.bound import (
     LPSettings,
     case_angles,
     compute_bound,
     exudyn_uncontrolled,
 )
 from orchestrator.run import run_scenario
-from orchestrator.scenario import load_scenario
+from orchestrator.scenario.reader import load_scenario
 
 RIG_ASPD = "scenarios/paper/table5_condition_1_with.toml"
 COARSE = LPSettings(control_dt=0.4)

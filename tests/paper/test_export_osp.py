@@ -1,12 +1,12 @@
 """The exported Table 4 and Table 5 scenarios, whole 120 s runs, in libcosim (libcosimpy,
 outside our Master) agree with `mtaps run` of the same scenario to 1e-8 deg on every angle
-(slow: tests/paper; the 10 s versions are in tests/integration/test_export_osp.py)."""
+(slow: tests/paper; the 10 s versions are in tests/osp/test_export_osp.py)."""
 
 from __future__ import annotations
 
 import pytest
 
-from tests.integration.test_export_osp import PAPER, check_agreement, osp_fmus  # noqa: F401
+from tests.osp.test_export_osp import PAPER, check_agreement, osp_fmus  # noqa: F401
 
 pytest.importorskip("libcosimpy")
 

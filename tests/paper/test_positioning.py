@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 
 from orchestrator.run import run_scenario
-from orchestrator.scenario import parse_scenario
+from orchestrator.scenario.reader import parse_scenario
 from orchestrator.system import SHIP_PRESETS, controller_params, plant_params
 
 pytestmark = pytest.mark.slow

@@ -30,7 +30,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from orchestrator.scenario import load_scenario
+from orchestrator.scenario.reader import load_scenario
 from orchestrator.system import controller_params, plant_params
 from orchestrator.tables import CONTROLLED, EXTRA, load_paper
 

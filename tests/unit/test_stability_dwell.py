@@ -9,7 +9,7 @@ import tomllib
 import pytest
 
 from orchestrator.metrics import DEFAULT_DWELL_S
-from orchestrator.scenario import ScenarioError, parse_scenario
+from orchestrator.scenario.reader import ScenarioError, parse_scenario
 
 BASE = """
 name = "dwell"

@@ -52,7 +52,7 @@ def test_gain_rule_is_reapplied_to_narrowed_bands_unless_k_or_b_given():
 
 def test_build_system_and_execute_on_a_paper_scenario(fmu_dir: Path):
     from orchestrator.run import Recorder, execute
-    from orchestrator.scenario import load_scenario
+    from orchestrator.scenario.reader import load_scenario
 
     sc = load_scenario(REPO / "scenarios/paper/table2_sea_state_5_mtaps.toml", fmu_dir)
     built = system.build_system(sc)

@@ -1,0 +1,859 @@
+"""`mtaps bound`: the best average reduction ANY controller can reach inside the tension bands.
+
+What is bounded. The paper's ship motions are regular: roll and pitch are sines whose periods
+have a common multiple T (13/6 s -> 78 s, 14/6 s -> 42 s, rig 6/10 s -> 30 s, 8/12 s -> 24 s).
+On the linearisation of our plant (exudyn_model/linear.py, about the static equilibrium with
+every tagline at its pretension F_s) every controller, however clever, produces tagline commands
+u(t); after the transients the swing it leaves is the plant's response to the ship plus u. For an
+LTI plant under a T-periodic disturbance and a convex objective, the optimum over a long horizon
+can be taken T-periodic (the average of the T-shifted copies of an optimal command is periodic,
+feasible, since the bands are convex, and no worse, since the objective is convex). So the
+bound is one periodic optimisation over one common period:
+
+- unknowns: the four tension commands as periodic samples `control_dt` apart (default 0.2 s,
+  10 per rig pendulum period), linearly interpolated (so a sample inside the band keeps the
+  whole command inside it: the bands are plain variable bounds); plus, per angle, a max and a
+  min auxiliary;
+- the steady-state response of every angle and every measured (lagged) tension is linear in the
+  samples: the Fourier coefficients of one interpolation hat times frequency_response(plant,
+  k omega0) at every harmonic k of the grid, by inverse FFT, and shifted per sample (a
+  circulant map); the ship's response through the disturbance columns at the roll and pitch
+  harmonics (the linear plant has no intermodulation);
+- constraints: every command inside [F_s - delta, F_s + delta] (bounds); the winch's rate
+  limit on the actual tension, |T(t + 10 ms) - T(t)| <= winch.rate_limit * 10 ms (the Exudyn
+  winch limits each co-simulation step's change); the actual tension is a first-order lag of
+  the command, a positive unit-gain filter, so it stays inside the band by itself (checked);
+- objective: the average over the case's angles (theta1, psi1, and theta2, psi2 with a slender
+  beam) of (max - min) / 2 of the angle divided by the uncontrolled half peak-to-peak: the
+  tables' reduction ratio, so minimising it maximises the average reduction. A linear
+  programme, solved by scipy.optimize.linprog(method="highs").
+
+Sampling. The angles' max and min are constrained on a grid `grid_dt` apart (default 50 ms)
+by cutting planes: the LP starts from a coarse uniform subset of the grid, the solution is
+evaluated on the whole grid, the local maxima of every violated constraint (and their
+neighbours) are added, until nothing on the grid is violated by more than `tol` (1e-3) of its
+scale (the angle's reference amplitude: 0.1 point of reduction; the rate limit). The optimum
+is then re-evaluated on a grid 4x finer with 4x the harmonics: `amplitude_rel_error` (how far
+the grid's half peak-to-peak falls short of the near-continuous one, relative) and
+`band_violation_N` are reported (rig cond. 1: 0.4 % and 1 mN). The command basis was checked on
+a hand-checkable plant (tests/control/test_bound_lp.py): samples 0.05 s and 0.1 s apart held, and
+0.2 s apart interpolated, give the same bound within 0.1 point.
+
+Uncontrolled reference (the denominator). By default the same metric the tables use: the
+Exudyn run of the scenario's "without" case (taglines detached, same plant and ship, the
+scenario's [time] and [evaluation] window, 120 s / last 60 s for the paper's scenarios). The
+linear model's own uncontrolled response (linearised with the taglines slack, F_s = 0) is
+reported beside it, and the reduction against it too (`reduction_linear`): the first is the
+figure comparable with `mtaps tables`, the second is free of the linearisation's error in the
+uncontrolled amplitude. The pretension-only response (every command at F_s) is reported for
+comparison; with zero band width the bound is exactly that.
+
+What it leaves out: the co-simulation's one-step delay (a periodic command can be issued a step
+early, so it costs a periodic optimum nothing), and whatever the linear model leaves out
+(gripper slip, the Exudyn plant's roll x pitch intermodulation and other nonlinear terms,
+exudyn_model/linear.py). A controller must also find the optimum causally from measurements;
+the bound assumes the whole periodic command is known, so no controller does better on the
+linear plant.
+
+Positioning (`max_offset_deg`, CLI --max-offset-deg). The optimum above keeps whatever mean
+offset suits it (rig cond. 1: theta1 +2.68 deg, the pretensions' pull); a positioning controller
+must also hold the mean of theta1 and psi1 near the crane-frame vertical, which costs damping
+authority. With max_offset_deg = X the mean over the period of theta1 and of psi1 (absolute:
+the operating point y0 plus the commands' DC response; the ship adds no mean) is held in
+[-X, +X]: 4 more rows, linear in the commands. The fair reference for a positioning controller.
+
+Reported per angle: uncontrolled amplitude (Exudyn, linear), pretension-only amplitude, bound
+amplitude (deg), reduction, the optimum's mean offset (operating point + the periodic mean) and
+peak |angle|; per tagline the fraction of the period the command spends at a band edge.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from orchestrator.signals import ANGLES, TAGLINES
+
+ANGLE_INDEX = {a: k for k, a in enumerate(ANGLES)}
+TENSION_INDEX = (8, 9, 10, 11)
+#: longest common period accepted: beyond it the "periodic" optimum needs more harmonics than
+#: the LP can hold and the motion is, for practical purposes, not periodic
+MAX_PERIOD_S = 600.0
+
+FrequencyResponse = Callable[[float], tuple[np.ndarray, np.ndarray]]
+
+
+class BoundError(ValueError):
+    """A bound that cannot be computed as asked (bad key or value, not periodic, ...)."""
+
+
+# ---- the ship's period and its harmonics -----------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ShipHarmonics:
+    """A regular ship motion as harmonics of one common period: d(t) = Re sum D_k e^{i k w0 t}."""
+
+    period: float
+    phasors: tuple[tuple[int, np.ndarray], ...]  # (k, D (6,) complex) over d = [r, p, r', p', ..]
+
+    @property
+    def omega0(self) -> float:
+        return 2.0 * math.pi / self.period
+
+
+def common_period(periods: Sequence[float], max_period: float = MAX_PERIOD_S) -> float:
+    """The least common multiple of `periods` (s), if their ratios are rational with small terms;
+    BoundError otherwise (the motion is then not periodic over any usable horizon)."""
+    periods = [float(p) for p in periods]
+    if not periods or not all(math.isfinite(p) and p > 0 for p in periods):
+        raise BoundError(f"ship periods must be finite and > 0, got {periods}")
+    total = periods[0]
+    for p in periods[1:]:
+        ratio = Fraction(total / p).limit_denominator(1000)
+        if abs(ratio.numerator * p - ratio.denominator * total) > 1e-6 * max(total, p):
+            raise BoundError(
+                f"ship periods {total:g} s and {p:g} s are incommensurate: the motion is not "
+                "periodic, so the periodic bound does not apply"
+            )
+        total = ratio.denominator * total
+        if total > max_period:
+            raise BoundError(
+                f"ship periods {periods} s have a common period of {total:g} s, longer than the "
+                f"{max_period:g} s the bound handles: treat the motion as not periodic"
+            )
+    return total
+
+
+def ship_harmonics(ship: Mapping[str, float]) -> ShipHarmonics:
+    """Roll and pitch (ShipMotion: a sin(2 pi t / T + phase)) as phasors of the common period."""
+    parts = []
+    for j, name in enumerate(("roll", "pitch")):
+        amp = float(ship.get(f"{name}_amplitude", 0.0))
+        if amp != 0.0:
+            parts.append(
+                (j, amp, float(ship[f"{name}_period"]), float(ship.get(f"{name}_phase", 0)))
+            )
+    if not parts:
+        raise BoundError("calm sea (roll and pitch amplitudes 0): there is no swing to reduce")
+    period = common_period([p[2] for p in parts])
+    phasors = []
+    for j, amp, per, phase in parts:
+        k = round(period / per)
+        w = 2.0 * math.pi / per
+        x = -1j * amp * np.exp(1j * phase)  # a sin(w t + phase) = Re(x e^{i w t})
+        d = np.zeros(6, dtype=complex)
+        d[j], d[2 + j], d[4 + j] = x, 1j * w * x, -(w**2) * x
+        phasors.append((k, d))
+    return ShipHarmonics(period=period, phasors=tuple(phasors))
+
+
+# ---- the periodic LP -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class LPSettings:
+    #: the commands are samples this far apart, linearly interpolated (the co-simulation's 10 ms
+    #: would make the LP's dense rows too long; see the module docstring for the check), s
+    control_dt: float = 0.2
+    #: spacing of the grid the angles, tensions and rates are constrained on, s
+    grid_dt: float = 0.05
+    #: the winch rate limit is imposed on tension differences over this step (the co-simulation
+    #: step: the Exudyn winch limits each step's change), s
+    rate_dt: float = 0.01
+    #: constraint violation accepted on the grid, relative to each family's scale
+    tol: float = 1e-3
+    max_rounds: int = 30
+    #: local maxima added per violated constraint family per round
+    add_per_round: int = 100
+    method: str = "highs"
+    #: if set, the mean over the period of theta1 and of psi1 (absolute, crane frame: operating
+    #: point included) is held within +-max_offset_deg, the positioning controller's requirement;
+    #: None: no constraint on the offset, deg
+    max_offset_deg: float | None = None
+    #: print each round's size and time to stderr
+    verbose: bool = False
+
+
+@dataclass
+class PeriodicOptimum:
+    """The periodic steady state optimum on the linear plant (SI, absolute values)."""
+
+    period: float
+    samples: int  # command samples per tagline over the period
+    t: np.ndarray  # (N,) the constraint grid over one period
+    command: np.ndarray  # (4, N) N
+    tension: np.ndarray  # (4, N) N, actual (lagged)
+    angles: dict[str, np.ndarray]  # optimum, rad, absolute (operating point included)
+    pretension_angles: dict[str, np.ndarray]  # every command at F_s
+    objective: float
+    status: str
+    n_variables: int
+    n_rows: int
+    rounds: int
+    solve_s: float
+    check: dict[str, float] = field(default_factory=dict)
+
+
+def _synth(coef: np.ndarray, n: int) -> np.ndarray:
+    """x(t_m) = Re sum_k X_k e^{i k w0 t_m} on n uniform samples of one period (last axis k;
+    harmonics at or above n / 2 are dropped)."""
+    c = np.zeros((*coef.shape[:-1], n // 2 + 1), dtype=complex)
+    kk = min(coef.shape[-1], n // 2)
+    c[..., :kk] = coef[..., :kk] * (n / 2.0)
+    c[..., 0] = coef[..., 0].real * n
+    return np.fft.irfft(c, n)
+
+
+def _local_maxima(v: np.ndarray, tol: float, limit: int) -> np.ndarray:
+    """Indices of the `limit` largest periodic local maxima of v above tol."""
+    peaks = (v >= np.roll(v, 1)) & (v >= np.roll(v, -1)) & (v > tol)
+    idx = np.nonzero(peaks)[0]
+    if len(idx) > limit:
+        idx = idx[np.argsort(v[idx])[-limit:]]
+    return idx
+
+
+class _Responses:
+    """Every output's response on an n-point grid to the ship and to one command pulse."""
+
+    def __init__(
+        self, response: FrequencyResponse, ship: ShipHarmonics, n: int, m: int, h: float
+    ) -> None:
+        T, w0 = ship.period, ship.omega0
+        K = n // 2 - 1
+        self.n, self.m, self.r = n, m, n // m
+        k = np.arange(K + 1)
+        Gu = np.zeros((12, 4, K + 1), dtype=complex)
+        Yd = np.zeros((12, K + 1), dtype=complex)
+        ship_k = dict(ship.phasors)
+        for i in range(K + 1):
+            # at k = 0 a plant with a free mode (e.g. yaw) may have no finite DC gain: take
+            # the limit a hair above zero (its imaginary part is then ~0)
+            g_u, g_d = response(i * w0 if i else 1e-9 * w0)
+            Gu[:, :, i] = g_u if i else g_u.real
+            if i in ship_k:
+                Yd[:, i] = g_d @ ship_k[i]
+        if not (np.all(np.isfinite(Gu)) and np.all(np.isfinite(Yd))):
+            raise BoundError("the linear plant's frequency response is not finite")
+        dt_u = T / m
+        # Fourier coefficients of the hat of half-width dt_u about t = 0 (linear interpolation
+        # between the command samples)
+        pulse = np.empty(K + 1, dtype=complex)
+        pulse[0] = dt_u / T
+        wk = w0 * k[1:]
+        pulse[1:] = (2.0 / T) * dt_u * np.sinc(wk * dt_u / (2.0 * math.pi)) ** 2
+        #: finite difference over h: the winch's rate limit acts per co-simulation step
+        self.diff = np.concatenate([[0.0], (np.exp(1j * wk * h) - 1.0) / h])
+        self.Gu, self.Yd, self.pulse = Gu, Yd, pulse
+        self.base = _synth(Yd, n)  # (12, n)
+        self.impulse = _synth(Gu * pulse, n)  # (12, 4, n): output o, pulse of tagline j at 0
+        self.base_rate = _synth(Yd * self.diff, n)
+        self.impulse_rate = _synth(Gu * pulse * self.diff, n)
+
+    def rows(self, kernel: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """d signal(t_idx) / d u_{j,s}: kernel (4, n) the response to a pulse at sample 0."""
+        shift = (idx[:, None] - self.r * np.arange(self.m)[None, :]) % self.n
+        return np.hstack([kernel[j][shift] for j in range(4)])
+
+    def signal(self, kernel: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The response (n,) to commands u (4, m) through kernel (4, n), by circular convolution."""
+        up = np.zeros((4, self.n))
+        up[:, :: self.r] = u
+        return np.fft.irfft(np.sum(np.fft.rfft(kernel) * np.fft.rfft(up), axis=0), self.n)
+
+
+def _offset_infeasible(
+    resp: _Responses,
+    y0: np.ndarray,
+    u0: np.ndarray,
+    lo_t: np.ndarray,
+    hi_t: np.ndarray,
+    m: int,
+    settings: LPSettings,
+) -> str:
+    """The message for a max_offset_deg the bands cannot reach: each mean's reachable range."""
+    ranges = []
+    for a in ("theta1", "psi1"):
+        o = ANGLE_INDEX[a]
+        g = resp.impulse[o].mean(axis=1) * m  # DC gain of a constant command, rad/N
+        mean0 = y0[o] + float(np.mean(resp.base[o]))
+        ends = (lo_t - u0) * g, (hi_t - u0) * g
+        lo = mean0 + float(np.sum(np.minimum(*ends)))
+        hi = mean0 + float(np.sum(np.maximum(*ends)))
+        ranges.append(f"{a} {math.degrees(lo):+.3f}..{math.degrees(hi):+.3f} deg")
+    return (
+        f"max_offset_deg={settings.max_offset_deg:g}: infeasible, the bands cannot hold the mean "
+        f"of theta1 and psi1 within +-{settings.max_offset_deg:g} deg (reachable means, each on "
+        f"its own: {', '.join(ranges)})"
+    )
+
+
+def solve_periodic(
+    response: FrequencyResponse,
+    y0: np.ndarray,
+    u0: np.ndarray,
+    F_s: Sequence[float],
+    delta: Sequence[float],
+    ship: ShipHarmonics,
+    angles: Sequence[str],
+    reference: Mapping[str, float],
+    rate_limit: float | None = None,
+    settings: LPSettings = LPSettings(),
+) -> PeriodicOptimum:
+    """Minimise the average over `angles` of half p-p / reference[angle] (rad) over periodic
+    held commands inside the bands; `response(omega)` gives (G_u (12,4), G_d (12,6))."""
+    from scipy.optimize import linprog
+
+    t_start = time.perf_counter()
+    F_s, delta = np.asarray(F_s, float), np.asarray(delta, float)
+    y0, u0 = np.asarray(y0, float), np.asarray(u0, float)
+    if np.any(delta < 0) or not np.all(np.isfinite(delta)):
+        raise BoundError(f"band half-widths must be finite and >= 0, got {delta.tolist()}")
+    T = ship.period
+    m = max(8, round(T / settings.control_dt))
+    r = max(1, round(T / m / settings.grid_dt))
+    n = m * r
+    if n // 2 - 1 < max(k for k, _ in ship.phasors):
+        raise BoundError("the grid is too coarse for the ship's harmonics")
+    resp = _Responses(response, ship, n, m, settings.rate_dt)
+    t = np.arange(n) * (T / n)
+    angle_idx = [ANGLE_INDEX[a] for a in angles]
+    scale = np.array([float(reference[a]) for a in angles])
+    if not np.all(scale > 0):
+        raise BoundError(f"uncontrolled amplitudes must be > 0 for {list(angles)}, got {scale}")
+    lo_t, hi_t = F_s - delta, F_s + delta
+    n_u, n_a = 4 * m, len(angles)
+    n_var = n_u + 2 * n_a
+    # Unknowns z: command samples in units of their band's reach (bounds: the band itself),
+    # then the max and min of every angle in units of its reference.
+    cap = np.maximum(np.maximum(np.abs(lo_t - u0), np.abs(hi_t - u0)), 1e-9 * np.maximum(F_s, 1))
+    vs = np.concatenate([np.full(m, cap[j]) for j in range(4)] + [scale, scale])
+    bounds = [
+        ((lo_t[j] - u0[j]) / cap[j], (hi_t[j] - u0[j]) / cap[j]) for j in range(4) for _ in range(m)
+    ] + [(None, None)] * (2 * n_a)
+    c = np.zeros(n_var)
+    c[n_u : n_u + n_a] = 1.0 / (2.0 * n_a)
+    c[n_u + n_a :] = -1.0 / (2.0 * n_a)
+    # Constraint families on the grid: (kernel (4, n), base (n,), lower, upper, fscale, aux).
+    families = []
+    for i, o in enumerate(angle_idx):
+        for kind in ("M", "m"):
+            families.append((resp.impulse[o], resp.base[o], None, None, scale[i], (kind, i)))
+    for j in range(4):
+        o = TENSION_INDEX[j]
+        if rate_limit is not None:
+            families.append(
+                (resp.impulse_rate[o], resp.base_rate[o], -rate_limit, rate_limit, rate_limit, None)
+            )
+    # The positioning requirement: |mean of theta1|, |mean of psi1| <= X. The mean over the
+    # period is y0 + the ship's mean (0: harmonics k >= 1 only) + the DC response to the
+    # commands: every sample of tagline j adds mean(kernel_j), whatever its position (circulant).
+    A_pos, b_pos = np.zeros((0, n_var)), np.zeros(0)
+    if settings.max_offset_deg is not None:
+        X = float(settings.max_offset_deg)
+        if not (math.isfinite(X) and X >= 0):
+            raise BoundError(f"max_offset_deg must be finite and >= 0, got {X!r}")
+        X_rad, pos_scale = math.radians(X), math.radians(1.0)
+        rows, rhs = [], []
+        for o in (ANGLE_INDEX["theta1"], ANGLE_INDEX["psi1"]):
+            g = np.zeros(n_var)
+            g[:n_u] = np.repeat(resp.impulse[o].mean(axis=1), m) * vs[:n_u] / pos_scale
+            mean0 = (y0[o] + float(np.mean(resp.base[o]))) / pos_scale
+            rows += [g, -g]  # mean0 + g z <= X  and  -(mean0 + g z) <= X
+            rhs += [X_rad / pos_scale - mean0, X_rad / pos_scale + mean0]
+        A_pos, b_pos = np.vstack(rows), np.array(rhs)
+    # start: every angle on a coarse uniform subset; tensions and rates only once violated
+    start = np.arange(0, n, max(1, n // 150))
+    active = [set(start.tolist()) if f[5] is not None else set() for f in families]
+    rounds, added = 0, 0
+    while True:
+        rounds += 1
+        A_rows, b_rows = [], []
+        for (kernel, base, lower, upper, fscale, aux), idx in zip(families, active, strict=True):
+            if not idx:
+                continue
+            sel = np.array(sorted(idx))
+            R = np.hstack([resp.rows(kernel, sel), np.zeros((len(sel), 2 * n_a))]) * vs / fscale
+            b = base[sel] / fscale
+            if aux is not None:  # base + R x <= M  and  base + R x >= m
+                kind, i = aux
+                R[:, n_u + i + (0 if kind == "M" else n_a)] = -scale[i] / fscale
+                A_rows.append(R if kind == "M" else -R)
+                b_rows.append(-b if kind == "M" else b)
+            else:
+                A_rows += [R, -R]
+                b_rows += [upper / fscale - b, b - lower / fscale]
+        A_ub, b_ub = np.vstack([*A_rows, A_pos]), np.concatenate([*b_rows, b_pos])
+        t_lp = time.perf_counter()
+        res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=bounds, method=settings.method)
+        for fallback in ("highs-ipm", "highs-ds"):
+            if res.status != 4:  # 4: numerical trouble (degenerate optimum): try another
+                break
+            res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=bounds, method=fallback)
+        if settings.verbose:
+            print(
+                f"bound LP round {rounds}: {A_ub.shape[0]} rows x {A_ub.shape[1]} columns, "
+                f"{res.message[:40]}, {time.perf_counter() - t_lp:.2f} s",
+                file=sys.stderr,
+            )
+        if res.status == 2 and settings.max_offset_deg is not None:
+            raise BoundError(_offset_infeasible(resp, y0, u0, lo_t, hi_t, m, settings))
+        if res.status != 0:
+            raise BoundError(f"the bound's LP failed: {res.message}")
+        x = res.x * vs
+        u = x[:n_u].reshape(4, m)
+        added = 0
+        for (kernel, base, lower, upper, fscale, aux), idx in zip(families, active, strict=True):
+            y = base + resp.signal(kernel, u)
+            if aux is not None:
+                kind, i = aux
+                v = x[n_u + i + (0 if kind == "M" else n_a)]
+                viol = (y - v) if kind == "M" else (v - y)
+            else:
+                viol = np.maximum(y - upper, lower - y)
+            peaks = _local_maxima(viol, settings.tol * fscale, settings.add_per_round)
+            # with each peak its neighbours: the peaks drift a sample or so between rounds
+            new = set(((peaks[:, None] + np.arange(-1, 2)[None, :]) % n).ravel().tolist())
+            new -= idx
+            idx |= new
+            added += len(new)
+        if added == 0 or rounds >= settings.max_rounds:
+            break
+    status = "optimal" if added == 0 else f"stopped after {rounds} rounds ({added} rows pending)"
+    solve_s = time.perf_counter() - t_start
+    y = resp.base + np.stack([resp.signal(resp.impulse[o], u) for o in range(12)])
+    ramp = np.arange(r) / r  # linear interpolation between the samples, periodic
+    cmd = (u[:, :, None] * (1 - ramp) + np.roll(u, -1, axis=1)[:, :, None] * ramp).reshape(4, n)
+    cmd = cmd + u0[:, None]
+    # the same optimum on a grid 4x finer, with 4x the harmonics: how far the grid's extremes
+    # fall short of the (near-)continuous ones
+    fine = _Responses(response, ship, 4 * n, m, settings.rate_dt)
+    y4 = fine.base + np.stack([fine.signal(fine.impulse[o], u) for o in range(12)])
+    rate4 = np.stack(
+        [fine.base_rate[o] + fine.signal(fine.impulse_rate[o], u) for o in TENSION_INDEX]
+    )
+    amp = [0.5 * float(np.ptp(y[o])) for o in angle_idx]
+    amp4 = [0.5 * float(np.ptp(y4[o])) for o in angle_idx]
+    ten4 = y4[list(TENSION_INDEX)] + y0[list(TENSION_INDEX), None]
+    check = {
+        "grid_points": n,
+        "amplitude_rel_error": max(
+            (a4 - a) / max(a4, 1e-12) for a, a4 in zip(amp, amp4, strict=True)
+        ),
+        # the same shortfall in points of reduction (relative to the reference amplitude):
+        # meaningful where the bound amplitude itself is near zero
+        "reduction_error": max((a4 - a) / ref for a, a4, ref in zip(amp, amp4, scale, strict=True)),
+        "band_violation_N": max(
+            0.0, float(np.max(np.maximum(ten4 - hi_t[:, None], lo_t[:, None] - ten4)))
+        ),
+        "rate_max_N_s": float(np.max(np.abs(rate4))),
+    }
+    return PeriodicOptimum(
+        period=T,
+        samples=m,
+        t=t,
+        command=cmd,
+        tension=y[list(TENSION_INDEX)] + y0[list(TENSION_INDEX), None],
+        angles={a: y[o] + y0[o] for a, o in ANGLE_INDEX.items()},
+        pretension_angles={a: resp.base[o] + y0[o] for a, o in ANGLE_INDEX.items()},
+        objective=float(res.fun),
+        status=status,
+        n_variables=n_var,
+        n_rows=int(A_ub.shape[0]),
+        rounds=rounds,
+        solve_s=solve_s,
+        check=check,
+    )
+
+
+# ---- a scenario's bound ----------------------------------------------------------------------
+
+#: --set keys that change the ship (the Scenario's ShipMotion parameters), besides `ship.preset`
+SHIP_SET_KEYS = {
+    "ship.roll_amplitude_deg": ("roll_amplitude", math.pi / 180.0),
+    "ship.roll_period": ("roll_period", 1.0),
+    "ship.roll_phase_deg": ("roll_phase", math.pi / 180.0),
+    "ship.pitch_amplitude_deg": ("pitch_amplitude", math.pi / 180.0),
+    "ship.pitch_period": ("pitch_period", 1.0),
+    "ship.pitch_phase_deg": ("pitch_phase", math.pi / 180.0),
+}
+BAND_SET_KEYS = {f"{k}_{j}" for k in ("F_s", "delta") for j in TAGLINES} | {"band_scale"}
+#: how close to a band edge (fraction of delta) a command counts as "at the edge"
+EDGE_FRACTION = 1e-3
+
+
+def case_angles(payload: str) -> tuple[str, ...]:
+    """The angles a case's average runs over (as the paper's tables): hook and beam with a
+    slender beam, the hook alone with a regular payload."""
+    return tuple(ANGLE_INDEX) if payload == "sbp" else ("theta1", "psi1")
+
+
+def _number(key: str, value: Any) -> float:
+    if isinstance(value, bool):
+        raise BoundError(f"--set {key}: must be a number, got {value!r}")
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise BoundError(f"--set {key}: must be a number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise BoundError(f"--set {key}: must be finite, got {value!r}")
+    return out
+
+
+def apply_overrides(sc: Any, overrides: Mapping[str, Any]) -> tuple[Any, dict[str, float], float]:
+    """The scenario with the what-ifs applied: (scenario, controller band overrides, band
+    scale). Keys: ship.preset and ship.<roll|pitch>_<amplitude_deg|period|phase_deg>; F_s_j,
+    delta_j, band_scale; anything else is a crane parameter (exudyn_model.params.override:
+    dotted, e.g. hook.tagline_drop, or a unique leaf name, e.g. tagline_drop)."""
+    from exudyn_model.params import leaf_paths, override
+    from orchestrator.system import SHIP_PRESETS, plant_params
+
+    ship = dict(sc.ship)
+    plant = dict(sc.plant_overrides)
+    bands: dict[str, float] = {}
+    band_scale = 1.0
+    base = plant_params(sc)
+    leaves = list(leaf_paths(base))
+    if "ship.preset" in overrides:
+        preset = overrides["ship.preset"]
+        if preset not in SHIP_PRESETS:
+            raise BoundError(
+                f"--set ship.preset: must be one of {sorted(SHIP_PRESETS)}, got {preset!r}"
+            )
+        ship = dict(SHIP_PRESETS[preset])
+    for key, value in overrides.items():
+        if key == "ship.preset":
+            continue
+        if key in SHIP_SET_KEYS:
+            name, factor = SHIP_SET_KEYS[key]
+            v = _number(key, value)
+            if name.endswith("period") and not v > 0:
+                raise BoundError(f"--set {key}: must be > 0, got {value!r}")
+            ship[name] = v * factor
+        elif key.startswith("ship."):
+            known = ", ".join(["ship.preset", *sorted(SHIP_SET_KEYS)])
+            raise BoundError(f"--set {key}: unknown ship key (known: {known})")
+        elif key in BAND_SET_KEYS:
+            v = _number(key, value)
+            if v < 0:
+                raise BoundError(f"--set {key}: must be >= 0, got {value!r}")
+            if key == "band_scale":
+                band_scale = v
+            else:
+                bands[key] = v
+        else:
+            name = key.removeprefix("plant.")
+            matches = [p for p in leaves if p == name or p.rsplit(".", 1)[-1] == name]
+            if len(matches) != 1:
+                import difflib
+
+                near = difflib.get_close_matches(name, leaves + sorted(BAND_SET_KEYS), n=1)
+                hint = (
+                    f"ambiguous, use one of {matches}"
+                    if matches
+                    else f"unknown key{f' (did you mean {near[0]!r}?)' if near else ''}"
+                )
+                raise BoundError(f"--set {key}: {hint}")
+            current: Any = base
+            for part in matches[0].split("."):
+                current = getattr(current, part)
+            if isinstance(current, str):
+                plant[matches[0]] = str(value)
+            elif isinstance(current, bool) or isinstance(current, int):
+                v = _number(key, value)
+                if v != int(v):
+                    raise BoundError(f"--set {key}: must be an integer, got {value!r}")
+                plant[matches[0]] = int(v)
+            elif isinstance(current, tuple):
+                raise BoundError(f"--set {key}: a vector parameter cannot be set here")
+            else:
+                plant[matches[0]] = _number(key, value)
+    try:
+        override(base, {k: v for k, v in plant.items() if k not in sc.plant_overrides})
+        new = dataclasses.replace(sc, ship=ship, plant_overrides=plant)
+        plant_params(new)
+    except (KeyError, ValueError, TypeError) as exc:
+        raise BoundError(f"--set: {exc}") from None
+    return new, bands, band_scale
+
+
+_REFERENCE_CACHE: dict[str, dict[str, float]] = {}
+
+
+def exudyn_uncontrolled(sc: Any) -> dict[str, float]:
+    """Half peak-to-peak (rad) of every angle in the Exudyn run of the scenario's "without"
+    case: taglines detached, controller off, same plant, ship, [time] and window."""
+    from orchestrator.run import run_scenario
+    from orchestrator.system import CONTROLLER_FMUS
+
+    key = json.dumps(
+        [
+            sc.plant_config,
+            sc.payload,
+            sc.suspension,
+            sc.plant_overrides,
+            sc.ship,
+            sc.stop,
+            sc.step,
+            sc.window_s,
+            sc.initial,
+            sc.algorithm,
+            str(sc.ship_fmu),
+        ],
+        sort_keys=True,
+        default=str,
+    )
+    if key not in _REFERENCE_CACHE:
+        # The "without" case runs MtapsController off whatever the scenario's controller is
+        # (a positioning scenario names MtapsPositioner.fmu, which has no `mode`).
+        without = dataclasses.replace(
+            sc,
+            controller_mode="off",
+            controller_fmu=sc.controller_fmu.with_name(CONTROLLER_FMUS["off"]),
+            controller_params={},
+            taglines=False,
+            events=[],
+            checks=[],
+            sensors={},
+        )
+        with tempfile.TemporaryDirectory(prefix="mtaps-bound-") as tmp:
+            res = run_scenario(without, Path(tmp), progress=False)
+        if res.error is not None or res.metrics is None:
+            raise BoundError(f"the uncontrolled Exudyn run failed: {res.error}")
+        _REFERENCE_CACHE[key] = {
+            a: math.radians(res.metrics["angles_deg"][a]["amplitude"]) for a in ANGLE_INDEX
+        }
+    return dict(_REFERENCE_CACHE[key])
+
+
+def linear_uncontrolled(params: Any, ship: ShipHarmonics, n: int = 4096) -> dict[str, float]:
+    """Half peak-to-peak (rad) of every angle of the linear model with the taglines slack."""
+    from exudyn_model.linear import frequency_response, linearize
+
+    plant = linearize(params, np.zeros(4), np.zeros(4))
+    Y = np.zeros((12, max(k for k, _ in ship.phasors) + 1), dtype=complex)
+    for k, d in ship.phasors:
+        Y[:, k] = frequency_response(plant, k * ship.omega0)[1] @ d
+    y = _synth(Y, n)
+    return {a: 0.5 * float(np.ptp(y[o])) for a, o in ANGLE_INDEX.items()}
+
+
+@dataclass
+class BoundResult:
+    """The bound of one scenario (what-ifs applied); `summary` is what bound.json holds."""
+
+    scenario: str
+    overrides: dict[str, Any]
+    reference: str
+    summary: dict[str, Any]
+    optimum: PeriodicOptimum
+
+    @property
+    def average_reduction(self) -> float:
+        """Average bound reduction over the case's angles, 0..1 (against `reference`)."""
+        return self.summary["average"]["reduction"]
+
+    def to_json(self) -> str:
+        return json.dumps(self.summary, indent=2, allow_nan=True)
+
+
+def compute_bound(
+    scenario: Any,
+    overrides: Mapping[str, Any] | None = None,
+    *,
+    reference: str = "exudyn",
+    settings: LPSettings = LPSettings(),
+    fmu_dir: str | Path = "build/fmus",
+) -> BoundResult:
+    """The bound for a Scenario (or a scenario file) with what-ifs `overrides` (see
+    apply_overrides). reference: "exudyn" (the tables' uncontrolled run, default) or "linear"
+    (the linear model with the taglines slack): the denominator of the reductions the LP
+    maximises; both are reported."""
+    from exudyn_model.linear import frequency_response, linearize
+    from orchestrator.scenario.reader import ScenarioError, load_scenario
+    from orchestrator.system import controller_params, plant_params
+
+    if reference not in ("exudyn", "linear"):
+        raise BoundError(f"reference must be 'exudyn' or 'linear', got {reference!r}")
+    overrides = dict(overrides or {})
+    if isinstance(scenario, str | Path):
+        try:
+            scenario = load_scenario(scenario, fmu_dir)
+        except ScenarioError as exc:
+            raise BoundError(str(exc)) from None
+    sc, bands, band_scale = apply_overrides(scenario, overrides)
+    if sc.sea is not None:
+        raise BoundError(
+            f"{sc.path}: [ship] spectrum: the bound is for a regular (periodic) sea; give a "
+            "preset or the regular roll/pitch fields"
+        )
+    p = plant_params(sc)
+    ship = ship_harmonics(sc.ship)
+    cp = controller_params(p, {**sc.controller_params, **bands})
+    F_s = np.array([cp[f"F_s_{j}"] for j in TAGLINES])
+    delta = band_scale * np.array([cp[f"delta_{j}"] for j in TAGLINES])
+    angles = case_angles(sc.payload)
+    t0 = time.perf_counter()
+    plant = linearize(p, F_s, delta)
+    linearize_s = time.perf_counter() - t0
+    lin_ref = linear_uncontrolled(p, ship)
+    exu_ref = exudyn_uncontrolled(sc) if reference == "exudyn" else None
+    ref = exu_ref if exu_ref is not None else lin_ref
+    opt = solve_periodic(
+        lambda w: frequency_response(plant, w),
+        plant.y0,
+        plant.u0,
+        F_s,
+        delta,
+        ship,
+        angles,
+        ref,
+        rate_limit=p.winch.rate_limit,
+        settings=settings,
+    )
+    deg = math.degrees
+    per_angle = {}
+    for a in angles:
+        y, y_pre = opt.angles[a], opt.pretension_angles[a]
+        amp, amp_pre = 0.5 * float(np.ptp(y)), 0.5 * float(np.ptp(y_pre))
+        entry = {
+            "uncontrolled_exudyn_deg": deg(exu_ref[a]) if exu_ref else math.nan,
+            "uncontrolled_linear_deg": deg(lin_ref[a]),
+            "pretension_deg": deg(amp_pre),
+            "pretension_reduction": 1.0 - amp_pre / ref[a],
+            "pretension_mean_deg": deg(float(np.mean(y_pre))),
+            "pretension_max_abs_deg": deg(float(np.max(np.abs(y_pre)))),
+            "bound_deg": deg(amp),
+            "reduction": 1.0 - amp / ref[a],
+            "reduction_linear": 1.0 - amp / lin_ref[a],
+            "mean_deg": deg(float(np.mean(y))),
+            "max_abs_deg": deg(float(np.max(np.abs(y)))),
+        }
+        per_angle[a] = entry
+
+    def avg(field_: str) -> float:
+        return float(np.mean([per_angle[a][field_] for a in angles]))
+
+    taglines = []
+    for j in range(4):
+        cmd = opt.command[j]
+        tol = EDGE_FRACTION * max(delta[j], 1e-9)
+        taglines.append(
+            {
+                "tagline": j + 1,
+                "F_s_N": float(F_s[j]),
+                "delta_N": float(delta[j]),
+                "at_upper_edge": float(np.mean(cmd >= F_s[j] + delta[j] - tol)),
+                "at_lower_edge": float(np.mean(cmd <= F_s[j] - delta[j] + tol)),
+                "tension_min_N": float(np.min(opt.tension[j])),
+                "tension_max_N": float(np.max(opt.tension[j])),
+            }
+        )
+    summary = {
+        "scenario": sc.name,
+        "scenario_file": str(sc.path),
+        "overrides": {k: v for k, v in overrides.items()},
+        "reference": reference,
+        "period_s": opt.period,
+        "ship": dict(sc.ship),
+        "angles": per_angle,
+        "average": {
+            "reduction": avg("reduction"),
+            "reduction_linear": avg("reduction_linear"),
+            "pretension_reduction": avg("pretension_reduction"),
+        },
+        "taglines": taglines,
+        "offset_constraint": {
+            "applied": settings.max_offset_deg is not None,
+            "max_offset_deg": settings.max_offset_deg,
+            # the optimum's means over the period (crane frame, operating point included)
+            "theta1_mean_deg": deg(float(np.mean(opt.angles["theta1"]))),
+            "psi1_mean_deg": deg(float(np.mean(opt.angles["psi1"]))),
+        },
+        "lp": {
+            "status": opt.status,
+            "command_samples_per_tagline": opt.samples,
+            "control_dt_s": opt.period / opt.samples,
+            "variables": opt.n_variables,
+            "rows": opt.n_rows,
+            "rounds": opt.rounds,
+            "solve_s": opt.solve_s,
+            "linearize_s": linearize_s,
+            "objective": opt.objective,
+            **opt.check,
+        },
+    }
+    return BoundResult(sc.name, overrides, reference, summary, opt)
+
+
+def format_md(result: BoundResult) -> str:
+    """The bound as Markdown: per angle and on average, per tagline, the LP's size."""
+    s = result.summary
+
+    def f(x: float, d: int = 2) -> str:
+        return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{d}f}"
+
+    what = ", ".join(f"{k}={v}" for k, v in s["overrides"].items()) or "none"
+    lines = [
+        f"### Bound: {s['scenario']} (period {s['period_s']:g} s; what-ifs: {what})",
+        "",
+        f"Half peak-to-peak / deg; reductions against the {s['reference']} uncontrolled run "
+        "(and against the linear model's own); mean and peak of the optimum in the crane frame.",
+        "",
+        "| angle | uncontrolled (Exudyn) | uncontrolled (linear) | pretension only | bound | "
+        "reduction % | reduction % (linear ref.) | mean | peak abs |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for a, e in s["angles"].items():
+        lines.append(
+            f"| {a} | {f(e['uncontrolled_exudyn_deg'])} | {f(e['uncontrolled_linear_deg'])} | "
+            f"{f(e['pretension_deg'])} | {f(e['bound_deg'])} | {f(100 * e['reduction'], 1)} | "
+            f"{f(100 * e['reduction_linear'], 1)} | {f(e['mean_deg'])} | {f(e['max_abs_deg'])} |"
+        )
+    av = s["average"]
+    lines += [
+        f"| **average** | | | {f(100 * av['pretension_reduction'], 1)} % | | "
+        f"**{f(100 * av['reduction'], 1)}** | {f(100 * av['reduction_linear'], 1)} | | |",
+        "",
+        "| tagline | F_s / N | delta / N | at upper edge | at lower edge | tension min..max / N |",
+        "| --- | ---: | ---: | ---: | ---: | --- |",
+    ]
+    for t in s["taglines"]:
+        lines.append(
+            f"| {t['tagline']} | {f(t['F_s_N'], 1)} | {f(t['delta_N'], 1)} | "
+            f"{f(100 * t['at_upper_edge'], 1)} % | {f(100 * t['at_lower_edge'], 1)} % | "
+            f"{f(t['tension_min_N'], 1)}..{f(t['tension_max_N'], 1)} |"
+        )
+    lp = s["lp"]
+    oc = s.get("offset_constraint", {})
+    if oc.get("applied"):
+        lines += [
+            "",
+            f"Positioning: the means of theta1 and psi1 held within +-{oc['max_offset_deg']:g} "
+            f"deg (optimum: theta1 {oc['theta1_mean_deg']:+.3f}, psi1 {oc['psi1_mean_deg']:+.3f} "
+            "deg).",
+        ]
+    lines += [
+        "",
+        f"LP ({lp['status']}): {lp['variables']} variables ({lp['command_samples_per_tagline']} "
+        f"held commands per tagline, {lp['control_dt_s'] * 1000:.0f} ms), {lp['rows']} rows after "
+        f"{lp['rounds']} cutting-plane rounds, {lp['solve_s']:.1f} s (linearisation "
+        f"{lp['linearize_s']:.1f} s); on a 4x finer grid the amplitudes are within "
+        f"{100 * lp['amplitude_rel_error']:.2f} % ({100 * lp['reduction_error']:.2f} points of "
+        f"reduction) and the tensions within "
+        f"{lp['band_violation_N']:.3g} N of the bands; peak winch rate "
+        f"{lp['rate_max_N_s']:.3g} N/s.",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,410 @@
+"""Operability studies on Dask: `mtaps operability SPEC.toml --out DIR`.
+
+A spec file names a base scenario and a grid of sea states (Hs x Tp, optionally x heading),
+the seeds of each sea state, the controllers to compare and the criteria a cell must meet.
+Every (controller, Hs, Tp, heading, seed) is one run: the base scenario with the sea state's
+[ship] fields, the controller's [controller] table, [time].stop = duration_s and
+[evaluation].window_s set (sweep.apply_point), run on a Dask cluster by the sweep's engine
+(sweep.run_point, sweep.map_on_dask). On the worker each run's timeseries is reduced to its
+statistics (metrics.json's swing metrics, MPM of every angle, tension extremes, slack,
+band-edge and outside-band fractions: operability/stats.py) and deleted; the client writes each
+run's record as it arrives, DIR/runs/<key>.json, keyed by a hash of the run's scenario and
+statistics settings, so an interrupted study resumes where it stopped (a finished run is
+not run again; a failed one is). The cells' statistics across seeds (mean, P90, max, ...)
+meet the criteria; the tables and one operability diagram per controller are written to DIR.
+
+The spec file's format: orchestrator/operability/spec.py.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import hashlib
+import itertools
+import json
+import math
+import shutil
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from orchestrator.operability.plots import find_cell, heading_of
+from orchestrator.operability.spec import (
+    PARAM_COLUMNS,
+    REGULAR_SHIP_KEYS,
+    SPECTRA,
+    TAGLINE_METRICS,
+    Run,
+    Settings,
+    Spec,
+)
+from orchestrator.signals import ANGLES
+from orchestrator.sweep import apply_point
+
+# ---- the runs --------------------------------------------------------------------------------
+
+
+def plan(spec: Spec) -> list[Run]:
+    """Every run of the study: controllers x headings x Hs x Tp x seeds."""
+    return [
+        Run(c, hs, tp, h, s)
+        for c, h, hs, tp, s in itertools.product(
+            spec.controllers, spec.heading_deg, spec.hs_m, spec.tp_s, spec.seeds
+        )
+    ]
+
+
+def regular_phases_deg(seed: int) -> tuple[float, float]:
+    """The regular stand-in's roll and pitch phases for a seed (numpy's PCG64: the same on
+    every machine)."""
+    import numpy as np
+
+    roll, pitch = np.random.default_rng(seed).uniform(0.0, 360.0, 2)
+    return float(roll), float(pitch)
+
+
+def scenario_for(spec: Spec, run: Run) -> dict:
+    """The scenario table of one run: the base with the run's sea, controller, duration and
+    evaluation window (sweep.apply_point)."""
+    raw = copy.deepcopy(spec.base_raw)
+    ship = raw.setdefault("ship", {})
+    point: dict[str, Any] = {"time.stop": spec.duration_s, "evaluation.window_s": spec.window_s}
+    if spec.sea in SPECTRA:
+        for key in REGULAR_SHIP_KEYS:
+            ship.pop(key, None)
+        point.update({"ship.spectrum": spec.sea, "ship.hs_m": run.hs_m, "ship.tp_s": run.tp_s,
+                      "ship.seed": run.seed})  # fmt: skip
+        if run.heading_deg is not None:
+            point["ship.heading_deg"] = run.heading_deg
+        point.update({f"ship.{k}": v for k, v in spec.sea_fields.items()})
+    else:
+        f = spec.sea_fields
+        roll_phase, pitch_phase = regular_phases_deg(run.seed)
+        point.update(
+            {
+                "ship.roll_amplitude_deg": f["roll_deg_per_m"] * run.hs_m,
+                "ship.roll_period": run.tp_s,
+                "ship.roll_phase_deg": roll_phase,
+                "ship.pitch_amplitude_deg": f["pitch_deg_per_m"] * run.hs_m,
+                "ship.pitch_period": f["pitch_period_ratio"] * run.tp_s,
+                "ship.pitch_phase_deg": pitch_phase,
+            }
+        )
+    c = run.controller
+    base_ctrl = raw.get("controller", {})
+    if not isinstance(base_ctrl, dict) or base_ctrl.get("mode", "tension_law") != c.mode:
+        raw["controller"] = {}  # the base's parameters belong to another controller
+    point["controller.mode"] = c.mode
+    if c.params_file is not None:
+        point["controller.params_file"] = c.params_file
+    point.update({f"controller.params.{k}": v for k, v in c.params.items()})
+    raw = apply_point(raw, point)
+    raw["name"] = run_name(spec, run)
+    return raw
+
+
+def run_name(spec: Spec, run: Run) -> str:
+    heading = "" if run.heading_deg is None else f"-h{run.heading_deg:g}"
+    name = f"{spec.name}-{run.controller.name}-hs{run.hs_m:g}-tp{run.tp_s:g}{heading}-s{run.seed}"
+    return name[:100]
+
+
+def run_key(spec: Spec, run: Run, raw: dict | None = None) -> str:
+    """A hash of what decides the run's record: its scenario (without the name), the content
+    of its params_file and the statistics' settings."""
+    raw = dict(scenario_for(spec, run) if raw is None else raw)
+    raw.pop("name", None)
+    pf = run.controller.params_file
+    content = {
+        "scenario": raw,
+        "base_dir": str(spec.base.parent.resolve()),
+        "params_file": Path(pf).read_text() if pf and Path(pf).is_file() else None,
+        "settings": asdict(spec.settings),
+    }
+    text = json.dumps(content, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def run_statistics(sc: Any, res: Any, settings: Settings, keep: bool = False) -> dict:
+    """Worker side (sweep.run_point's `post`): the run's statistics from its timeseries."""
+    import numpy as np
+    import pandas as pd
+
+    from orchestrator.metrics import inertial_angles, window_mask
+    from orchestrator.operability import stats as st
+    from orchestrator.signals import TAGLINES, tension_cmd, tension_meas
+    from orchestrator.system import controller_params, plant_params
+
+    frame = pd.read_csv(Path(res.out_dir) / "timeseries.csv")
+    t = frame["time"].to_numpy()
+    w = window_mask(t, sc.window_s)
+    out: dict[str, float] = dict(flatten(res.metrics))
+    col = {c: frame[c].to_numpy() for c in frame.columns}
+    zero = np.zeros_like(t)
+    p = plant_params(sc)
+    roll, pitch = col.get("ship.roll", zero), col.get("ship.pitch", zero)
+    inertial = {}
+    for body in ("1", "2"):
+        th, ps = col[f"crane.theta{body}"], col[f"crane.psi{body}"]
+        if body == "1" or np.any(th != 0) or np.any(ps != 0):
+            th, ps = inertial_angles(th, ps, roll, pitch, p.geometry.slew)
+        inertial[f"theta{body}"], inertial[f"psi{body}"] = th, ps
+    n_min = settings.mpm_min_crossings
+    for a in ANGLES:
+        x = col[f"crane.{a}"][w]
+        out[f"mpm_deg.{a}"] = math.degrees(st.mpm(x, n_min))
+        out[f"mpm_peaks_deg.{a}"] = math.degrees(st.mpm_peaks(x, n_min))
+        out[f"mpm_inertial_deg.{a}"] = math.degrees(st.mpm(inertial[a][w], n_min))
+        out[f"upcrossings.{a}"] = float(st.zero_upcrossings(x))
+    if sc.taglines:
+        cp = controller_params(p, sc.controller_params)
+        fs = [cp[f"F_s_{j}"] for j in TAGLINES]
+        delta = [cp[f"delta_{j}"] for j in TAGLINES]
+        tension = np.stack([col[f"crane.{tension_meas(j)}"][w] for j in TAGLINES])
+        command = np.stack([col[f"controller.{tension_cmd(j)}"][w] for j in TAGLINES])
+        out["tension_min_N"] = float(tension.min())
+        out["tension_max_N"] = float(tension.max())
+        out["slack_fraction"] = st.slack_fraction(tension, fs, settings.slack_ratio)
+        tol = settings.band_tolerance
+        out["band_edge_fraction"] = st.band_edge_fraction(command, fs, delta, tol)
+        out["outside_band_fraction"] = st.outside_band_fraction(tension, fs, delta, tol)
+    else:
+        out.update(dict.fromkeys(TAGLINE_METRICS, math.nan))
+    if not keep:
+        shutil.rmtree(res.out_dir, ignore_errors=True)
+    return out
+
+
+def flatten(metrics: dict | None, prefix: str = "") -> list[tuple[str, float]]:
+    """The numeric leaves of metrics.json as (dotted name, value); list items 1-based."""
+    out: list[tuple[str, float]] = []
+    for k, v in (metrics or {}).items():
+        name = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out += flatten(v, f"{name}.")
+        elif isinstance(v, list):
+            out += [(f"{name}.{i}", float(x)) for i, x in enumerate(v, 1)]
+        elif isinstance(v, int | float) and not isinstance(v, bool):
+            out.append((name, float(v)))
+    return out
+
+
+@dataclass
+class StudyResult:
+    """What run_study did: every run's record, the cells, and what ran this time."""
+
+    runs: list[dict[str, Any]]
+    cells: list[dict[str, Any]]
+    executed: int
+    skipped: int
+    files: dict[str, Path]
+
+    @property
+    def failed(self) -> list[dict[str, Any]]:
+        return [r for r in self.runs if r["error"]]
+
+
+def run_study(
+    spec: Spec,
+    out_dir: Path | str,
+    fmu_dir: Path | str,
+    workers: int = 2,
+    scheduler: str | None = None,
+    show_progress: bool = True,
+    rerun: bool = False,
+    keep_timeseries: bool = False,
+    runs: Sequence[Run] | None = None,
+) -> StudyResult:
+    """Run every run of `spec` not yet finished in out_dir (all with `rerun`), then write the
+    tables and the diagrams. `runs` replaces plan(spec) (tests, benchmarks)."""
+    from tqdm import tqdm
+
+    from orchestrator.sweep import map_on_dask, run_point
+
+    out = Path(out_dir)
+    records_dir = out / "runs"
+    records_dir.mkdir(parents=True, exist_ok=True)
+    work = out / "work"
+    todo = list(plan(spec) if runs is None else runs)
+    keyed = []
+    for run in todo:
+        raw = scenario_for(spec, run)
+        keyed.append((run, raw, run_key(spec, run, raw)))
+    pending = [
+        (r, raw, k) for r, raw, k in keyed if rerun or not _finished(records_dir / f"{k}.json")
+    ]
+    post = functools.partial(run_statistics, settings=spec.settings, keep=keep_timeseries)
+    args = [
+        (i, raw, str(spec.base), str(Path(fmu_dir).resolve()), str((work / key).resolve()), post)
+        for i, (_, raw, key) in enumerate(pending)
+    ]
+    bar = tqdm(total=len(keyed), initial=len(keyed) - len(pending), desc=spec.name, unit="run",
+               disable=not show_progress)  # fmt: skip
+
+    def write(i: int, result: dict) -> None:
+        run, _, key = pending[i]
+        record = {"key": key, **run.params(), "error": result.get("error") or ""}
+        record["metrics"] = result.get("extra") or {}
+        _write_json(records_dir / f"{key}.json", record)
+
+    def died(i: int, exc: BaseException) -> dict:
+        return {"index": i, "error": f"worker: {type(exc).__name__}: {exc}"}
+
+    if args:
+        map_on_dask(run_point, args, workers, scheduler, progress=lambda: bar.update(1),
+                    on_result=write, on_error=died)  # fmt: skip
+    bar.close()
+    if not keep_timeseries:
+        shutil.rmtree(work, ignore_errors=True)
+    rows = []
+    for run, _, key in keyed:
+        record = json.loads((records_dir / f"{key}.json").read_text())
+        rows.append({"key": key, **run.params(), "error": record["error"], **record["metrics"]})
+    cells = summarise(spec, rows)
+    files = write_tables(spec, rows, cells, out)
+    from orchestrator.operability.plots import plot_operability
+
+    for c in spec.controllers:
+        files[f"diagram_{c.name}"] = plot_operability(spec, cells, c.name, out)
+    return StudyResult(rows, cells, len(pending), len(keyed) - len(pending), files)
+
+
+def _finished(path: Path) -> bool:
+    try:
+        return json.loads(path.read_text()).get("error") == ""
+    except (OSError, ValueError):
+        return False
+
+
+def _write_json(path: Path, content: dict) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(content, allow_nan=True, sort_keys=True))
+    tmp.replace(path)
+
+
+# ---- cells -----------------------------------------------------------------------------------
+
+
+def summarise(spec: Spec, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per controller and sea state: runs, failures, each criterion's value and verdict, and
+    the cell's verdict ("pass", "fail"; a cell with a failed run or no completed run fails).
+    A criterion on a tagline metric does not apply to a controller without taglines ("off")."""
+    from orchestrator.operability.stats import cell_statistics
+
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        cell = (r["controller"], r["hs_m"], r["tp_s"], heading_of(r["heading_deg"]))
+        groups.setdefault(cell, []).append(r)
+    modes = {c.name: c.mode for c in spec.controllers}
+    cells = []
+    for (ctrl, hs, tp, heading), members in groups.items():
+        ok = [r for r in members if not r["error"]]
+        cell: dict[str, Any] = {
+            "controller": ctrl,
+            "mode": modes[ctrl],
+            "hs_m": hs,
+            "tp_s": tp,
+            "heading_deg": math.nan if heading is None else heading,
+            "runs": len(members),
+            "failed_runs": len(members) - len(ok),
+        }
+        verdict = bool(ok) and len(ok) == len(members)
+        reasons = [] if verdict else [f"{len(members) - len(ok)} of {len(members)} runs failed"]
+        for n, c in enumerate(spec.criteria, 1):
+            applies = not (c.metric in TAGLINE_METRICS and modes[ctrl] == "off")
+            value = cell_statistics([r.get(c.metric, math.nan) for r in ok])[c.statistic]
+            cell[f"criterion_{n}"] = value
+            if not applies:
+                cell[f"criterion_{n}_pass"] = "n/a"
+                continue
+            passed = c.passes(value)
+            cell[f"criterion_{n}_pass"] = "pass" if passed else "fail"
+            if not passed:
+                verdict = False
+                reasons.append(f"#{n} {c.label}: {value:.4g}")
+        cell["verdict"] = "pass" if verdict else "fail"
+        cell["reasons"] = "; ".join(reasons)
+        cells.append(cell)
+    return cells
+
+
+def cell_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Long format: per cell and per-run metric the statistics across seeds."""
+    from orchestrator.operability.stats import cell_statistics
+
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        if not r["error"]:
+            key = (r["controller"], r["hs_m"], r["tp_s"], heading_of(r["heading_deg"]))
+            groups.setdefault(key, []).append(r)
+    names = sorted({k for r in rows for k in r if k not in (*PARAM_COLUMNS, "key", "error")})
+    out = []
+    for (ctrl, hs, tp, heading), members in groups.items():
+        for m in names:
+            stats = cell_statistics([r.get(m, math.nan) for r in members])
+            out.append({"controller": ctrl, "hs_m": hs, "tp_s": tp,
+                        "heading_deg": math.nan if heading is None else heading,
+                        "metric": m, **stats})  # fmt: skip
+    return out
+
+
+def table_format() -> str:
+    """ "parquet" when pyarrow is installed, else "csv"."""
+    import importlib.util
+
+    return "parquet" if importlib.util.find_spec("pyarrow") is not None else "csv"
+
+
+def write_tables(
+    spec: Spec, rows: list[dict[str, Any]], cells: list[dict[str, Any]], out: Path
+) -> dict[str, Path]:
+    """runs.parquet (or runs.csv without pyarrow), summary.csv, cell_stats.csv, criteria.json."""
+    import pandas as pd
+
+    fmt = table_format()
+    runs_path = out / f"runs.{fmt}"
+    frame = pd.DataFrame(rows)
+    if fmt == "parquet":
+        frame.to_parquet(runs_path, index=False)
+    else:
+        frame.to_csv(runs_path, index=False)
+    pd.DataFrame(cells).to_csv(out / "summary.csv", index=False)
+    pd.DataFrame(cell_table(rows)).to_csv(out / "cell_stats.csv", index=False)
+    legend = {
+        "spec": str(spec.path),
+        "criteria": {f"criterion_{n}": c.label for n, c in enumerate(spec.criteria, 1)},
+        "settings": asdict(spec.settings),
+        "sea": spec.sea,
+        "duration_s": spec.duration_s,
+        "window_s": spec.window_s,
+    }
+    (out / "criteria.json").write_text(json.dumps(legend, indent=2))
+    return {
+        "runs": runs_path,
+        "summary": out / "summary.csv",
+        "cell_stats": out / "cell_stats.csv",
+        "criteria": out / "criteria.json",
+    }
+
+
+def format_grid(spec: Spec, cells: list[dict[str, Any]], controller: str) -> str:
+    """The operability table as text: Hs rows x Tp columns, PASS/FAIL and criterion 1."""
+    lines = []
+    for heading in spec.heading_deg:
+        title = controller if heading is None else f"{controller}, heading {heading:g} deg"
+        lines.append(title)
+        lines.append("Hs\\Tp " + "".join(f"{tp:>14g}" for tp in spec.tp_s))
+        for hs in spec.hs_m:
+            row = f"{hs:<6g}"
+            for tp in spec.tp_s:
+                c = find_cell(cells, controller, hs, tp, heading)
+                if c is None:
+                    row += f"{'-':>14}"
+                    continue
+                value = c.get("criterion_1", math.nan) if spec.criteria else math.nan
+                text = c["verdict"].upper() + ("" if value != value else f" {value:.3g}")
+                row += f"{text:>14}"
+            lines.append(row)
+    return "\n".join(lines)
