@@ -239,7 +239,7 @@ def main() -> None:
                 f"FMU2Slave/ctypes {slave / raw:.1f}x"
             )
     print("target: controller step under 1 us in the native host")
-    with tempfile.TemporaryDirectory() as tmp:  # issue 14: the irregular sea, N = 200
+    with tempfile.TemporaryDirectory() as tmp:  # the irregular sea, N = 200 components
         sea = bench_native(
             fmus / "ShipMotion.fmu", max(args.steps // 20, 1000), Path(tmp), SHIP_IRREGULAR
         )

@@ -1,7 +1,7 @@
 """Wall time of `mtaps tables` with 1 and 2 Dask workers, and the sweep speed-up from 1 to 2.
 
 Both run through the real CLI (a LocalCluster of worker processes each time), one after the
-other in this process, so the ratio compares like with like on this machine. Target (issue 5):
+other in this process, so the ratio compares like with like on this machine. Target:
 `mtaps tables` under 60 s with 2 workers on a 2-core machine.
 
     python bench/tables_workers.py [--fmus build/fmus] [--sweep SWEEP.toml]

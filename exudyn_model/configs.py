@@ -1,7 +1,7 @@
 """The two configurations: the paper's full-scale crane (Table 1) and its rig (section 5).
 
 Values the paper gives are marked "paper"; every other value is a default chosen here, with
-its reason, and can be overridden by name (`params.override`). Scenario files (issue 5) settle
+its reason, and can be overridden by name (`params.override`). Scenario files settle
 the full-scale unknowns against the paper's uncontrolled rows; these defaults only have to be
 physically sensible.
 """

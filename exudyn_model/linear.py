@@ -1,4 +1,4 @@
-"""A linear model of the ship-driven crane for control design and bounds (issue 10).
+"""A linear model of the ship-driven crane for control design and bounds.
 
 A reduced rigid model of the plant of crane.py + component.py, same geometry, masses, inertias
 and gravity, linearised about its static equilibrium with the ship at rest and every tagline at
@@ -17,7 +17,7 @@ its pretension F_s:
   to first order, gravity tilts in the crane frame and the frame's angular acceleration alpha
   acts on every point mass as -m alpha x p (p from O1) and on every rigid body as -I alpha; the
   Coriolis and centrifugal terms are second order. So roll_dot and pitch_dot have zero columns.
-- heave (the crane base's vertical translation, a plant input since issue 14) is left out:
+- heave (the crane base's vertical translation, a plant input of the Exudyn crane) is left out:
   this model has no heave input. It is zero in every paper scenario, which is what the bound
   and the controller design use. To first order it adds a uniform vertical pseudo-force
   -m heave_ddot to every body (a change of gravity), felt by the angles only through the
@@ -48,21 +48,12 @@ from scipy.spatial.transform import Rotation
 
 from exudyn_model.kinematics import swing_angles, swing_vector
 from exudyn_model.params import CraneParams
+from orchestrator.signals import ANGLES, RATES, TENSION_CMDS, TENSIONS
 
-Y_NAMES = (
-    "theta1",
-    "psi1",
-    "theta2",
-    "psi2",
-    "theta1_dot",
-    "psi1_dot",
-    "theta2_dot",
-    "psi2_dot",
-    "tension_meas_1",
-    "tension_meas_2",
-    "tension_meas_3",
-    "tension_meas_4",
-)
+#: the outputs y, in C's row order: the swing angles, their rates, the measured tensions
+Y_NAMES = (*ANGLES, *RATES, *TENSIONS)
+#: the inputs u, in B's column order: the winch commands of taglines 1..4
+U_NAMES = TENSION_CMDS
 D_NAMES = ("roll", "pitch", "roll_dot", "pitch_dot", "roll_ddot", "pitch_ddot")
 
 

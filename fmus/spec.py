@@ -5,6 +5,13 @@ Each FMU folder holds a ``variables.toml``. Both the XML an importer reads and t
 value references, start values and ranges cannot drift apart (the Reference-FMUs idea).
 Value references are the 0-based positions of the variables in the spec.
 
+Vectors (``[[vectors]]``) name the ordered lists of variables a model's law indexes (the
+positioner's measurement y, the four commands, bands, ...): the header gives C each list as an
+initialiser of value references (``VRS_y``) or, for a sub-list ``within`` another, of positions
+in it (``IN_y_angles``), and ``FmuSpec.vector`` / ``packaged_spec`` give Python the same lists,
+so no consumer states an order or a size of its own. ``[model] c_limits`` names the variables
+whose min/max the C code uses (``MIN_x`` / ``MAX_x``).
+
 Arrays (``[[arrays]]``, after every scalar) expand to structured, 1-based scalar names
 ("Ac[3,5]") with contiguous, row-major value references; the header gives the C code each
 array's base reference and dimensions so it loops instead of naming elements. A
@@ -15,6 +22,7 @@ deployed as the FMU's own start values without touching the spec.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import tomllib
@@ -50,6 +58,7 @@ _VARIABILITIES = {
 }
 _KEYS = {"name", "type", "causality", "variability", "unit", "start", "min", "max", "description"}
 _ARRAY_KEYS = _KEYS | {"shape"}
+_VECTOR_KEYS = {"name", "variables", "within", "description"}
 MAX_ARRAY_ELEMENTS = 65536
 
 
@@ -96,6 +105,17 @@ class ArraySpec:
         return [f"{self.name}[{','.join(map(str, idx))}]" for idx in _indices(self.shape)]
 
 
+@dataclass(frozen=True)
+class VectorSpec:
+    """An ordered list of scalar variables the law indexes; ``within`` names the vector this
+    one is a sub-list of (its C table is then of positions in that vector)."""
+
+    name: str
+    variables: tuple[str, ...]
+    within: str | None = None
+    description: str = ""
+
+
 def _indices(shape: tuple[int, ...]) -> list[tuple[int, ...]]:
     out: list[tuple[int, ...]] = [()]
     for n in shape:
@@ -115,6 +135,8 @@ class FmuSpec:
     arrays: tuple[ArraySpec, ...] = ()
     defaults_path: Path | None = None
     private_reals: int = 0  # [model] private_reals: the model's derived, non-state memory
+    vectors: tuple[VectorSpec, ...] = ()
+    c_limits: tuple[str, ...] = ()  # [model] c_limits: variables whose min/max C uses
 
     @property
     def naming_convention(self) -> str:
@@ -129,6 +151,32 @@ class FmuSpec:
 
     def by_causality(self, causality: str) -> list[Variable]:
         return [v for v in self.variables if v.causality == causality]
+
+    def variable(self, name: str) -> Variable:
+        """The variable of that name (KeyError naming the FMU if there is none)."""
+        return self.variables[self.vr(name)]
+
+    def vector(self, name: str) -> tuple[str, ...]:
+        """The variable names of a [[vectors]] entry, in the law's order."""
+        for vec in self.vectors:
+            if vec.name == name:
+                return vec.variables
+        raise KeyError(f"{self.name} has no vector '{name}'")
+
+    def positions(self, name: str) -> tuple[int, ...]:
+        """A sub-vector's positions in the vector it lies ``within`` (0-based)."""
+        vec = next((v for v in self.vectors if v.name == name), None)
+        if vec is None or vec.within is None:
+            raise KeyError(f"{self.name} has no vector '{name}' within another")
+        parent = self.vector(vec.within)
+        return tuple(parent.index(n) for n in vec.variables)
+
+    def array(self, name: str) -> ArraySpec:
+        """An [[arrays]] entry by name."""
+        for a in self.arrays:
+            if a.name == name:
+                return a
+        raise KeyError(f"{self.name} has no array '{name}'")
 
 
 def _check_entry(entry: dict, where: str, problems: list[str], is_array: bool) -> Variable | None:
@@ -283,6 +331,66 @@ def _apply_defaults(
     return out
 
 
+def _check_vectors(
+    raw: list, scalars: dict[str, Variable], problems: list[str]
+) -> tuple[VectorSpec, ...]:
+    """[[vectors]] -> VectorSpecs; every bad entry is a problem naming it."""
+    out: list[VectorSpec] = []
+    if not isinstance(raw, list):
+        problems.append("[[vectors]] must be an array of tables")
+        return ()
+    for k, entry in enumerate(raw):
+        where = f"vectors[{k}] ({entry.get('name', '?') if isinstance(entry, dict) else '?'})"
+        if not isinstance(entry, dict):
+            problems.append(f"{where}: must be a table")
+            continue
+        unknown = set(entry) - _VECTOR_KEYS
+        if unknown:
+            problems.append(f"{where}: unknown keys {sorted(unknown)}")
+        name, names, within = entry.get("name"), entry.get("variables"), entry.get("within")
+        if not isinstance(name, str) or not name.isidentifier():
+            problems.append(f"{where}: name must be a C identifier")
+            continue
+        if any(v.name == name for v in out):
+            problems.append(f"{where}: duplicate vector name")
+        if not (isinstance(names, list) and names and all(isinstance(n, str) for n in names)):
+            problems.append(f"{where}: variables must be a non-empty list of names")
+            continue
+        if len(set(names)) != len(names):
+            problems.append(f"{where}: a variable is listed twice")
+        missing = [n for n in names if n not in scalars]
+        if missing:
+            problems.append(f"{where}: no scalar variable {missing}")
+        if within is not None:
+            parent = next((v for v in out if v.name == within), None)
+            if parent is None or parent.within is not None:
+                problems.append(
+                    f"{where}: within must name an earlier vector that is not itself within one"
+                )
+                continue
+            outside = [n for n in names if n not in parent.variables]
+            if outside:
+                problems.append(f"{where}: {outside} not in vector '{within}'")
+        out.append(VectorSpec(name, tuple(names), within, str(entry.get("description", ""))))
+    return tuple(out)
+
+
+def _check_c_limits(
+    raw: object, scalars: dict[str, Variable], problems: list[str]
+) -> tuple[str, ...]:
+    """[model] c_limits: scalar variables, each with a min or a max."""
+    if raw is None:
+        return ()
+    if not (isinstance(raw, list) and all(isinstance(n, str) for n in raw)):
+        problems.append("[model].c_limits: must be a list of variable names")
+        return ()
+    for n in raw:
+        var = scalars.get(n)
+        if var is None or (var.min is None and var.max is None):
+            problems.append(f"[model].c_limits: '{n}' is no scalar variable with a min or max")
+    return tuple(raw)
+
+
 def load_spec(path: Path) -> FmuSpec:
     """Read and check a variables.toml; every problem is reported with the file name."""
     path = Path(path)
@@ -320,6 +428,9 @@ def load_spec(path: Path) -> FmuSpec:
         seen.add(array.name)
         arrays.append(array)
         variables.extend(elements)
+    scalars = {v.name: v for v in variables}
+    vectors = _check_vectors(raw.get("vectors", []), scalars, problems)
+    c_limits = _check_c_limits(model.get("c_limits"), scalars, problems)
     defaults_path = None
     if "defaults" in model:
         if not isinstance(model["defaults"], str) or not model["defaults"]:
@@ -340,7 +451,23 @@ def load_spec(path: Path) -> FmuSpec:
         arrays=tuple(arrays),
         defaults_path=defaults_path,
         private_reals=int(model.get("private_reals", 0)),
+        vectors=vectors,
+        c_limits=c_limits,
     )
+
+
+#: where the FMUs' own specs are (fmus/<folder>/variables.toml, package data)
+SPEC_DIR = Path(__file__).resolve().parent
+
+
+@functools.lru_cache(maxsize=8)
+def packaged_spec(folder: str) -> FmuSpec:
+    """The spec of one of our FMUs (``"positioner"``, ``"controller"``, ...), read once: what
+    the design, the bound, the validator and the tests take the controllers' vectors and sizes
+    from. Callers must not change it (FmuSpec is frozen; its tuples are too)."""
+    if not folder.isidentifier():
+        raise SpecError(f"no FMU folder {folder!r}")
+    return load_spec(SPEC_DIR / folder / "variables.toml")
 
 
 def compute_guid(spec_path: Path, source_paths: list[Path]) -> str:
@@ -596,6 +723,31 @@ _C_CAUSALITY = {
 }
 
 
+def _vector_lines(spec: FmuSpec) -> list[str]:
+    """The [[vectors]] as C initialisers (value references, or positions in the vector they lie
+    within) and the [model] c_limits as MIN_/MAX_ macros; nothing for a spec without them."""
+    lines: list[str] = []
+    if spec.vectors:
+        lines += ["", "/* [[vectors]]: the lists the law indexes, in its order */"]
+    for vec in spec.vectors:
+        lines.append(f"#define N_{vec.name} {len(vec.variables)}")
+        if vec.within is None:
+            items = ", ".join(f"VR_{n}" for n in vec.variables)
+            lines.append(f"#define VRS_{vec.name} {{{items}}}")
+        else:
+            items = ", ".join(map(str, spec.positions(vec.name)))
+            lines.append(f"#define IN_{vec.name} {{{items}}} /* positions in {vec.within} */")
+    if spec.c_limits:
+        lines += ["", "/* [model] c_limits: ranges the C code checks against */"]
+    for name in spec.c_limits:
+        var = spec.variable(name)
+        if var.min is not None:
+            lines.append(f"#define MIN_{name} {_num(var.min)}")
+        if var.max is not None:
+            lines.append(f"#define MAX_{name} {_num(var.max)}")
+    return lines
+
+
 def vr_header(spec: FmuSpec, guid: str) -> str:
     """The C side of the same spec: value-reference macros and the core's variable table."""
     lines = [
@@ -625,6 +777,7 @@ def vr_header(spec: FmuSpec, guid: str) -> str:
         for d, n in enumerate(a.shape, 1):
             lines.append(f"#define DIM_{a.name}_{d} {n}")
         lines.append(f"#define N_{a.name} {a.size}")
+    lines += _vector_lines(spec)
     lines += [
         "",
         "#ifdef CORE_VARIABLE_TABLE",

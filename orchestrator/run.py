@@ -157,8 +157,7 @@ class Execution:
 def execute(system: System, n_steps: int, observers: Sequence[Observer]) -> Execution:
     """Set up `system`'s components, take `n_steps` communication steps, notify `observers`
     after set-up and each step, and terminate the components whatever happened. Never raises
-    for a failure (the exception is in the result); `finish`, if given, runs after the last
-    step and before the components terminate (the recorder writes its file there)."""
+    for a failure (the exception is in the result)."""
     out = Execution()
     master: Master | None = None
     try:

@@ -89,7 +89,7 @@ SHIP_PRESETS: dict[str, dict[str, float]] = {
 CONTROLLER_MODES = {"off": 0, "tension_law": 1, "nftsmc": 2}
 #: MtapsController's modes that command the tensions (all but "off"; the first is the default)
 CONTROLLED_MODES = tuple(m for m, value in CONTROLLER_MODES.items() if value != 0)
-#: The scenario mode that runs MtapsPositioner.fmu as the controller component (issue 10).
+#: The scenario mode that runs MtapsPositioner.fmu as the controller component.
 POSITIONING = "positioning"
 MODES = (*CONTROLLER_MODES, POSITIONING)
 #: The default controller FMU per mode (in the FMU directory).
@@ -136,7 +136,7 @@ def plant_params(sc: Scenario) -> CraneParams:
     return override(CONFIGS[sc.plant_config](sc.suspension, sc.payload), sc.plant_overrides)
 
 
-#: Gain design rule (issue 5): the swing angle below which the tension law stops saturating.
+#: Gain design rule: the swing angle below which the tension law stops saturating.
 LINEAR_SWING_RAD = math.radians(0.5)
 
 

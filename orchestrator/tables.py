@@ -28,7 +28,7 @@ from orchestrator.system import Scenario
 
 PAPER_CSV = Path(__file__).resolve().parent / "data" / "paper-tables.csv"
 CONTROLLED = ("mtas", "mtaps", "nftsmc")
-#: our columns beside the paper's: the positioning controller (issue 10) and the bound
+#: our columns beside the paper's: the positioning controller and the bound
 EXTRA = ("positioning", "bound")
 #: order of the controlled columns in the paper's "78/85/95" reduction strings, per table
 REPORTED_ORDER = {

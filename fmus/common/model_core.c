@@ -223,8 +223,13 @@ CoreStatus core_do_step(ModelInstance *m, const char *function, double t, double
 /* ---- get / set ------------------------------------------------------------------------- */
 
 static int check_vr(ModelInstance *m, unsigned int vr, CoreType type, const char *function) {
-    if (vr >= N_VARIABLES || core_variables[vr].type != type) {
+    if (vr >= N_VARIABLES) {
         core_log(m, CORE_ERROR, "%s: unknown value reference %u", function, (unsigned)vr);
+        return 0;
+    }
+    if (core_variables[vr].type != type) { /* FMI 2.0 addresses a variable by vr and type */
+        core_log(m, CORE_ERROR, "%s: value reference %u (%s) is not of type %s", function,
+                 (unsigned)vr, core_variables[vr].name, type == CORE_REAL ? "Real" : "Integer");
         return 0;
     }
     return 1;

@@ -98,7 +98,15 @@
 
 #define C_MIN 1.0e-3 /* smallest usable direction cosine of an active tagline */
 #define MIN_TAGLINE_LENGTH 1.0e-9
-#define TRANSFER_MAX 10.0 /* variables.toml: max of transfer_s */
+/* The taglines' tables, their number and transfer_s's range come from variables.toml
+ * ([[vectors]], [model] c_limits) through model_vars.h. */
+#define NT N_cmd /* taglines: F, S, N, K (Eqs. 51/52 and the NFTSMC are written for four) */
+#define TRANSFER_MAX MAX_transfer_s
+
+#if NT != 4 || N_meas != NT || N_F_s != NT || N_delta != NT || DIM_ramp_from_1 != NT || \
+    DIM_last_cmd_1 != NT
+#error "variables.toml: the tension law needs four taglines' commands, measurements and bands"
+#endif
 
 typedef struct {
     double x, y, z;
@@ -119,12 +127,10 @@ static double clamp(double x, double lo, double hi) {
     return x > hi ? hi : x;
 }
 
-static const unsigned CMD[4] = {VR_tension_cmd_1, VR_tension_cmd_2, VR_tension_cmd_3,
-                                VR_tension_cmd_4};
-static const unsigned MEAS[4] = {VR_tension_meas_1, VR_tension_meas_2, VR_tension_meas_3,
-                                 VR_tension_meas_4};
-static const unsigned FS[4] = {VR_F_s_1, VR_F_s_2, VR_F_s_3, VR_F_s_4};
-static const unsigned DELTA[4] = {VR_delta_1, VR_delta_2, VR_delta_3, VR_delta_4};
+static const unsigned CMD[NT] = VRS_cmd;
+static const unsigned MEAS[NT] = VRS_meas;
+static const unsigned FS[NT] = VRS_F_s;
+static const unsigned DELTA[NT] = VRS_delta;
 
 const char *model_check_parameters(const ModelInstance *m) {
     if (R(VR_delta_1) >= R(VR_F_s_1)) return "delta_1 >= F_s_1: the band of tagline 1 would reach 0 N (slack)";
@@ -147,7 +153,7 @@ const char *model_check_state(const ModelInstance *m) {
         return "transfer_left must be in [0, 10] s (the largest transfer_s)";
     if ((I(VR_stepped) != 0 && I(VR_stepped) != 1) || (I(VR_last_fault) != 0 && I(VR_last_fault) != 1))
         return "stepped and last_fault must be 0 or 1";
-    for (j = 0; j < 4; ++j) { /* outputs of this FMU, where in use: inside their bands */
+    for (j = 0; j < NT; ++j) { /* outputs of this FMU, where in use: inside their bands */
         const double lo = R(FS[j]) - R(DELTA[j]), hi = R(FS[j]) + R(DELTA[j]);
         const double from = R(VR_ramp_from + (unsigned)j), last = R(VR_last_cmd + (unsigned)j);
         if (I(VR_stepped) && !(last >= lo && last <= hi))
@@ -171,27 +177,27 @@ static int inputs_valid(const ModelInstance *m) {
           fabs(R(VR_theta2_dot)) <= rmax && fabs(R(VR_psi2_dot)) <= rmax))
         return 0;
     if (!(L1 >= R(VR_hoist_length_min) && L1 <= R(VR_hoist_length_max))) return 0;
-    for (j = 0; j < 4; ++j)
+    for (j = 0; j < NT; ++j)
         if (!(R(MEAS[j]) >= tmin && R(MEAS[j]) <= tmax)) return 0;
     return 1;
 }
 
 /* Unit vectors from the hook to the four anchors; 0 if the hook sits on an anchor. */
-static int tagline_directions(const ModelInstance *m, Vec3 u[4]) {
+static int tagline_directions(const ModelInstance *m, Vec3 u[NT]) {
     const double cl = cos(R(VR_luff)), sl = sin(R(VR_luff));
     const double lat_x = R(VR_L_O2H) + R(VR_L_MN) * sin(R(VR_beta2));
     const double lat_y = R(VR_L_HM) + R(VR_L_MN) * cos(R(VR_beta2));
     const double th = R(VR_theta1), ps = R(VR_psi1), L1 = R(VR_hoist_length);
     const Vec3 d = vec(R(VR_L_O2D) * cl, 0.0, R(VR_L_O2D) * sl);
     const Vec3 p1 = vec(d.x + L1 * cos(ps) * sin(th), -L1 * sin(ps), d.z - L1 * cos(ps) * cos(th));
-    Vec3 a[4];
+    Vec3 a[NT];
     int j;
     a[0] = vec(R(VR_L_O2E) * cl + R(VR_L_EF) * cos(R(VR_beta1)), 0.0,
                R(VR_L_O2E) * sl - R(VR_L_EF) * sin(R(VR_beta1)));
     a[1] = vec(lat_x * cl, lat_y, lat_x * sl);
     a[2] = vec(lat_x * cl, -lat_y, lat_x * sl);
     a[3] = vec(R(VR_L_O2K) * cl, 0.0, R(VR_L_O2K) * sl);
-    for (j = 0; j < 4; ++j) {
+    for (j = 0; j < NT; ++j) {
         const Vec3 r = vec(a[j].x - p1.x, a[j].y - p1.y, a[j].z - p1.z);
         const double len = sqrt(r.x * r.x + r.y * r.y + r.z * r.z);
         if (!(len > MIN_TAGLINE_LENGTH)) return 0;
@@ -203,7 +209,7 @@ static int tagline_directions(const ModelInstance *m, Vec3 u[4]) {
 /* Pair allocation: the holding tagline keeps F_s, the active one adds the demand dF along
  * the pair's axis (+ side: tension dF / c more; - side: dF / c less). */
 static void allocate_pair(ModelInstance *m, int pos, int neg, double c_pos, double c_neg,
-                          double dF, int pos_active, double t[4]) {
+                          double dF, int pos_active, double t[NT]) {
     t[pos] = R(FS[pos]);
     t[neg] = R(FS[neg]);
     if (pos_active) {
@@ -223,7 +229,7 @@ static double nftsmc_axis(const ModelInstance *m, double e, double e_d, double b
     return (-b - eq - R(VR_nftsmc_k) * s - R(VR_nftsmc_eta) * sgn(s)) / g;
 }
 
-static void nftsmc(ModelInstance *m, const Vec3 u[4], double t[4]) {
+static void nftsmc(ModelInstance *m, const Vec3 u[NT], double t[NT]) {
     const double th = R(VR_theta1), ps = R(VR_psi1), thd = R(VR_theta1_dot), psd = R(VR_psi1_dot);
     const double th2 = R(VR_theta2), ps2 = R(VR_psi2);
     const double th2d = R(VR_theta2_dot), ps2d = R(VR_psi2_dot);
@@ -237,7 +243,7 @@ static void nftsmc(ModelInstance *m, const Vec3 u[4], double t[4]) {
     double fx_m = 0.0, fz_m = 0.0, f0x = 0.0, f0y = 0.0;
     double b_th, b_ps, g_th, g_ps, fx_dem, fy_dem;
     int j;
-    for (j = 0; j < 4; ++j) {
+    for (j = 0; j < NT; ++j) {
         fx_m += R(MEAS[j]) * u[j].x;
         fz_m += R(MEAS[j]) * u[j].z;
         f0x += R(FS[j]) * u[j].x;
@@ -254,7 +260,7 @@ static void nftsmc(ModelInstance *m, const Vec3 u[4], double t[4]) {
     allocate_pair(m, 1, 2, u[1].y, -u[2].y, fy_dem - f0y, fy_dem - f0y > 0.0, t);
 }
 
-static void tension_law(ModelInstance *m, const Vec3 u[4], double t[4]) {
+static void tension_law(ModelInstance *m, const Vec3 u[NT], double t[NT]) {
     const double K = R(VR_K), B = R(VR_B);
     const double dFx = -(K * R(VR_theta1) + B * R(VR_theta1_dot));
     const double dFy = K * R(VR_psi1) + B * R(VR_psi1_dot);
@@ -263,13 +269,13 @@ static void tension_law(ModelInstance *m, const Vec3 u[4], double t[4]) {
 }
 
 void model_calculate(ModelInstance *m) {
-    Vec3 u[4];
-    double t[4];
+    Vec3 u[NT];
+    double t[NT];
     const int mode = I(VR_mode);
     int j, starts = 0, ok = inputs_valid(m) && tagline_directions(m, u) && mode >= 0 && mode <= 2;
     double w = 0.0;
     unsigned from;
-    for (j = 0; j < 4; ++j) t[j] = R(FS[j]); /* mode 0 and the safe state */
+    for (j = 0; j < NT; ++j) t[j] = R(FS[j]); /* mode 0 and the safe state */
     if (ok && mode == 1) tension_law(m, u, t);
     if (ok && mode == 2) nftsmc(m, u, t);
     /* bumpless transfer (see the top): w > 0 while a ramp runs, or when one starts now */
@@ -280,7 +286,7 @@ void model_calculate(ModelInstance *m) {
     from = starts ? VR_last_cmd : VR_ramp_from;
     R(VR_fx) = 0.0;
     R(VR_fy) = 0.0;
-    for (j = 0; j < 4; ++j) {
+    for (j = 0; j < NT; ++j) {
         const double lo = R(FS[j]) - R(DELTA[j]), hi = R(FS[j]) + R(DELTA[j]);
         R(CMD[j]) = clamp(isfinite(t[j]) ? t[j] : R(FS[j]), lo, hi);
         if (w > 0.0) /* from the command where the ramp began to this one, in band */
@@ -299,13 +305,13 @@ int model_step(ModelInstance *m, double t, double h) {
     int j;
     (void)t;
     if (I(VR_stepped) && I(VR_fault) != I(VR_last_fault)) { /* a transfer starts here */
-        for (j = 0; j < 4; ++j) R(VR_ramp_from + (unsigned)j) = R(VR_last_cmd + (unsigned)j);
+        for (j = 0; j < NT; ++j) R(VR_ramp_from + (unsigned)j) = R(VR_last_cmd + (unsigned)j);
         R(VR_transfer_left) = R(VR_transfer_s);
     }
     I(VR_last_fault) = I(VR_fault);
     I(VR_stepped) = 1;
     R(VR_transfer_left) = R(VR_transfer_left) > h ? R(VR_transfer_left) - h : 0.0;
     model_calculate(m); /* the outputs after this step: where a next transfer starts */
-    for (j = 0; j < 4; ++j) R(VR_last_cmd + (unsigned)j) = R(CMD[j]);
+    for (j = 0; j < NT; ++j) R(VR_last_cmd + (unsigned)j) = R(CMD[j]);
     return 0;
 }

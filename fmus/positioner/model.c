@@ -1,8 +1,9 @@
 /*
- * MtapsPositioner: a linear discrete-time controller that positions and damps (issue 10).
+ * MtapsPositioner: a linear discrete-time controller that positions and damps.
  *
- * Measurement y (16): theta1, psi1, theta2, psi2 and their rates (crane frame, Eq. 10),
- * ship roll, pitch and their rates (IMU on the crane base), tension_meas_1..4. With the
+ * Measurement y (variables.toml's [[vectors]] y, in that order): theta1, psi1, theta2, psi2
+ * and their rates (crane frame, Eq. 10), ship roll, pitch and their rates (IMU on the crane
+ * base), tension_meas_1..4. With the
  * state x (nx <= NX_MAX elements of the local array x) the law per communication step k is
  *
  *   u_k     = clamp(u0 + Cc x_k, F_s - delta, F_s + delta)     (output during step k)
@@ -36,14 +37,17 @@
 
 #include "model_core.h"
 
+/* Sizes, orders and limits come from variables.toml ([[vectors]], [model] c_limits) through
+ * model_vars.h: the same lists the design (mtaps design-controller) builds Bc, Cc and y0 on. */
 #define NX_MAX DIM_x_1
-#define NY 16
-#define NU 4
-#define NE (NY + NU) /* columns of Bc */
-#define TRANSFER_MAX 10.0 /* variables.toml: max of transfer_s */
+#define NY N_y
+#define NU N_u
+#define NE (NY + NU) /* columns of Bc: y, then u */
+#define TRANSFER_MAX MAX_transfer_s
 
 #if DIM_Ac_1 != NX_MAX || DIM_Ac_2 != NX_MAX || DIM_Bc_1 != NX_MAX || DIM_Bc_2 != NE || \
-    DIM_Cc_1 != NU || DIM_Cc_2 != NX_MAX || DIM_y0_1 != NY || DIM_u0_1 != NU
+    DIM_Cc_1 != NU || DIM_Cc_2 != NX_MAX || DIM_y0_1 != NY || DIM_u0_1 != NU || \
+    DIM_ramp_from_1 != NU || N_F_s != NU || N_delta != NU
 #error "variables.toml: array shapes do not match the law"
 #endif
 
@@ -52,18 +56,15 @@
 #define CC(i, j) R(VR_Cc + (unsigned)(i) * DIM_Cc_2 + (unsigned)(j))
 #define X(i) R(VR_x + (unsigned)(i))
 
-static const unsigned Y[NY] = {
-    VR_theta1,     VR_psi1,       VR_theta2,     VR_psi2,       VR_theta1_dot, VR_psi1_dot,
-    VR_theta2_dot, VR_psi2_dot,   VR_roll,       VR_pitch,      VR_roll_dot,   VR_pitch_dot,
-    VR_tension_meas_1, VR_tension_meas_2, VR_tension_meas_3, VR_tension_meas_4};
-static const unsigned CMD[NU] = {VR_tension_cmd_1, VR_tension_cmd_2, VR_tension_cmd_3,
-                                 VR_tension_cmd_4};
-static const unsigned FS[NU] = {VR_F_s_1, VR_F_s_2, VR_F_s_3, VR_F_s_4};
-static const unsigned DELTA[NU] = {VR_delta_1, VR_delta_2, VR_delta_3, VR_delta_4};
+static const unsigned Y[NY] = VRS_y;
+static const unsigned CMD[NU] = VRS_u;
+static const unsigned FS[NU] = VRS_F_s;
+static const unsigned DELTA[NU] = VRS_delta;
 
-/* Positions in y of the angles and of the rates (the tensions are the last NU). */
-static const int ANGLES[6] = {0, 1, 2, 3, 8, 9};
-static const int RATES[6] = {4, 5, 6, 7, 10, 11};
+/* Positions in y of the angles, the rates and the measured tensions. */
+static const int ANGLES[N_y_angles] = IN_y_angles;
+static const int RATES[N_y_rates] = IN_y_rates;
+static const int TENSIONS[N_y_tensions] = IN_y_tensions;
 
 static double clamp(double x, double lo, double hi) {
     if (!(x >= lo)) return lo; /* also maps NaN into the band, never outside it */
@@ -107,12 +108,12 @@ static int inputs_valid(const ModelInstance *m) {
     const double amax = R(VR_angle_max), rmax = R(VR_rate_max);
     const double tmin = R(VR_tension_meas_min), tmax = R(VR_tension_meas_max);
     int k;
-    for (k = 0; k < 6; ++k) {
+    for (k = 0; k < N_y_angles; ++k)
         if (!(fabs(R(Y[ANGLES[k]])) <= amax)) return 0;
+    for (k = 0; k < N_y_rates; ++k)
         if (!(fabs(R(Y[RATES[k]])) <= rmax)) return 0;
-    }
-    for (k = 0; k < NU; ++k) {
-        const double t = R(Y[NY - NU + k]);
+    for (k = 0; k < N_y_tensions; ++k) {
+        const double t = R(Y[TENSIONS[k]]);
         if (!(t >= tmin && t <= tmax)) return 0;
     }
     return 1;

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from fmus.spec import packaged_spec
 from gateway.record import CheckResult
 from gateway.validation.closed_loop import worker_context
 from gateway.validation.results import check_result
@@ -68,8 +69,12 @@ SHIP_RATES = ("roll_dot", "pitch_dot")
 #: MtapsController's modes 0-2 neither use nor fault-check the IMU (the gateway's watchdog
 #: still refuses a non-finite register), so non-finite values go into its other inputs only
 UNCHECKED = {"MtapsController": (*SHIP_ANGLES, *SHIP_RATES)}
-#: the positioner is timed at its largest state (the per-step cost grows with nx only)
-NX_MAX = 32
+#: the positioner's array shapes (its variables.toml): timed at its largest state, NX_MAX (the
+#: per-step cost grows with nx only)
+_POSITIONER = packaged_spec("positioner")
+NX_MAX = _POSITIONER.array("x").shape[0]
+NE = _POSITIONER.array("Bc").shape[1]  # Bc's columns: the measurement y, then the commands u
+NU = _POSITIONER.array("Cc").shape[0]
 
 
 def measure_steps(fmu: Path, params: Mapping[str, float], rig: Rig) -> dict[str, np.ndarray]:
@@ -167,17 +172,17 @@ def synthetic_design(seed: int, nx: int = NX_MAX) -> dict[str, float]:
     """A dense positioner design with every one of its nx states in use: a stable Ac
     (spectral norm 0.95), Bc and Cc so large that the commands often hit their band edges.
     Timing it bounds the step time of any design the FMU can carry (its loops run over nx
-    and the 20 measurement columns, with no data-dependent branch), and it drives the clamp
+    and Bc's NE columns, with no data-dependent branch), and it drives the clamp
     harder than a tuned design does."""
     rng = np.random.default_rng(seed)
     a = rng.standard_normal((nx, nx))
     a *= 0.95 / np.linalg.norm(a, 2)
-    b = 0.05 * rng.standard_normal((nx, 20))
-    c = 40.0 * rng.standard_normal((4, nx))
+    b = 0.05 * rng.standard_normal((nx, NE))
+    c = 40.0 * rng.standard_normal((NU, nx))
     out: dict[str, float] = {"nx": nx}
     out.update({f"Ac[{i + 1},{j + 1}]": float(a[i, j]) for i in range(nx) for j in range(nx)})
-    out.update({f"Bc[{i + 1},{j + 1}]": float(b[i, j]) for i in range(nx) for j in range(20)})
-    out.update({f"Cc[{i + 1},{j + 1}]": float(c[i, j]) for i in range(4) for j in range(nx)})
+    out.update({f"Bc[{i + 1},{j + 1}]": float(b[i, j]) for i in range(nx) for j in range(NE)})
+    out.update({f"Cc[{i + 1},{j + 1}]": float(c[i, j]) for i in range(NU) for j in range(nx)})
     return out
 
 

@@ -83,10 +83,9 @@ from typing import Any
 
 import numpy as np
 
-from orchestrator.signals import ANGLES, TAGLINES
+from orchestrator.signals import ANGLES, TAGLINES, TENSIONS
 
 ANGLE_INDEX = {a: k for k, a in enumerate(ANGLES)}
-TENSION_INDEX = (8, 9, 10, 11)
 #: longest common period accepted: beyond it the "periodic" optimum needs more harmonics than
 #: the LP can hold and the motion is, for practical purposes, not periodic
 MAX_PERIOD_S = 600.0
@@ -313,7 +312,11 @@ def solve_periodic(
     settings: LPSettings = LPSettings(),
 ) -> PeriodicOptimum:
     """Minimise the average over `angles` of half p-p / reference[angle] (rad) over periodic
-    held commands inside the bands; `response(omega)` gives (G_u (12,4), G_d (12,6))."""
+    commands inside the bands (samples settings.control_dt apart, linearly interpolated
+    between them); `response(omega)` gives (G_u (12,4), G_d (12,6))."""
+    from exudyn_model.linear import Y_NAMES
+
+    tension_rows = tuple(Y_NAMES.index(name) for name in TENSIONS)  # the plant's tension rows
     from scipy.optimize import linprog
 
     t_start = time.perf_counter()
@@ -352,7 +355,7 @@ def solve_periodic(
         for kind in ("M", "m"):
             families.append((resp.impulse[o], resp.base[o], None, None, scale[i], (kind, i)))
     for j in range(4):
-        o = TENSION_INDEX[j]
+        o = tension_rows[j]
         if rate_limit is not None:
             families.append(
                 (resp.impulse_rate[o], resp.base_rate[o], -rate_limit, rate_limit, rate_limit, None)
@@ -442,11 +445,11 @@ def solve_periodic(
     fine = _Responses(response, ship, 4 * n, m, settings.rate_dt)
     y4 = fine.base + np.stack([fine.signal(fine.impulse[o], u) for o in range(12)])
     rate4 = np.stack(
-        [fine.base_rate[o] + fine.signal(fine.impulse_rate[o], u) for o in TENSION_INDEX]
+        [fine.base_rate[o] + fine.signal(fine.impulse_rate[o], u) for o in tension_rows]
     )
     amp = [0.5 * float(np.ptp(y[o])) for o in angle_idx]
     amp4 = [0.5 * float(np.ptp(y4[o])) for o in angle_idx]
-    ten4 = y4[list(TENSION_INDEX)] + y0[list(TENSION_INDEX), None]
+    ten4 = y4[list(tension_rows)] + y0[list(tension_rows), None]
     check = {
         "grid_points": n,
         "amplitude_rel_error": max(
@@ -465,7 +468,7 @@ def solve_periodic(
         samples=m,
         t=t,
         command=cmd,
-        tension=y[list(TENSION_INDEX)] + y0[list(TENSION_INDEX), None],
+        tension=y[list(tension_rows)] + y0[list(tension_rows), None],
         angles={a: y[o] + y0[o] for a, o in ANGLE_INDEX.items()},
         pretension_angles={a: resp.base[o] + y0[o] for a, o in ANGLE_INDEX.items()},
         objective=float(res.fun),
@@ -848,7 +851,8 @@ def format_md(result: BoundResult) -> str:
     lines += [
         "",
         f"LP ({lp['status']}): {lp['variables']} variables ({lp['command_samples_per_tagline']} "
-        f"held commands per tagline, {lp['control_dt_s'] * 1000:.0f} ms), {lp['rows']} rows after "
+        f"command samples per tagline, {lp['control_dt_s'] * 1000:.0f} ms apart, linearly "
+        f"interpolated), {lp['rows']} rows after "
         f"{lp['rounds']} cutting-plane rounds, {lp['solve_s']:.1f} s (linearisation "
         f"{lp['linearize_s']:.1f} s); on a 4x finer grid the amplitudes are within "
         f"{100 * lp['amplitude_rel_error']:.2f} % ({100 * lp['reduction_error']:.2f} points of "

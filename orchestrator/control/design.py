@@ -1,4 +1,4 @@
-"""`mtaps design-controller`: MtapsPositioner parameters for a scenario (issue 10).
+"""`mtaps design-controller`: MtapsPositioner parameters for a scenario.
 
 The positioner is a strictly proper discrete LTI law (fmus/positioner):
     u_k = clamp(u0 + Cc xc_k),   xc_{k+1} = Ac xc_k + Bc [y_k - y0; u_k - u0]
@@ -70,15 +70,32 @@ from exudyn_model.linear import (
     ship_phasor,
 )
 from exudyn_model.params import CraneParams
-from orchestrator.signals import ANGLES, TAGLINES
+from fmus.spec import packaged_spec
+from orchestrator.signals import ANGLES
 
-#: measurement vector of the positioner (interface 4): the plant's 8 angles and rates, the
-#: ship IMU (the first four ship signals), the 4 tensions; derived so the orders cannot drift
-Y_FMU = (*Y_NAMES[:8], *D_NAMES[:4], *Y_NAMES[8:])
-#: plant output rows (linear.Y_NAMES, 12) -> positioner inputs
+_POSITIONER = packaged_spec("positioner")
+#: the positioner's measurement y and commands u in the order its law indexes them (its
+#: variables.toml [[vectors]]: the one source, which model.c compiles against too)
+Y_FMU = _POSITIONER.vector("y")
+U_FMU = _POSITIONER.vector("u")
+F_S_FMU = _POSITIONER.vector("F_s")
+DELTA_FMU = _POSITIONER.vector("delta")
+NY, NU = len(Y_FMU), len(U_FMU)
+NE = NY + NU  # columns of Bc: y, then u
+#: the positioner's state slots (the length of its local array x)
+NX_MAX = _POSITIONER.array("x").shape[0]
+#: plant output rows (linear.Y_NAMES) -> positions in y, by name
 PLANT_TO_FMU = tuple(Y_FMU.index(name) for name in Y_NAMES)
 SHIP_FMU = tuple(Y_FMU.index(name) for name in D_NAMES[:4])  # roll, pitch, roll_dot, pitch_dot
-NX_MAX = 32
+
+
+#: the estimator's noise model, stated once (the Kalman gain and the design report both read it):
+#: measurement noise (1 sigma) of the angles, deg, and of their rates, deg/s; of the tensions, a
+#: fraction of max(F_s, 1 N); process noise of each winch tension, a fraction of its delta
+ANGLE_NOISE_DEG = 0.05
+RATE_NOISE_DEG_S = 0.2
+TENSION_NOISE_OF_F_S = 1e-3
+WINCH_NOISE_OF_DELTA = 0.01
 
 
 class DesignError(ValueError):
@@ -415,10 +432,12 @@ def estimator(
     for i in range(nq):
         w[nq + i, nq + i] = (acc * h) ** 2
     for j in range(4):
-        w[2 * nq + j, 2 * nq + j] = (0.01 * plant.delta[j]) ** 2
+        w[2 * nq + j, 2 * nq + j] = (WINCH_NOISE_OF_DELTA * plant.delta[j]) ** 2
     w += 1e-12 * np.eye(n)
     sig = np.array(
-        [math.radians(0.05)] * 4 + [math.radians(0.2)] * 4 + list(1e-3 * np.maximum(plant.F_s, 1.0))
+        [math.radians(ANGLE_NOISE_DEG)] * 4
+        + [math.radians(RATE_NOISE_DEG_S)] * 4
+        + list(TENSION_NOISE_OF_F_S * np.maximum(plant.F_s, 1.0))
     )
     c = plant.C.copy()
     rows = [i for i in range(12) if np.any(c[i] != 0)]
@@ -511,13 +530,13 @@ def assemble(
     gam_ff: np.ndarray,
     poles: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Ac, Bc (20 inputs), Cc of xc = [x_hat (n); z (2); w_prev (4); v (2)]."""
+    """Ac, Bc (NE inputs: y, then u), Cc of xc = [x_hat (n); z (2); w_prev (4); v (2)]."""
     n = phi.shape[0]
     nx = n + 8
     iz, iw, iv = n, n + 2, n + 6
     ac = np.zeros((nx, nx))
-    bc = np.zeros((nx, 20))
-    cc = np.zeros((4, nx))
+    bc = np.zeros((nx, NE))
+    cc = np.zeros((NU, nx))
     # output: u - u0 = Gamma s_k - Kx (x_hat - Pi s_k) - Kz z, s_k = (w_prev, v)
     cc[:, :n] = -loop.k_x
     cc[:, iz:iw] = -loop.k_z
@@ -540,11 +559,11 @@ def assemble(
         bc[:n, col] = gain_l[:, i]
     for a, col in enumerate(SHIP_FMU):
         bc[:n, col] += (gam_d @ m_cur)[:, a]
-    bc[:n, 16:20] = gam_u
+    bc[:n, NY:NE] = gam_u  # the plant's tagline order is u's (a test ties them)
     # integrators: z' = z + h (theta1 - y0), psi1 likewise
     ac[iz:iw, iz:iw] = np.eye(2)
-    bc[iz, 0] = h
-    bc[iz + 1, 1] = h
+    bc[iz, Y_FMU.index("theta1")] = h
+    bc[iz + 1, Y_FMU.index("psi1")] = h
     # previous ship measurement
     for a, col in enumerate(SHIP_FMU):
         bc[iw + a, col] = 1.0
@@ -599,24 +618,24 @@ def design(
     nx = ac.shape[0]
     if nx > NX_MAX:
         raise DesignError(f"{nx} controller states, the positioner holds {NX_MAX}")
-    y0 = np.zeros(16)
+    y0 = np.zeros(NY)
     for i, col in enumerate(PLANT_TO_FMU):
         y0[col] = plant.y0[i]
     out: dict[str, float] = {"sample_time": float(h), "nx": float(nx)}
-    for j in range(4):
-        out[f"F_s_{j + 1}"] = float(F_s[j])
-        out[f"delta_{j + 1}"] = float(delta[j])
+    for j in range(NU):
+        out[F_S_FMU[j]] = float(F_s[j])
+        out[DELTA_FMU[j]] = float(delta[j])
         out[f"u0[{j + 1}]"] = float(u_op[j])
-    for i in range(16):
+    for i in range(NY):
         out[f"y0[{i + 1}]"] = float(y0[i])
     for i in range(nx):
         for k in range(nx):
             if ac[i, k] != 0.0:
                 out[f"Ac[{i + 1},{k + 1}]"] = float(ac[i, k])
-        for k in range(20):
+        for k in range(NE):
             if bc[i, k] != 0.0:
                 out[f"Bc[{i + 1},{k + 1}]"] = float(bc[i, k])
-    for j in range(4):
+    for j in range(NU):
         for k in range(nx):
             if cc[j, k] != 0.0:
                 out[f"Cc[{j + 1},{k + 1}]"] = float(cc[j, k])
@@ -677,12 +696,12 @@ def design(
                 "generalized_acceleration_rad_s2": settings.process_noise
                 * params.gravity
                 / params.hoist.length,
-                "winch_tension_N": (0.01 * delta).tolist(),
+                "winch_tension_N": (WINCH_NOISE_OF_DELTA * delta).tolist(),
             },
             "measurement_noise": {
-                "angle_deg": 0.05,
-                "rate_deg_s": 0.2,
-                "tension_N": (1e-3 * np.maximum(F_s, 1.0)).tolist(),
+                "angle_deg": ANGLE_NOISE_DEG,
+                "rate_deg_s": RATE_NOISE_DEG_S,
+                "tension_N": (TENSION_NOISE_OF_F_S * np.maximum(F_s, 1.0)).tolist(),
             },
             "poles": _poles(est_poles, h),
             "least_damping": _min_damping(est_poles, h),
@@ -733,9 +752,9 @@ def simulate(
     uses; per angle half p-p, mean, peak (deg) over the last `window` s and band-edge
     fractions. taglines=False: the uncontrolled run (taglines detached)."""
     p = design_.params
-    F_s = np.array([p[f"F_s_{j}"] for j in TAGLINES])
-    delta = np.array([p[f"delta_{j}"] for j in TAGLINES])
-    u0 = np.array([p[f"u0[{j}]"] for j in TAGLINES]) if taglines else np.zeros(4)
+    F_s = np.array([p[name] for name in F_S_FMU])
+    delta = np.array([p[name] for name in DELTA_FMU])
+    u0 = np.array([p[f"u0[{j}]"] for j in range(1, NU + 1)]) if taglines else np.zeros(NU)
     plant = linearize(params, u0, delta)
     phi, gam_u, gam_d = zoh(plant, h)
     n = phi.shape[0]
@@ -772,7 +791,7 @@ def simulate(
         us[k] = u
         if k == steps:
             break
-        meas = np.zeros(16)
+        meas = np.zeros(NY)
         meas[list(PLANT_TO_FMU)] = y
         meas[list(SHIP_FMU)] = d[:4]
         xc = ac @ xc + bc @ np.concatenate([meas - y0, u - u0])
@@ -789,9 +808,9 @@ def simulate(
 
 
 def matrices(p: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Ac, Bc, Cc (nx used) and y0 (16) from flat positioner parameters."""
+    """Ac, Bc, Cc (nx used) and y0 (NY) from flat positioner parameters."""
     nx = int(p["nx"])
-    ac, bc, cc = np.zeros((nx, nx)), np.zeros((nx, 20)), np.zeros((4, nx))
+    ac, bc, cc = np.zeros((nx, nx)), np.zeros((nx, NE)), np.zeros((NU, nx))
     for key, value in p.items():
         if "[" not in key:
             continue
@@ -803,7 +822,7 @@ def matrices(p: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray
             bc[ij[0], ij[1]] = value
         elif name == "Cc":
             cc[ij[0], ij[1]] = value
-    y0 = np.array([p.get(f"y0[{i}]", 0.0) for i in range(1, 17)])
+    y0 = np.array([p.get(f"y0[{i}]", 0.0) for i in range(1, NY + 1)])
     return ac, bc, cc, y0
 
 

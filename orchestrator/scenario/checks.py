@@ -21,6 +21,7 @@ from typing import Any
 from exudyn_model.params import HOIST_MODELS, CraneParams
 from orchestrator.problems import did_you_mean
 from orchestrator.signals import ANGLES
+from orchestrator.system import CONTROLLED_MODES, CONTROLLER_MODES, controller_params
 
 HALF_PI = math.pi / 2
 DEG = math.pi / 180.0
@@ -429,8 +430,6 @@ def effective_controller(
     """The parameters the controller FMU will get at set-up (the plant-derived defaults, the
     params_file, [controller.params], the FMU's own defaults for the rest), checked as the FMU
     checks them: ranges, and the relations of its model_check_parameters."""
-    from orchestrator.system import CONTROLLED_MODES, CONTROLLER_MODES, controller_params
-
     names = ports["controller.parameters"]
     model = ports["controller.model"]
     given = {k: float(v) for k, v in merged.items() if k in names}

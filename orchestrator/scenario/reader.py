@@ -425,7 +425,7 @@ def _ship(ship: Fields, scenario: Path) -> tuple[dict[str, float], dict[str, Any
 
 
 def _regular_sea(ship: Fields) -> dict[str, float]:
-    """A preset with the scenario's regular-motion fields over it (unchanged since issue 1)."""
+    """A preset with the scenario's regular-motion fields over it."""
     preset = ship.choice("preset", list(SHIP_PRESETS), "calm")
     out = dict(SHIP_PRESETS[preset])
     for key in SHIP_KEYS - {"preset", "fmu"}:

@@ -146,10 +146,14 @@ def test_bound_grows_with_the_band_and_keeps_every_limit() -> None:
 
 
 def test_rate_limit_binds_when_tight() -> None:
+    """The premise first: the free optimum's winch rate (measured 10.2 N/s) is well above
+    5 N/s, so a 5 N/s limit must bind; then the limited optimum rides it (measured 4.92 N/s
+    on the 4x finer grid) and pays for it (objective 0.019720 vs 0.019716)."""
     free = _solve(2.0, rate=None)
     tight = _solve(2.0, rate=5.0)
-    assert tight.check["rate_max_N_s"] <= 5.0 * 1.05
-    assert tight.objective >= free.objective - 1e-9
+    assert free.check["rate_max_N_s"] > 1.5 * 5.0
+    assert 0.9 * 5.0 <= tight.check["rate_max_N_s"] <= 5.0 * 1.05
+    assert tight.objective > free.objective + 1e-6
 
 
 # ---- the positioning requirement (max_offset_deg) ------------------------------------------------

@@ -1,4 +1,4 @@
-"""Hand-written mutants of the C FMUs, built from the real sources (issue 15).
+"""Hand-written mutants of the C FMUs, built from the real sources.
 
 Like tests/variants.py: a mutant is a copy of one source folder (a model's or fmus/common)
 with exact text edits applied, each of which must match its file exactly once (so a refactor
@@ -420,11 +420,7 @@ CATALOGUE: tuple[CMutant, ...] = (
     _m(
         "core_vr_type_unchecked",
         CORE_C,
-        {
-            "if (vr >= N_VARIABLES || core_variables[vr].type != type) {": (
-                "if (vr >= N_VARIABLES || ((void)type, 0)) {"
-            )
-        },
+        {"if (core_variables[vr].type != type) {": "if (((void)type, 0)) {"},
         C2,
         CORE,
         "a value reference of the other type accepted (getReal of an Integer variable)",
@@ -684,7 +680,7 @@ CATALOGUE: tuple[CMutant, ...] = (
     _m(
         "pos_tension_check_off_by_one",
         POSI,
-        {"R(Y[NY - NU + k]);": "R(Y[NY - NU - 1 + k]);"},
+        {"R(Y[TENSIONS[k]]);": "R(Y[TENSIONS[k] - 1]);"},
         P2,
         POS,
         "tension credibility checked on y[11..14] (pitch_dot .. tension_meas_3): tagline 4's "
@@ -741,6 +737,22 @@ CATALOGUE: tuple[CMutant, ...] = (
         P2,
         POS,
         "safe command F_s instead of the operating point u0",
+    ),
+    _m(
+        "pos_y_table_reordered",
+        POSI,
+        {
+            "static const unsigned Y[NY] = VRS_y;": (
+                "static const unsigned Y[NY] = {VR_theta1, VR_psi1, VR_theta2, VR_psi2, "
+                "VR_theta1_dot, VR_psi1_dot, VR_theta2_dot, VR_psi2_dot, VR_tension_meas_1, "
+                "VR_pitch, VR_roll_dot, VR_pitch_dot, VR_roll, VR_tension_meas_2, "
+                "VR_tension_meas_3, VR_tension_meas_4};"
+            )
+        },
+        P2,
+        (T + "test_controller_layout.py", *POS),
+        "a hand-written measurement table with roll and tension_meas_1 swapped: the deployed "
+        "law reads roll as a tension (the design's Bc columns are in variables.toml's order)",
     ),
     _m(
         "pos_state_kept_on_fault",

@@ -1,4 +1,4 @@
-"""The FMI 3.0 builds (issue 13): the same model.c and variables.toml as the FMI 2.0 builds,
+"""The FMI 3.0 builds: the same model.c and variables.toml as the FMI 2.0 builds,
 compiled with the neutral model core and the FMI 3.0 layer instead of the FMI 2.0 one.
 
 They must be valid (FMPy's validation, fmutool -check), export every fmi3* function of the

@@ -114,19 +114,36 @@ def test_get_and_set_address_the_variable_asked_for(fmu_dir, open_fmu):
 def test_a_value_reference_names_a_variable_of_one_type(fmu_dir, open_fmu):
     """Kills core_vr_type_unchecked: FMI 2.0 addresses a variable by its reference and its
     type together. fmi2GetReal/SetReal of the Integer `mode`, fmi2GetInteger/SetInteger of the
-    Real `K`, are unknown references (an error with a log line, nothing written), not reads of
-    an unused slot."""
+    Real `K`, are refused (an error with a log line naming the variable and the type asked for,
+    nothing written), not reads of an unused slot."""
     fmu = open_fmu(fmu_dir / "MtapsController.fmu").initialize({"mode": 2, "K": 7.0})
     mode, k = fmu.vr["mode"], fmu.vr["K"]
-    for call, args, vr in (
-        (fmu.slave.getReal, ([mode],), mode),
-        (fmu.slave.setReal, ([mode], [1.0]), mode),
-        (fmu.slave.getInteger, ([k],), k),
-        (fmu.slave.setInteger, ([k], [1]), k),
+    for call, args, message in (
+        (
+            fmu.slave.getReal,
+            ([mode],),
+            f"fmi2GetReal: value reference {mode} (mode) is not of type Real",
+        ),
+        (
+            fmu.slave.setReal,
+            ([mode], [1.0]),
+            f"fmi2SetReal: value reference {mode} (mode) is not of type Real",
+        ),
+        (
+            fmu.slave.getInteger,
+            ([k],),
+            f"fmi2GetInteger: value reference {k} (K) is not of type Integer",
+        ),
+        (
+            fmu.slave.setInteger,
+            ([k], [1]),
+            f"fmi2SetInteger: value reference {k} (K) is not of type Integer",
+        ),
     ):
         with pytest.raises(FMICallException):
             call(*args)
-        assert f"unknown value reference {vr}" in fmu.messages(), call
+        assert message in fmu.messages(), call
+    assert fmu.get("mode", "K") == [2, 7.0]  # nothing written
 
 
 @pytest.mark.parametrize(

@@ -18,16 +18,24 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fmus.build import FMUS_DIR, build_fmu
+from fmus.spec import packaged_spec
 
 TS = 0.01
 F_S = [30.0, 25.0, 25.0, 30.0]
 DELTA = [15.0, 12.0, 12.0, 15.0]
-CMD = [f"tension_cmd_{j}" for j in range(1, 5)]
-INPUTS = [
-    "theta1", "psi1", "theta2", "psi2", "theta1_dot", "psi1_dot", "theta2_dot", "psi2_dot",
-    "roll", "pitch", "roll_dot", "pitch_dot",
-    "tension_meas_1", "tension_meas_2", "tension_meas_3", "tension_meas_4",
-]  # fmt: skip
+# the layout from its one source (variables.toml [[vectors]]; tests/fmus/test_controller_layout.py
+# ties the built FMU to it): measurement y, commands u, the state slots
+SPEC = packaged_spec("positioner")
+INPUTS = list(SPEC.vector("y"))
+CMD = list(SPEC.vector("u"))
+NON_TENSIONS = [n for n in INPUTS if n not in SPEC.vector("y_tensions")]
+NY, NU, NX = len(INPUTS), len(CMD), SPEC.array("x").shape[0]
+NE = NY + NU  # Bc's columns: y, then u
+
+
+def col(name: str) -> int:
+    """The 1-based position of a measurement in y (its column of Bc, its entry of y0)."""
+    return INPUTS.index(name) + 1
 
 
 def _zeros(name: str, rows: int, cols: int | None = None) -> dict[str, float]:
@@ -39,7 +47,7 @@ def _zeros(name: str, rows: int, cols: int | None = None) -> dict[str, float]:
 # Every test starts from this, not from the deployed design in defaults.toml (which changes
 # whenever the rig is redesigned): no state in use, zero matrices, u0 = F_s, the rig's bands.
 BASE = {
-    **_zeros("y0", 16), **_zeros("Ac", 32, 32), **_zeros("Bc", 32, 20), **_zeros("Cc", 4, 32),
+    **_zeros("y0", NY), **_zeros("Ac", NX, NX), **_zeros("Bc", NX, NE), **_zeros("Cc", NU, NX),
     **{f"u0[{j}]": F_S[j - 1] for j in range(1, 5)},
     **{f"F_s_{j}": F_S[j - 1] for j in range(1, 5)},
     **{f"delta_{j}": DELTA[j - 1] for j in range(1, 5)},
@@ -54,17 +62,18 @@ BASE = {
 HAND = {
     "nx": 2,
     "sample_time": TS,
-    "y0[1]": 0.01,  # theta1 at the operating point
-    "y0[13]": 30.0,  # tension_meas_1 at the operating point
+    f"y0[{col('theta1')}]": 0.01,  # theta1 at the operating point
+    f"y0[{col('tension_meas_1')}]": 30.0,  # tension_meas_1 at the operating point
     **{f"u0[{j}]": F_S[j - 1] for j in range(1, 5)},
     "Ac[1,1]": 0.5, "Ac[1,2]": 0.25, "Ac[2,2]": 0.5,
-    "Bc[1,1]": 10.0,  # theta1 - y0_1
-    "Bc[2,9]": 4.0,  # roll
-    "Bc[1,13]": 0.5,  # tension_meas_1 - y0_13
-    "Bc[2,17]": 0.5,  # u_1 - u0_1, the command actually output (after the clamp)
+    f"Bc[1,{col('theta1')}]": 10.0,  # theta1 - y0_1
+    f"Bc[2,{col('roll')}]": 4.0,  # roll
+    f"Bc[1,{col('tension_meas_1')}]": 0.5,  # tension_meas_1 - its y0
+    f"Bc[2,{NY + 1}]": 0.5,  # u_1 - u0_1, the command actually output (after the clamp)
     "Cc[1,1]": 2.0, "Cc[1,2]": 1.0, "Cc[2,2]": -1.0, "Cc[4,1]": 100.0,
     # beyond nx = 2: must be ignored
-    "Ac[3,3]": 7.0, "Ac[1,3]": 9.0, "Bc[3,1]": 1000.0, "Cc[1,3]": 1000.0, "Cc[3,3]": 5.0,
+    "Ac[3,3]": 7.0, "Ac[1,3]": 9.0, f"Bc[3,{col('theta1')}]": 1000.0, "Cc[1,3]": 1000.0,
+    "Cc[3,3]": 5.0,
 }  # fmt: skip
 HAND_INPUTS = {"theta1": 0.11, "roll": 0.25, "tension_meas_1": 32.0}
 # x_{k+1} = Ac x_k + Bc [y - y0; u_k - u0], u_k = clamp(u0 + Cc x_k), bands 15..45, 13..37:
@@ -151,7 +160,7 @@ def test_output_depends_on_the_state_only(pos):
     fmu.set(**HAND_INPUTS)
     fmu.slave.doStep(0.0, TS)
     before = outputs(fmu)
-    fmu.set(**{n: 0.3 for n in INPUTS[:12]}, tension_meas_1=99.0)
+    fmu.set(**{n: 0.3 for n in NON_TENSIONS}, tension_meas_1=99.0)
     assert outputs(fmu) == before == HAND_U[1]
 
 
@@ -276,7 +285,9 @@ def test_fmu_state_round_trip_mid_run(pos, positioner_fmu, open_fmu):
     assert run_on(other, 2) == first
 
 
-@pytest.mark.parametrize("nx,ok", [(-1, False), (0, True), (32, True), (33, False), (1000, False)])
+@pytest.mark.parametrize(
+    "nx,ok", [(-1, False), (0, True), (NX, True), (NX + 1, False), (1000, False)]
+)
 def test_nx_limits_checked_when_initialization_ends(positioner_fmu, open_fmu, nx, ok):
     fmu = open_fmu(positioner_fmu).instantiate()
     fmu.slave.setupExperiment(startTime=0.0)
@@ -289,7 +300,7 @@ def test_nx_limits_checked_when_initialization_ends(positioner_fmu, open_fmu, nx
     else:
         with pytest.raises(FMICallException):
             fmu.slave.exitInitializationMode()
-        assert "nx must be in 0..32" in fmu.messages()
+        assert f"nx must be in 0..{NX}" in fmu.messages()
 
 
 @pytest.mark.parametrize("j", [1, 2, 3, 4])
@@ -312,23 +323,24 @@ def test_a_band_reaching_zero_is_refused_when_initialization_ends(positioner_fmu
 
 
 def test_full_size_controller_steps(pos):
-    """nx = 32 with every matrix entry in use: still in band, state finite, no fault."""
-    params = {"nx": 32}
-    for i in range(1, 33):
+    """nx = NX (all state slots) with every matrix entry in use: still in band, state finite,
+    no fault."""
+    params = {"nx": NX}
+    for i in range(1, NX + 1):
         params[f"Ac[{i},{i}]"] = 0.5
-        params[f"Ac[{i},{(i % 32) + 1}]"] = 0.25
-        for j in range(1, 21):
+        params[f"Ac[{i},{(i % NX) + 1}]"] = 0.25
+        for j in range(1, NE + 1):
             params[f"Bc[{i},{j}]"] = 0.01 * ((i * j) % 7 - 3)
-        for j in range(1, 5):
+        for j in range(1, NU + 1):
             params[f"Cc[{j},{i}]"] = 0.5 * ((i + j) % 5 - 2)
     fmu = pos(params)
     for k in range(50):
-        fmu.set(**{n: 0.01 * ((k + m) % 9 - 4) for m, n in enumerate(INPUTS[:12])})
+        fmu.set(**{n: 0.01 * ((k + m) % 9 - 4) for m, n in enumerate(NON_TENSIONS)})
         fmu.slave.doStep(k * TS, TS)
         u = outputs(fmu)
         assert fmu.get("fault") == [0]
         assert all(f - d <= c <= f + d for c, f, d in zip(u, F_S, DELTA, strict=True))
-    x = states(fmu, 32)
+    x = states(fmu, NX)
     assert all(math.isfinite(v) for v in x) and len({round(v, 12) for v in x}) > 4
 
 
@@ -343,23 +355,23 @@ def reference_law(params: dict, inputs: list[dict], n: int) -> list[tuple]:
     rows = []
     for y_in in inputs:
         u = []
-        for j in range(1, 5):
+        for j in range(1, NU + 1):
             v = g(f"u0[{j}]") + sum(g(f"Cc[{j},{i}]") * x[i - 1] for i in range(1, n + 1))
             u.append(min(max(v, F_S[j - 1] - DELTA[j - 1]), F_S[j - 1] + DELTA[j - 1]))
         y = [y_in.get(name, 0.0) for name in INPUTS]
-        e = [y[k] - g(f"y0[{k + 1}]") for k in range(16)] + [
-            u[j] - g(f"u0[{j + 1}]") for j in range(4)
+        e = [y[k] - g(f"y0[{k + 1}]") for k in range(NY)] + [
+            u[j] - g(f"u0[{j + 1}]") for j in range(NU)
         ]
         x = [
             sum(g(f"Ac[{i},{k}]") * x[k - 1] for k in range(1, n + 1))
-            + sum(g(f"Bc[{i},{k}]") * e[k - 1] for k in range(1, 21))
+            + sum(g(f"Bc[{i},{k}]") * e[k - 1] for k in range(1, NE + 1))
             for i in range(1, n + 1)
         ]
         rows.append(tuple(x))
     return rows
 
 
-@pytest.mark.parametrize("n", [4, 7, 32])
+@pytest.mark.parametrize("n", [4, 7, NX])
 def test_blocked_rows_match_the_plain_law(pos, n):
     """model.c sums four rows side by side; any nx (a block and a remainder) gives the plain
     law's states."""
@@ -367,13 +379,13 @@ def test_blocked_rows_match_the_plain_law(pos, n):
     for i in range(1, n + 1):
         for k in range(1, n + 1):
             params[f"Ac[{i},{k}]"] = ((3 * i + 5 * k) % 13 - 6) / (8.0 * n)
-        for k in range(1, 21):
+        for k in range(1, NE + 1):
             params[f"Bc[{i},{k}]"] = ((i * k) % 9 - 4) / 16.0
-        for j in range(1, 5):
+        for j in range(1, NU + 1):
             params[f"Cc[{j},{i}]"] = ((i + 2 * j) % 7 - 3) / 2.0
-    params["y0[13]"] = 30.0
+    params[f"y0[{col('tension_meas_1')}]"] = 30.0
     inputs = [
-        {name: 0.01 * (((k + 3) * (m + 1)) % 11 - 5) for m, name in enumerate(INPUTS[:12])}
+        {name: 0.01 * (((k + 3) * (m + 1)) % 11 - 5) for m, name in enumerate(NON_TENSIONS)}
         | {"tension_meas_1": 30.0 + k}
         for k in range(8)
     ]
@@ -411,10 +423,10 @@ def shared(positioner_fmu):
 @given(
     nx=st.integers(0, 3),
     a=st.lists(PARAMS, min_size=9, max_size=9),
-    b=st.lists(PARAMS, min_size=60, max_size=60),
-    c=st.lists(PARAMS, min_size=12, max_size=12),
-    u0=st.lists(PARAMS, min_size=4, max_size=4),
-    ys=st.lists(st.lists(REALS, min_size=16, max_size=16), min_size=1, max_size=6),
+    b=st.lists(PARAMS, min_size=3 * NE, max_size=3 * NE),
+    c=st.lists(PARAMS, min_size=3 * NU, max_size=3 * NU),
+    u0=st.lists(PARAMS, min_size=NU, max_size=NU),
+    ys=st.lists(st.lists(REALS, min_size=NY, max_size=NY), min_size=1, max_size=6),
     transfer=st.sampled_from([0.0, 0.02, 2.0]),
 )
 def test_every_command_stays_in_its_band(shared, nx, a, b, c, u0, ys, transfer):
@@ -425,9 +437,9 @@ def test_every_command_stays_in_its_band(shared, nx, a, b, c, u0, ys, transfer):
     for i in range(3):
         for j in range(3):
             params[f"Ac[{i + 1},{j + 1}]"] = a[3 * i + j]
-        for j in range(20):
-            params[f"Bc[{i + 1},{j + 1}]"] = b[20 * i + j]
-    for i in range(4):
+        for j in range(NE):
+            params[f"Bc[{i + 1},{j + 1}]"] = b[NE * i + j]
+    for i in range(NU):
         params[f"u0[{i + 1}]"] = u0[i]
         for j in range(3):
             params[f"Cc[{i + 1},{j + 1}]"] = c[3 * i + j]
@@ -456,7 +468,7 @@ IMU = ["roll", "pitch", "roll_dot", "pitch_dot"]
 IMU_LAW = {
     "nx": 2,
     "Ac[1,1]": 0.9, "Ac[2,2]": 0.95, "Ac[2,1]": 0.05,
-    "Bc[1,9]": 2.0, "Bc[2,12]": 0.5, "Bc[1,17]": -0.001,
+    f"Bc[1,{col('roll')}]": 2.0, f"Bc[2,{col('pitch_dot')}]": 0.5, f"Bc[1,{NY + 1}]": -0.001,
     "Cc[1,1]": 200.0, "Cc[2,2]": -60.0, "Cc[4,1]": -30.0, "Cc[4,2]": 20.0,
 }  # fmt: skip
 

@@ -1,4 +1,4 @@
-"""ShipMotion's irregular mode (issue 14): a JONSWAP sea through the vessel's RAOs.
+"""ShipMotion's irregular mode: a JONSWAP sea through the vessel's RAOs.
 
 The references here are written from the definitions in docs/design.md ("Ship motion") and
 DNV-RP-C205 section 3.5.5, not from model.c: the JONSWAP density (checked at hand-computed

@@ -97,7 +97,7 @@ def test_start_time_is_respected(ship_fmu, open_fmu):
 
 
 def test_regular_heave_follows_its_closed_form(ship_fmu, open_fmu):
-    """Issue 14: heave_amplitude/period/phase give a sin heave like roll and pitch; the other
+    """Heave: heave_amplitude/period/phase give a sin heave like roll and pitch; the other
     DOFs are untouched by it and the wave elevation stays 0 (no sea in regular mode)."""
     params = {"heave_amplitude": 0.8, "heave_period": 9.0, "heave_phase": 0.3}
     fmu = open_fmu(ship_fmu).initialize(params)

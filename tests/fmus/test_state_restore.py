@@ -1,4 +1,4 @@
-"""Restoring an FMU state is checked like the instance's own life (issue 11).
+"""Restoring an FMU state is checked like the instance's own life.
 
 A serialized FMU state is bytes from outside the FMU: an attacker who can write them could
 patch a pretension to -500 N and have the controller command -485 N with fault 0. Each test

@@ -1,4 +1,4 @@
-"""The ASPD's initial pose and its tagline attachment height (issue 10).
+"""The ASPD's initial pose and its tagline attachment height.
 
 With the ASPD the beam starts straight in the clamp and the whole ASPD + beam hangs from the
 hoist pin at theta2_0/psi2_0 while the rope keeps theta1_0/psi1_0; the clamp's rest pose is the

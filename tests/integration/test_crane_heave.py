@@ -5,7 +5,7 @@
 - a sea-fastened hook heaves with the jib (crane-frame position and angles unchanged);
 - ShipMotion.fmu's heave reaches the crane through the default wiring;
 - a paper scenario's swing angles equal, bit for bit, a snapshot of the code before heave
-  existed (tests/data/golden/; the "tables unchanged" check of issue 14).
+  existed (tests/data/golden/; the "tables unchanged" check made when heave was added).
 
 Regenerate the snapshot (only when a change is meant to alter the paper's results) with
 `PYTHONPATH=. python tests/integration/test_crane_heave.py --write-golden FMU_DIR`.

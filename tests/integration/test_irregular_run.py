@@ -1,4 +1,4 @@
-"""`mtaps run` of an irregular sea end to end (issue 14): 20 s rig runs with ShipMotion's
+"""`mtaps run` of an irregular sea end to end: 20 s rig runs with ShipMotion's
 default RAO and with the example raos.csv; the same seed gives the same ship motion bit for
 bit, another seed another motion; the tabulated default RAO moves the ship as the default
 does; the manifest records the sea as stated and the raos.csv's sha256."""

@@ -1,4 +1,4 @@
-"""Constant in-band tagline tensions never make the Exudyn plant's solver fail (issue 10).
+"""Constant in-band tagline tensions never make the Exudyn plant's solver fail.
 
 Found while designing the positioning controller: the rig hook with a regular payload, calm sea,
 constant tensions [18.01, 33.99, 33.99, 41.99] N failed at t = 16.24 s ("reduction of step size

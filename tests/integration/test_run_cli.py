@@ -151,6 +151,27 @@ def test_closed_loop_run_writes_results(tmp_path, fmus):
     check_manifest(out, write(tmp_path), fmus, steps=1000, time_s=10.0, completed=True)
     ts = pd.read_csv(out / "timeseries.csv")
     assert len(ts) == 1001 and ts["time"].iloc[-1] == 10.0
+    # the values are the recorded run's: each statistic worked out here from timeseries.csv
+    # over the last window_s = 5 s (crane-frame angles in deg), the tensions over the run
+    last = ts[ts["time"] >= 10.0 - 5.0 - 1e-12]
+    assert len(last) == 501
+    for a in ("theta1", "psi1"):
+        x = np.degrees(last[f"crane.{a}"].to_numpy())
+        m = metrics["angles_deg"][a]
+        assert m["amplitude"] == pytest.approx(0.5 * (x.max() - x.min()), rel=1e-9, abs=1e-12)
+        assert m["mean"] == pytest.approx(x.mean(), rel=1e-9, abs=1e-12)
+        assert m["max_abs"] == pytest.approx(np.abs(x).max(), rel=1e-9)
+        assert m["rms"] == pytest.approx(math.sqrt(np.mean(x**2)), rel=1e-9)
+        assert m["amplitude"] > 1.0  # the hook swings (a regular payload on the hook)
+    for b in ("theta2", "psi2"):  # a regular payload has no beam: its angles stay 0
+        assert metrics["angles_deg"][b] == dict.fromkeys(
+            ("amplitude", "mean", "max_abs", "rms"), 0.0
+        )
+    for j in range(4):
+        tension = ts[f"crane.tension_meas_{j + 1}"]
+        assert metrics["tension_N"]["min"][j] == pytest.approx(tension.min(), rel=1e-9)
+        assert metrics["tension_N"]["max"][j] == pytest.approx(tension.max(), rel=1e-9)
+        assert 0.0 < metrics["tension_N"]["min"][j] < metrics["tension_N"]["max"][j]
     assert {"crane.theta1", "controller.tension_cmd_1", "ship.roll"} <= set(ts.columns)
     for png in ("angles.png", "trajectories.png"):
         assert (out / png).stat().st_size > 10_000
@@ -171,10 +192,18 @@ def test_controlled_swings_less_than_uncontrolled(tmp_path, fmus):
             "--quiet",
         )
         assert proc.returncode == 0, proc.stderr
-        a = json.loads((out / "metrics.json").read_text())["angles_deg"]
-        amp[mode] = (a["theta1"]["amplitude"], a["psi1"]["amplitude"])
-    assert amp["tension_law"][0] < amp["off"][0]
-    assert amp["tension_law"][1] < amp["off"][1]
+        amp[mode] = json.loads((out / "metrics.json").read_text())["angles_deg"]
+    off, law = amp["off"], amp["tension_law"]
+    # measured (last 20 s of 40 s): half p-p theta1 3.98 -> 1.73 deg, psi1 7.00 -> 4.11 deg
+    assert law["theta1"]["amplitude"] < 0.55 * off["theta1"]["amplitude"]
+    assert law["psi1"]["amplitude"] < 0.7 * off["psi1"]["amplitude"]
+    assert law["psi1"]["max_abs"] < 0.7 * off["psi1"]["max_abs"]  # 7.06 -> 4.11 deg
+    # what the swing reduction costs, stated rather than hidden: the pretension differences
+    # hold the hook about 5.7 deg toward F (uncontrolled: centred), so theta1's peak |angle|
+    # grows (4.0 -> 7.4 deg); centring it is the positioning controller's job (design.md 7)
+    assert abs(off["theta1"]["mean"]) < 0.1
+    assert 4.5 < law["theta1"]["mean"] < 7.0
+    assert law["theta1"]["max_abs"] > off["theta1"]["max_abs"]
 
 
 def test_two_runs_are_bit_identical(tmp_path, fmus):

@@ -639,7 +639,7 @@ def test_record_names_model_and_mode_and_refuses_old_records(tmp_path, fmu_dir: 
     assert (back.model, back.mode) == ("MtapsPositioner", "positioning") and back.passed
     data = json.loads(path.read_text())
     del data["model"], data["mode"]
-    data["format"] = "mtaps-validation-record/1"  # a record written before issue 11
+    data["format"] = "mtaps-validation-record/1"  # a record in the older format 1
     path.write_text(json.dumps(data))
     with pytest.raises(RecordError, match="older format"):
         load_record(path)

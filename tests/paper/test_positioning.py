@@ -1,4 +1,4 @@
-"""Issue 10's targets for the positioning controller (MtapsPositioner + `mtaps design-controller`).
+"""The targets set for the positioning controller (MtapsPositioner + `mtaps design-controller`).
 
 Slow: every run is the real chain (ShipMotion.fmu, the Exudyn crane, MtapsPositioner.fmu with
 the scenario's committed design under scenarios/designs/), 120 s, metrics over the last 60 s,

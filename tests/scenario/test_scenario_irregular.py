@@ -75,8 +75,8 @@ def _regular(preset: str) -> dict[str, float]:
 
 
 def test_every_shipped_regular_scenario_gives_the_ship_it_gave_before(fmu_dir):
-    """The same ShipMotion parameters as before issue 14 (no sea, heave or RAO key), and the
-    same scenario digest (the canonical JSON of its tables, as before)."""
+    """The same ShipMotion parameters as before the irregular sea existed (no sea, heave or RAO
+    key), and the same scenario digest (the canonical JSON of its tables, as before)."""
     paths = sorted((REPO / "scenarios" / "paper").glob("*.toml"))
     paths += sorted((REPO / "scenarios" / "rig").glob("*.toml"))
     assert len(paths) >= 20

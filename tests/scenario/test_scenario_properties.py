@@ -261,7 +261,7 @@ def test_params_the_fmu_would_refuse_are_scenario_errors(tmp_path, fmu_dir, desi
         load_scenario(path, fmu_dir)
 
 
-# ---- what the loader accepts, the components accept (issue 11) -----------------------------
+# ---- what the loader accepts, the components accept -----------------------------
 
 RIG = """
 [time]

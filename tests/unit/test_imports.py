@@ -16,7 +16,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[2]
 PACKAGES = ("orchestrator", "gateway", "exudyn_model", "fmus")
 
-# Known when this test was written (issue 12), in modules other helpers are changing: each is
+# Known when this test was written, in modules other helpers are changing: each is
 # to go, and the test fails on any circle or private import that is not listed here. Remove an
 # entry when it is fixed (the script reports an entry that no longer occurs).
 KNOWN_CIRCLES: set[tuple[str, ...]] = set()

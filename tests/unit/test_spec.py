@@ -220,3 +220,66 @@ def test_defaults_change_the_guid(tmp_path):
     first = compute_guid(spec_path, [tmp_path / "defaults.toml"])
     (tmp_path / "defaults.toml").write_text('"gain" = 4.0\n')
     assert compute_guid(spec_path, [tmp_path / "defaults.toml"]) != first
+
+
+VECTORS = (
+    GOOD
+    + """
+[[variables]]
+name = "rate"
+causality = "input"
+variability = "continuous"
+unit = "rad/s"
+start = 0.0
+
+[[vectors]]
+name = "y"
+variables = ["rate", "angle"]
+
+[[vectors]]
+name = "y_rates"
+within = "y"
+variables = ["rate"]
+"""
+)
+
+
+def test_vectors_and_limits_reach_c_and_python_in_the_listed_order(tmp_path):
+    """A vector's order is the spec's, not the value references': C gets VR initialisers and
+    positions, Python the same names; c_limits become MIN_/MAX_ macros."""
+    text = VECTORS.replace('sources = ["model.c"]', 'sources = ["model.c"]\nc_limits = ["gain"]')
+    spec = load_spec(write(tmp_path, text))
+    assert spec.vector("y") == ("rate", "angle") and spec.positions("y_rates") == (0,)
+    header = vr_header(spec, "{g}")
+    assert "#define N_y 2\n#define VRS_y {VR_rate, VR_angle}\n" in header
+    assert "#define N_y_rates 1\n#define IN_y_rates {0} /* positions in y */\n" in header
+    assert "#define MIN_gain 0.0\n" in header and "MAX_gain" not in header
+    with pytest.raises(KeyError, match="Tiny has no vector 'u'"):
+        spec.vector("u")
+    # a spec without vectors or limits gets no such lines (the ship FMU's header is unchanged)
+    assert "[[vectors]]" not in vr_header(load_spec(write(tmp_path, GOOD)), "{g}")
+
+
+@pytest.mark.parametrize(
+    "edit,message",
+    [
+        (('variables = ["rate", "angle"]', 'variables = ["rate", "nope"]'), "no scalar variable"),
+        (('variables = ["rate", "angle"]', 'variables = ["rate", "rate"]'), "listed twice"),
+        (('variables = ["rate", "angle"]', "variables = []"), "non-empty list of names"),
+        (('name = "y"\n', 'name = "y-1"\n'), "name must be a C identifier"),
+        (('within = "y"', 'within = "z"'), "within must name an earlier vector"),
+        (('variables = ["rate"]\n', 'variables = ["gain"]\n'), "['gain'] not in vector 'y'"),
+        (('within = "y"', 'within = "y"\nsize = 3'), "unknown keys ['size']"),
+        (('name = "y_rates"', 'name = "y"'), "duplicate vector name"),
+        (
+            ('sources = ["model.c"]', 'sources = ["model.c"]\nc_limits = ["angle"]'),
+            "'angle' is no scalar variable with a min or max",
+        ),
+        (('sources = ["model.c"]', 'sources = ["model.c"]\nc_limits = "gain"'), "list of"),
+    ],
+)
+def test_bad_vectors_name_file_and_vector(tmp_path, edit, message):
+    path = write(tmp_path, VECTORS.replace(*edit))
+    with pytest.raises(SpecError) as err:
+        load_spec(path)
+    assert str(path) in str(err.value) and message in str(err.value), str(err.value)
