@@ -391,15 +391,8 @@ def _check_c_limits(
     return tuple(raw)
 
 
-def load_spec(path: Path) -> FmuSpec:
-    """Read and check a variables.toml; every problem is reported with the file name."""
-    path = Path(path)
-    raw = tomllib.loads(path.read_text())
-    problems: list[str] = []
-    model = raw.get("model", {})
-    for key in ("name", "description", "sources"):
-        if key not in model:
-            problems.append(f"[model] lacks '{key}'")
+def _read_scalars(raw: dict, problems: list[str]) -> list[Variable]:
+    """The [[variables]] entries, each checked (names unique, starts in range)."""
     variables: list[Variable] = []
     seen: set[str] = set()
     for k, entry in enumerate(raw.get("variables", [])):
@@ -417,6 +410,13 @@ def load_spec(path: Path) -> FmuSpec:
             if issue:
                 problems.append(f"{where}: {issue}")
         variables.append(var)
+    return variables
+
+
+def _read_arrays(raw: dict, problems: list[str], variables: list[Variable]) -> list[ArraySpec]:
+    """The [[arrays]] entries, expanded after the scalars (their elements appended to
+    `variables`); an array's name must not repeat a scalar's or another array's."""
+    seen = {v.name for v in variables}
     arrays: list[ArraySpec] = []
     for k, entry in enumerate(raw.get("arrays", [])):
         where = f"arrays[{k}] ({entry.get('name', '?')})"
@@ -428,6 +428,20 @@ def load_spec(path: Path) -> FmuSpec:
         seen.add(array.name)
         arrays.append(array)
         variables.extend(elements)
+    return arrays
+
+
+def load_spec(path: Path) -> FmuSpec:
+    """Read and check a variables.toml; every problem is reported with the file name."""
+    path = Path(path)
+    raw = tomllib.loads(path.read_text())
+    problems: list[str] = []
+    model = raw.get("model", {})
+    for key in ("name", "description", "sources"):
+        if key not in model:
+            problems.append(f"[model] lacks '{key}'")
+    variables = _read_scalars(raw, problems)
+    arrays = _read_arrays(raw, problems, variables)
     scalars = {v.name: v for v in variables}
     vectors = _check_vectors(raw.get("vectors", []), scalars, problems)
     c_limits = _check_c_limits(model.get("c_limits"), scalars, problems)

@@ -299,6 +299,260 @@ def _offset_infeasible(
     )
 
 
+@dataclass
+class _Family:
+    """One family of constraints on the grid, on signal = base + the response (kernel) to the
+    command samples: an angle's max or min (`extreme` = ("M" or "m", angle number): the signal
+    stays below that angle's max variable, or above its min variable), or a tension's rate
+    inside [lower, upper]. Rows are divided by `scale`; `active` holds the grid points whose
+    rows are in the LP (the cutting planes add to it)."""
+
+    kernel: np.ndarray  # (4, n): the response to a pulse of each tagline at sample 0
+    base: np.ndarray  # (n,): the response to the ship alone
+    scale: float
+    extreme: tuple[str, int] | None = None
+    lower: float | None = None
+    upper: float | None = None
+    active: set[int] = field(default_factory=set)
+
+
+@dataclass(frozen=True)
+class _Unknowns:
+    """The LP's unknowns z: the command samples of each tagline in units of their band's reach
+    (bounded by the band itself), then the max and the min of every angle in units of its
+    reference amplitude; x = z * vs is in SI."""
+
+    n_u: int  # 4 m command samples
+    n_a: int  # angles in the objective
+    vs: np.ndarray  # (n_u + 2 n_a,): the unit of each unknown
+    bounds: list  # (low, high) per unknown
+    c: np.ndarray  # the objective: mean over the angles of (max - min) / 2, in references
+
+    @property
+    def n_var(self) -> int:
+        return self.n_u + 2 * self.n_a
+
+
+def _unknowns(
+    lo_t: np.ndarray, hi_t: np.ndarray, u0: np.ndarray, F_s: np.ndarray, scale: np.ndarray, m: int
+) -> _Unknowns:
+    n_u, n_a = 4 * m, len(scale)
+    cap = np.maximum(np.maximum(np.abs(lo_t - u0), np.abs(hi_t - u0)), 1e-9 * np.maximum(F_s, 1))
+    vs = np.concatenate([np.full(m, cap[j]) for j in range(4)] + [scale, scale])
+    bounds = [
+        ((lo_t[j] - u0[j]) / cap[j], (hi_t[j] - u0[j]) / cap[j]) for j in range(4) for _ in range(m)
+    ] + [(None, None)] * (2 * n_a)
+    c = np.zeros(n_u + 2 * n_a)
+    c[n_u : n_u + n_a] = 1.0 / (2.0 * n_a)
+    c[n_u + n_a :] = -1.0 / (2.0 * n_a)
+    return _Unknowns(n_u, n_a, vs, bounds, c)
+
+
+def _families(
+    resp: _Responses,
+    angle_idx: Sequence[int],
+    scale: np.ndarray,
+    tension_rows: Sequence[int],
+    rate_limit: float | None,
+) -> list[_Family]:
+    """Every angle's max and min, then (with a rate limit) every tension's rate."""
+    families = []
+    for i, o in enumerate(angle_idx):
+        for kind in ("M", "m"):
+            families.append(_Family(resp.impulse[o], resp.base[o], scale[i], extreme=(kind, i)))
+    for j in range(4):
+        o = tension_rows[j]
+        if rate_limit is not None:
+            families.append(
+                _Family(
+                    resp.impulse_rate[o],
+                    resp.base_rate[o],
+                    rate_limit,
+                    lower=-rate_limit,
+                    upper=rate_limit,
+                )
+            )
+    return families
+
+
+def _offset_rows(
+    resp: _Responses, y0: np.ndarray, z: _Unknowns, m: int, settings: LPSettings
+) -> tuple[np.ndarray, np.ndarray]:
+    """The positioning requirement: |mean of theta1|, |mean of psi1| <= max_offset_deg (no
+    rows without it). The mean over the period is y0 + the ship's mean (0: harmonics k >= 1
+    only) + the DC response to the commands: every sample of tagline j adds mean(kernel_j),
+    whatever its position (circulant)."""
+    if settings.max_offset_deg is None:
+        return np.zeros((0, z.n_var)), np.zeros(0)
+    X = float(settings.max_offset_deg)
+    if not (math.isfinite(X) and X >= 0):
+        raise BoundError(f"max_offset_deg must be finite and >= 0, got {X!r}")
+    X_rad, pos_scale = math.radians(X), math.radians(1.0)
+    rows, rhs = [], []
+    for o in (ANGLE_INDEX["theta1"], ANGLE_INDEX["psi1"]):
+        g = np.zeros(z.n_var)
+        g[: z.n_u] = np.repeat(resp.impulse[o].mean(axis=1), m) * z.vs[: z.n_u] / pos_scale
+        mean0 = (y0[o] + float(np.mean(resp.base[o]))) / pos_scale
+        rows += [g, -g]  # mean0 + g z <= X  and  -(mean0 + g z) <= X
+        rhs += [X_rad / pos_scale - mean0, X_rad / pos_scale + mean0]
+    return np.vstack(rows), np.array(rhs)
+
+
+def _grid_rows(
+    families: Sequence[_Family], resp: _Responses, z: _Unknowns, scale: np.ndarray
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The rows (A, b of A z <= b) of every family at its active grid points."""
+    A_rows, b_rows = [], []
+    for f in families:
+        if not f.active:
+            continue
+        sel = np.array(sorted(f.active))
+        R = np.hstack([resp.rows(f.kernel, sel), np.zeros((len(sel), 2 * z.n_a))]) * z.vs / f.scale
+        b = f.base[sel] / f.scale
+        if f.extreme is not None:  # base + R x <= M  and  base + R x >= m
+            kind, i = f.extreme
+            R[:, z.n_u + i + (0 if kind == "M" else z.n_a)] = -scale[i] / f.scale
+            A_rows.append(R if kind == "M" else -R)
+            b_rows.append(-b if kind == "M" else b)
+        else:
+            A_rows += [R, -R]
+            b_rows += [f.upper / f.scale - b, b - f.lower / f.scale]
+    return A_rows, b_rows
+
+
+def _linprog(z: _Unknowns, A_ub: np.ndarray, b_ub: np.ndarray, settings: LPSettings, rounds: int):
+    """HiGHS on one round's LP, another HiGHS method on numerical trouble."""
+    from scipy.optimize import linprog
+
+    t_lp = time.perf_counter()
+    res = linprog(z.c, A_ub=A_ub, b_ub=b_ub, bounds=z.bounds, method=settings.method)
+    for fallback in ("highs-ipm", "highs-ds"):
+        if res.status != 4:  # 4: numerical trouble (degenerate optimum): try another
+            break
+        res = linprog(z.c, A_ub=A_ub, b_ub=b_ub, bounds=z.bounds, method=fallback)
+    if settings.verbose:
+        print(
+            f"bound LP round {rounds}: {A_ub.shape[0]} rows x {A_ub.shape[1]} columns, "
+            f"{res.message[:40]}, {time.perf_counter() - t_lp:.2f} s",
+            file=sys.stderr,
+        )
+    return res
+
+
+def _add_violated(
+    families: Sequence[_Family],
+    resp: _Responses,
+    x: np.ndarray,
+    z: _Unknowns,
+    settings: LPSettings,
+) -> int:
+    """Add to each family the grid points around the local maxima of its violation by the
+    solution x (SI); returns how many points were added."""
+    u = x[: z.n_u].reshape(4, -1)
+    added = 0
+    for f in families:
+        y = f.base + resp.signal(f.kernel, u)
+        if f.extreme is not None:
+            kind, i = f.extreme
+            v = x[z.n_u + i + (0 if kind == "M" else z.n_a)]
+            viol = (y - v) if kind == "M" else (v - y)
+        else:
+            viol = np.maximum(y - f.upper, f.lower - y)
+        peaks = _local_maxima(viol, settings.tol * f.scale, settings.add_per_round)
+        # with each peak its neighbours: the peaks drift a sample or so between rounds
+        new = set(((peaks[:, None] + np.arange(-1, 2)[None, :]) % resp.n).ravel().tolist())
+        new -= f.active
+        f.active |= new
+        added += len(new)
+    return added
+
+
+def _fine_check(
+    fine: _Responses,
+    u: np.ndarray,
+    y: np.ndarray,
+    y0: np.ndarray,
+    angle_idx: Sequence[int],
+    scale: np.ndarray,
+    tension_rows: Sequence[int],
+    band: tuple[np.ndarray, np.ndarray],
+) -> dict[str, float]:
+    """The optimum re-evaluated on a grid 4x finer with 4x the harmonics (`fine`): how far
+    the grid's extremes fall short of the (near-)continuous ones, the band violation and the
+    peak winch rate there."""
+    lo_t, hi_t = band
+    y4 = fine.base + np.stack([fine.signal(fine.impulse[o], u) for o in range(12)])
+    rate4 = np.stack(
+        [fine.base_rate[o] + fine.signal(fine.impulse_rate[o], u) for o in tension_rows]
+    )
+    amp = [0.5 * float(np.ptp(y[o])) for o in angle_idx]
+    amp4 = [0.5 * float(np.ptp(y4[o])) for o in angle_idx]
+    ten4 = y4[list(tension_rows)] + y0[list(tension_rows), None]
+    return {
+        "grid_points": y.shape[1],
+        "amplitude_rel_error": max(
+            (a4 - a) / max(a4, 1e-12) for a, a4 in zip(amp, amp4, strict=True)
+        ),
+        # the same shortfall in points of reduction (relative to the reference amplitude):
+        # meaningful where the bound amplitude itself is near zero
+        "reduction_error": max((a4 - a) / ref for a, a4, ref in zip(amp, amp4, scale, strict=True)),
+        "band_violation_N": max(
+            0.0, float(np.max(np.maximum(ten4 - hi_t[:, None], lo_t[:, None] - ten4)))
+        ),
+        "rate_max_N_s": float(np.max(np.abs(rate4))),
+    }
+
+
+def _cutting_planes(
+    families: Sequence[_Family],
+    resp: _Responses,
+    z: _Unknowns,
+    scale: np.ndarray,
+    offset: tuple[np.ndarray, np.ndarray],
+    settings: LPSettings,
+    infeasible: Callable[[], str],
+) -> tuple[Any, np.ndarray, int, int, int]:
+    """Solve on the active grid points, add the points where the solution violates the rest,
+    until none does or max_rounds: (the last LP result, its x in SI, rounds, points still
+    pending, the last LP's rows). `infeasible()` explains an infeasible offset requirement."""
+    A_pos, b_pos = offset
+    rounds, added = 0, 0
+    while True:
+        rounds += 1
+        A_rows, b_rows = _grid_rows(families, resp, z, scale)
+        A_ub, b_ub = np.vstack([*A_rows, A_pos]), np.concatenate([*b_rows, b_pos])
+        res = _linprog(z, A_ub, b_ub, settings, rounds)
+        if res.status == 2 and settings.max_offset_deg is not None:
+            raise BoundError(infeasible())
+        if res.status != 0:
+            raise BoundError(f"the bound's LP failed: {res.message}")
+        x = res.x * z.vs
+        added = _add_violated(families, resp, x, z, settings)
+        if added == 0 or rounds >= settings.max_rounds:
+            return res, x, rounds, added, int(A_ub.shape[0])
+
+
+def _grid(ship: ShipHarmonics, settings: LPSettings) -> tuple[int, int, int]:
+    """(m, r, n): m command samples per tagline over the period, r grid points per sample,
+    n = m r grid points; refused if the grid cannot carry the ship's harmonics."""
+    m = max(8, round(ship.period / settings.control_dt))
+    r = max(1, round(ship.period / m / settings.grid_dt))
+    n = m * r
+    if n // 2 - 1 < max(k for k, _ in ship.phasors):
+        raise BoundError("the grid is too coarse for the ship's harmonics")
+    return m, r, n
+
+
+def _interpolated(u: np.ndarray, r: int) -> np.ndarray:
+    """The commands (4, m samples) on the grid, r points per sample: linear interpolation
+    between the samples, periodic."""
+    m = u.shape[1]
+    ramp = np.arange(r) / r
+    return (u[:, :, None] * (1 - ramp) + np.roll(u, -1, axis=1)[:, :, None] * ramp).reshape(
+        4, m * r
+    )
+
+
 def solve_periodic(
     response: FrequencyResponse,
     y0: np.ndarray,
@@ -313,23 +567,21 @@ def solve_periodic(
 ) -> PeriodicOptimum:
     """Minimise the average over `angles` of half p-p / reference[angle] (rad) over periodic
     commands inside the bands (samples settings.control_dt apart, linearly interpolated
-    between them); `response(omega)` gives (G_u (12,4), G_d (12,6))."""
+    between them); `response(omega)` gives (G_u (12,4), G_d (12,6)).
+
+    Phases: the grid and the responses on it; the unknowns and the constraint families; the
+    cutting-plane rounds (solve on the active grid points, add where the solution violates
+    the rest); the optimum's signals and its check on a 4x finer grid."""
     from exudyn_model.linear import Y_NAMES
 
-    tension_rows = tuple(Y_NAMES.index(name) for name in TENSIONS)  # the plant's tension rows
-    from scipy.optimize import linprog
-
     t_start = time.perf_counter()
+    tension_rows = tuple(Y_NAMES.index(name) for name in TENSIONS)  # the plant's tension rows
     F_s, delta = np.asarray(F_s, float), np.asarray(delta, float)
     y0, u0 = np.asarray(y0, float), np.asarray(u0, float)
     if np.any(delta < 0) or not np.all(np.isfinite(delta)):
         raise BoundError(f"band half-widths must be finite and >= 0, got {delta.tolist()}")
     T = ship.period
-    m = max(8, round(T / settings.control_dt))
-    r = max(1, round(T / m / settings.grid_dt))
-    n = m * r
-    if n // 2 - 1 < max(k for k, _ in ship.phasors):
-        raise BoundError("the grid is too coarse for the ship's harmonics")
+    m, r, n = _grid(ship, settings)
     resp = _Responses(response, ship, n, m, settings.rate_dt)
     t = np.arange(n) * (T / n)
     angle_idx = [ANGLE_INDEX[a] for a in angles]
@@ -337,132 +589,30 @@ def solve_periodic(
     if not np.all(scale > 0):
         raise BoundError(f"uncontrolled amplitudes must be > 0 for {list(angles)}, got {scale}")
     lo_t, hi_t = F_s - delta, F_s + delta
-    n_u, n_a = 4 * m, len(angles)
-    n_var = n_u + 2 * n_a
-    # Unknowns z: command samples in units of their band's reach (bounds: the band itself),
-    # then the max and min of every angle in units of its reference.
-    cap = np.maximum(np.maximum(np.abs(lo_t - u0), np.abs(hi_t - u0)), 1e-9 * np.maximum(F_s, 1))
-    vs = np.concatenate([np.full(m, cap[j]) for j in range(4)] + [scale, scale])
-    bounds = [
-        ((lo_t[j] - u0[j]) / cap[j], (hi_t[j] - u0[j]) / cap[j]) for j in range(4) for _ in range(m)
-    ] + [(None, None)] * (2 * n_a)
-    c = np.zeros(n_var)
-    c[n_u : n_u + n_a] = 1.0 / (2.0 * n_a)
-    c[n_u + n_a :] = -1.0 / (2.0 * n_a)
-    # Constraint families on the grid: (kernel (4, n), base (n,), lower, upper, fscale, aux).
-    families = []
-    for i, o in enumerate(angle_idx):
-        for kind in ("M", "m"):
-            families.append((resp.impulse[o], resp.base[o], None, None, scale[i], (kind, i)))
-    for j in range(4):
-        o = tension_rows[j]
-        if rate_limit is not None:
-            families.append(
-                (resp.impulse_rate[o], resp.base_rate[o], -rate_limit, rate_limit, rate_limit, None)
-            )
-    # The positioning requirement: |mean of theta1|, |mean of psi1| <= X. The mean over the
-    # period is y0 + the ship's mean (0: harmonics k >= 1 only) + the DC response to the
-    # commands: every sample of tagline j adds mean(kernel_j), whatever its position (circulant).
-    A_pos, b_pos = np.zeros((0, n_var)), np.zeros(0)
-    if settings.max_offset_deg is not None:
-        X = float(settings.max_offset_deg)
-        if not (math.isfinite(X) and X >= 0):
-            raise BoundError(f"max_offset_deg must be finite and >= 0, got {X!r}")
-        X_rad, pos_scale = math.radians(X), math.radians(1.0)
-        rows, rhs = [], []
-        for o in (ANGLE_INDEX["theta1"], ANGLE_INDEX["psi1"]):
-            g = np.zeros(n_var)
-            g[:n_u] = np.repeat(resp.impulse[o].mean(axis=1), m) * vs[:n_u] / pos_scale
-            mean0 = (y0[o] + float(np.mean(resp.base[o]))) / pos_scale
-            rows += [g, -g]  # mean0 + g z <= X  and  -(mean0 + g z) <= X
-            rhs += [X_rad / pos_scale - mean0, X_rad / pos_scale + mean0]
-        A_pos, b_pos = np.vstack(rows), np.array(rhs)
+    z = _unknowns(lo_t, hi_t, u0, F_s, scale, m)
+    families = _families(resp, angle_idx, scale, tension_rows, rate_limit)
+    A_pos, b_pos = _offset_rows(resp, y0, z, m, settings)
     # start: every angle on a coarse uniform subset; tensions and rates only once violated
     start = np.arange(0, n, max(1, n // 150))
-    active = [set(start.tolist()) if f[5] is not None else set() for f in families]
-    rounds, added = 0, 0
-    while True:
-        rounds += 1
-        A_rows, b_rows = [], []
-        for (kernel, base, lower, upper, fscale, aux), idx in zip(families, active, strict=True):
-            if not idx:
-                continue
-            sel = np.array(sorted(idx))
-            R = np.hstack([resp.rows(kernel, sel), np.zeros((len(sel), 2 * n_a))]) * vs / fscale
-            b = base[sel] / fscale
-            if aux is not None:  # base + R x <= M  and  base + R x >= m
-                kind, i = aux
-                R[:, n_u + i + (0 if kind == "M" else n_a)] = -scale[i] / fscale
-                A_rows.append(R if kind == "M" else -R)
-                b_rows.append(-b if kind == "M" else b)
-            else:
-                A_rows += [R, -R]
-                b_rows += [upper / fscale - b, b - lower / fscale]
-        A_ub, b_ub = np.vstack([*A_rows, A_pos]), np.concatenate([*b_rows, b_pos])
-        t_lp = time.perf_counter()
-        res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=bounds, method=settings.method)
-        for fallback in ("highs-ipm", "highs-ds"):
-            if res.status != 4:  # 4: numerical trouble (degenerate optimum): try another
-                break
-            res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=bounds, method=fallback)
-        if settings.verbose:
-            print(
-                f"bound LP round {rounds}: {A_ub.shape[0]} rows x {A_ub.shape[1]} columns, "
-                f"{res.message[:40]}, {time.perf_counter() - t_lp:.2f} s",
-                file=sys.stderr,
-            )
-        if res.status == 2 and settings.max_offset_deg is not None:
-            raise BoundError(_offset_infeasible(resp, y0, u0, lo_t, hi_t, m, settings))
-        if res.status != 0:
-            raise BoundError(f"the bound's LP failed: {res.message}")
-        x = res.x * vs
-        u = x[:n_u].reshape(4, m)
-        added = 0
-        for (kernel, base, lower, upper, fscale, aux), idx in zip(families, active, strict=True):
-            y = base + resp.signal(kernel, u)
-            if aux is not None:
-                kind, i = aux
-                v = x[n_u + i + (0 if kind == "M" else n_a)]
-                viol = (y - v) if kind == "M" else (v - y)
-            else:
-                viol = np.maximum(y - upper, lower - y)
-            peaks = _local_maxima(viol, settings.tol * fscale, settings.add_per_round)
-            # with each peak its neighbours: the peaks drift a sample or so between rounds
-            new = set(((peaks[:, None] + np.arange(-1, 2)[None, :]) % n).ravel().tolist())
-            new -= idx
-            idx |= new
-            added += len(new)
-        if added == 0 or rounds >= settings.max_rounds:
-            break
+    for f in families:
+        if f.extreme is not None:
+            f.active = set(start.tolist())
+    res, x, rounds, added, n_rows = _cutting_planes(
+        families,
+        resp,
+        z,
+        scale,
+        (A_pos, b_pos),
+        settings,
+        lambda: _offset_infeasible(resp, y0, u0, lo_t, hi_t, m, settings),
+    )
+    u = x[: z.n_u].reshape(4, m)
     status = "optimal" if added == 0 else f"stopped after {rounds} rounds ({added} rows pending)"
     solve_s = time.perf_counter() - t_start
     y = resp.base + np.stack([resp.signal(resp.impulse[o], u) for o in range(12)])
-    ramp = np.arange(r) / r  # linear interpolation between the samples, periodic
-    cmd = (u[:, :, None] * (1 - ramp) + np.roll(u, -1, axis=1)[:, :, None] * ramp).reshape(4, n)
-    cmd = cmd + u0[:, None]
-    # the same optimum on a grid 4x finer, with 4x the harmonics: how far the grid's extremes
-    # fall short of the (near-)continuous ones
+    cmd = _interpolated(u, r) + u0[:, None]
     fine = _Responses(response, ship, 4 * n, m, settings.rate_dt)
-    y4 = fine.base + np.stack([fine.signal(fine.impulse[o], u) for o in range(12)])
-    rate4 = np.stack(
-        [fine.base_rate[o] + fine.signal(fine.impulse_rate[o], u) for o in tension_rows]
-    )
-    amp = [0.5 * float(np.ptp(y[o])) for o in angle_idx]
-    amp4 = [0.5 * float(np.ptp(y4[o])) for o in angle_idx]
-    ten4 = y4[list(tension_rows)] + y0[list(tension_rows), None]
-    check = {
-        "grid_points": n,
-        "amplitude_rel_error": max(
-            (a4 - a) / max(a4, 1e-12) for a, a4 in zip(amp, amp4, strict=True)
-        ),
-        # the same shortfall in points of reduction (relative to the reference amplitude):
-        # meaningful where the bound amplitude itself is near zero
-        "reduction_error": max((a4 - a) / ref for a, a4, ref in zip(amp, amp4, scale, strict=True)),
-        "band_violation_N": max(
-            0.0, float(np.max(np.maximum(ten4 - hi_t[:, None], lo_t[:, None] - ten4)))
-        ),
-        "rate_max_N_s": float(np.max(np.abs(rate4))),
-    }
+    check = _fine_check(fine, u, y, y0, angle_idx, scale, tension_rows, (lo_t, hi_t))
     return PeriodicOptimum(
         period=T,
         samples=m,
@@ -473,8 +623,8 @@ def solve_periodic(
         pretension_angles={a: resp.base[o] + y0[o] for a, o in ANGLE_INDEX.items()},
         objective=float(res.fun),
         status=status,
-        n_variables=n_var,
-        n_rows=int(A_ub.shape[0]),
+        n_variables=z.n_var,
+        n_rows=n_rows,
         rounds=rounds,
         solve_s=solve_s,
         check=check,

@@ -181,21 +181,27 @@ CATALOGUE: tuple[CMutant, ...] = (
         "ctrl_vr_swap_cmd",
         CTL,
         {
-            "VR_tension_cmd_1, VR_tension_cmd_2, VR_tension_cmd_3,": (
-                "VR_tension_cmd_1, VR_tension_cmd_3, VR_tension_cmd_2,"
+            "static const unsigned CMD[NT] = VRS_cmd;": (
+                "static const unsigned CMD[NT] = {VR_tension_cmd_1, VR_tension_cmd_3, "
+                "VR_tension_cmd_2, VR_tension_cmd_4};"
             )
         },
         C2,
         CTRL,
-        "value references of tension_cmd_2 and _3 swapped",
+        "a hand-written command table with tension_cmd_2 and _3 swapped",
     ),
     _m(
         "ctrl_vr_swap_fs",
         CTL,
-        {"{VR_F_s_1, VR_F_s_2, VR_F_s_3, VR_F_s_4}": "{VR_F_s_4, VR_F_s_2, VR_F_s_3, VR_F_s_1}"},
+        {
+            "static const unsigned FS[NT] = VRS_F_s;": (
+                "static const unsigned FS[NT] = {VR_F_s_4, VR_F_s_2, VR_F_s_3, VR_F_s_1};"
+            )
+        },
         C2,
         CTRL,
-        "tagline 1 uses F_s_4 and 4 uses F_s_1 (equal at the rig defaults)",
+        "a hand-written band table: tagline 1 uses F_s_4 and 4 uses F_s_1 (equal at the rig "
+        "defaults)",
     ),
     # ---- the band (Eq. 52) ---------------------------------------------------------------
     _m(
