@@ -59,7 +59,7 @@ GROUPS = (
     ),
     Group(
         "scenario",
-        ("orchestrator/scenario/reader.py",),
+        ("orchestrator/scenario/reader.py", "orchestrator/scenario/ports.py"),
         (
             # not test_scenario_properties.py: its hypothesis tests are 90 s of the 114 s and
             # rerun for every surviving mutant (a run of hours); the hand-written cases below

@@ -52,7 +52,9 @@ def small(spec: ops.Spec, duration: float) -> ops.Spec:
 def timed(spec: ops.Spec, fmus: Path, workers: int, root: Path) -> tuple[float, int]:
     out = root / f"{spec.name}_w{workers}"
     t0 = time.perf_counter()
-    result = op.run_study(spec, out, fmus, workers=workers, show_progress=False, rerun=True)
+    result = op.run_study(
+        spec, out, fmus, op.StudyOptions(workers=workers, show_progress=False, rerun=True)
+    )
     wall = time.perf_counter() - t0
     if result.failed:
         raise SystemExit(f"bench: {len(result.failed)} runs failed: {result.failed[0]['error']}")

@@ -170,6 +170,27 @@ def _add_rigid_node(
     )
 
 
+@dataclass(frozen=True)
+class _Structure:
+    """The moving ground object (ship + crane structure) and its markers at D and the anchors."""
+
+    body: int
+    d_marker: int
+    anchor_markers: list[int]  # tagline anchors F, S, N, K
+
+
+@dataclass(frozen=True)
+class _Suspended:
+    """What hangs from the hoist (hook or ASPD): its node and the markers the others join."""
+
+    node: int  # point-mass node (hook) or rigid-body node (ASPD)
+    hoist_end: int  # marker where the hoist rope ends
+    tagline_ends: list[int]  # markers the taglines F, S, N, K pull on
+    hoist_local: np.ndarray  # where the hoist meets the body, body frame
+    beam_seat: int  # marker the beam's top end joins
+    attitude: np.ndarray | None = None  # ASPD: its attitude at t0 (the hook has none)
+
+
 def build_crane(
     mbs: exu.MainSystem,
     params: CraneParams,
@@ -189,13 +210,42 @@ def build_crane(
     straight beam, whatever the initial angles. An ASPD without a beam hangs in line with the
     rope. `sea_fastened` holds the hook rigidly to the jib (a payload secured for transport).
     `roll`, `pitch`, `heave`: the ship's pose at t0 (value, rate, acceleration; heave in m up
-    along the inertial vertical), in which everything starts at rest in the crane frame."""
-    p, g = params, params.geometry
-    grav = p.gravity
+    along the inertial vertical), in which everything starts at rest in the crane frame.
+
+    The phases add their items in a fixed order (structure, hook or ASPD, hoist rope, sea
+    fastening, taglines, beam): Exudyn numbers nodes and objects in that order, and the
+    numbering is the state vector's order."""
+    p = params
     keep: list = []
     st = initial_state(p, *angles, roll, pitch, heave)
+    structure = _add_structure(mbs, p, st)
+    hung = _add_hook(mbs, p, st) if p.suspension == "hook" else _add_aspd(mbs, p, st)
+    o_hoist = _add_hoist(mbs, p, st, (structure.d_marker, hung.hoist_end), keep)
+    if sea_fastened:  # hook held rigidly to the jib where it starts (transport state, tests)
+        _fasten_to_jib(mbs, st, structure.body, hung.hoist_end)
+    taglines = _add_taglines(mbs, structure.anchor_markers, hung.tagline_ends)
+    n_beam = o_grip = None
+    if p.payload.kind == "sbp":
+        n_beam, o_grip = _add_beam(mbs, p, st, hung)
 
-    # ---- ship + crane structure: a ground object whose pose the component moves ---------
+    return CraneHandles(
+        params=p,
+        structure=structure.body,
+        hoist_is_spring=p.hoist.model == "spring",
+        hook_node=hung.node,
+        hoist=o_hoist,
+        taglines=taglines,
+        hoist_marker_local=hung.hoist_local,
+        beam_node=n_beam,
+        gripper=o_grip,
+        keep_alive=keep,
+    )
+
+
+def _add_structure(mbs: exu.MainSystem, p: CraneParams, st: dict) -> _Structure:
+    """Ship + crane structure: a ground object whose pose the component moves, with markers at
+    the jib head D and at the four tagline anchors."""
+    g = p.geometry
     o_struct = mbs.AddObject(
         ObjectGround(referencePosition=list(st["O2"]), referenceRotation=st["attitude"].tolist())
     )
@@ -205,82 +255,114 @@ def build_crane(
         mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_struct, localPosition=list(a)))
         for a in g.anchors()
     ]
+    return _Structure(o_struct, m_d, m_anchor)
 
-    # ---- hook or ASPD ------------------------------------------------------------------
-    lumped = p.payload.mass if p.payload.kind == "regular" else 0.0
-    att = st["attitude"]
-    if p.suspension == "hook":
-        n_hook = mbs.AddNode(
-            NodePoint(
-                referenceCoordinates=list(st["hoist_end"]),
-                initialVelocities=list(_carried_velocity(st, st["hoist_end"])),
-            )
-        )
-        o_hook = mbs.AddObject(MassPoint(nodeNumber=n_hook, mass=p.hook.mass + lumped))
-        m_hook = mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_hook, localPosition=[0.0, 0.0, 0.0]))
-        mbs.AddLoad(
-            Force(markerNumber=m_hook, loadVector=[0.0, 0.0, -(p.hook.mass + lumped) * grav])
-        )
-        m_hoist_end = m_hook
-        m_tagline_ends = [m_hook] * 4
-        hoist_local = np.zeros(3)
-        m_beam_seat = m_hook
-    else:
-        w = p.hook.platform_half_width
-        hoist_local = np.array([0.0, 0.0, w])  # hoist at the top of the ASPD
-        # ASPD body hanging from the hoist pin; its CoM P1 sits w below the hoist end. With a
-        # beam, the ASPD + beam start as one straight rigid body at the beam's initial angle
-        # (the clamp holds the beam straight); without one, in line with the rope.
-        body_dir = st["beam_dir"] if p.payload.kind == "sbp" else st["rope_dir"]
-        body_att = _beam_attitude(body_dir, att)
-        centre = st["hoist_end"] - body_att @ hoist_local
-        n_hook = _add_rigid_node(mbs, st, centre, body_att)
-        mass = p.hook.mass + lumped
-        i0 = mass * p.hook.radius_of_gyration**2
-        o_hook = mbs.AddObject(
-            ObjectRigidBody(nodeNumber=n_hook, mass=mass, inertia=[i0, i0, i0, 0, 0, 0])
-        )
-        m_com = mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_hook, localPosition=[0.0, 0.0, 0.0]))
-        mbs.AddLoad(Force(markerNumber=m_com, loadVector=[0.0, 0.0, -mass * grav]))
-        m_hoist_end = mbs.AddMarker(
-            MarkerBodyPosition(bodyNumber=o_hook, localPosition=list(hoist_local))
-        )
-        corners = [(w, 0.0), (0.0, w), (0.0, -w), (-w, 0.0)]  # toward F, S, N, K
-        z_att = w - p.hook.tagline_drop  # tagline_drop below the hoist pin's height
-        m_tagline_ends = [
-            mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_hook, localPosition=[cx, cy, z_att]))
-            for cx, cy in corners
-        ]
-        m_beam_seat = mbs.AddMarker(
-            MarkerBodyRigid(bodyNumber=o_hook, localPosition=[0.0, 0.0, -w])
-        )
 
-    # ---- hoist rope: tension-only spring-damper -----------------------------------------
+def _lumped_mass(p: CraneParams) -> float:
+    """A regular payload's mass, lumped with the hook or ASPD (0 for a beam)."""
+    return p.payload.mass if p.payload.kind == "regular" else 0.0
+
+
+def _add_hook(mbs: exu.MainSystem, p: CraneParams, st: dict) -> _Suspended:
+    """The hook (MTAS): a point mass at the hoist end, rope, taglines and beam all on it."""
+    lumped = _lumped_mass(p)
+    n_hook = mbs.AddNode(
+        NodePoint(
+            referenceCoordinates=list(st["hoist_end"]),
+            initialVelocities=list(_carried_velocity(st, st["hoist_end"])),
+        )
+    )
+    o_hook = mbs.AddObject(MassPoint(nodeNumber=n_hook, mass=p.hook.mass + lumped))
+    m_hook = mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_hook, localPosition=[0.0, 0.0, 0.0]))
+    mbs.AddLoad(
+        Force(markerNumber=m_hook, loadVector=[0.0, 0.0, -(p.hook.mass + lumped) * p.gravity])
+    )
+    return _Suspended(
+        node=n_hook,
+        hoist_end=m_hook,
+        tagline_ends=[m_hook] * 4,
+        hoist_local=np.zeros(3),
+        beam_seat=m_hook,
+    )
+
+
+def _add_aspd(mbs: exu.MainSystem, p: CraneParams, st: dict) -> _Suspended:
+    """The ASPD (MTAPS): a rigid body, hoist at its top, taglines at its platform's edge
+    midpoints, the beam's clamp at its bottom."""
+    lumped = _lumped_mass(p)
+    w = p.hook.platform_half_width
+    hoist_local = np.array([0.0, 0.0, w])  # hoist at the top of the ASPD
+    # ASPD body hanging from the hoist pin; its CoM P1 sits w below the hoist end. With a
+    # beam, the ASPD + beam start as one straight rigid body at the beam's initial angle
+    # (the clamp holds the beam straight); without one, in line with the rope.
+    body_dir = st["beam_dir"] if p.payload.kind == "sbp" else st["rope_dir"]
+    body_att = _beam_attitude(body_dir, st["attitude"])
+    centre = st["hoist_end"] - body_att @ hoist_local
+    n_hook = _add_rigid_node(mbs, st, centre, body_att)
+    mass = p.hook.mass + lumped
+    i0 = mass * p.hook.radius_of_gyration**2
+    o_hook = mbs.AddObject(
+        ObjectRigidBody(nodeNumber=n_hook, mass=mass, inertia=[i0, i0, i0, 0, 0, 0])
+    )
+    m_com = mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_hook, localPosition=[0.0, 0.0, 0.0]))
+    mbs.AddLoad(Force(markerNumber=m_com, loadVector=[0.0, 0.0, -mass * p.gravity]))
+    m_hoist_end = mbs.AddMarker(
+        MarkerBodyPosition(bodyNumber=o_hook, localPosition=list(hoist_local))
+    )
+    corners = [(w, 0.0), (0.0, w), (0.0, -w), (-w, 0.0)]  # toward F, S, N, K
+    z_att = w - p.hook.tagline_drop  # tagline_drop below the hoist pin's height
+    m_tagline_ends = [
+        mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_hook, localPosition=[cx, cy, z_att]))
+        for cx, cy in corners
+    ]
+    m_beam_seat = mbs.AddMarker(MarkerBodyRigid(bodyNumber=o_hook, localPosition=[0.0, 0.0, -w]))
+    return _Suspended(
+        node=n_hook,
+        hoist_end=m_hoist_end,
+        tagline_ends=m_tagline_ends,
+        hoist_local=hoist_local,
+        beam_seat=m_beam_seat,
+        attitude=body_att,
+    )
+
+
+def _add_hoist(
+    mbs: exu.MainSystem, p: CraneParams, st: dict, markers: tuple[int, int], keep: list
+) -> int:
+    """The hoist rope between D and the hoist end (`markers`): a tension-only spring-damper
+    built at its static stretch, or the ANCF cable. Returns its object (for outputs)."""
+    m_d, m_hoist_end = markers
     k_rope = p.hoist.stiffness
-    static_stretch = p.hanging_mass * grav / k_rope
-    if p.hoist.model == "spring":
-        o_hoist = add_rope(
-            mbs, (m_d, m_hoist_end), p.hoist.length - static_stretch, k_rope, p.rope_damping, keep
-        )
-        if st["heave_dot"] != 0.0:
-            # The ground marker at D carries no velocity: the damper needs D's along the rope
-            # at t0 already (the solver's initial accelerations), as the component gives it
-            # before every step. Only the heave part: the rotation's (omega x D along the
-            # rope) is left out here as before heave existed, to keep those runs' bits.
-            offset = float(st["rope_dir"][2]) * st["heave_dot"]
-            mbs.SetObjectParameter(o_hoist, "velocityOffset", offset)
-    else:
-        o_hoist = _add_ancf_rope(mbs, p, st, m_d, m_hoist_end, static_stretch)
-    if sea_fastened:  # hook held rigidly to the jib where it starts (transport state, tests)
-        local = att.T @ (st["hoist_end"] - st["O2"])
-        m_fix = mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_struct, localPosition=list(local)))
-        mbs.AddObject(ObjectJointSpherical(markerNumbers=[m_fix, m_hoist_end]))
+    static_stretch = p.hanging_mass * p.gravity / k_rope
+    if p.hoist.model != "spring":
+        return _add_ancf_rope(mbs, p, st, m_d, m_hoist_end, static_stretch)
+    o_hoist = add_rope(
+        mbs, (m_d, m_hoist_end), p.hoist.length - static_stretch, k_rope, p.rope_damping, keep
+    )
+    if st["heave_dot"] != 0.0:
+        # The ground marker at D carries no velocity: the damper needs D's along the rope
+        # at t0 already (the solver's initial accelerations), as the component gives it
+        # before every step. Only the heave part: the rotation's (omega x D along the
+        # rope) is left out here as before heave existed, to keep those runs' bits.
+        offset = float(st["rope_dir"][2]) * st["heave_dot"]
+        mbs.SetObjectParameter(o_hoist, "velocityOffset", offset)
+    return o_hoist
 
-    # ---- taglines: winch-controlled tension ----------------------------------------------
-    taglines = [
+
+def _fasten_to_jib(mbs: exu.MainSystem, st: dict, o_struct: int, m_hoist_end: int) -> None:
+    """Sea fastening: a spherical joint holding the hoist end to the jib where it starts."""
+    local = st["attitude"].T @ (st["hoist_end"] - st["O2"])
+    m_fix = mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_struct, localPosition=list(local)))
+    mbs.AddObject(ObjectJointSpherical(markerNumbers=[m_fix, m_hoist_end]))
+
+
+def _add_taglines(mbs: exu.MainSystem, anchors: list[int], ends: list[int]) -> list[int]:
+    """Taglines F, S, N, K from their anchors to their ends: force elements whose tension the
+    winch model sets each step (built with none)."""
+    return [
         mbs.AddObject(
             ObjectConnectorSpringDamper(
-                markerNumbers=[m_anchor[j], m_tagline_ends[j]],
+                markerNumbers=[anchors[j], ends[j]],
                 stiffness=0.0,
                 damping=0.0,
                 force=0.0,
@@ -290,60 +372,57 @@ def build_crane(
         for j in range(4)
     ]
 
-    # ---- slender beam --------------------------------------------------------------------
-    n_beam = o_grip = None
-    if p.payload.kind == "sbp":
-        L2, m2, r = p.payload.half_length, p.payload.mass, p.payload.radius
-        seat = (
-            st["hoist_end"]
-            if p.suspension == "hook"
-            else st["hoist_end"]
-            - body_att @ (hoist_local + np.array([0.0, 0.0, p.hook.platform_half_width]))
-        )
-        com = seat + L2 * st["beam_dir"]
-        beam_att = _beam_attitude(st["beam_dir"], att)
-        n_beam = _add_rigid_node(mbs, st, com, beam_att)
-        i_t = m2 * (2 * L2) ** 2 / 12.0 + m2 * r * r / 4.0
-        i_a = m2 * r * r / 2.0
-        o_beam = mbs.AddObject(
-            ObjectRigidBody(nodeNumber=n_beam, mass=m2, inertia=[i_t, i_t, i_a, 0, 0, 0])
-        )
-        m_bcom = mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_beam, localPosition=[0.0, 0.0, 0.0]))
-        mbs.AddLoad(Force(markerNumber=m_bcom, loadVector=[0.0, 0.0, -m2 * grav]))
-        if p.suspension == "hook":
-            m_top = mbs.AddMarker(
-                MarkerBodyPosition(bodyNumber=o_beam, localPosition=[0.0, 0.0, L2])
-            )
-            mbs.AddObject(ObjectJointSpherical(markerNumbers=[m_beam_seat, m_top]))
-        else:
-            # The clamp's rest pose is the straight beam: beam axis along the ASPD's -z axis
-            # (both marker frames coincide when the beam is straight in the clamp, as at t0).
-            m_top = mbs.AddMarker(MarkerBodyRigid(bodyNumber=o_beam, localPosition=[0.0, 0.0, L2]))
-            mbs.AddObject(ObjectJointSpherical(markerNumbers=[m_beam_seat, m_top]))
-            kg, dg = p.gripper.stiffness, p.gripper.damping
-            stiff = np.zeros((6, 6))
-            damp = np.zeros((6, 6))
-            stiff[3, 3] = stiff[4, 4] = stiff[5, 5] = kg
-            damp[3, 3] = damp[4, 4] = damp[5, 5] = dg
-            o_grip = mbs.AddObject(
-                ObjectConnectorRigidBodySpringDamper(
-                    markerNumbers=[m_beam_seat, m_top],
-                    stiffness=stiff.tolist(),
-                    damping=damp.tolist(),
-                )
-            )
 
-    return CraneHandles(
-        params=p,
-        structure=o_struct,
-        hoist_is_spring=p.hoist.model == "spring",
-        hook_node=n_hook,
-        hoist=o_hoist,
-        taglines=taglines,
-        hoist_marker_local=hoist_local,
-        beam_node=n_beam,
-        gripper=o_grip,
-        keep_alive=keep,
+def _add_beam(
+    mbs: exu.MainSystem, p: CraneParams, st: dict, hung: _Suspended
+) -> tuple[int, int | None]:
+    """The slender beam: a uniform rigid rod of length 2 L2 hanging from its top end, on a
+    spherical joint below the hook or in the ASPD's clamp. Returns (its node, the clamp's
+    spring-damper or None under a hook)."""
+    L2, m2, r = p.payload.half_length, p.payload.mass, p.payload.radius
+    seat = (
+        st["hoist_end"]
+        if p.suspension == "hook"
+        else st["hoist_end"]
+        - hung.attitude @ (hung.hoist_local + np.array([0.0, 0.0, p.hook.platform_half_width]))
+    )
+    com = seat + L2 * st["beam_dir"]
+    beam_att = _beam_attitude(st["beam_dir"], st["attitude"])
+    n_beam = _add_rigid_node(mbs, st, com, beam_att)
+    i_t = m2 * (2 * L2) ** 2 / 12.0 + m2 * r * r / 4.0
+    i_a = m2 * r * r / 2.0
+    o_beam = mbs.AddObject(
+        ObjectRigidBody(nodeNumber=n_beam, mass=m2, inertia=[i_t, i_t, i_a, 0, 0, 0])
+    )
+    m_bcom = mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_beam, localPosition=[0.0, 0.0, 0.0]))
+    mbs.AddLoad(Force(markerNumber=m_bcom, loadVector=[0.0, 0.0, -m2 * p.gravity]))
+    if p.suspension == "hook":
+        m_top = mbs.AddMarker(MarkerBodyPosition(bodyNumber=o_beam, localPosition=[0.0, 0.0, L2]))
+        mbs.AddObject(ObjectJointSpherical(markerNumbers=[hung.beam_seat, m_top]))
+        return n_beam, None
+    return n_beam, _clamp_beam(mbs, p, hung.beam_seat, o_beam)
+
+
+def _clamp_beam(mbs: exu.MainSystem, p: CraneParams, m_seat: int, o_beam: int) -> int:
+    """The ASPD's gripper: the beam's top on a spherical joint in the clamp and a stiff
+    rotational spring-damper (the component caps its torque at the slip torque). Returns the
+    spring-damper."""
+    # The clamp's rest pose is the straight beam: beam axis along the ASPD's -z axis
+    # (both marker frames coincide when the beam is straight in the clamp, as at t0).
+    L2 = p.payload.half_length
+    m_top = mbs.AddMarker(MarkerBodyRigid(bodyNumber=o_beam, localPosition=[0.0, 0.0, L2]))
+    mbs.AddObject(ObjectJointSpherical(markerNumbers=[m_seat, m_top]))
+    kg, dg = p.gripper.stiffness, p.gripper.damping
+    stiff = np.zeros((6, 6))
+    damp = np.zeros((6, 6))
+    stiff[3, 3] = stiff[4, 4] = stiff[5, 5] = kg
+    damp[3, 3] = damp[4, 4] = damp[5, 5] = dg
+    return mbs.AddObject(
+        ObjectConnectorRigidBodySpringDamper(
+            markerNumbers=[m_seat, m_top],
+            stiffness=stiff.tolist(),
+            damping=damp.tolist(),
+        )
     )
 
 

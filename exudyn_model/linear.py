@@ -273,53 +273,114 @@ def _equilibrium(model: _Model, F_s: np.ndarray) -> np.ndarray:
     return q
 
 
+@dataclass(frozen=True)
+class _OperatingPoint:
+    """The reduced model at its static equilibrium: the pose and the Jacobians every matrix
+    of the linear plant is built from."""
+
+    q0: np.ndarray  # generalized coordinates (crane frame, rad)
+    cfg: _Config
+    jp: list[np.ndarray]  # (3, n) per mass point
+    ja: list[np.ndarray]  # (3, n) per tagline attachment
+    jw: list[np.ndarray]  # (3, n) crane-frame angular velocity per rotation
+    inertia_w: list[np.ndarray]  # each rotation's inertia in crane coordinates
+
+
 def linearize(params: CraneParams, F_s: Sequence[float], delta: Sequence[float]) -> LinearPlant:
     """The linear plant about the static equilibrium with the ship at rest and every tagline at
     F_s (u0 = F_s). Taglines detached: F_s = 0 (a zero command then keeps them slack)."""
     F_s = np.asarray(F_s, dtype=float)
     delta = np.asarray(delta, dtype=float)
     model = _Model(params)
-    p = params
-    n = model.n
+    op = _operating_point(model, F_s)
+    mass = _mass_matrix(op)
+    stiff = _stiffness_matrix(model, op.q0, F_s)
+    b_t = _tagline_forces(model, op)
+    q_d = _ship_forces(params, op)
+    A, B, E = _state_matrices(mass, stiff, b_t, q_d, params.winch.time_constant)
+    y0 = np.concatenate([op.cfg.angles, np.zeros(4), F_s])
+    return LinearPlant(
+        A=A,
+        B=B,
+        E=E,
+        C=_output_matrix(model, op.q0),
+        D_u=np.zeros((12, 4)),
+        D_d=np.zeros((12, 6)),
+        u0=F_s.copy(),
+        y0=y0,
+        F_s=F_s.copy(),
+        delta=delta.copy(),
+        x_names=_state_names(model),
+        y_names=Y_NAMES,
+        params=params,
+        q0=op.q0,
+    )
+
+
+def _operating_point(model: _Model, F_s: np.ndarray) -> _OperatingPoint:
+    """The static equilibrium at the pretensions F_s and the Jacobians there."""
     q0 = _equilibrium(model, F_s)
     cfg = model.pose(q0)
     jp, ja = _pose_jacobians(model, q0)
     jw = [_rotation_jacobian(model, q0, i) for i in range(len(cfg.rotations))]
     inertia_w = [rot @ ib @ rot.T for ib, rot in cfg.rotations]
+    return _OperatingPoint(q0, cfg, jp, ja, jw, inertia_w)
 
-    mass = sum(m * J.T @ J for (m, _), J in zip(cfg.points, jp, strict=True))
-    mass = mass + sum(J.T @ iw @ J for J, iw in zip(jw, inertia_w, strict=True))
-    mass = 0.5 * (mass + mass.T)
+
+def _mass_matrix(op: _OperatingPoint) -> np.ndarray:
+    """(n, n): the point masses' J^T m J plus the rigid rotations' J^T I J, symmetrised."""
+    mass = sum(m * J.T @ J for (m, _), J in zip(op.cfg.points, op.jp, strict=True))
+    mass = mass + sum(J.T @ iw @ J for J, iw in zip(op.jw, op.inertia_w, strict=True))
+    return 0.5 * (mass + mass.T)
+
+
+def _stiffness_matrix(model: _Model, q0: np.ndarray, F_s: np.ndarray) -> np.ndarray:
+    """(n, n): -d(generalized force)/dq of gravity and the pretensions at q0, symmetrised."""
     stiff = -_jac(lambda z: _generalized_force(model, z, F_s), q0, 1e-5)
-    stiff = 0.5 * (stiff + stiff.T)  # conservative forces: symmetric up to round-off
+    return 0.5 * (stiff + stiff.T)  # conservative forces: symmetric up to round-off
 
-    # tagline tension deviations -> generalized forces
-    b_t = np.column_stack(
+
+def _tagline_forces(model: _Model, op: _OperatingPoint) -> np.ndarray:
+    """(n, 4): generalized forces per newton of tagline tension deviation (along each tagline,
+    attachment -> anchor)."""
+    return np.column_stack(
         [
             J.T @ ((a - x) / np.linalg.norm(a - x))
-            for J, a, x in zip(ja, model.anchors, cfg.attach, strict=True)
+            for J, a, x in zip(op.ja, model.anchors, op.cfg.attach, strict=True)
         ]
     )
-    # ship: gravity tilt (roll, pitch) and the frame's angular acceleration (roll_ddot, ...)
+
+
+def _ship_forces(p: CraneParams, op: _OperatingPoint) -> np.ndarray:
+    """(n, 6): generalized forces per unit d. Roll and pitch tilt gravity in the crane frame,
+    roll_ddot and pitch_ddot accelerate the frame; the rates' columns are zero (second order)."""
     g, slew = p.gravity, p.geometry.slew
     eps = 1e-6
-    q_d = np.zeros((n, 6))
+    q_d = np.zeros((op.q0.size, 6))
     for col, (dr, dp) in ((0, (eps, 0.0)), (1, (0.0, eps))):
         dg = (_gravity_crane(g, slew, dr, dp) - _gravity_crane(g, slew, -dr, -dp)) / (2 * eps)
-        q_d[:, col] = sum(m * J.T @ dg for (m, _), J in zip(cfg.points, jp, strict=True))
+        q_d[:, col] = sum(m * J.T @ dg for (m, _), J in zip(op.cfg.points, op.jp, strict=True))
     rz = Rotation.from_euler("z", slew).as_matrix()
     o1 = -rz.T @ np.asarray(p.geometry.base_offset, dtype=float)  # O1 in crane coordinates
     for col, axis in ((4, np.array([1.0, 0.0, 0.0])), (5, np.array([0.0, 1.0, 0.0]))):
         alpha = rz.T @ axis  # unit angular acceleration of the frame, crane coordinates
         f = sum(
-            -m * J.T @ np.cross(alpha, x - o1) for (m, x), J in zip(cfg.points, jp, strict=True)
+            -m * J.T @ np.cross(alpha, x - o1)
+            for (m, x), J in zip(op.cfg.points, op.jp, strict=True)
         )
-        f = f + sum(-J.T @ iw @ alpha for J, iw in zip(jw, inertia_w, strict=True))
+        f = f + sum(-J.T @ iw @ alpha for J, iw in zip(op.jw, op.inertia_w, strict=True))
         q_d[:, col] = f
+    return q_d
 
+
+def _state_matrices(
+    mass: np.ndarray, stiff: np.ndarray, b_t: np.ndarray, q_d: np.ndarray, tau: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, E) of x = [q, q_dot, tensions]: M q'' + K q = b_t tensions + q_d d, each winch's
+    tension a first-order lag (time constant tau) behind its command."""
+    n = mass.shape[0]
     m_inv = np.linalg.inv(mass)
     nx = 2 * n + 4
-    tau = p.winch.time_constant
     A = np.zeros((nx, nx))
     A[:n, n : 2 * n] = np.eye(n)
     A[n : 2 * n, :n] = -m_inv @ stiff
@@ -329,33 +390,27 @@ def linearize(params: CraneParams, F_s: Sequence[float], delta: Sequence[float])
     B[2 * n :, :] = np.eye(4) / tau
     E = np.zeros((nx, 6))
     E[n : 2 * n, :] = m_inv @ q_d
+    return A, B, E
 
+
+def _output_matrix(model: _Model, q0: np.ndarray) -> np.ndarray:
+    """(12, nx): the swing angles and their rates through the pose's angle Jacobian at q0, and
+    the tensions, which are states."""
+    n = model.n
     j_ang = _jac(lambda z: model.pose(z).angles, q0)  # (4, n)
-    C = np.zeros((12, nx))
+    C = np.zeros((12, 2 * n + 4))
     C[0:4, :n] = j_ang
     C[4:8, n : 2 * n] = j_ang
     C[8:12, 2 * n :] = np.eye(4)
-    y0 = np.concatenate([cfg.angles, np.zeros(4), F_s])
-    x_names = (
+    return C
+
+
+def _state_names(model: _Model) -> tuple[str, ...]:
+    """The states' names: the coordinates, their rates, the four tensions."""
+    return (
         tuple(model.names)
         + tuple(f"{s}_dot" for s in model.names)
         + tuple(f"tension_{j}" for j in range(1, 5))
-    )
-    return LinearPlant(
-        A=A,
-        B=B,
-        E=E,
-        C=C,
-        D_u=np.zeros((12, 4)),
-        D_d=np.zeros((12, 6)),
-        u0=F_s.copy(),
-        y0=y0,
-        F_s=F_s.copy(),
-        delta=delta.copy(),
-        x_names=x_names,
-        y_names=Y_NAMES,
-        params=p,
-        q0=q0,
     )
 
 

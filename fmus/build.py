@@ -23,6 +23,7 @@ from pathlib import Path
 from fmus.spec import (
     CORE_SOURCES,
     FMI_VERSIONS,
+    FmuSpec,
     build_description_xml,
     compute_guid,
     load_spec,
@@ -125,8 +126,6 @@ def _run(cmd: list[str], what: str) -> None:
 def build_fmu(model_dir: Path, out_dir: Path, fmi_version: str = "2.0") -> BuiltFmu:
     """Build one FMU (FMI ``fmi_version``, 2.0 or 3.0) from ``model_dir`` into
     ``out_dir/<name>.fmu``."""
-    from fmpy.build import create_cmake_settings  # fmpy's CMake template and cache writer
-
     cmake, cc = check_toolchain()
     model_dir = Path(model_dir)
     spec_path = model_dir / "variables.toml"
@@ -143,46 +142,64 @@ def build_fmu(model_dir: Path, out_dir: Path, fmi_version: str = "2.0") -> Built
 
     with tempfile.TemporaryDirectory(prefix=f"mtaps-{spec.name}-") as tmp:
         unzip = Path(tmp) / "fmu"
-        src_dir = unzip / "sources"
-        src_dir.mkdir(parents=True)
-        for src in sources:
-            shutil.copy2(src, src_dir / src.name)
-        shutil.copy2(spec_path, src_dir / "variables.toml")
-        for path in extra:
-            shutil.copy2(path, src_dir / path.name)
-        (src_dir / "model_vars.h").write_text(vr_header(spec, guid))
-        (unzip / "modelDescription.xml").write_text(model_description_xml(spec, guid, fmi_version))
-        if fmi_version == "3.0":  # FMI 3.0 lists its sources here, not in modelDescription.xml
-            (src_dir / "buildDescription.xml").write_text(build_description_xml(spec, fmi_version))
-
-        build_dir = Path(tmp) / "cmake"
-        build_dir.mkdir()
-        create_cmake_settings(
-            unzip,
-            build_dir,
-            cmake_options={
-                "CMAKE_C_COMPILER:FILEPATH": cc,
-                "CMAKE_C_STANDARD:STRING": "99",
-                "CMAKE_C_EXTENSIONS:BOOL": "OFF",
-                "CMAKE_C_FLAGS:STRING": C_FLAGS,
-                # fmpy's template does not link libm; without it sin/cos stay unresolved.
-                "CMAKE_C_STANDARD_LIBRARIES:STRING": "-lm",
-            },
-        )
-        import fmpy
-
-        template = Path(fmpy.__file__).parent / "c-code"
-        _run([cmake, "-S", str(template), "-B", str(build_dir)], f"CMake configure of {spec.name}")
-        _run(
-            [cmake, "--build", str(build_dir), "--target", "install", "--config", "Release"],
-            f"compiling {spec.name}",
-        )
+        _copy_sources(unzip / "sources", sources, spec_path, extra)
+        _write_generated(unzip, spec, guid, fmi_version)
+        _compile(unzip, Path(tmp) / "cmake", spec.name, (cmake, cc))
         target = out_dir / f"{spec.name}.fmu"
         _deterministic_zip(unzip, target)
 
     sha = hashlib.sha256(target.read_bytes()).hexdigest()
     return BuiltFmu(
         name=spec.name, path=target.resolve(), sha256=sha, guid=guid, fmi_version=fmi_version
+    )
+
+
+def _copy_sources(src_dir: Path, sources: list[Path], spec_path: Path, extra: list[Path]) -> None:
+    """Stage the FMU's sources/: the C files, the spec and its deployed start values."""
+    src_dir.mkdir(parents=True)
+    for src in sources:
+        shutil.copy2(src, src_dir / src.name)
+    shutil.copy2(spec_path, src_dir / "variables.toml")
+    for path in extra:
+        shutil.copy2(path, src_dir / path.name)
+
+
+def _write_generated(unzip: Path, spec: FmuSpec, guid: str, fmi_version: str) -> None:
+    """Write what the spec generates: model_vars.h, modelDescription.xml and, for FMI 3.0,
+    sources/buildDescription.xml."""
+    src_dir = unzip / "sources"
+    (src_dir / "model_vars.h").write_text(vr_header(spec, guid))
+    (unzip / "modelDescription.xml").write_text(model_description_xml(spec, guid, fmi_version))
+    if fmi_version == "3.0":  # FMI 3.0 lists its sources here, not in modelDescription.xml
+        (src_dir / "buildDescription.xml").write_text(build_description_xml(spec, fmi_version))
+
+
+def _compile(unzip: Path, build_dir: Path, name: str, toolchain: tuple[str, str]) -> None:
+    """Compile the staged FMU's binary into its binaries/ folder through fmpy's CMake
+    template (C99, C_FLAGS, libm linked), with the (cmake, C compiler) `toolchain`."""
+    from fmpy.build import create_cmake_settings  # fmpy's CMake template and cache writer
+
+    cmake, cc = toolchain
+    build_dir.mkdir()
+    create_cmake_settings(
+        unzip,
+        build_dir,
+        cmake_options={
+            "CMAKE_C_COMPILER:FILEPATH": cc,
+            "CMAKE_C_STANDARD:STRING": "99",
+            "CMAKE_C_EXTENSIONS:BOOL": "OFF",
+            "CMAKE_C_FLAGS:STRING": C_FLAGS,
+            # fmpy's template does not link libm; without it sin/cos stay unresolved.
+            "CMAKE_C_STANDARD_LIBRARIES:STRING": "-lm",
+        },
+    )
+    import fmpy
+
+    template = Path(fmpy.__file__).parent / "c-code"
+    _run([cmake, "-S", str(template), "-B", str(build_dir)], f"CMake configure of {name}")
+    _run(
+        [cmake, "--build", str(build_dir), "--target", "install", "--config", "Release"],
+        f"compiling {name}",
     )
 
 

@@ -669,6 +669,15 @@ def _model_description_xml3(spec: FmuSpec, token: str) -> str:
             "variableNamingConvention": spec.naming_convention,
         },
     )
+    _co_simulation3(root, spec)
+    _unit_log_experiment(root, spec, extra_units=("s",))
+    _model_variables3(root, spec)
+    _model_structure3(root, spec)
+    return _xml_text(root)
+
+
+def _co_simulation3(root: ET.Element, spec: FmuSpec) -> None:
+    """FMI 3.0's CoSimulation element: what the C layer can do."""
     ET.SubElement(
         root,
         "CoSimulation",
@@ -689,8 +698,11 @@ def _model_description_xml3(spec: FmuSpec, token: str) -> str:
             "providesEvaluateDiscreteStates": "false",
         },
     )
-    _unit_log_experiment(root, spec, extra_units=("s",))
 
+
+def _model_variables3(root: ET.Element, spec: FmuSpec) -> None:
+    """FMI 3.0's ModelVariables: the independent ``time`` first, then one typed element per
+    spec variable."""
     mvars = ET.SubElement(root, "ModelVariables")
     ET.SubElement(
         mvars,
@@ -708,6 +720,9 @@ def _model_description_xml3(spec: FmuSpec, token: str) -> str:
         attrs = _variable_attrs(vr, var) | _type_attrs(var)  # FMI 3: one element per variable
         ET.SubElement(mvars, _FMI3_TYPES[var.type], attrs)
 
+
+def _model_structure3(root: ET.Element, spec: FmuSpec) -> None:
+    """FMI 3.0's ModelStructure: the outputs and initial unknowns by value reference."""
     structure = ET.SubElement(root, "ModelStructure")
     vrs = {v.name: k for k, v in enumerate(spec.variables)}
     inputs = " ".join(str(vrs[v.name]) for v in spec.by_causality("input"))
@@ -716,7 +731,6 @@ def _model_description_xml3(spec: FmuSpec, token: str) -> str:
         ET.SubElement(structure, "Output", {"valueReference": str(vrs[var.name]), **deps})
     for var in spec.by_causality("output"):
         ET.SubElement(structure, "InitialUnknown", {"valueReference": str(vrs[var.name])})
-    return _xml_text(root)
 
 
 def build_description_xml(spec: FmuSpec, fmi_version: str = "3.0") -> str:

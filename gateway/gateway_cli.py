@@ -9,9 +9,15 @@ import math
 import signal
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from gateway.regmap import DEFAULT_MAP
 from orchestrator.errors import EXIT_OK, UsageError
+
+if TYPE_CHECKING:
+    from gateway.loop import Controller, Gateway, LoopConfig, OutputSpec
+    from gateway.regmap import RegisterMap
+    from orchestrator.fmu_archive import FmuArchive
 
 DEFAULT_PLC = "127.0.0.1:5020"
 DEFAULT_RECORD = "results/validate/validation-record.json"
@@ -78,6 +84,30 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         description=_GATEWAY_HELP,
         formatter_class=fmt,
     )
+    _gateway_arguments(p)
+    p.set_defaults(func=_cmd_gateway)
+
+    p = sub.add_parser(
+        "keygen",
+        help="make an Ed25519 key pair to sign validation records (validate --sign-key)",
+        description=_KEYGEN_HELP,
+        formatter_class=fmt,
+    )
+    _keygen_arguments(p)
+    p.set_defaults(func=_cmd_keygen)
+
+    p = sub.add_parser(
+        "rig-sim",
+        help="serve the Exudyn rig model as a Modbus TCP PLC (virtual rig for HIL tests)",
+        description=_RIG_HELP,
+        formatter_class=fmt,
+    )
+    _rig_sim_arguments(p)
+    p.set_defaults(func=_cmd_rig_sim, extra="sim")
+
+
+def _gateway_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of `mtaps gateway`."""
     p.add_argument("--fmu", required=True, help="controller FMU (the exact validated file)")
     p.add_argument(
         "--map",
@@ -133,23 +163,15 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="run under SCHED_FIFO priority N (1..99; needs root or CAP_SYS_NICE)",
     )
-    p.set_defaults(func=_cmd_gateway)
 
-    p = sub.add_parser(
-        "keygen",
-        help="make an Ed25519 key pair to sign validation records (validate --sign-key)",
-        description=_KEYGEN_HELP,
-        formatter_class=fmt,
-    )
+
+def _keygen_arguments(p: argparse.ArgumentParser) -> None:
+    """The argument of `mtaps keygen`."""
     p.add_argument("dir", metavar="DIR", help="folder for the key pair (created if missing)")
-    p.set_defaults(func=_cmd_keygen)
 
-    p = sub.add_parser(
-        "rig-sim",
-        help="serve the Exudyn rig model as a Modbus TCP PLC (virtual rig for HIL tests)",
-        description=_RIG_HELP,
-        formatter_class=fmt,
-    )
+
+def _rig_sim_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of `mtaps rig-sim`."""
     p.add_argument(
         "--listen", default=DEFAULT_PLC, metavar="HOST:PORT", help=f"address ({DEFAULT_PLC})"
     )
@@ -195,7 +217,6 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="run under SCHED_FIFO priority N (1..99; needs root or CAP_SYS_NICE)",
     )
-    p.set_defaults(func=_cmd_rig_sim, extra="sim")
 
 
 def _realtime(priority: int | None, usage_error: type[Exception]) -> None:
@@ -272,12 +293,33 @@ def _run_gateway(
     port: int,
     period: float,
 ) -> int:
-    from gateway.loop import Controller, Gateway, LoopConfig, bind_map, format_summary
-    from gateway.modbus import PlcClient
-    from gateway.record import RecordError, require_valid
-    from orchestrator.fmu import FmuError
+    from gateway.loop import format_summary
 
     fmu_path = Path(args.fmu)
+    _check_record(args, arc, fmu_path)
+    controller = _load_controller(arc, fmu_path)
+    specs = _bind_controller(controller, regmap, args, period, fmu_path)
+    gateway, cfg = _build_gateway(args, controller, regmap, host, port, specs)
+    _realtime(args.rt_priority, UsageError)
+    _on_stop_signals(gateway.stop)
+    bands = ", ".join(f"{s.register.name} [{s.lo:g}, {s.hi:g}] N" for s in specs)
+    print(
+        f"gateway: {fmu_path.name} (sha256 {arc.sha256[:16]}…, loaded from its private copy) "
+        f"at {args.rate:g} Hz against {host}:{port}; bands {bands}",
+        flush=True,
+    )
+    summary = gateway.run()
+    print(f"gateway: {format_summary(summary)}", flush=True)
+    if cfg.log:
+        print(f"gateway: log {cfg.log}, summary {cfg.log.with_suffix('.summary.json')}")
+    return EXIT_OK
+
+
+def _check_record(args: argparse.Namespace, arc: FmuArchive, fmu_path: Path) -> None:
+    """The FMU's bytes against its validation record (UsageError if refused), or the loud
+    warning of --allow-unvalidated."""
+    from gateway.record import RecordError, require_valid
+
     if args.allow_unvalidated:
         print(
             "\n" + "!" * 78 + f"\n!! UNVALIDATED FMU: {fmu_path} is run without checking its "
@@ -286,30 +328,53 @@ def _run_gateway(
             file=sys.stderr,
             flush=True,
         )
-    else:
-        try:
-            record = require_valid(fmu_path, args.record, sha256=arc.sha256, trust=args.trust)
-        except RecordError as exc:
-            raise UsageError(
-                f"refusing to load the FMU: {exc} (validate it with `mtaps validate`, or "
-                "--allow-unvalidated for bench work)"
-            ) from None
-        what = f"{record.model} {record.mode}, " if record.model else ""
-        signed = f", signed by {args.trust}" if args.trust else ""
-        print(
-            f"validated: {fmu_path} sha256 {record.fmu_sha256[:16]}… ({what}{args.record}, "
-            f"{record.created_utc}{signed})",
-            flush=True,
-        )
+        return
+    try:
+        record = require_valid(fmu_path, args.record, sha256=arc.sha256, trust=args.trust)
+    except RecordError as exc:
+        raise UsageError(
+            f"refusing to load the FMU: {exc} (validate it with `mtaps validate`, or "
+            "--allow-unvalidated for bench work)"
+        ) from None
+    what = f"{record.model} {record.mode}, " if record.model else ""
+    signed = f", signed by {args.trust}" if args.trust else ""
+    print(
+        f"validated: {fmu_path} sha256 {record.fmu_sha256[:16]}… ({what}{args.record}, "
+        f"{record.created_utc}{signed})",
+        flush=True,
+    )
+
+
+def _load_controller(arc: FmuArchive, fmu_path: Path) -> Controller:
+    """The controller FMU instantiated from the archive's bytes, never the path again
+    (UsageError if it cannot be, or if what loaded is not the bytes checked)."""
+    from gateway.loop import Controller
+    from orchestrator.fmu import FmuError
+
     try:
         controller = Controller(arc)  # the archive's bytes, never the path again
     except FmuError as exc:
         raise UsageError(str(exc)) from None
-    fmu = controller.fmu
-    loaded = getattr(getattr(fmu, "archive", None), "sha256", None)
+    loaded = getattr(getattr(controller.fmu, "archive", None), "sha256", None)
     if loaded != arc.sha256:  # what runs is what was hashed (and checked against the record)
         controller.terminate()
         raise UsageError(f"--fmu {fmu_path}: the loaded FMU is not the bytes that were checked")
+    return controller
+
+
+def _bind_controller(
+    controller: Controller,
+    regmap: RegisterMap,
+    args: argparse.Namespace,
+    period: float,
+    fmu_path: Path,
+) -> list[OutputSpec]:
+    """The output specs of the FMU on the register map at --rate, the controller started
+    (UsageError, the FMU terminated, if it does not fit or does not start)."""
+    from gateway.loop import bind_map
+    from orchestrator.fmu import FmuError
+
+    fmu = controller.fmu
     specs, problems, warnings = bind_map(
         regmap,
         {n: p.unit for n, p in fmu.inputs.items()},
@@ -334,6 +399,21 @@ def _run_gateway(
     except FmuError as exc:
         controller.terminate()
         raise UsageError(str(exc)) from None
+    return specs
+
+
+def _build_gateway(
+    args: argparse.Namespace,
+    controller: Controller,
+    regmap: RegisterMap,
+    host: str,
+    port: int,
+    specs: list[OutputSpec],
+) -> tuple[Gateway, LoopConfig]:
+    """The PLC client and the loop as the options set them: (gateway, its LoopConfig)."""
+    from gateway.loop import Gateway, LoopConfig
+    from gateway.modbus import PlcClient
+
     timeout = args.timeout or default_timeout(args.rate)
     plc = PlcClient(regmap, host, port, timeout=timeout)
     cfg = LoopConfig(
@@ -342,20 +422,7 @@ def _run_gateway(
         log=Path(args.log) if args.log else None,
         spin_s=args.spin_us * 1e-6,
     )
-    gateway = Gateway(controller, plc, specs, cfg)
-    _realtime(args.rt_priority, UsageError)
-    _on_stop_signals(gateway.stop)
-    bands = ", ".join(f"{s.register.name} [{s.lo:g}, {s.hi:g}] N" for s in specs)
-    print(
-        f"gateway: {fmu_path.name} (sha256 {arc.sha256[:16]}…, loaded from its private copy) "
-        f"at {args.rate:g} Hz against {host}:{port}; bands {bands}",
-        flush=True,
-    )
-    summary = gateway.run()
-    print(f"gateway: {format_summary(summary)}", flush=True)
-    if cfg.log:
-        print(f"gateway: log {cfg.log}, summary {cfg.log.with_suffix('.summary.json')}")
-    return EXIT_OK
+    return Gateway(controller, plc, specs, cfg), cfg
 
 
 def _cmd_keygen(args: argparse.Namespace) -> int:

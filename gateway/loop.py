@@ -46,7 +46,7 @@ from typing import TYPE_CHECKING
 
 from gateway.codec import Codec
 from gateway.modbus import PlcClient
-from gateway.regmap import RegisterMap
+from gateway.regmap import Register, RegisterMap
 from gateway.watchdog import FAULT_BITS, WARNINGS, OutputSpec, Watchdog, describe_fault
 
 if TYPE_CHECKING:
@@ -57,6 +57,7 @@ __all__ = [
     "WARNINGS",
     "Controller",
     "CycleLog",
+    "CycleRow",
     "Gateway",
     "LoopConfig",
     "OutputSpec",
@@ -98,6 +99,16 @@ def bind_map(
     has, and each controller FMU reads the ones it uses (a warning says which)."""
     problems: list[str] = []
     warnings: list[str] = []
+    _bind_inputs(regmap, fmu_inputs, problems, warnings)
+    specs = _bind_outputs(regmap, fmu_outputs, fmu_params, problems)
+    return specs, problems, warnings
+
+
+def _bind_inputs(
+    regmap: RegisterMap, fmu_inputs: Mapping[str, str], problems: list[str], warnings: list[str]
+) -> None:
+    """The input registers against the FMU's inputs: units agree, every FMU input has a
+    register (a map input the FMU does not read is a warning)."""
     where = regmap.path
     for reg in regmap.inputs:
         if reg.name not in fmu_inputs:
@@ -117,6 +128,17 @@ def bind_map(
                 f"{where}: inputs: no register for the FMU's input {name!r} (it would run on "
                 "its start value, not a measurement)"
             )
+
+
+def _bind_outputs(
+    regmap: RegisterMap,
+    fmu_outputs: Mapping[str, str],
+    fmu_params: Mapping[str, float | None],
+    problems: list[str],
+) -> list[OutputSpec]:
+    """The output registers against the FMU's outputs: every tension command has a register,
+    and each register an FMU output, a band and a safe value in it (its OutputSpec)."""
+    where = regmap.path
     specs = []
     mapped_out = {r.name for r in regmap.outputs}
     for name in fmu_outputs:
@@ -125,50 +147,77 @@ def bind_map(
                 f"{where}: outputs: no register for the FMU's {name} (a winch without command)"
             )
     for reg in regmap.outputs:
-        if reg.name not in fmu_outputs:
-            problems.append(f"{where}: outputs.{reg.name}: the FMU has no output {reg.name!r}")
-            continue
-        if fmu_outputs[reg.name] and fmu_outputs[reg.name] != reg.si_unit:
+        spec = _output_spec(reg, fmu_outputs, fmu_params, where, problems)
+        if spec is not None:
+            specs.append(spec)
+    return specs
+
+
+def _output_spec(
+    reg: Register,
+    fmu_outputs: Mapping[str, str],
+    fmu_params: Mapping[str, float | None],
+    where: Path,
+    problems: list[str],
+) -> OutputSpec | None:
+    """One output register bound to the FMU's output of its name, or None (its problems
+    appended) when there is no such output, no usable band or no safe value inside it."""
+    if reg.name not in fmu_outputs:
+        problems.append(f"{where}: outputs.{reg.name}: the FMU has no output {reg.name!r}")
+        return None
+    if fmu_outputs[reg.name] and fmu_outputs[reg.name] != reg.si_unit:
+        problems.append(
+            f"{where}: outputs.{reg.name}.unit: {reg.unit!r} is {reg.si_unit}, "
+            f"the FMU's output is in {fmu_outputs[reg.name]}"
+        )
+    band = _band_and_safe(reg, fmu_params, where, problems)
+    if band is None:
+        return None
+    lo, hi, safe = band
+    if not lo <= hi:
+        problems.append(
+            f"{where}: outputs.{reg.name}: the map's [min, max] and the FMU's band "
+            f"[F_s - delta, F_s + delta] do not overlap"
+        )
+        return None
+    if not lo <= safe <= hi:
+        problems.append(f"{where}: outputs.{reg.name}: safe value {safe} outside [{lo}, {hi}]")
+        return None
+    return OutputSpec(reg, lo, hi, safe)
+
+
+def _band_and_safe(
+    reg: Register, fmu_params: Mapping[str, float | None], where: Path, problems: list[str]
+) -> tuple[float, float, float] | None:
+    """(lo, hi, safe) of an output register: the map's [min, max], for a tension command
+    narrowed to the FMU's [F_s - delta, F_s + delta] with the FMU's own safe command; None
+    (its problem appended) for a tension command without a band or a safe value."""
+    lo = -math.inf if reg.min is None else reg.min
+    hi = math.inf if reg.max is None else reg.max
+    safe = reg.safe
+    if reg.name.startswith("tension_cmd_"):
+        j = reg.name.removeprefix("tension_cmd_")
+        fs, delta = fmu_params.get(f"F_s_{j}"), fmu_params.get(f"delta_{j}")
+        if fs is not None and delta is not None:
+            lo, hi = max(lo, fs - delta), min(hi, fs + delta)
+            # The FMU's own safe command: F_s, or a positioner's operating point clamp(u0)
+            # (its design holds the hook with u0, up to delta away from F_s: stepping to
+            # F_s was itself the kick), so a PLC-side fault commands what the FMU would.
+            u0 = fmu_params.get(f"u0[{j}]")
+            own = fs if u0 is None else min(max(u0, fs - delta), fs + delta)
+            safe = own if safe is None else safe
+        elif reg.min is None or reg.max is None:
             problems.append(
-                f"{where}: outputs.{reg.name}.unit: {reg.unit!r} is {reg.si_unit}, "
-                f"the FMU's output is in {fmu_outputs[reg.name]}"
+                f"{where}: outputs.{reg.name}: no band (the FMU has no F_s_{j}/delta_{j}; "
+                "give min and max)"
             )
-        lo = -math.inf if reg.min is None else reg.min
-        hi = math.inf if reg.max is None else reg.max
-        safe = reg.safe
-        if reg.name.startswith("tension_cmd_"):
-            j = reg.name.removeprefix("tension_cmd_")
-            fs, delta = fmu_params.get(f"F_s_{j}"), fmu_params.get(f"delta_{j}")
-            if fs is not None and delta is not None:
-                lo, hi = max(lo, fs - delta), min(hi, fs + delta)
-                # The FMU's own safe command: F_s, or a positioner's operating point clamp(u0)
-                # (its design holds the hook with u0, up to delta away from F_s: stepping to
-                # F_s was itself the kick), so a PLC-side fault commands what the FMU would.
-                u0 = fmu_params.get(f"u0[{j}]")
-                own = fs if u0 is None else min(max(u0, fs - delta), fs + delta)
-                safe = own if safe is None else safe
-            elif reg.min is None or reg.max is None:
-                problems.append(
-                    f"{where}: outputs.{reg.name}: no band (the FMU has no F_s_{j}/delta_{j}; "
-                    "give min and max)"
-                )
-                continue
-            if safe is None:
-                problems.append(f"{where}: outputs.{reg.name}.safe: no safe value (no F_s_{j})")
-                continue
+            return None
         if safe is None:
-            safe = min(max(0.0, lo), hi)
-        if not lo <= hi:
-            problems.append(
-                f"{where}: outputs.{reg.name}: the map's [min, max] and the FMU's band "
-                f"[F_s - delta, F_s + delta] do not overlap"
-            )
-            continue
-        if not lo <= safe <= hi:
-            problems.append(f"{where}: outputs.{reg.name}: safe value {safe} outside [{lo}, {hi}]")
-            continue
-        specs.append(OutputSpec(reg, lo, hi, safe))
-    return specs, problems, warnings
+            problems.append(f"{where}: outputs.{reg.name}.safe: no safe value (no F_s_{j})")
+            return None
+    if safe is None:
+        safe = min(max(0.0, lo), hi)
+    return lo, hi, safe
 
 
 class Controller:
@@ -285,6 +334,24 @@ def dynamic_law(fmu: object) -> bool:
     return any(n == "x" or n.startswith("x[") for n in names)
 
 
+@dataclass(frozen=True)
+class CycleRow:
+    """What one cycle logs: a row of the CSV (its time is k x period)."""
+
+    k: int  # the slot
+    wall: float  # s, monotonic clock at the cycle's start
+    jitter: float  # s, start - deadline
+    latency: float  # s, start -> outputs written
+    late: int  # 1: the cycle ran past the next deadline
+    fault: int  # the fault register written (warnings included)
+    beat: int  # the PLC heartbeat read (-1: no read)
+    inputs: list[float]  # every map input, in map order (NaN: not read)
+    outputs: list[float]  # the commands written
+    fmu_fault: float  # the FMU's fault output (NaN: not stepped)
+    period: float  # s
+    handback: float = 1.0  # weight of the FMU's commands in a hand-back ramp (1: all the FMU's)
+
+
 class CycleLog:
     """Per-cycle CSV rows (written as the loop runs) and the figures for the summary."""
 
@@ -305,31 +372,19 @@ class CycleLog:
             cols += inputs + outputs + ["fmu_fault", "handback"]
             self._f.write(",".join(cols) + "\n")
 
-    def row(
-        self,
-        k: int,
-        wall: float,
-        jitter: float,
-        latency: float,
-        late: int,
-        fault: int,
-        beat: int,
-        inputs: list[float],
-        outputs: list[float],
-        fmu_fault: float,
-        period: float,
-        handback: float = 1.0,
-    ) -> None:
-        self.latency.append(latency)
-        self.jitter.append(jitter)
+    def row(self, cycle: CycleRow) -> None:
+        """Log one cycle."""
+        self.latency.append(cycle.latency)
+        self.jitter.append(cycle.jitter)
         if self._f is not None:
+            c = cycle
             self._f.write(
-                f"{k},{k * period:.6f},{wall:.6f},{jitter:.6g},{latency:.6g},{late},{fault},"
-                f"{beat},"
-                + ",".join(f"{v:.7g}" for v in inputs)
+                f"{c.k},{c.k * c.period:.6f},{c.wall:.6f},{c.jitter:.6g},{c.latency:.6g},"
+                f"{c.late},{c.fault},{c.beat},"
+                + ",".join(f"{v:.7g}" for v in c.inputs)
                 + ","
-                + ",".join(f"{v:.7g}" for v in outputs)
-                + f",{fmu_fault:g},{handback:.4g}\n"
+                + ",".join(f"{v:.7g}" for v in c.outputs)
+                + f",{c.fmu_fault:g},{c.handback:.4g}\n"
             )
 
     def close(self) -> None:
@@ -388,6 +443,8 @@ class Gateway:
         self._k = 0
         self.state_resets = 0
         self.first_fault: dict[str, float] = {}
+        self._faulted = True  # the loop's fault state as of the last cycle (run resets it)
+        self._last_bits = 0
 
     @property
     def clamped(self) -> int:
@@ -503,78 +560,108 @@ class Gateway:
         self._next_reconnect = time.monotonic() + cfg.reconnect_s
         gc.collect()
         gc.freeze()
-        faulted = True
-        last_bits = 0
+        self._faulted = True
+        self._last_bits = 0
         k = 0
         start = time.monotonic() + period
-        spin = cfg.spin_s
         try:
             while not self._stop and (n_slots is None or k < n_slots):
-                deadline = start + k * period
-                remaining = deadline - time.monotonic()
-                if remaining > spin:
-                    time.sleep(remaining - spin)
-                while time.monotonic() < deadline:
-                    pass
-                t0 = time.monotonic()
-                started_late = t0 - deadline > period
-                if started_late and not self._overrun:
-                    self._overrun = True  # woke up that late: this cycle's write says so
-                    log.overruns += 1
-                bits, beat, inputs, commands, fmu_fault = self._cycle(k, t0)
-                t1 = time.monotonic()
-                if bits & B["overrun"] and "overrun" not in self.first_fault:
-                    self.first_fault["overrun"] = k * period
-                bits_out, bits = bits, bits & ~WARNINGS  # a warning is no fault cycle
-                if bits:
-                    log.fault_cycles += 1
-                    for name, bit in FAULT_BITS.items():
-                        if bits & bit and name not in self.first_fault:
-                            self.first_fault[name] = k * period
-                    if not faulted:
-                        log.episodes += 1
-                if ((bits & ~B["recovering"]) and bits != last_bits) or (not bits and faulted):
-                    print(f"gateway: t = {k * period:.2f} s: {describe_fault(bits)}", flush=True)
-                last_bits = bits
-                faulted = bits != 0
-                self._maintain(t1)
-                end = time.monotonic()
-                late = 0
-                nxt = deadline + period
-                if end > nxt:
-                    late = 1
-                    log.late += 1
-                    k_next = int((end - start) / period) + 1
-                    log.skipped += k_next - (k + 1)
-                    if end - nxt > period and not started_late:  # one stall, one count
-                        self._overrun = True
-                        log.overruns += 1
-                else:
-                    k_next = k + 1
-                log.row(
-                    k,
-                    t0,
-                    t0 - deadline,
-                    t1 - t0,
-                    late,
-                    bits_out,
-                    beat,
-                    inputs,
-                    commands,
-                    fmu_fault,
-                    period,
-                    self.watchdog.weight,
-                )
-                k = k_next
+                k = self._slot(k, start, log)
         finally:
-            gc.unfreeze()
-            with contextlib.suppress(Exception):  # last word to the PLC: safe state, stopped
-                self._write(B["stopped"], [s.safe for s in self.specs])
-            log.close()
-            self.controller.terminate()
-            with contextlib.suppress(Exception):
-                self.plc.close()
+            self._shut_down(log)
         return self._summary(log, k)
+
+    def _slot(self, k: int, start: float, log: CycleLog) -> int:
+        """Slot k (deadline start + k x period): wait for it, run the cycle, note its faults,
+        do the slow work, count it late, log it. The next slot to run."""
+        period = self.period
+        deadline = start + k * period
+        self._wait_until(deadline)
+        t0 = time.monotonic()
+        started_late = t0 - deadline > period
+        if started_late and not self._overrun:
+            self._overrun = True  # woke up that late: this cycle's write says so
+            log.overruns += 1
+        bits, beat, inputs, commands, fmu_fault = self._cycle(k, t0)
+        t1 = time.monotonic()
+        self._note_faults(k, bits, log)
+        self._maintain(t1)
+        late, k_next = self._lateness(k, start, deadline, started_late, log)
+        log.row(
+            CycleRow(
+                k=k,
+                wall=t0,
+                jitter=t0 - deadline,
+                latency=t1 - t0,
+                late=late,
+                fault=bits,
+                beat=beat,
+                inputs=inputs,
+                outputs=commands,
+                fmu_fault=fmu_fault,
+                period=period,
+                handback=self.watchdog.weight,
+            )
+        )
+        return k_next
+
+    def _wait_until(self, deadline: float) -> None:
+        """Sleep to spin_s before the deadline, then busy-wait to it."""
+        spin = self.cfg.spin_s
+        remaining = deadline - time.monotonic()
+        if remaining > spin:
+            time.sleep(remaining - spin)
+        while time.monotonic() < deadline:
+            pass
+
+    def _note_faults(self, k: int, bits: int, log: CycleLog) -> None:
+        """Count a fault cycle and a new episode, note each bit's first time, and print a
+        status line when the faults change or clear (a warning bit is no fault cycle)."""
+        period = self.period
+        if bits & B["overrun"] and "overrun" not in self.first_fault:
+            self.first_fault["overrun"] = k * period
+        bits = bits & ~WARNINGS  # a warning is no fault cycle
+        if bits:
+            log.fault_cycles += 1
+            for name, bit in FAULT_BITS.items():
+                if bits & bit and name not in self.first_fault:
+                    self.first_fault[name] = k * period
+            if not self._faulted:
+                log.episodes += 1
+        if ((bits & ~B["recovering"]) and bits != self._last_bits) or (not bits and self._faulted):
+            print(f"gateway: t = {k * period:.2f} s: {describe_fault(bits)}", flush=True)
+        self._last_bits = bits
+        self._faulted = bits != 0
+
+    def _lateness(
+        self, k: int, start: float, deadline: float, started_late: bool, log: CycleLog
+    ) -> tuple[int, int]:
+        """(late, next slot): a cycle that ended past the next deadline is a deadline miss
+        (the slots it overran are skipped), and an overrun if it ended more than a period
+        after that (unless its start counted already)."""
+        period = self.period
+        end = time.monotonic()
+        nxt = deadline + period
+        if not end > nxt:
+            return 0, k + 1
+        log.late += 1
+        k_next = int((end - start) / period) + 1
+        log.skipped += k_next - (k + 1)
+        if end - nxt > period and not started_late:  # one stall, one count
+            self._overrun = True
+            log.overruns += 1
+        return 1, k_next
+
+    def _shut_down(self, log: CycleLog) -> None:
+        """The last word to the PLC (safe state, stopped), then the log, the FMU and the
+        connection closed."""
+        gc.unfreeze()
+        with contextlib.suppress(Exception):  # last word to the PLC: safe state, stopped
+            self._write(B["stopped"], [s.safe for s in self.specs])
+        log.close()
+        self.controller.terminate()
+        with contextlib.suppress(Exception):
+            self.plc.close()
 
     def _summary(self, log: CycleLog, slots: int) -> dict:
         cycles = len(log.latency)

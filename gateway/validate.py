@@ -35,6 +35,7 @@ from pathlib import Path
 
 from gateway.record import RECORD_NAME, CheckResult, make_record, sha256_file, write_record
 from gateway.validation.closed_loop import (
+    REPEAT,
     RunOutcome,
     check_determinism,
     check_detuned,
@@ -44,6 +45,7 @@ from gateway.validation.closed_loop import (
     check_swing_reduction,
     check_tension_bands,
     run_all,
+    run_of,
     run_specs,
 )
 from gateway.validation.report import (
@@ -82,7 +84,6 @@ def static_checks(fmu: Path, rig: Rig) -> list[Callable[[], CheckResult]]:
 
 def dynamic_checks(rig: Rig, runs: Mapping[str, RunOutcome]) -> list[Callable[[], CheckResult]]:
     delays = [f"delay_{n}" for n in rig.delays_steps]
-    c0 = rig.cases[rig.determinism_case].slug
     return [
         lambda: check_swing_reduction(rig, runs),
         lambda: check_mean_offset(rig, runs),
@@ -95,7 +96,9 @@ def dynamic_checks(rig: Rig, runs: Mapping[str, RunOutcome]) -> list[Callable[[]
             "robust_nan_burst", ["nan_burst"], rig, runs, "NaN burst, fault raised and cleared"
         ),
         lambda: check_detuned(rig, runs),
-        lambda: check_determinism(runs[f"{c0}/noise"], runs["determinism/repeat"]),
+        lambda: check_determinism(
+            run_of(runs, rig.cases[rig.determinism_case], "noise"), runs[str(REPEAT)]
+        ),
     ]
 
 

@@ -5,8 +5,14 @@ from __future__ import annotations
 import argparse
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from orchestrator.errors import EXIT_CHECK_FAILED, EXIT_OK, UsageError
+
+if TYPE_CHECKING:
+    from gateway.validation.results import Validation
+    from gateway.validation.rigfile import Rig
+    from orchestrator.fmu_archive import FmuArchive
 
 DESCRIPTION = """\
 Validate a controller FMU before it drives the rig, and write a report and the validation
@@ -100,37 +106,75 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from gateway.record import MAX_RIG_BYTES, RecordError, read_capped, sha256_bytes
-    from gateway.signing import load_private_key
     from gateway.validate import validate
-    from gateway.validation.report import verdict_table
-    from gateway.validation.rigfile import DEFAULT_RIG, SECTIONS, ValidationInputError, load_rig
-    from gateway.validation.static_checks import check_fmu_file, model_of
-    from orchestrator.fmu import FmuError, check_instantiates
+    from orchestrator.fmu import FmuError
     from orchestrator.fmu_archive import FmuArchive
+
+    key = _check_options(args)
+    rig, digest = _read_inputs(args)
+    out = Path(args.out)
+    try:  # before minutes of simulation, not after
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out {out}: cannot create the report directory: {exc}") from None
+    try:
+        arc = FmuArchive.open(args.fmu, name="controller")
+    except FmuError as exc:
+        raise UsageError(str(exc)) from None
+    with arc:
+        what = _check_loadable(arc, rig)
+        print(
+            f"validating {arc.path} ({what}) against {rig.path} ({rig.name}); "
+            f"sha256 {arc.sha256[:16]}… (every check runs on a private copy of those bytes)"
+        )
+        result = validate(
+            arc, rig, out, Path(args.fmus), args.workers, sign_key=key, rig_sha256=digest
+        )
+    _print_verdict(result, out, signed=key is not None)
+    return EXIT_OK if result.passed else EXIT_CHECK_FAILED
+
+
+def _check_options(args: argparse.Namespace) -> object:
+    """--rig's default, --workers, and the --sign-key loaded (None without one): before
+    minutes of simulation, not after."""
+    from gateway.record import RecordError
+    from gateway.signing import load_private_key
+    from gateway.validation.rigfile import DEFAULT_RIG
 
     if args.rig is None:
         args.rig = str(DEFAULT_RIG)
     if args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    if args.sign_key is None:
+        return None
+    try:
+        return load_private_key(args.sign_key)
+    except RecordError as exc:
+        raise UsageError(f"--sign-key: {exc}") from None
+
+
+def _rig_digest(path: str) -> str | None:
+    """sha256 of the rig file's bytes (None if there is no such file: load_rig says so)."""
+    from gateway.record import MAX_RIG_BYTES, read_capped, sha256_bytes
+
+    if not Path(path).is_file():
+        return None
+    return sha256_bytes(read_capped(path, MAX_RIG_BYTES, "rig file"))
+
+
+def _read_inputs(args: argparse.Namespace) -> tuple[Rig, str]:
+    """The FMU and ShipMotion.fmu files checked, the rig file loaded: (rig, the sha256 of the
+    bytes load_rig parsed, for the record). UsageError for any of them unusable."""
+    from gateway.record import RecordError
+    from gateway.validation.rigfile import ValidationInputError, load_rig
+    from gateway.validation.static_checks import check_fmu_file
+
     ship = Path(args.fmus) / "ShipMotion.fmu"
-    key = None
-    if args.sign_key is not None:
-        try:  # before minutes of simulation, not after
-            key = load_private_key(args.sign_key)
-        except RecordError as exc:
-            raise UsageError(f"--sign-key: {exc}") from None
-
-    def rig_digest() -> str | None:
-        if not Path(args.rig).is_file():
-            return None  # load_rig says so
-        return sha256_bytes(read_capped(args.rig, MAX_RIG_BYTES, "rig file"))
-
     try:
         check_fmu_file(args.fmu)  # the plain "not found" / "not an FMU" messages
-        before = rig_digest()
+        before = _rig_digest(args.rig)
         rig = load_rig(args.rig)
-        digest = rig_digest()  # the record's rig_sha256: the bytes load_rig parsed
+        digest = _rig_digest(args.rig)  # the record's rig_sha256: the bytes load_rig parsed
         if digest is None or digest != before:
             raise ValidationInputError(f"rig file {args.rig} changed while it was read")
         check_fmu_file(ship)
@@ -143,33 +187,32 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             else ""
         )
         raise UsageError(f"{exc}{hint}") from None
-    out = Path(args.out)
-    try:  # before minutes of simulation, not after
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"--out {out}: cannot create the report directory: {exc}") from None
+    return rig, digest
+
+
+def _check_loadable(arc: FmuArchive, rig: Rig) -> str:
+    """The rig file's table for this FMU is usable and the FMU instantiates (a GUID mismatch:
+    exit 2, not 12 FAILs); what is validated, "model, mode m" for a known controller."""
+    from gateway.validation.rigfile import SECTIONS, ValidationInputError
+    from gateway.validation.static_checks import model_of
+    from orchestrator.fmu import FmuError, check_instantiates
+
+    model = model_of(arc.model_description)
     try:
-        arc = FmuArchive.open(args.fmu, name="controller")
-    except FmuError as exc:
+        if model in SECTIONS:
+            rig.for_model(model)  # the rig file's table for this FMU is usable
+        check_instantiates(arc, "controller")  # a GUID mismatch: exit 2, not 12 FAILs
+    except ValidationInputError as exc:
         raise UsageError(str(exc)) from None
-    with arc:
-        model = model_of(arc.model_description)
-        try:
-            if model in SECTIONS:
-                rig.for_model(model)  # the rig file's table for this FMU is usable
-            check_instantiates(arc, "controller")  # a GUID mismatch: exit 2, not 12 FAILs
-        except ValidationInputError as exc:
-            raise UsageError(str(exc)) from None
-        except FmuError as exc:
-            raise UsageError(f"{exc} (nothing validated)") from None
-        what = f"{model}, mode {rig.for_model(model).mode}" if model in SECTIONS else model
-        print(
-            f"validating {arc.path} ({what}) against {rig.path} ({rig.name}); "
-            f"sha256 {arc.sha256[:16]}… (every check runs on a private copy of those bytes)"
-        )
-        result = validate(
-            arc, rig, out, Path(args.fmus), args.workers, sign_key=key, rig_sha256=digest
-        )
+    except FmuError as exc:
+        raise UsageError(f"{exc} (nothing validated)") from None
+    return f"{model}, mode {rig.for_model(model).mode}" if model in SECTIONS else model
+
+
+def _print_verdict(result: Validation, out: Path, signed: bool) -> None:
+    """The verdict table, the verdict and where the report and the record are."""
+    from gateway.validation.report import verdict_table
+
     print()
     print(verdict_table(result.checks))
     print()
@@ -177,6 +220,5 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     verdict = "PASS" if result.passed else f"FAIL ({', '.join(failed)})"
     rec = result.record
     print(f"verdict: {verdict} in {result.wall_s:.0f} s ({rec.model} {rec.mode})")
-    signed = f"; signature: {result.files[0]}.sig" if key is not None else ""
-    print(f"report: {out / 'report.md'}; record: {result.files[0]}{signed}")
-    return EXIT_OK if result.passed else EXIT_CHECK_FAILED
+    signature = f"; signature: {result.files[0]}.sig" if signed else ""
+    print(f"report: {out / 'report.md'}; record: {result.files[0]}{signature}")

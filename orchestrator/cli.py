@@ -280,20 +280,8 @@ def _add_cluster_options(p: argparse.ArgumentParser) -> None:
     )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="mtaps",
-        description=(
-            "Co-simulation toolkit for an offshore crane's Multi-Tagline Anti-swing And "
-            "Positioning System (MTAPS): FMI 2.0 controller and ship-motion FMUs built from C, "
-            "an Exudyn crane model, and an orchestrator that steps them together."
-        ),
-        epilog="Exit status: 0 success, 1 a check failed, 2 bad input. "
-        "Run 'mtaps COMMAND --help' for each command.",
-    )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
-
+def _add_build_fmus(sub: argparse._SubParsersAction) -> None:
+    """`mtaps build-fmus`: build every FMU into a directory."""
     p = sub.add_parser(
         "build-fmus",
         help="build ShipMotion, MtapsController, MtapsPositioner (FMI 2.0 and 3.0) and Crane.fmu",
@@ -316,6 +304,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=_cmd_build_fmus)
 
+
+def _add_run(sub: argparse._SubParsersAction) -> None:
+    """`mtaps run`: run scenarios and write their results."""
     p = sub.add_parser(
         "run",
         help="run co-simulation scenarios (ship FMU + Exudyn crane + controller FMU)",
@@ -351,6 +342,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=_cmd_run, extra="sim")
 
+
+def _add_tables(sub: argparse._SubParsersAction) -> None:
+    """`mtaps tables`: the paper scenarios beside the paper's tables."""
     p = sub.add_parser(
         "tables",
         help="run the paper scenarios and print our tables beside the paper's",
@@ -392,6 +386,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=_cmd_tables, extra="sim")
 
+
+def _add_sweep(sub: argparse._SubParsersAction) -> None:
+    """`mtaps sweep`: a parameter sweep on Dask."""
     p = sub.add_parser(
         "sweep",
         help="run a parameter sweep of a scenario on Dask",
@@ -408,6 +405,25 @@ def build_parser() -> argparse.ArgumentParser:
     _add_cluster_options(p)
     _add_fmus_option(p)
     p.set_defaults(func=_cmd_sweep, extra="sim")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mtaps",
+        description=(
+            "Co-simulation toolkit for an offshore crane's Multi-Tagline Anti-swing And "
+            "Positioning System (MTAPS): FMI 2.0 controller and ship-motion FMUs built from C, "
+            "an Exudyn crane model, and an orchestrator that steps them together."
+        ),
+        epilog="Exit status: 0 success, 1 a check failed, 2 bad input. "
+        "Run 'mtaps COMMAND --help' for each command.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    _add_build_fmus(sub)
+    _add_run(sub)
+    _add_tables(sub)
+    _add_sweep(sub)
 
     from gateway.commands import add_commands  # validate, gateway, rig-sim (the rig side)
 

@@ -102,22 +102,8 @@ class FmuComponent:
             self._unzip = self._arc.extract()
             library = self._arc.library_path(self._unzip)
             stage = "loading the library"
-            cwd = os.getcwd()
-            try:
-                self._slave = FMU2Slave(
-                    guid=self.md.guid,
-                    unzipDirectory=str(self._unzip),
-                    modelIdentifier=self.md.coSimulation.modelIdentifier,
-                    instanceName=self.name,
-                    libraryPath=str(library),
-                )
-            finally:
-                os.chdir(cwd)  # fmpy leaves the library folder as cwd if loading fails
-            self._callbacks = fmi2CallbackFunctions()
-            self._callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
-            self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            addLoggerProxy(byref(self._callbacks))
+            self._slave = self._load_library(library)
+            self._make_callbacks()
             stage = "fmi2Instantiate"
             self._slave.instantiate(callbacks=self._callbacks)
             stage = "fmi2SetupExperiment"
@@ -137,14 +123,41 @@ class FmuComponent:
                 isinstance(exc, FmuError) and stage == "extraction"
             ):
                 raise  # Ctrl-C, or the archive's own one-line refusal
-            cause = exc.cause if isinstance(exc, StepError) else exc
-            raise FmuError(
-                one_line(
-                    f"{self.name}: initialisation failed at {stage}: {cause} "
-                    f"(FMU {self.path}); FMU log: {self._log_text()}",
-                    limit=1200,
-                )
-            ) from exc
+            raise self._setup_error(stage, exc) from exc
+
+    def _load_library(self, library: Path) -> FMU2Slave:
+        """FMPy's slave of the extracted FMU, its library loaded (the cwd kept)."""
+        cwd = os.getcwd()
+        try:
+            return FMU2Slave(
+                guid=self.md.guid,
+                unzipDirectory=str(self._unzip),
+                modelIdentifier=self.md.coSimulation.modelIdentifier,
+                instanceName=self.name,
+                libraryPath=str(library),
+            )
+        finally:
+            os.chdir(cwd)  # fmpy leaves the library folder as cwd if loading fails
+
+    def _make_callbacks(self) -> None:
+        """The FMI callbacks the instance gets: our logger (through FMPy's proxy), the C
+        allocator."""
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(self._callbacks))
+
+    def _setup_error(self, stage: str, exc: Exception) -> FmuError:
+        """The one-line error of a failed setup: the stage, the cause, the FMU log."""
+        cause = exc.cause if isinstance(exc, StepError) else exc
+        return FmuError(
+            one_line(
+                f"{self.name}: initialisation failed at {stage}: {cause} "
+                f"(FMU {self.path}); FMU log: {self._log_text()}",
+                limit=1200,
+            )
+        )
 
     def set_inputs(self, values: Mapping[str, float]) -> None:
         if self._slave is None:  # before setup: remember, apply once the arrays exist

@@ -377,6 +377,19 @@ def _directory_size(data: bytes) -> tuple[int, int] | None:
 
 def _vet_zip(data: bytes, where: Where, limits: ArchiveLimits) -> tuple[list[str], list[str]]:
     """The file members and folder members of a zip whose directory passes every check."""
+    _vet_claimed_size(data, where, limits)
+    infos = _zip_members(data, where, limits)
+    files, dirs, total = _vet_members(infos, where, limits)
+    _vet_total_ratio(total, len(data), where, limits)
+    _vet_nesting(files, dirs, where)
+    if MODEL_DESCRIPTION not in files:
+        raise FmuError(where("not a valid FMU (no modelDescription.xml)"))
+    return files, dirs
+
+
+def _vet_claimed_size(data: bytes, where: Where, limits: ArchiveLimits) -> None:
+    """Refuse a zip whose end records claim more members than allowed, before zipfile parses
+    its directory."""
     claimed = _directory_size(data)
     if claimed is not None:
         count, cd_size = claimed
@@ -391,6 +404,10 @@ def _vet_zip(data: bytes, where: Where, limits: ArchiveLimits) -> tuple[list[str
                     f"{limits.max_members} members allowed"
                 )
             )
+
+
+def _zip_members(data: bytes, where: Where, limits: ArchiveLimits) -> list[zipfile.ZipInfo]:
+    """The zip directory's entries (FmuError if it is no zip or has too many)."""
     try:
         zf = zipfile.ZipFile(io.BytesIO(data))
     except (zipfile.BadZipFile, zipfile.LargeZipFile, ValueError, OSError) as exc:
@@ -399,59 +416,29 @@ def _vet_zip(data: bytes, where: Where, limits: ArchiveLimits) -> tuple[list[str
         infos = zf.infolist()
     if len(infos) > limits.max_members:
         raise FmuError(where(f"{len(infos)} members, more than the {limits.max_members} allowed"))
+    return infos
+
+
+def _vet_members(
+    infos: list[zipfile.ZipInfo], where: Where, limits: ArchiveLimits
+) -> tuple[list[str], list[str], int]:
+    """Every member's name, type and size checked in directory order: the file members, the
+    folder members and the files' total uncompressed size."""
     files: list[str] = []
     dirs: list[str] = []
     seen: dict[str, str] = {}
     total = 0
     for info in infos:
         raw = info.orig_filename
-        problem = _path_problem(raw)
-        if problem is None and raw != info.filename:
-            problem = "a name zipfile rewrites"
-        if problem:
-            raise FmuError(where(f"member {_member(raw)} has {problem}"))
-        key = raw.rstrip("/").casefold()
-        if key in seen:
-            raise FmuError(where(f"member {_member(raw)} appears twice"))
-        seen[key] = raw
-        mode = info.external_attr >> 16
-        kind = stat.S_IFMT(mode)
-        is_dir = raw.endswith("/")
-        if kind:  # unix attributes present (high 16 bits)
-            if stat.S_ISLNK(mode):
-                raise FmuError(where(f"member {_member(raw)} is a symlink"))
-            if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
-                raise FmuError(where(f"member {_member(raw)} is not a regular file"))
-            if stat.S_ISDIR(mode) != is_dir:
-                raise FmuError(where(f"member {_member(raw)}: name and file type disagree"))
-        if info.flag_bits & 0x1:
-            raise FmuError(where(f"member {_member(raw)} is encrypted"))
-        if info.compress_type not in _SUPPORTED_COMPRESSION:
-            raise FmuError(
-                where(f"member {_member(raw)}: unsupported compression {info.compress_type}")
-            )
+        _vet_member_name(info, seen, where)
+        is_dir = _vet_member_kind(info, where)
         if is_dir:
             if info.file_size:
                 raise FmuError(where(f"folder member {_member(raw)} has content"))
             dirs.append(raw)
             continue
-        size = info.file_size
-        if size > limits.max_member_bytes:
-            raise FmuError(
-                where(
-                    f"member {_member(raw)} expands to {_fmt_bytes(size)}, more than the "
-                    f"{_fmt_bytes(limits.max_member_bytes)} allowed per member"
-                )
-            )
-        ratio = size / max(info.compress_size, 1)
-        if size > limits.ratio_floor_bytes and ratio > limits.max_member_ratio:
-            raise FmuError(
-                where(
-                    f"member {_member(raw)} expands {ratio:.0f}x ({_fmt_bytes(size)}), more "
-                    f"than the {limits.max_member_ratio:g}x allowed"
-                )
-            )
-        total += size
+        _vet_member_size(info, where, limits)
+        total += info.file_size
         if total > limits.max_total_bytes:
             raise FmuError(
                 where(
@@ -460,15 +447,82 @@ def _vet_zip(data: bytes, where: Where, limits: ArchiveLimits) -> tuple[list[str
                 )
             )
         files.append(raw)
-    ratio = total / max(len(data), 1)
+    return files, dirs, total
+
+
+def _vet_member_name(info: zipfile.ZipInfo, seen: dict[str, str], where: Where) -> None:
+    """A member's name is a plain relative path, seen once (case-insensitively); it is
+    added to `seen`."""
+    raw = info.orig_filename
+    problem = _path_problem(raw)
+    if problem is None and raw != info.filename:
+        problem = "a name zipfile rewrites"
+    if problem:
+        raise FmuError(where(f"member {_member(raw)} has {problem}"))
+    key = raw.rstrip("/").casefold()
+    if key in seen:
+        raise FmuError(where(f"member {_member(raw)} appears twice"))
+    seen[key] = raw
+
+
+def _vet_member_kind(info: zipfile.ZipInfo, where: Where) -> bool:
+    """A member is a regular file or folder, as its name says, neither encrypted nor in an
+    unsupported compression; whether it is a folder."""
+    raw = info.orig_filename
+    mode = info.external_attr >> 16
+    kind = stat.S_IFMT(mode)
+    is_dir = raw.endswith("/")
+    if kind:  # unix attributes present (high 16 bits)
+        if stat.S_ISLNK(mode):
+            raise FmuError(where(f"member {_member(raw)} is a symlink"))
+        if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+            raise FmuError(where(f"member {_member(raw)} is not a regular file"))
+        if stat.S_ISDIR(mode) != is_dir:
+            raise FmuError(where(f"member {_member(raw)}: name and file type disagree"))
+    if info.flag_bits & 0x1:
+        raise FmuError(where(f"member {_member(raw)} is encrypted"))
+    if info.compress_type not in _SUPPORTED_COMPRESSION:
+        raise FmuError(
+            where(f"member {_member(raw)}: unsupported compression {info.compress_type}")
+        )
+    return is_dir
+
+
+def _vet_member_size(info: zipfile.ZipInfo, where: Where, limits: ArchiveLimits) -> None:
+    """A file member's uncompressed size and compression ratio are within the limits."""
+    raw = info.orig_filename
+    size = info.file_size
+    if size > limits.max_member_bytes:
+        raise FmuError(
+            where(
+                f"member {_member(raw)} expands to {_fmt_bytes(size)}, more than the "
+                f"{_fmt_bytes(limits.max_member_bytes)} allowed per member"
+            )
+        )
+    ratio = size / max(info.compress_size, 1)
+    if size > limits.ratio_floor_bytes and ratio > limits.max_member_ratio:
+        raise FmuError(
+            where(
+                f"member {_member(raw)} expands {ratio:.0f}x ({_fmt_bytes(size)}), more "
+                f"than the {limits.max_member_ratio:g}x allowed"
+            )
+        )
+
+
+def _vet_total_ratio(total: int, file_bytes: int, where: Where, limits: ArchiveLimits) -> None:
+    """The archive as a whole expands no more than the ratio allowed."""
+    ratio = total / max(file_bytes, 1)
     if total > limits.ratio_floor_bytes and ratio > limits.max_total_ratio:
         raise FmuError(
             where(
-                f"the archive expands {ratio:.0f}x ({_fmt_bytes(len(data))} to "
+                f"the archive expands {ratio:.0f}x ({_fmt_bytes(file_bytes)} to "
                 f"{_fmt_bytes(total)}), more than the {limits.max_total_ratio:g}x allowed"
             )
         )
-    # a file member may not also be a folder (a/b next to a file a)
+
+
+def _vet_nesting(files: list[str], dirs: list[str], where: Where) -> None:
+    """A file member may not also be a folder (a/b next to a file a)."""
     file_keys = {f.casefold() for f in files}
     for name in files + dirs:
         parts = name.rstrip("/").split("/")
@@ -476,9 +530,6 @@ def _vet_zip(data: bytes, where: Where, limits: ArchiveLimits) -> tuple[list[str
             prefix = "/".join(parts[:k]).casefold()
             if prefix in file_keys:
                 raise FmuError(where(f"member {_member(name)} lies under a file member"))
-    if MODEL_DESCRIPTION not in files:
-        raise FmuError(where("not a valid FMU (no modelDescription.xml)"))
-    return files, dirs
 
 
 class DescriptionCache:

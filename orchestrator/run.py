@@ -42,7 +42,7 @@ from orchestrator.component import StepError
 from orchestrator.fmu import FmuError
 from orchestrator.master import EventError, Master, Observer, SetupError
 from orchestrator.metrics import compute_metrics
-from orchestrator.system import Check, Scenario, System, build_system, plant_params
+from orchestrator.system import Check, Scenario, System, build_system
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -217,39 +217,82 @@ def run_scenario(
     recorder = Recorder(n_steps)
     bar = Progress(stop, sc.name, progress)
     result = RunResult(out_dir=out_dir, metrics=None)
-    extra: list = []  # the geometry recorder, the renderer view
-    geometry = None
+    views = _Views(record_geometry, show)
+    system: System | None = None
     try:
-        try:
-            system = build_system(sc)
-        except FmuError:  # already one line naming the FMU and the cause
-            raise
-        except Exception as exc:  # e.g. the plant refusing its parameters
-            raise SetupError("crane", 0.0, f"{type(exc).__name__}: {exc}") from exc
+        system = _build(sc)
     except (SetupError, FmuError) as exc:  # the scenario's values were refused
         done = Execution(error=exc, error_kind="input")
     except KeyboardInterrupt as exc:
         done = Execution(error=exc, error_kind="interrupted")
     else:
-        # the Exudyn plant (what exudyn_model.geometry and .show read); None for another kind
+        views.attach(system, n_steps)
+        done = execute(system, n_steps, [recorder, bar, *views.observers])
+    views.close()
+    bar.close()
+    _settle(result, done, recorder)
+    recorder.write_csv(out_dir / "timeseries.csv")
+    geometry_entry = (
+        views.write_geometry(out_dir, sc, system) if system and views.geometry else None
+    )
+    _write_manifest(sc, out_dir, result, geometry_entry)
+    if result.error is None and recorder.rows > 1:
+        _write_metrics(sc, out_dir, result, recorder, plot)
+    return result
+
+
+def _build(sc: Scenario) -> System:
+    """The scenario's system; a failure to build it is a SetupError (the scenario's values
+    were refused) unless it is an FmuError, which already names the FMU and the cause."""
+    try:
+        return build_system(sc)
+    except FmuError:
+        raise
+    except Exception as exc:  # e.g. the plant refusing its parameters
+        raise SetupError("crane", 0.0, f"{type(exc).__name__}: {exc}") from exc
+
+
+class _Views:
+    """The observers a run adds on request: the geometry recorder (geometry.csv) and
+    Exudyn's renderer. Both need the Exudyn plant (one with `handles`); another crane
+    component gets neither."""
+
+    def __init__(self, record_geometry: bool, show: bool) -> None:
+        self.record_geometry, self.show = record_geometry, show
+        self.geometry = None
+        self.observers: list = []
+
+    def attach(self, system: System, n_steps: int) -> None:
         crane = next(
             (c for c in system.components if c.name == "crane" and hasattr(c, "handles")),
             None,
         )
-        if record_geometry and crane is not None:
+        if self.record_geometry and crane is not None:
             from orchestrator.views.geometry import GeometryRecorder
 
-            geometry = GeometryRecorder(crane, n_steps)
-            extra.append(geometry)
-        if show and crane is not None:
+            self.geometry = GeometryRecorder(crane, n_steps)
+            self.observers.append(self.geometry)
+        if self.show and crane is not None:
             from exudyn_model.show import RendererView
 
-            extra.append(RendererView(crane, "mtaps run"))
-        done = execute(system, n_steps, [recorder, bar, *extra])
-    for view in extra:
-        if hasattr(view, "close"):
-            view.close()
-    bar.close()
+            self.observers.append(RendererView(crane, "mtaps run"))
+
+    def close(self) -> None:
+        for view in self.observers:
+            if hasattr(view, "close"):
+                view.close()
+
+    def write_geometry(self, out_dir: Path, sc: Scenario, system: System) -> dict:
+        """geometry.csv and its manifest entry."""
+        from orchestrator.views.geometry import GEOMETRY_FILE, manifest_entry
+
+        self.geometry.write_csv(out_dir / GEOMETRY_FILE)
+        return manifest_entry(sc.plant, system.params, self.geometry.rows)
+
+
+def _settle(result: RunResult, done: Execution, recorder: Recorder) -> None:
+    """How far the run got, into `result`: an interrupted run reports what the CSV holds, a
+    failure outside any component's step becomes a RunError naming the time."""
     result.steps_done, result.time_reached = done.steps_done, done.time_reached
     result.fmu_sha256 = done.fmu_sha256
     result.error, result.error_kind = done.error, done.error_kind
@@ -262,30 +305,22 @@ def run_scenario(
     elif done.error_kind == "run" and not isinstance(done.error, StepError):
         t, exc = done.time_reached, done.error
         result.error = RunError(f"master: at t = {t:.6g} s: {type(exc).__name__}: {exc}")
-    recorder.write_csv(out_dir / "timeseries.csv")
-    geometry_entry = None
-    if geometry is not None:
-        from orchestrator.views.geometry import GEOMETRY_FILE, manifest_entry
 
-        geometry.write_csv(out_dir / GEOMETRY_FILE)
-        geometry_entry = manifest_entry(plant_params(sc), system.params, geometry.rows)
-    _write_manifest(sc, out_dir, result, geometry_entry)
-    if result.error is None and recorder.rows > 1:
-        series = recorder.series()
-        result.metrics = compute_metrics(
-            series,
-            sc.window_s,
-            sc.band_deg,
-            slew=plant_params(sc).geometry.slew,
-            dwell_s=sc.dwell_s,
-        )
-        (out_dir / "metrics.json").write_text(json.dumps(result.metrics, indent=2, allow_nan=True))
-        result.failed_checks = evaluate_checks(result.metrics, sc.checks)
-        if plot:
-            from orchestrator.views.plots import plot_run
 
-            plot_run(series, out_dir, sc.name, sc.window_s)
-    return result
+def _write_metrics(
+    sc: Scenario, out_dir: Path, result: RunResult, recorder: Recorder, plot: bool
+) -> None:
+    """metrics.json over the evaluation window, the scenario's checks, and the plots."""
+    series = recorder.series()
+    result.metrics = compute_metrics(
+        series, sc.window_s, sc.band_deg, slew=sc.plant.geometry.slew, dwell_s=sc.dwell_s
+    )
+    (out_dir / "metrics.json").write_text(json.dumps(result.metrics, indent=2, allow_nan=True))
+    result.failed_checks = evaluate_checks(result.metrics, sc.checks)
+    if plot:
+        from orchestrator.views.plots import plot_run
+
+        plot_run(series, out_dir, sc.name, sc.window_s)
 
 
 def _sha256(path: Path) -> str | None:

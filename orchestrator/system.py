@@ -14,11 +14,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import cache
+from functools import cache, cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 # the crane's public port lists (declared beside its ports; no Exudyn import)
+from exudyn_model.configs import CONFIGS
+from exudyn_model.params import CraneParams, override
 from exudyn_model.ports import CRANE_INPUTS as CRANE_INPUTS
 from exudyn_model.ports import CRANE_OUTPUTS as CRANE_OUTPUTS
 from orchestrator.component import Component
@@ -35,9 +37,6 @@ from orchestrator.signals import (
     TENSION_CMDS,
     TENSIONS,
 )
-
-if TYPE_CHECKING:
-    from exudyn_model.params import CraneParams
 
 DEG = math.pi / 180.0
 
@@ -129,11 +128,14 @@ def rig_bands() -> tuple[tuple[float, float], ...]:
 
 
 def plant_params(sc: Scenario) -> CraneParams:
-    """The plant a scenario runs: its config with the scenario's [plant.params]."""
-    from exudyn_model.configs import CONFIGS
-    from exudyn_model.params import override
+    """The plant a scenario runs: its config with the scenario's [plant.params] (built once
+    per Scenario, see Scenario.plant)."""
+    return sc.plant
 
-    return override(CONFIGS[sc.plant_config](sc.suspension, sc.payload), sc.plant_overrides)
+
+def build_plant(config: str, suspension: str, payload: str, overrides: dict) -> CraneParams:
+    """A config's plant with [plant.params] overrides (raises what CraneParams raises)."""
+    return override(CONFIGS[config](suspension, payload), overrides)
 
 
 #: Gain design rule: the swing angle below which the tension law stops saturating.
@@ -263,6 +265,18 @@ class Scenario:
     #: [evaluation] stability_dwell_s (orchestrator.metrics.DEFAULT_DWELL_S unless given)
     dwell_s: float = DEFAULT_DWELL_S
 
+    @cached_property
+    def plant(self) -> CraneParams:
+        """The plant this scenario runs, built once (the reader hands over the one it
+        checked: `resolved`). A `dataclasses.replace` copy builds its own."""
+        return build_plant(self.plant_config, self.suspension, self.payload, self.plant_overrides)
+
+    def resolved(self, plant: CraneParams | None) -> None:
+        """Keep `plant`, the reader's check of this scenario's [plant] (the very plant
+        `plant` would build), so that nothing builds it again."""
+        if plant is not None:
+            self.__dict__["plant"] = plant
+
     @property
     def n_steps(self) -> int:
         return round(self.stop / self.step)
@@ -316,7 +330,7 @@ def build_system(sc: Scenario) -> System:
     from exudyn_model.component import ExudynCrane
     from orchestrator.fmu import FmuComponent
 
-    p = plant_params(sc)
+    p = sc.plant
     ship = FmuComponent(sc.ship_fmu, "ship")
     controller = FmuComponent(sc.controller_fmu, "controller")
     crane = ExudynCrane(p, "crane")

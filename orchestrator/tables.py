@@ -149,16 +149,26 @@ def _bound_for(bounds: Mapping | None, number: int, case: str) -> dict | None:
     return {"angles_deg": stats}
 
 
+@dataclass(frozen=True)
+class _Ours:
+    """Our side of a cell: the scenario that ran it (None for the bound), its metrics, and the
+    metrics of the uncontrolled run of the same case (the reductions are against those)."""
+
+    name: str | None
+    metrics: object
+    base: object
+
+
 def _cell(
-    number: int, case: str, angle: str, column: str, paper: float, name: str | None,
-    m: object, base_m: object, paper_pct: float, note: str,
-) -> dict:  # fmt: skip
+    row: PaperRow, column: str, paper: float, paper_pct: float, ours: _Ours, note: str
+) -> dict:
     """One cell: the paper's value beside our half p-p and our peak |angle|, our offset,
     and the reductions of both against the uncontrolled run of the same case."""
+    angle, m, base_m = row.angle, ours.metrics, ours.base
     amp, peak = _stat(m, angle, "amplitude"), _stat(m, angle, "max_abs")
     return {
-        "table": number,
-        "case": case,
+        "table": row.table,
+        "case": row.case,
         "angle": angle,
         "column": column,
         "paper_deg": paper,
@@ -178,9 +188,24 @@ def _cell(
         "inertial": {
             k: _stat(m, angle, k, "angles_inertial_deg") for k in ("amplitude", "mean", "max_abs")
         },
-        "scenario": name,
+        "scenario": ours.name,
         "note": note,
     }
+
+
+@dataclass(frozen=True)
+class _Runs:
+    """Our runs found by paper cell: the scenario name per (table, case, column) and the
+    metrics (or error text) per scenario name."""
+
+    by_cell: dict[tuple[int, str, str], str]
+    results: dict[str, dict | str]
+
+    def baseline(self, number: int, case: str) -> object:
+        """The metrics of the uncontrolled run of a case (None if there is none)."""
+        # Table 3 has no uncontrolled column: its ratios are against Table 2's, same case.
+        base = self.by_cell.get((number, case, "without")) or self.by_cell.get((2, case, "without"))
+        return self.results.get(base) if base else None
 
 
 def compare(
@@ -199,51 +224,56 @@ def compare(
     against our uncontrolled run.
     """
     by_cell = {(s.paper["table"], s.paper["case"], s.paper["column"]): s.name for s in scenarios}
+    runs = _Runs(by_cell, results)
     uncontrolled = {(r.case, r.angle): r.values.get("without") for r in paper if r.table == 2}
-
-    def baseline(number: int, case: str) -> object:
-        # Table 3 has no uncontrolled column: its ratios are against Table 2's, same case.
-        base = by_cell.get((number, case, "without")) or by_cell.get((2, case, "without"))
-        return results.get(base) if base else None
-
-    cells, cases = [], []
+    cells = []
     for row in paper:
-        base_m = baseline(row.table, row.case)
-        for column, value in row.values.items():
-            note = ""
-            if (
-                row.table == 3
-                and column == "mtas"
-                and value == uncontrolled.get((row.case, row.angle))
-            ):
-                note = "paper prints Table 2's uncontrolled value here"
-            name = by_cell.get((row.table, row.case, column))
-            if name is None:
-                note = "; ".join(filter(None, ("no scenario yet", note)))
-            m = results.get(name) if name else None
-            cells.append(
-                _cell(
-                    row.table, row.case, row.angle, column, value, name, m, base_m,
-                    row.pendulum.get(column, math.nan), note,
-                )
-            )  # fmt: skip
-        name = by_cell.get((row.table, row.case, "positioning"))
-        if name:
-            m = results.get(name)
-            cells.append(
-                _cell(
-                    row.table, row.case, row.angle, "positioning", math.nan, name, m, base_m,
-                    math.nan, "new controller, not in the paper",
-                )
-            )  # fmt: skip
-        bound = _bound_for(bounds, row.table, row.case)
-        if bound is not None and row.angle in bound["angles_deg"]:
-            cells.append(
-                _cell(
-                    row.table, row.case, row.angle, "bound", math.nan, None, bound, base_m,
-                    math.nan, "best any controller can reach in the bands (mtaps bound)",
-                )
-            )  # fmt: skip
+        base_m = runs.baseline(row.table, row.case)
+        cells += _paper_cells(row, runs, uncontrolled, base_m)
+        cells += _extra_cells(row, runs, bounds, base_m)
+    return {"cells": cells, "cases": _case_entries(paper, runs, bounds)}
+
+
+def _paper_cells(
+    row: PaperRow, runs: _Runs, uncontrolled: Mapping[tuple[str, str], float | None], base_m: object
+) -> list[dict]:
+    """The cells of one paper row's columns, each with a note where the paper's value is odd
+    or we have no scenario for it."""
+    cells = []
+    for column, value in row.values.items():
+        note = ""
+        if row.table == 3 and column == "mtas" and value == uncontrolled.get((row.case, row.angle)):
+            note = "paper prints Table 2's uncontrolled value here"
+        name = runs.by_cell.get((row.table, row.case, column))
+        if name is None:
+            note = "; ".join(filter(None, ("no scenario yet", note)))
+        m = runs.results.get(name) if name else None
+        ours = _Ours(name, m, base_m)
+        cells.append(_cell(row, column, value, row.pendulum.get(column, math.nan), ours, note))
+    return cells
+
+
+def _extra_cells(row: PaperRow, runs: _Runs, bounds: Mapping | None, base_m: object) -> list[dict]:
+    """Our cells beside the paper's of one row: the positioning run and the bound, where we
+    have them."""
+    cells = []
+    name = runs.by_cell.get((row.table, row.case, "positioning"))
+    if name:
+        ours = _Ours(name, runs.results.get(name), base_m)
+        note = "new controller, not in the paper"
+        cells.append(_cell(row, "positioning", math.nan, math.nan, ours, note))
+    bound = _bound_for(bounds, row.table, row.case)
+    if bound is not None and row.angle in bound["angles_deg"]:
+        ours = _Ours(None, bound, base_m)
+        note = "best any controller can reach in the bands (mtaps bound)"
+        cells.append(_cell(row, "bound", math.nan, math.nan, ours, note))
+    return cells
+
+
+def _case_entries(paper: Sequence[PaperRow], runs: _Runs, bounds: Mapping | None) -> list[dict]:
+    """Per case (in the paper's order) and column, the reduction ratios per angle, their
+    average and the projected-area reduction."""
+    cases = []
     seen = set()
     for row in paper:
         key = (row.table, row.case)
@@ -251,53 +281,73 @@ def compare(
             continue
         seen.add(key)
         rows = [r for r in paper if (r.table, r.case) == key]
-        base_m = baseline(row.table, row.case)
+        base_m = runs.baseline(row.table, row.case)
         bound = _bound_for(bounds, row.table, row.case)
         for column in (*CONTROLLED, *EXTRA):
-            if column in CONTROLLED and not any(column in r.pendulum for r in rows):
+            if not _has_case_entry(column, key, rows, runs, bound):
                 continue
-            if column == "positioning":
-                # only where the paper reports reductions, so a case has one positioning entry
-                if not by_cell.get((*key, column)) or not any(r.pendulum for r in rows):
-                    continue
-                m = results.get(by_cell[(*key, column)])
-            elif column == "bound":
-                if bound is None or not any(r.pendulum for r in rows):
-                    continue
-                m = bound
-            else:
-                name = by_cell.get((row.table, row.case, column))
-                m = results.get(name) if name else None
-            entry = {"table": row.table, "case": row.case, "column": column, "angles": {}}
-            amp_ratios, peak_ratios = [], []
-            for r in rows:
-                amp = _ratio(_stat(m, r.angle, "amplitude"), _stat(base_m, r.angle, "amplitude"))
-                peak = _ratio(_stat(m, r.angle, "max_abs"), _stat(base_m, r.angle, "max_abs"))
-                amp_ratios.append(amp)
-                peak_ratios.append(peak)
-                entry["angles"][r.angle] = {
-                    "paper_pct": r.pendulum.get(column, math.nan),
-                    "ours_pct": amp,
-                    "ours_peak_pct": peak,
-                    "ours_mean_deg": _stat(m, r.angle, "mean"),
-                    "uncontrolled_mean_deg": _stat(base_m, r.angle, "mean"),
-                }
-            entry["average"] = {
-                "paper_pct": rows[0].average.get(column, math.nan),
-                "ours_pct": _mean(amp_ratios),
-                "ours_peak_pct": _mean(peak_ratios),
-            }
-            body = "beam" if any(r.body == "beam" for r in rows) else "hook"
-            area = math.nan
-            if isinstance(m, dict) and isinstance(base_m, dict) and "projected_area_m2" in m:
-                area = 100 * reduction_ratio(_area(m, body), _area(base_m, body))
-            entry["area"] = {
-                "paper_pct": rows[0].area.get(column, math.nan),
-                "ours_pct": area,
-                "body": body,
-            }
-            cases.append(entry)
-    return {"cells": cells, "cases": cases}
+            m = _case_metrics(column, key, runs, bound)
+            cases.append(_case_entry(key, column, rows, m, base_m))
+    return cases
+
+
+def _has_case_entry(
+    column: str, key: tuple[int, str], rows: Sequence[PaperRow], runs: _Runs, bound: dict | None
+) -> bool:
+    """Whether a case has a reduction entry in a column: a paper column where the paper
+    reports its reductions; ours where we have it and the paper reports any."""
+    if column in CONTROLLED:
+        return any(column in r.pendulum for r in rows)
+    if column == "positioning":
+        # only where the paper reports reductions, so a case has one positioning entry
+        return bool(runs.by_cell.get((*key, column))) and any(r.pendulum for r in rows)
+    return bound is not None and any(r.pendulum for r in rows)
+
+
+def _case_metrics(column: str, key: tuple[int, str], runs: _Runs, bound: dict | None) -> object:
+    """The metrics of a case's column: our run's, or the bound's."""
+    if column == "positioning":
+        return runs.results.get(runs.by_cell[(*key, column)])
+    if column == "bound":
+        return bound
+    name = runs.by_cell.get((*key, column))
+    return runs.results.get(name) if name else None
+
+
+def _case_entry(
+    key: tuple[int, str], column: str, rows: Sequence[PaperRow], m: object, base_m: object
+) -> dict:
+    """One case's entry in one column: the reductions per angle (half p-p and peak), their
+    average and the projected-area reduction, the paper's beside ours."""
+    entry = {"table": key[0], "case": key[1], "column": column, "angles": {}}
+    amp_ratios, peak_ratios = [], []
+    for r in rows:
+        amp = _ratio(_stat(m, r.angle, "amplitude"), _stat(base_m, r.angle, "amplitude"))
+        peak = _ratio(_stat(m, r.angle, "max_abs"), _stat(base_m, r.angle, "max_abs"))
+        amp_ratios.append(amp)
+        peak_ratios.append(peak)
+        entry["angles"][r.angle] = {
+            "paper_pct": r.pendulum.get(column, math.nan),
+            "ours_pct": amp,
+            "ours_peak_pct": peak,
+            "ours_mean_deg": _stat(m, r.angle, "mean"),
+            "uncontrolled_mean_deg": _stat(base_m, r.angle, "mean"),
+        }
+    entry["average"] = {
+        "paper_pct": rows[0].average.get(column, math.nan),
+        "ours_pct": _mean(amp_ratios),
+        "ours_peak_pct": _mean(peak_ratios),
+    }
+    body = "beam" if any(r.body == "beam" for r in rows) else "hook"
+    area = math.nan
+    if isinstance(m, dict) and isinstance(base_m, dict) and "projected_area_m2" in m:
+        area = 100 * reduction_ratio(_area(m, body), _area(base_m, body))
+    entry["area"] = {
+        "paper_pct": rows[0].area.get(column, math.nan),
+        "ours_pct": area,
+        "body": body,
+    }
+    return entry
 
 
 def _mean(values: Sequence[float]) -> float:
@@ -328,58 +378,77 @@ def format_md(
         "",
     ]
     for number in sorted({c["table"] for c in table["cells"]}):
-        lines += [
-            f"### Table {number}: swing / deg (paper | ours half p-p | ours peak |angle| | offset)",
-            "",
-            "| case | angle | column | paper | half p-p | diff | peak | diff | offset | "
-            "red. p-p % | red. peak % | note |",
-            "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
-        ]
-        for c in (c for c in table["cells"] if c["table"] == number):
-            lines.append(
-                f"| {c['case']} | {c['angle']} | {c['column']} | {_f(c['paper_deg'])} | "
-                f"{_f(c['ours_amplitude_deg'])} | {_f(c['diff_amplitude_deg'])} | "
-                f"{_f(c['ours_max_abs_deg'])} | {_f(c['diff_max_abs_deg'])} | "
-                f"{_f(c['ours_mean_deg'])} | {_f(c['ours_reduction_pct'], 1)} | "
-                f"{_f(c['ours_peak_reduction_pct'], 1)} | {c.get('note', '')} |"
-            )
-        lines += [
-            "",
-            f"### Table {number}: reduction ratios / % (paper | ours on half p-p | ours on peak)",
-            "",
-            "| case | column | angle | paper | ours p-p | ours peak | offset / deg |",
-            "| --- | --- | --- | ---: | ---: | ---: | ---: |",
-        ]
-        for e in (e for e in table["cases"] if e["table"] == number):
-            for angle, v in e["angles"].items():
-                lines.append(
-                    f"| {e['case']} | {e['column']} | {angle} | {_f(v['paper_pct'], 1)} | "
-                    f"{_f(v['ours_pct'], 1)} | {_f(v['ours_peak_pct'], 1)} | "
-                    f"{_f(v['ours_mean_deg'])} |"
-                )
-            a = e["average"]
-            lines.append(
-                f"| {e['case']} | {e['column']} | **average** | {_f(a['paper_pct'], 1)} | "
-                f"{_f(a['ours_pct'], 1)} | {_f(a['ours_peak_pct'], 1)} | |"
-            )
-            lines.append(
-                f"| {e['case']} | {e['column']} | **area ({e['area']['body']})** | "
-                f"{_f(e['area']['paper_pct'], 1)} | {_f(e['area']['ours_pct'], 1)} | | |"
-            )
+        lines += _md_swing(table, number)
+        lines += _md_reductions(table, number)
         lines.append("")
-        known = [d for d in deviations if d.get("table") == number]
-        if known:
-            lines.append(f"Known deviations in Table {number} (scenarios/known_deviations.toml):")
-            for d in known:
-                what = d.get("angle") or d.get("column", "")
-                reason = " ".join(str(d.get("reason", "")).split())
-                measured = " ".join(str(d.get("measured", "")).split())
-                lines.append(f"- {d.get('case', '')} {what}, {d['test']}: {measured}. {reason}")
-            lines.append("")
+        lines += _md_deviations(deviations, number)
     failed = {k: v for k, v in results.items() if isinstance(v, str)}
     for name, err in failed.items():
         lines.append(f"run {name} failed: {err}")
     return "\n".join(lines)
+
+
+def _md_swing(table: dict, number: int) -> list[str]:
+    """One table's swing cells: the paper's value beside our half p-p, peak and offset."""
+    lines = [
+        f"### Table {number}: swing / deg (paper | ours half p-p | ours peak |angle| | offset)",
+        "",
+        "| case | angle | column | paper | half p-p | diff | peak | diff | offset | "
+        "red. p-p % | red. peak % | note |",
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+    ]
+    for c in (c for c in table["cells"] if c["table"] == number):
+        lines.append(
+            f"| {c['case']} | {c['angle']} | {c['column']} | {_f(c['paper_deg'])} | "
+            f"{_f(c['ours_amplitude_deg'])} | {_f(c['diff_amplitude_deg'])} | "
+            f"{_f(c['ours_max_abs_deg'])} | {_f(c['diff_max_abs_deg'])} | "
+            f"{_f(c['ours_mean_deg'])} | {_f(c['ours_reduction_pct'], 1)} | "
+            f"{_f(c['ours_peak_reduction_pct'], 1)} | {c.get('note', '')} |"
+        )
+    return lines
+
+
+def _md_reductions(table: dict, number: int) -> list[str]:
+    """One table's reduction ratios per case and column: per angle, the average, the area."""
+    lines = [
+        "",
+        f"### Table {number}: reduction ratios / % (paper | ours on half p-p | ours on peak)",
+        "",
+        "| case | column | angle | paper | ours p-p | ours peak | offset / deg |",
+        "| --- | --- | --- | ---: | ---: | ---: | ---: |",
+    ]
+    for e in (e for e in table["cases"] if e["table"] == number):
+        for angle, v in e["angles"].items():
+            lines.append(
+                f"| {e['case']} | {e['column']} | {angle} | {_f(v['paper_pct'], 1)} | "
+                f"{_f(v['ours_pct'], 1)} | {_f(v['ours_peak_pct'], 1)} | "
+                f"{_f(v['ours_mean_deg'])} |"
+            )
+        a = e["average"]
+        lines.append(
+            f"| {e['case']} | {e['column']} | **average** | {_f(a['paper_pct'], 1)} | "
+            f"{_f(a['ours_pct'], 1)} | {_f(a['ours_peak_pct'], 1)} | |"
+        )
+        lines.append(
+            f"| {e['case']} | {e['column']} | **area ({e['area']['body']})** | "
+            f"{_f(e['area']['paper_pct'], 1)} | {_f(e['area']['ours_pct'], 1)} | | |"
+        )
+    return lines
+
+
+def _md_deviations(deviations: Sequence[dict[str, Any]], number: int) -> list[str]:
+    """The known deviations in one table, as a list (nothing if there are none)."""
+    known = [d for d in deviations if d.get("table") == number]
+    if not known:
+        return []
+    lines = [f"Known deviations in Table {number} (scenarios/known_deviations.toml):"]
+    for d in known:
+        what = d.get("angle") or d.get("column", "")
+        reason = " ".join(str(d.get("reason", "")).split())
+        measured = " ".join(str(d.get("measured", "")).split())
+        lines.append(f"- {d.get('case', '')} {what}, {d['test']}: {measured}. {reason}")
+    lines.append("")
+    return lines
 
 
 CSV_FIELDS = (

@@ -19,7 +19,7 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -33,6 +33,37 @@ if TYPE_CHECKING:
 
 
 # ---- simulation runs -----------------------------------------------------------------------------
+
+
+class RunKey(NamedTuple):
+    """Which simulation: a case (its slug; "determinism" for the repeat) and the kind of run
+    ("off", "on", "noise", "delay_<n>", "dropout", "nan_burst", "detuned_off", "detuned_on";
+    "repeat"). Its text, "case/kind", is the run's key (RunSpec.key, RunOutcome.key): the
+    runs are looked up by it (run_of) and the report names them by it."""
+
+    case: str
+    kind: str
+
+    @classmethod
+    def of(cls, case: Case, kind: str) -> RunKey:
+        return cls(case.slug, kind)
+
+    def __str__(self) -> str:
+        return f"{self.case}/{self.kind}"
+
+
+#: the repeat of one run for the determinism check
+REPEAT = RunKey("determinism", "repeat")
+
+
+def run_of(runs: Mapping[str, RunOutcome], case: Case, kind: str) -> RunOutcome:
+    """The case's run of that kind (KeyError: it was never made)."""
+    return runs[str(RunKey.of(case, kind))]
+
+
+def run_if_made(runs: Mapping[str, RunOutcome], case: Case, kind: str) -> RunOutcome | None:
+    """The case's run of that kind, or None where there is none (nothing simulated)."""
+    return runs.get(str(RunKey.of(case, kind)))
 
 
 @dataclass
@@ -60,6 +91,11 @@ class RunSpec:
     events: tuple[dict[str, Any], ...] = ()
     dropout: Disturbance | None = None
     ship: dict[str, float] = field(default_factory=dict)  # [ship] overrides of the preset
+
+    @classmethod
+    def of(cls, case: Case, kind: str, controlled: bool, **options: Any) -> RunSpec:
+        """The case's run of that kind (its key: RunKey.of(case, kind))."""
+        return cls(str(RunKey.of(case, kind)), case, controlled, **options)
 
 
 def imu_connections(fmu: Path) -> list[dict[str, str]]:
@@ -187,23 +223,22 @@ def run_specs(rig: Rig) -> list[RunSpec]:
     specs = []
     nan_events = nan_burst_events(rig.nan_burst)
     for case in rig.cases:
-        c = case.slug
-        specs += [RunSpec(f"{c}/off", case, False), RunSpec(f"{c}/on", case, True)]
-        specs.append(RunSpec(f"{c}/noise", case, True, _sensor_table(rig, noise=True)))
+        specs += [RunSpec.of(case, "off", False), RunSpec.of(case, "on", True)]
+        specs.append(RunSpec.of(case, "noise", True, sensors=_sensor_table(rig, noise=True)))
         specs += [
-            RunSpec(f"{c}/delay_{n}", case, True, _sensor_table(rig, delay_steps=n))
+            RunSpec.of(case, f"delay_{n}", True, sensors=_sensor_table(rig, delay_steps=n))
             for n in rig.delays_steps
         ]
-        specs.append(RunSpec(f"{c}/dropout", case, True, dropout=rig.dropout))
-        specs.append(RunSpec(f"{c}/nan_burst", case, True, events=nan_events))
+        specs.append(RunSpec.of(case, "dropout", True, dropout=rig.dropout))
+        specs.append(RunSpec.of(case, "nan_burst", True, events=nan_events))
     for case in detuned_cases(rig):
         ship = detuned_ship(case, rig)
         specs += [
-            RunSpec(f"{case.slug}/detuned_off", case, False, ship=ship),
-            RunSpec(f"{case.slug}/detuned_on", case, True, ship=ship),
+            RunSpec.of(case, "detuned_off", False, ship=ship),
+            RunSpec.of(case, "detuned_on", True, ship=ship),
         ]
     first = rig.cases[rig.determinism_case]
-    specs.append(RunSpec("determinism/repeat", first, True, _sensor_table(rig, noise=True)))
+    specs.append(RunSpec(str(REPEAT), first, True, sensors=_sensor_table(rig, noise=True)))
     return specs
 
 
@@ -381,7 +416,7 @@ def reduction_problems(reduction: Mapping[str, float], rig: Rig) -> list[str]:
 def check_swing_reduction(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult:
     problems, measured = [], {}
     for case in rig.cases:
-        off, on = runs[f"{case.slug}/off"], runs[f"{case.slug}/on"]
+        off, on = run_of(runs, case, "off"), run_of(runs, case, "on")
         bad = [r for r in (off, on) if not r.ok]
         if bad:
             problems += [f"{case.label}: {r.key} failed: {r.error}" for r in bad]
@@ -413,7 +448,7 @@ def check_swing_reduction(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResu
 
 
 def _controlled(rig: Rig, runs: Mapping[str, RunOutcome]) -> list[tuple[Case, RunOutcome]]:
-    return [(case, runs[f"{case.slug}/on"]) for case in rig.cases]
+    return [(case, run_of(runs, case, "on")) for case in rig.cases]
 
 
 def check_tension_bands(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult:
@@ -505,9 +540,9 @@ def check_robust(
 ) -> CheckResult:
     problems, measured = [], {}
     for case in rig.cases:
-        off = runs[f"{case.slug}/off"]
+        off = run_of(runs, case, "off")
         for suffix in suffixes:
-            run = runs[f"{case.slug}/{suffix}"]
+            run = run_of(runs, case, suffix)
             disturbance = {"dropout": rig.dropout, "nan_burst": rig.nan_burst}.get(suffix)
             found, figures = robust_problems(
                 case, run, off, rig, burst=suffix == "nan_burst", disturbance=disturbance
@@ -579,15 +614,16 @@ def check_mean_offset(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult:
     controlled case and detuned sea, against rig.max_mean_offset. The offset is the constant
     of offset_fit over the window (the ship's harmonics removed); the plain mean is reported
     beside it. Without a gate for this controller the offsets are reported only (pass)."""
-    keys = [(case, "", case.label, None) for case in rig.cases]
+    keys = [(case, "on", "off", case.label, None) for case in rig.cases]
     keys += [
-        (c, "detuned_", f"{c.label} detuned", detuned_ship(c, rig)) for c in detuned_cases(rig)
+        (c, "detuned_on", "detuned_off", f"{c.label} detuned", detuned_ship(c, rig))
+        for c in detuned_cases(rig)
     ]
     problems, measured = [], {}
     gate = rig.max_mean_offset
     worst = 0.0
-    for case, kind, tag, ship in keys:
-        run, off = runs[f"{case.slug}/{kind}on"], runs[f"{case.slug}/{kind}off"]
+    for case, on_kind, off_kind, tag, ship in keys:
+        run, off = run_of(runs, case, on_kind), run_of(runs, case, off_kind)
         angles = [a for a in rig.offset_angles if a in case.angles]
         if not run.ok:
             problems.append(f"{tag}: {run.key} failed: {run.error}")
@@ -635,7 +671,7 @@ def check_detuned(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult:
         return check_result("robust_detuned_sea", [], "no detuned sea in the rig file", runs={})
     problems, measured = [], {}
     for case in cases:
-        on, off = runs[f"{case.slug}/detuned_on"], runs[f"{case.slug}/detuned_off"]
+        on, off = run_of(runs, case, "detuned_on"), run_of(runs, case, "detuned_off")
         tag = case.label
         found, figures = robust_problems(case, on, off, rig, burst=False)
         problems += [f"{tag}: {p}" for p in found]
@@ -668,7 +704,7 @@ def check_detuned(rig: Rig, runs: Mapping[str, RunOutcome]) -> CheckResult:
 
 
 def _design_reduction(case: Case, rig: Rig, runs: Mapping[str, RunOutcome]) -> float | None:
-    on, off = runs.get(f"{case.slug}/on"), runs.get(f"{case.slug}/off")
+    on, off = run_if_made(runs, case, "on"), run_if_made(runs, case, "off")
     if on is None or off is None or not (on.ok and off.ok):
         return None
     red = case_reduction(

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from gateway.record import CheckResult
-from gateway.validation.closed_loop import RunOutcome
+from gateway.validation.closed_loop import RunOutcome, run_if_made
 from gateway.validation.results import CHECKS, Validation
 from gateway.validation.rigfile import Rig
 from gateway.validation.signals import N_TAGLINES
@@ -135,10 +135,27 @@ def _fmt(value: float | None, spec: str) -> str:
 
 
 def report_markdown(v: Validation) -> str:
-    rec, rig = v.record, v.rig
+    """report.md: the header and verdict table, then each section the checks have figures
+    for (swing, offsets, tensions, robustness, detuned sea, timing), the figures and the
+    problems of every failed check."""
     by_name = {c.name: c for c in v.checks}
+    parts = _header_section(v)
+    parts += _swing_section(by_name, v.rig)
+    parts += _offset_section(by_name, v.rig)
+    parts += _tension_section(by_name, v.rig)
+    parts += _robust_section(by_name)
+    parts += _detuned_section(by_name)
+    parts += _timing_section(by_name)
+    parts += _figures_section(v)
+    parts += _problems_section(v)
+    return "\n".join(parts) + "\n"
+
+
+def _header_section(v: Validation) -> list[str]:
+    """The title, what was validated against which rig file, and the verdict table."""
+    rec, rig = v.record, v.rig
     verdict = "PASS" if v.passed else "FAIL"
-    parts = [
+    return [
         f"# Controller FMU validation: {verdict}",
         "",
         f"- FMU: `{rec.fmu}` (sha256 `{rec.fmu_sha256}`)",
@@ -152,83 +169,122 @@ def report_markdown(v: Validation) -> str:
         "",
         verdict_table(v.checks),
     ]
-    if "swing_reduction" in by_name and by_name["swing_reduction"].measured.get("cases"):
-        parts += [
-            "",
-            "## Swing without and with control",
-            "",
-            f"Amplitude = half peak-to-peak over the last {rig.window_s:g} s of {rig.stop_s:g} s. "
-            f"Gate: case average >= {rig.min_average_reduction:.0%}, every angle >= "
-            f"{rig.min_angle_reduction:.0%}. The paper's figure is reported, not gated "
-            "(see the rig file).",
-            "",
-            reduction_table(by_name["swing_reduction"]),
-        ]
-    if "mean_offset" in by_name and by_name["mean_offset"].measured.get("runs"):
-        gate = by_name["mean_offset"].measured.get("max_mean_offset_deg")
-        rule = (
-            f"Gate: |offset| <= {gate:.2f} deg with control."
-            if gate is not None
-            else f"Not gated for {rig.mode} (reported only)."
-        )
-        parts += [
-            "",
-            "## Offsets (crane frame, over the window)",
-            "",
-            "Offset = the constant of a least-squares fit of a constant plus a sine and cosine "
-            "at each ship period over the window (a plain mean over a window that is not a "
-            "whole number of every ship period keeps part of the swing; it is shown beside). "
-            + rule,
-            "",
-            offset_table(by_name["mean_offset"]),
-        ]
-    if "tension_bands" in by_name and by_name["tension_bands"].measured.get("cases"):
-        parts += [
-            "",
-            "## Tensions (controlled runs)",
-            "",
-            tension_table(by_name["tension_bands"], rig),
-        ]
+
+
+def _swing_section(by_name: Mapping[str, CheckResult], rig: Rig) -> list[str]:
+    """Swing without and with control per case, with its gate (if the check has cases)."""
+    if not ("swing_reduction" in by_name and by_name["swing_reduction"].measured.get("cases")):
+        return []
+    return [
+        "",
+        "## Swing without and with control",
+        "",
+        f"Amplitude = half peak-to-peak over the last {rig.window_s:g} s of {rig.stop_s:g} s. "
+        f"Gate: case average >= {rig.min_average_reduction:.0%}, every angle >= "
+        f"{rig.min_angle_reduction:.0%}. The paper's figure is reported, not gated "
+        "(see the rig file).",
+        "",
+        reduction_table(by_name["swing_reduction"]),
+    ]
+
+
+def _offset_section(by_name: Mapping[str, CheckResult], rig: Rig) -> list[str]:
+    """The offsets per controlled run, with the gate or "not gated" (if it has runs)."""
+    if not ("mean_offset" in by_name and by_name["mean_offset"].measured.get("runs")):
+        return []
+    gate = by_name["mean_offset"].measured.get("max_mean_offset_deg")
+    rule = (
+        f"Gate: |offset| <= {gate:.2f} deg with control."
+        if gate is not None
+        else f"Not gated for {rig.mode} (reported only)."
+    )
+    return [
+        "",
+        "## Offsets (crane frame, over the window)",
+        "",
+        "Offset = the constant of a least-squares fit of a constant plus a sine and cosine "
+        "at each ship period over the window (a plain mean over a window that is not a "
+        "whole number of every ship period keeps part of the swing; it is shown beside). " + rule,
+        "",
+        offset_table(by_name["mean_offset"]),
+    ]
+
+
+def _tension_section(by_name: Mapping[str, CheckResult], rig: Rig) -> list[str]:
+    """Commanded and measured tensions per case against the bands (if it has cases)."""
+    if not ("tension_bands" in by_name and by_name["tension_bands"].measured.get("cases")):
+        return []
+    return [
+        "",
+        "## Tensions (controlled runs)",
+        "",
+        tension_table(by_name["tension_bands"], rig),
+    ]
+
+
+def _robust_section(by_name: Mapping[str, CheckResult]) -> list[str]:
+    """Every robustness run: judged swing ratio, transient, fault samples."""
     robust = [by_name[n] for n in CHECKS if n.startswith("robust_") and n in by_name]
-    if any(c.measured.get("runs") for c in robust):
-        parts += ["", "## Robustness", "", robust_table(robust)]
+    if not any(c.measured.get("runs") for c in robust):
+        return []
+    return ["", "## Robustness", "", robust_table(robust)]
+
+
+def _detuned_section(by_name: Mapping[str, CheckResult]) -> list[str]:
+    """The detuned sea against the design sea (if that check has runs)."""
     detuned = by_name.get("robust_detuned_sea")
-    if detuned is not None and detuned.measured.get("runs"):
-        parts += [
-            "",
-            "## Detuned sea",
-            "",
-            f"Ship periods x {detuned.measured.get('period_factor')} against the preset; "
-            "reduction against the uncontrolled run in the same sea.",
-            "",
-            detuned_table(detuned),
-        ]
-    if "timing" in by_name and "wall_p99_s" in by_name["timing"].measured:
-        t = by_name["timing"].measured
-        parts += [
-            "",
-            "## Timing",
-            "",
-            f"{t['steps']} steps: wall median {format_us(t['wall_median_s'])}, p99 "
-            f"{format_us(t['wall_p99_s'])}, p99.99 {format_us(t['wall_p99_99_s'])}, "
-            f"max {format_us(t['wall_max_s'])}; "
-            f"CPU p99 {format_us(t['cpu_p99_s'])}, max {format_us(t['cpu_max_s'])}. "
-            "Repeatable worst case "
-            f"(the {t['rechecked_steps']} slowest inputs re-timed, fastest of the repeats kept): "
-            f"{format_us(t['worst_case_s'])}. Budget: p99 {format_us(t['p99_budget_s'])}, "
-            "worst case "
-            f"{format_us(t['max_budget_s'])}.",
-        ]
+    if detuned is None or not detuned.measured.get("runs"):
+        return []
+    return [
+        "",
+        "## Detuned sea",
+        "",
+        f"Ship periods x {detuned.measured.get('period_factor')} against the preset; "
+        "reduction against the uncontrolled run in the same sea.",
+        "",
+        detuned_table(detuned),
+    ]
+
+
+def _timing_section(by_name: Mapping[str, CheckResult]) -> list[str]:
+    """The step-time figures against the budget (if the timing check measured them)."""
+    if not ("timing" in by_name and "wall_p99_s" in by_name["timing"].measured):
+        return []
+    t = by_name["timing"].measured
+    return [
+        "",
+        "## Timing",
+        "",
+        f"{t['steps']} steps: wall median {format_us(t['wall_median_s'])}, p99 "
+        f"{format_us(t['wall_p99_s'])}, p99.99 {format_us(t['wall_p99_99_s'])}, "
+        f"max {format_us(t['wall_max_s'])}; "
+        f"CPU p99 {format_us(t['cpu_p99_s'])}, max {format_us(t['cpu_max_s'])}. "
+        "Repeatable worst case "
+        f"(the {t['rechecked_steps']} slowest inputs re-timed, fastest of the repeats kept): "
+        f"{format_us(t['worst_case_s'])}. Budget: p99 {format_us(t['p99_budget_s'])}, "
+        "worst case "
+        f"{format_us(t['max_budget_s'])}.",
+    ]
+
+
+def _figures_section(v: Validation) -> list[str]:
+    """The PNG figures written beside the report."""
     plots = [f for f in v.files if f.suffix == ".png"]
-    if plots:
-        parts += ["", "## Figures", ""] + [f"![{p.stem}]({p.name})" for p in plots]
+    if not plots:
+        return []
+    return ["", "## Figures", ""] + [f"![{p.stem}]({p.name})" for p in plots]
+
+
+def _problems_section(v: Validation) -> list[str]:
+    """Every problem of each failed check (its detail where it lists none)."""
     failed = [c for c in v.checks if not c.passed]
-    if failed:
-        parts += ["", "## Problems", ""]
-        for c in failed:
-            parts.append(f"- **{c.name}**")
-            parts += [f"  - {p}" for p in c.measured.get("problems", [c.detail])]
-    return "\n".join(parts) + "\n"
+    if not failed:
+        return []
+    parts = ["", "## Problems", ""]
+    for c in failed:
+        parts.append(f"- **{c.name}**")
+        parts += [f"  - {p}" for p in c.measured.get("problems", [c.detail])]
+    return parts
 
 
 def json_safe(value: Any) -> Any:
@@ -282,7 +338,7 @@ def write_plots(rig: Rig, runs: Mapping[str, RunOutcome], out_dir: Path) -> list
 
     files = []
     for case in rig.cases:
-        off, on = runs.get(f"{case.slug}/off"), runs.get(f"{case.slug}/on")
+        off, on = run_if_made(runs, case, "off"), run_if_made(runs, case, "on")
         series = {
             label: r.series
             for label, r in (("without control", off), ("with control", on))

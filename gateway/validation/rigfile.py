@@ -197,63 +197,38 @@ def load_rig(path: Path | str) -> Rig:
     return rig
 
 
+#: the keys of the top level, [swing] and [timing] (the other tables': their parsers)
+_TOP_KEYS = {
+    "name",
+    "description",
+    "run",
+    "cases",
+    "controller",
+    "positioner",
+    "bands",
+    "swing",
+    "robustness",
+    "determinism",
+    "timing",
+}
+_SWING_KEYS = {"min_average_reduction", "min_angle_reduction"}
+_TIMING_KEYS = {"steps", "seed", "recheck_steps", "recheck_repeats", "p99_budget_s", "max_budget_s"}
+
+
 def _parse_rig(raw: dict, path: Path, problems: list[str]) -> Rig:
-    top = _fields(
-        raw,
-        "",
-        problems,
-        {"name", "description", "run", "cases", "controller", "positioner", "bands", "swing"}
-        | {"robustness", "determinism", "timing"},
-    )
-    run = _fields(raw.get("run"), "run", problems, {"step_s", "stop_s", "window_s"})
-    step, stop = run.number("step_s", positive=True), run.number("stop_s", positive=True)
-    window = run.number("window_s", positive=True)
-    if step > 0 and stop > 0 and abs(stop / step - round(stop / step)) > 1e-6:
-        problems.append(f"[run].stop_s: {stop} s is not a whole number of {step} s steps")
-    if window > stop:
-        problems.append(f"[run].window_s: {window} s is longer than the run ({stop} s)")
+    """Every table of the rig file, in the order its problems are listed: each table's
+    unknown keys and its own checks first, then the values read into the Rig."""
+    top = _fields(raw, "", problems, _TOP_KEYS)
+    step, stop, window = _parse_run(raw.get("run"), problems)
     cases = _parse_cases(raw.get("cases"), problems)
     setups = {
         section: _parse_setup(raw.get(section, {}), section, problems) for section in SECTION_MODES
     }
-    bands = _fields(
-        raw.get("bands"), "bands", problems, {"F_s", "delta", "tolerance_N"} | {"min_tension_N"}
-    )
-    F_s, delta = bands.items("F_s", float, N_TAGLINES), bands.items("delta", float, N_TAGLINES)
-    if F_s and delta and any(d < 0 or d >= f for f, d in zip(F_s, delta, strict=True)):
-        problems.append(
-            "[bands]: every delta must be in [0, F_s) (a band reaching 0 N commands a slack "
-            "tagline)"
-        )
-    swing = _fields(
-        raw.get("swing"), "swing", problems, {"min_average_reduction", "min_angle_reduction"}
-    )
-    rob = _fields(
-        raw.get("robustness"),
-        "robustness",
-        problems,
-        {"max_swing_ratio", "recovery_s", "noise_seed", "delays_steps", "fault_latency_steps"}
-        | {"noise", "dropout", "nan_burst", "detuned_sea", "max_transient_swing_ratio"},
-    )
-    # optional: without it the transient of a dropout or burst is reported, not gated
-    transient_gate = (
-        rob.number("max_transient_swing_ratio", positive=True)
-        if "max_transient_swing_ratio" in rob.data
-        else None
-    )
-    delays = rob.items("delays_steps", int)
-    if any(d < 1 for d in delays):
-        problems.append("[robustness].delays_steps: delays must be >= 1 step")
-    det = _fields(raw.get("determinism"), "determinism", problems, {"case"})
-    det_case = det.integer("case", 0)
-    if cases and det_case >= len(cases):
-        problems.append(f"[determinism].case: {det_case} but there are {len(cases)} cases")
-    timing = _fields(
-        raw.get("timing"),
-        "timing",
-        problems,
-        {"steps", "seed", "recheck_steps", "recheck_repeats", "p99_budget_s", "max_budget_s"},
-    )
+    bands, F_s, delta = _parse_bands(raw.get("bands"), problems)
+    swing = _fields(raw.get("swing"), "swing", problems, _SWING_KEYS)
+    rob, transient_gate, delays = _parse_robustness(raw.get("robustness"), problems)
+    det_case = _parse_determinism(raw.get("determinism"), cases, problems)
+    timing = _fields(raw.get("timing"), "timing", problems, _TIMING_KEYS)
     rig = Rig(
         path=path.resolve(),
         name=top.string("name", path.stem),
@@ -290,13 +265,78 @@ def _parse_rig(raw: dict, path: Path, problems: list[str]) -> Rig:
         max_mean_offset=setups["controller"].max_mean_offset,
         offset_angles=setups["controller"].offset_angles,
     )
+    _check_recovery(rig, problems)
+    return rig
+
+
+def _parse_run(table: Any, problems: list[str]) -> tuple[float, float, float]:
+    """[run]: (step_s, stop_s, window_s), a whole number of steps, the window inside the run."""
+    run = _fields(table, "run", problems, {"step_s", "stop_s", "window_s"})
+    step, stop = run.number("step_s", positive=True), run.number("stop_s", positive=True)
+    window = run.number("window_s", positive=True)
+    if step > 0 and stop > 0 and abs(stop / step - round(stop / step)) > 1e-6:
+        problems.append(f"[run].stop_s: {stop} s is not a whole number of {step} s steps")
+    if window > stop:
+        problems.append(f"[run].window_s: {window} s is longer than the run ({stop} s)")
+    return step, stop, window
+
+
+def _parse_bands(
+    table: Any, problems: list[str]
+) -> tuple[Fields, tuple[float, ...], tuple[float, ...]]:
+    """[bands]: the table (its tolerance and slack limit are read with the rest), F_s and
+    delta of each tagline, every delta in [0, F_s)."""
+    bands = _fields(table, "bands", problems, {"F_s", "delta", "tolerance_N"} | {"min_tension_N"})
+    F_s, delta = bands.items("F_s", float, N_TAGLINES), bands.items("delta", float, N_TAGLINES)
+    if F_s and delta and any(d < 0 or d >= f for f, d in zip(F_s, delta, strict=True)):
+        problems.append(
+            "[bands]: every delta must be in [0, F_s) (a band reaching 0 N commands a slack "
+            "tagline)"
+        )
+    return bands, F_s, delta
+
+
+def _parse_robustness(
+    table: Any, problems: list[str]
+) -> tuple[Fields, float | None, tuple[int, ...]]:
+    """[robustness]: the table (its other values are read with the rest), the optional
+    transient gate and the delays, each at least one step."""
+    rob = _fields(
+        table,
+        "robustness",
+        problems,
+        {"max_swing_ratio", "recovery_s", "noise_seed", "delays_steps", "fault_latency_steps"}
+        | {"noise", "dropout", "nan_burst", "detuned_sea", "max_transient_swing_ratio"},
+    )
+    # optional: without it the transient of a dropout or burst is reported, not gated
+    transient_gate = (
+        rob.number("max_transient_swing_ratio", positive=True)
+        if "max_transient_swing_ratio" in rob.data
+        else None
+    )
+    delays = rob.items("delays_steps", int)
+    if any(d < 1 for d in delays):
+        problems.append("[robustness].delays_steps: delays must be >= 1 step")
+    return rob, transient_gate, delays
+
+
+def _parse_determinism(table: Any, cases: tuple[Case, ...], problems: list[str]) -> int:
+    """[determinism].case: the index of the case run twice."""
+    det = _fields(table, "determinism", problems, {"case"})
+    det_case = det.integer("case", 0)
+    if cases and det_case >= len(cases):
+        problems.append(f"[determinism].case: {det_case} but there are {len(cases)} cases")
+    return det_case
+
+
+def _check_recovery(rig: Rig, problems: list[str]) -> None:
+    """The dropout and the NaN burst end recovery_s before the run does."""
     for d, where in ((rig.dropout, "dropout"), (rig.nan_burst, "nan_burst")):
-        if d.start_s + d.duration_s + rig.recovery_s >= stop:
+        if d.start_s + d.duration_s + rig.recovery_s >= rig.stop_s:
             problems.append(
                 f"[robustness.{where}]: must end recovery_s ({rig.recovery_s} s) before the "
-                f"run does ({stop} s)"
+                f"run does ({rig.stop_s} s)"
             )
-    return rig
 
 
 def _parse_cases(items: Any, problems: list[str]) -> tuple[Case, ...]:

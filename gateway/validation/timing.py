@@ -102,29 +102,11 @@ def measure_steps(fmu: Path, params: Mapping[str, float], rig: Rig) -> dict[str,
         x, bad = timing_inputs(names, rig.timing_steps, rig.timing_seed, unchecked)
         ins, outs = comp.input_buffers(), comp.output_buffers()
         targets = [ins[n] for n in names]
-        cmd_bufs = [outs[f"tension_cmd_{j}"] for j in range(1, N_TAGLINES + 1)]
-        fault_buf, fault_i = outs["fault"]
-        n, h = rig.timing_steps, rig.step_s
-        wall, cpu = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
-        cmd, fault = np.empty((n, N_TAGLINES)), np.empty(n, dtype=np.int64)
         gc_was_on = gc.isenabled()
         gc.disable()  # a collection is the host's pause, not the FMU's
         try:
-            for k in range(n):
-                wall[k], cpu[k] = _timed_step(comp, targets, x[k].tolist(), k * h, h)
-                cmd[k] = [buf[i] for buf, i in cmd_bufs]
-                fault[k] = fault_buf[fault_i]
-            slowest = np.argsort(wall)[-rig.recheck_steps :]
-            recheck = np.array(
-                [
-                    min(
-                        _timed_step(comp, targets, x[k].tolist(), (n + r) * h, h)[0]
-                        for r in range(rig.recheck_repeats)
-                    )
-                    for k in slowest
-                ],
-                dtype=np.int64,
-            )
+            wall, cpu, cmd, fault = _timed_pass(comp, targets, outs, x, rig)
+            recheck = _recheck_slowest(comp, targets, x, wall, rig)
         finally:
             if gc_was_on:
                 gc.enable()
@@ -139,6 +121,41 @@ def measure_steps(fmu: Path, params: Mapping[str, float], rig: Rig) -> dict[str,
         "bad": bad,
         "safe": safe,
     }
+
+
+def _timed_pass(
+    comp: Any, targets: Sequence[tuple[Any, int]], outs: Mapping[str, Any], x: np.ndarray, rig: Rig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every input row stepped once: (wall ns, thread CPU ns, commands, fault) per step."""
+    cmd_bufs = [outs[f"tension_cmd_{j}"] for j in range(1, N_TAGLINES + 1)]
+    fault_buf, fault_i = outs["fault"]
+    n, h = rig.timing_steps, rig.step_s
+    wall, cpu = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    cmd, fault = np.empty((n, N_TAGLINES)), np.empty(n, dtype=np.int64)
+    for k in range(n):
+        wall[k], cpu[k] = _timed_step(comp, targets, x[k].tolist(), k * h, h)
+        cmd[k] = [buf[i] for buf, i in cmd_bufs]
+        fault[k] = fault_buf[fault_i]
+    return wall, cpu, cmd, fault
+
+
+def _recheck_slowest(
+    comp: Any, targets: Sequence[tuple[Any, int]], x: np.ndarray, wall: np.ndarray, rig: Rig
+) -> np.ndarray:
+    """The rig.recheck_steps slowest inputs of the pass, each stepped rig.recheck_repeats
+    times more (at times after the pass's) and kept at its fastest: wall ns."""
+    n, h = rig.timing_steps, rig.step_s
+    slowest = np.argsort(wall)[-rig.recheck_steps :]
+    return np.array(
+        [
+            min(
+                _timed_step(comp, targets, x[k].tolist(), (n + r) * h, h)[0]
+                for r in range(rig.recheck_repeats)
+            )
+            for k in slowest
+        ],
+        dtype=np.int64,
+    )
 
 
 def safe_command(

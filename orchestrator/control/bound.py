@@ -553,21 +553,47 @@ def _interpolated(u: np.ndarray, r: int) -> np.ndarray:
     )
 
 
+@dataclass(frozen=True)
+class LPPlant:
+    """The linear plant as the bound's LP takes it (SI): `response(omega)` gives (G_u (12, 4),
+    G_d (12, 6)); the outputs y0 (12) and commands u0 (4) at the operating point; the bands
+    F_s +- delta (4 each); the winch rate limit on the actual tension (None: none), N/s."""
+
+    response: FrequencyResponse
+    y0: Sequence[float]
+    u0: Sequence[float]
+    F_s: Sequence[float]
+    delta: Sequence[float]
+    rate_limit: float | None = None
+
+
+def _reference_scale(reference: Mapping[str, float], angles: Sequence[str]) -> np.ndarray:
+    """The angles' reference amplitudes (the objective's units), refused unless all > 0."""
+    scale = np.array([float(reference[a]) for a in angles])
+    if not np.all(scale > 0):
+        raise BoundError(f"uncontrolled amplitudes must be > 0 for {list(angles)}, got {scale}")
+    return scale
+
+
+def _start_active(families: Sequence[_Family], n: int) -> None:
+    """The first round's grid points: every angle on a coarse uniform subset; tensions and
+    rates only once violated."""
+    start = np.arange(0, n, max(1, n // 150))
+    for f in families:
+        if f.extreme is not None:
+            f.active = set(start.tolist())
+
+
 def solve_periodic(
-    response: FrequencyResponse,
-    y0: np.ndarray,
-    u0: np.ndarray,
-    F_s: Sequence[float],
-    delta: Sequence[float],
+    plant: LPPlant,
     ship: ShipHarmonics,
     angles: Sequence[str],
     reference: Mapping[str, float],
-    rate_limit: float | None = None,
     settings: LPSettings = LPSettings(),
 ) -> PeriodicOptimum:
     """Minimise the average over `angles` of half p-p / reference[angle] (rad) over periodic
     commands inside the bands (samples settings.control_dt apart, linearly interpolated
-    between them); `response(omega)` gives (G_u (12,4), G_d (12,6)).
+    between them) on `plant`.
 
     Phases: the grid and the responses on it; the unknowns and the constraint families; the
     cutting-plane rounds (solve on the active grid points, add where the solution violates
@@ -576,33 +602,24 @@ def solve_periodic(
 
     t_start = time.perf_counter()
     tension_rows = tuple(Y_NAMES.index(name) for name in TENSIONS)  # the plant's tension rows
-    F_s, delta = np.asarray(F_s, float), np.asarray(delta, float)
-    y0, u0 = np.asarray(y0, float), np.asarray(u0, float)
+    F_s, delta = np.asarray(plant.F_s, float), np.asarray(plant.delta, float)
+    y0, u0 = np.asarray(plant.y0, float), np.asarray(plant.u0, float)
     if np.any(delta < 0) or not np.all(np.isfinite(delta)):
         raise BoundError(f"band half-widths must be finite and >= 0, got {delta.tolist()}")
-    T = ship.period
     m, r, n = _grid(ship, settings)
-    resp = _Responses(response, ship, n, m, settings.rate_dt)
-    t = np.arange(n) * (T / n)
+    resp = _Responses(plant.response, ship, n, m, settings.rate_dt)
     angle_idx = [ANGLE_INDEX[a] for a in angles]
-    scale = np.array([float(reference[a]) for a in angles])
-    if not np.all(scale > 0):
-        raise BoundError(f"uncontrolled amplitudes must be > 0 for {list(angles)}, got {scale}")
+    scale = _reference_scale(reference, angles)
     lo_t, hi_t = F_s - delta, F_s + delta
     z = _unknowns(lo_t, hi_t, u0, F_s, scale, m)
-    families = _families(resp, angle_idx, scale, tension_rows, rate_limit)
-    A_pos, b_pos = _offset_rows(resp, y0, z, m, settings)
-    # start: every angle on a coarse uniform subset; tensions and rates only once violated
-    start = np.arange(0, n, max(1, n // 150))
-    for f in families:
-        if f.extreme is not None:
-            f.active = set(start.tolist())
+    families = _families(resp, angle_idx, scale, tension_rows, plant.rate_limit)
+    _start_active(families, n)
     res, x, rounds, added, n_rows = _cutting_planes(
         families,
         resp,
         z,
         scale,
-        (A_pos, b_pos),
+        _offset_rows(resp, y0, z, m, settings),
         settings,
         lambda: _offset_infeasible(resp, y0, u0, lo_t, hi_t, m, settings),
     )
@@ -610,14 +627,12 @@ def solve_periodic(
     status = "optimal" if added == 0 else f"stopped after {rounds} rounds ({added} rows pending)"
     solve_s = time.perf_counter() - t_start
     y = resp.base + np.stack([resp.signal(resp.impulse[o], u) for o in range(12)])
-    cmd = _interpolated(u, r) + u0[:, None]
-    fine = _Responses(response, ship, 4 * n, m, settings.rate_dt)
-    check = _fine_check(fine, u, y, y0, angle_idx, scale, tension_rows, (lo_t, hi_t))
+    fine = _Responses(plant.response, ship, 4 * n, m, settings.rate_dt)
     return PeriodicOptimum(
-        period=T,
+        period=ship.period,
         samples=m,
-        t=t,
-        command=cmd,
+        t=np.arange(n) * (ship.period / n),
+        command=_interpolated(u, r) + u0[:, None],
         tension=y[list(tension_rows)] + y0[list(tension_rows), None],
         angles={a: y[o] + y0[o] for a, o in ANGLE_INDEX.items()},
         pretension_angles={a: resp.base[o] + y0[o] for a, o in ANGLE_INDEX.items()},
@@ -627,7 +642,7 @@ def solve_periodic(
         n_rows=n_rows,
         rounds=rounds,
         solve_s=solve_s,
-        check=check,
+        check=_fine_check(fine, u, y, y0, angle_idx, scale, tension_rows, (lo_t, hi_t)),
     )
 
 
@@ -665,74 +680,102 @@ def _number(key: str, value: Any) -> float:
     return out
 
 
+def _preset_ship(sc: Any, overrides: Mapping[str, Any]) -> dict[str, float]:
+    """The scenario's ship, or the preset `ship.preset` names."""
+    from orchestrator.system import SHIP_PRESETS
+
+    if "ship.preset" not in overrides:
+        return dict(sc.ship)
+    preset = overrides["ship.preset"]
+    if preset not in SHIP_PRESETS:
+        raise BoundError(
+            f"--set ship.preset: must be one of {sorted(SHIP_PRESETS)}, got {preset!r}"
+        )
+    return dict(SHIP_PRESETS[preset])
+
+
+def _ship_value(key: str, value: Any) -> tuple[str, float]:
+    """A ship what-if (SHIP_SET_KEYS) as (ShipMotion parameter, SI value)."""
+    name, factor = SHIP_SET_KEYS[key]
+    v = _number(key, value)
+    if name.endswith("period") and not v > 0:
+        raise BoundError(f"--set {key}: must be > 0, got {value!r}")
+    return name, v * factor
+
+
+def _band_value(key: str, value: Any) -> float:
+    """A band what-if (BAND_SET_KEYS): a number >= 0."""
+    v = _number(key, value)
+    if v < 0:
+        raise BoundError(f"--set {key}: must be >= 0, got {value!r}")
+    return v
+
+
+def _leaf(key: str, leaves: list[str]) -> str:
+    """The crane parameter a what-if key names: dotted, or a unique leaf name."""
+    name = key.removeprefix("plant.")
+    matches = [p for p in leaves if p == name or p.rsplit(".", 1)[-1] == name]
+    if len(matches) != 1:
+        import difflib
+
+        near = difflib.get_close_matches(name, leaves + sorted(BAND_SET_KEYS), n=1)
+        hint = (
+            f"ambiguous, use one of {matches}"
+            if matches
+            else f"unknown key{f' (did you mean {near[0]!r}?)' if near else ''}"
+        )
+        raise BoundError(f"--set {key}: {hint}")
+    return matches[0]
+
+
+def _plant_value(key: str, value: Any, base: Any, leaves: list[str]) -> tuple[str, Any]:
+    """A crane-parameter what-if as (dotted path, value of the parameter's type)."""
+    path = _leaf(key, leaves)
+    current: Any = base
+    for part in path.split("."):
+        current = getattr(current, part)
+    if isinstance(current, str):
+        return path, str(value)
+    if isinstance(current, bool) or isinstance(current, int):
+        v = _number(key, value)
+        if v != int(v):
+            raise BoundError(f"--set {key}: must be an integer, got {value!r}")
+        return path, int(v)
+    if isinstance(current, tuple):
+        raise BoundError(f"--set {key}: a vector parameter cannot be set here")
+    return path, _number(key, value)
+
+
 def apply_overrides(sc: Any, overrides: Mapping[str, Any]) -> tuple[Any, dict[str, float], float]:
     """The scenario with the what-ifs applied: (scenario, controller band overrides, band
     scale). Keys: ship.preset and ship.<roll|pitch>_<amplitude_deg|period|phase_deg>; F_s_j,
     delta_j, band_scale; anything else is a crane parameter (exudyn_model.params.override:
     dotted, e.g. hook.tagline_drop, or a unique leaf name, e.g. tagline_drop)."""
     from exudyn_model.params import leaf_paths, override
-    from orchestrator.system import SHIP_PRESETS, plant_params
+    from orchestrator.system import plant_params
 
-    ship = dict(sc.ship)
     plant = dict(sc.plant_overrides)
     bands: dict[str, float] = {}
     band_scale = 1.0
     base = plant_params(sc)
     leaves = list(leaf_paths(base))
-    if "ship.preset" in overrides:
-        preset = overrides["ship.preset"]
-        if preset not in SHIP_PRESETS:
-            raise BoundError(
-                f"--set ship.preset: must be one of {sorted(SHIP_PRESETS)}, got {preset!r}"
-            )
-        ship = dict(SHIP_PRESETS[preset])
+    ship = _preset_ship(sc, overrides)
     for key, value in overrides.items():
         if key == "ship.preset":
             continue
         if key in SHIP_SET_KEYS:
-            name, factor = SHIP_SET_KEYS[key]
-            v = _number(key, value)
-            if name.endswith("period") and not v > 0:
-                raise BoundError(f"--set {key}: must be > 0, got {value!r}")
-            ship[name] = v * factor
+            name, v = _ship_value(key, value)
+            ship[name] = v
         elif key.startswith("ship."):
             known = ", ".join(["ship.preset", *sorted(SHIP_SET_KEYS)])
             raise BoundError(f"--set {key}: unknown ship key (known: {known})")
+        elif key == "band_scale":
+            band_scale = _band_value(key, value)
         elif key in BAND_SET_KEYS:
-            v = _number(key, value)
-            if v < 0:
-                raise BoundError(f"--set {key}: must be >= 0, got {value!r}")
-            if key == "band_scale":
-                band_scale = v
-            else:
-                bands[key] = v
+            bands[key] = _band_value(key, value)
         else:
-            name = key.removeprefix("plant.")
-            matches = [p for p in leaves if p == name or p.rsplit(".", 1)[-1] == name]
-            if len(matches) != 1:
-                import difflib
-
-                near = difflib.get_close_matches(name, leaves + sorted(BAND_SET_KEYS), n=1)
-                hint = (
-                    f"ambiguous, use one of {matches}"
-                    if matches
-                    else f"unknown key{f' (did you mean {near[0]!r}?)' if near else ''}"
-                )
-                raise BoundError(f"--set {key}: {hint}")
-            current: Any = base
-            for part in matches[0].split("."):
-                current = getattr(current, part)
-            if isinstance(current, str):
-                plant[matches[0]] = str(value)
-            elif isinstance(current, bool) or isinstance(current, int):
-                v = _number(key, value)
-                if v != int(v):
-                    raise BoundError(f"--set {key}: must be an integer, got {value!r}")
-                plant[matches[0]] = int(v)
-            elif isinstance(current, tuple):
-                raise BoundError(f"--set {key}: a vector parameter cannot be set here")
-            else:
-                plant[matches[0]] = _number(key, value)
+            path, v = _plant_value(key, value, base, leaves)
+            plant[path] = v
     try:
         override(base, {k: v for k, v in plant.items() if k not in sc.plant_overrides})
         new = dataclasses.replace(sc, ship=ship, plant_overrides=plant)
@@ -822,60 +865,28 @@ class BoundResult:
         return json.dumps(self.summary, indent=2, allow_nan=True)
 
 
-def compute_bound(
-    scenario: Any,
-    overrides: Mapping[str, Any] | None = None,
-    *,
-    reference: str = "exudyn",
-    settings: LPSettings = LPSettings(),
-    fmu_dir: str | Path = "build/fmus",
-) -> BoundResult:
-    """The bound for a Scenario (or a scenario file) with what-ifs `overrides` (see
-    apply_overrides). reference: "exudyn" (the tables' uncontrolled run, default) or "linear"
-    (the linear model with the taglines slack): the denominator of the reductions the LP
-    maximises; both are reported."""
-    from exudyn_model.linear import frequency_response, linearize
-    from orchestrator.scenario.reader import ScenarioError, load_scenario
-    from orchestrator.system import controller_params, plant_params
+def _scenario_bands(
+    p: Any, sc: Any, bands: Mapping[str, float], band_scale: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """F_s and delta (4 each, N): the controller's defaults, the scenario's and the what-ifs'
+    values, delta times band_scale."""
+    from orchestrator.system import controller_params
 
-    if reference not in ("exudyn", "linear"):
-        raise BoundError(f"reference must be 'exudyn' or 'linear', got {reference!r}")
-    overrides = dict(overrides or {})
-    if isinstance(scenario, str | Path):
-        try:
-            scenario = load_scenario(scenario, fmu_dir)
-        except ScenarioError as exc:
-            raise BoundError(str(exc)) from None
-    sc, bands, band_scale = apply_overrides(scenario, overrides)
-    if sc.sea is not None:
-        raise BoundError(
-            f"{sc.path}: [ship] spectrum: the bound is for a regular (periodic) sea; give a "
-            "preset or the regular roll/pitch fields"
-        )
-    p = plant_params(sc)
-    ship = ship_harmonics(sc.ship)
     cp = controller_params(p, {**sc.controller_params, **bands})
     F_s = np.array([cp[f"F_s_{j}"] for j in TAGLINES])
     delta = band_scale * np.array([cp[f"delta_{j}"] for j in TAGLINES])
-    angles = case_angles(sc.payload)
-    t0 = time.perf_counter()
-    plant = linearize(p, F_s, delta)
-    linearize_s = time.perf_counter() - t0
-    lin_ref = linear_uncontrolled(p, ship)
-    exu_ref = exudyn_uncontrolled(sc) if reference == "exudyn" else None
-    ref = exu_ref if exu_ref is not None else lin_ref
-    opt = solve_periodic(
-        lambda w: frequency_response(plant, w),
-        plant.y0,
-        plant.u0,
-        F_s,
-        delta,
-        ship,
-        angles,
-        ref,
-        rate_limit=p.winch.rate_limit,
-        settings=settings,
-    )
+    return F_s, delta
+
+
+def _angle_summary(
+    opt: PeriodicOptimum,
+    angles: Sequence[str],
+    exu_ref: Mapping[str, float] | None,
+    lin_ref: Mapping[str, float],
+    ref: Mapping[str, float],
+) -> dict[str, dict[str, float]]:
+    """Per angle: the uncontrolled references, the pretension-only and the bound amplitudes
+    (deg), their reductions, the optimum's mean and peak."""
     deg = math.degrees
     per_angle = {}
     for a in angles:
@@ -895,10 +906,13 @@ def compute_bound(
             "max_abs_deg": deg(float(np.max(np.abs(y)))),
         }
         per_angle[a] = entry
+    return per_angle
 
-    def avg(field_: str) -> float:
-        return float(np.mean([per_angle[a][field_] for a in angles]))
 
+def _tagline_summary(
+    opt: PeriodicOptimum, F_s: np.ndarray, delta: np.ndarray
+) -> list[dict[str, float]]:
+    """Per tagline: its band, the fraction of the period at each edge, the tension's range."""
     taglines = []
     for j in range(4):
         cmd = opt.command[j]
@@ -914,6 +928,115 @@ def compute_bound(
                 "tension_max_N": float(np.max(opt.tension[j])),
             }
         )
+    return taglines
+
+
+def _average(
+    per_angle: Mapping[str, Mapping[str, float]], angles: Sequence[str]
+) -> dict[str, float]:
+    """The reductions averaged over the case's angles."""
+
+    def avg(field_: str) -> float:
+        return float(np.mean([per_angle[a][field_] for a in angles]))
+
+    return {
+        "reduction": avg("reduction"),
+        "reduction_linear": avg("reduction_linear"),
+        "pretension_reduction": avg("pretension_reduction"),
+    }
+
+
+def _offset_summary(opt: PeriodicOptimum, settings: LPSettings) -> dict[str, Any]:
+    """The positioning requirement, if applied, and the optimum's mean offsets."""
+    deg = math.degrees
+    return {
+        "applied": settings.max_offset_deg is not None,
+        "max_offset_deg": settings.max_offset_deg,
+        # the optimum's means over the period (crane frame, operating point included)
+        "theta1_mean_deg": deg(float(np.mean(opt.angles["theta1"]))),
+        "psi1_mean_deg": deg(float(np.mean(opt.angles["psi1"]))),
+    }
+
+
+def _lp_summary(opt: PeriodicOptimum, linearize_s: float) -> dict[str, Any]:
+    """The LP's size, rounds, times and its check on the finer grid."""
+    return {
+        "status": opt.status,
+        "command_samples_per_tagline": opt.samples,
+        "control_dt_s": opt.period / opt.samples,
+        "variables": opt.n_variables,
+        "rows": opt.n_rows,
+        "rounds": opt.rounds,
+        "solve_s": opt.solve_s,
+        "linearize_s": linearize_s,
+        "objective": opt.objective,
+        **opt.check,
+    }
+
+
+def _load_for_bound(
+    scenario: Any, overrides: Mapping[str, Any], fmu_dir: str | Path
+) -> tuple[Any, dict[str, float], float]:
+    """The Scenario (read if a file) with the what-ifs applied, refused for an irregular sea:
+    (scenario, band overrides, band scale) as apply_overrides gives them."""
+    from orchestrator.scenario.reader import ScenarioError, load_scenario
+
+    if isinstance(scenario, str | Path):
+        try:
+            scenario = load_scenario(scenario, fmu_dir)
+        except ScenarioError as exc:
+            raise BoundError(str(exc)) from None
+    sc, bands, band_scale = apply_overrides(scenario, overrides)
+    if sc.sea is not None:
+        raise BoundError(
+            f"{sc.path}: [ship] spectrum: the bound is for a regular (periodic) sea; give a "
+            "preset or the regular roll/pitch fields"
+        )
+    return sc, bands, band_scale
+
+
+def compute_bound(
+    scenario: Any,
+    overrides: Mapping[str, Any] | None = None,
+    *,
+    reference: str = "exudyn",
+    settings: LPSettings = LPSettings(),
+    fmu_dir: str | Path = "build/fmus",
+) -> BoundResult:
+    """The bound for a Scenario (or a scenario file) with what-ifs `overrides` (see
+    apply_overrides). reference: "exudyn" (the tables' uncontrolled run, default) or "linear"
+    (the linear model with the taglines slack): the denominator of the reductions the LP
+    maximises; both are reported.
+
+    Phases: the scenario and its what-ifs; the plant, its bands and linearisation; the
+    uncontrolled references; the periodic LP; the summary (bound.json)."""
+    from exudyn_model.linear import frequency_response, linearize
+    from orchestrator.system import plant_params
+
+    if reference not in ("exudyn", "linear"):
+        raise BoundError(f"reference must be 'exudyn' or 'linear', got {reference!r}")
+    overrides = dict(overrides or {})
+    sc, bands, band_scale = _load_for_bound(scenario, overrides, fmu_dir)
+    p = plant_params(sc)
+    ship = ship_harmonics(sc.ship)
+    F_s, delta = _scenario_bands(p, sc, bands, band_scale)
+    angles = case_angles(sc.payload)
+    t0 = time.perf_counter()
+    plant = linearize(p, F_s, delta)
+    linearize_s = time.perf_counter() - t0
+    lin_ref = linear_uncontrolled(p, ship)
+    exu_ref = exudyn_uncontrolled(sc) if reference == "exudyn" else None
+    ref = exu_ref if exu_ref is not None else lin_ref
+    lp_plant = LPPlant(
+        lambda w: frequency_response(plant, w),
+        plant.y0,
+        plant.u0,
+        F_s,
+        delta,
+        rate_limit=p.winch.rate_limit,
+    )
+    opt = solve_periodic(lp_plant, ship, angles, ref, settings=settings)
+    per_angle = _angle_summary(opt, angles, exu_ref, lin_ref, ref)
     summary = {
         "scenario": sc.name,
         "scenario_file": str(sc.path),
@@ -922,31 +1045,10 @@ def compute_bound(
         "period_s": opt.period,
         "ship": dict(sc.ship),
         "angles": per_angle,
-        "average": {
-            "reduction": avg("reduction"),
-            "reduction_linear": avg("reduction_linear"),
-            "pretension_reduction": avg("pretension_reduction"),
-        },
-        "taglines": taglines,
-        "offset_constraint": {
-            "applied": settings.max_offset_deg is not None,
-            "max_offset_deg": settings.max_offset_deg,
-            # the optimum's means over the period (crane frame, operating point included)
-            "theta1_mean_deg": deg(float(np.mean(opt.angles["theta1"]))),
-            "psi1_mean_deg": deg(float(np.mean(opt.angles["psi1"]))),
-        },
-        "lp": {
-            "status": opt.status,
-            "command_samples_per_tagline": opt.samples,
-            "control_dt_s": opt.period / opt.samples,
-            "variables": opt.n_variables,
-            "rows": opt.n_rows,
-            "rounds": opt.rounds,
-            "solve_s": opt.solve_s,
-            "linearize_s": linearize_s,
-            "objective": opt.objective,
-            **opt.check,
-        },
+        "average": _average(per_angle, angles),
+        "taglines": _tagline_summary(opt, F_s, delta),
+        "offset_constraint": _offset_summary(opt, settings),
+        "lp": _lp_summary(opt, linearize_s),
     }
     return BoundResult(sc.name, overrides, reference, summary, opt)
 

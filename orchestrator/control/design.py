@@ -203,6 +203,39 @@ def forced_amplitudes(plant: LinearPlant, ship: Mapping[str, float]) -> np.ndarr
 # ---- 1 + 3: the operating point and the periodic feedforward -------------------------------
 
 
+@dataclass(frozen=True)
+class SampledPlant:
+    """The linear plant under a zero-order hold at the step h: the model the design's phases
+    work on (Phi, Gamma_u, Gamma_d as `zoh` gives them)."""
+
+    plant: LinearPlant
+    phi: np.ndarray
+    gam_u: np.ndarray
+    gam_d: np.ndarray
+    h: float
+
+
+def sample(plant: LinearPlant, h: float) -> SampledPlant:
+    """The plant discretised with a zero-order hold at h."""
+    phi, gam_u, gam_d = zoh(plant, h)
+    return SampledPlant(plant, phi, gam_u, gam_d, h)
+
+
+@dataclass(frozen=True)
+class FeedforwardOptimum:
+    """The optimum of the feedforward LP (optimise_periodic)."""
+
+    #: (4,) DC change of the commands from the linearisation point, N
+    dc: np.ndarray
+    #: one (4,) complex command phasor per ship component (ship_components' order), N
+    phasors: tuple[np.ndarray, ...]
+    #: (4,) per angle the predicted sum of its harmonic amplitudes, rad (0 off the rows)
+    amplitudes: np.ndarray
+    #: (2,) the static theta1, psi1 offset beyond the tolerance, rad
+    offset_slack: np.ndarray
+    objective: float
+
+
 def _sampled_response(
     plant: LinearPlant, phi: np.ndarray, gam_u: np.ndarray, w: float, h: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -215,109 +248,181 @@ def _sampled_response(
     return xu, xd
 
 
+@dataclass(frozen=True)
+class _LPLayout:
+    """Where the feedforward LP's unknowns sit: the DC change of the commands (4); per ship
+    component its command phasor (4 real, then 4 imaginary parts); per component and angle
+    the amplitude; per component and tagline the phasor's magnitude; the offset slacks
+    (theta1, psi1: |offset| <= tol + s); the reserve excess per tagline."""
+
+    nf: int  # ship components
+    na: int  # angles in the objective
+    i_dc: int = 0
+    i_u: int = 4
+
+    @property
+    def i_a(self) -> int:
+        return self.i_u + 8 * self.nf
+
+    @property
+    def i_b(self) -> int:
+        return self.i_a + self.nf * self.na
+
+    @property
+    def i_s(self) -> int:
+        return self.i_b + 4 * self.nf
+
+    @property
+    def i_e(self) -> int:
+        return self.i_s + 2
+
+    @property
+    def nv(self) -> int:
+        return self.i_e + 4
+
+
+def _lp_objective(
+    lay: _LPLayout, plant: LinearPlant, unc: np.ndarray, rows: Sequence[int], s: DesignSettings
+) -> np.ndarray:
+    """The mean over `rows` of the harmonic amplitudes / unc, plus the slacks' penalties."""
+    c = np.zeros(lay.nv)
+    for f in range(lay.nf):
+        for k, r in enumerate(rows):
+            c[lay.i_a + f * lay.na + k] = 1.0 / (unc[r] * lay.na)
+    c[lay.i_s : lay.i_s + 2] = s.offset_penalty
+    c[lay.i_e : lay.i_e + 4] = s.reserve_penalty / plant.delta
+    return c
+
+
+def _harmonic_rows(
+    sp: SampledPlant,
+    comps: Sequence[tuple[int, float, float, float]],
+    rows: Sequence[int],
+    lay: _LPLayout,
+    rot: np.ndarray,
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Per component: every angle's phasor inside its amplitude, every command phasor inside
+    its magnitude, |.| as the polygon of the rotations `rot`."""
+    plant, K = sp.plant, rot.size
+    a_ub, b_ub = [], []
+    for f, (axis, amp, w, phase) in enumerate(comps):
+        xu, xd = _sampled_response(plant, sp.phi, sp.gam_u, w, sp.h)
+        d = ship_phasor(w)[axis] * amp * np.exp(1j * phase)
+        g_u, y_d = plant.C @ xu, plant.C @ (xd @ d)
+        for k, r in enumerate(rows):
+            ge = np.outer(rot, g_u[r])  # (K, 4)
+            blk = np.zeros((K, lay.nv))
+            blk[:, lay.i_u + 8 * f : lay.i_u + 8 * f + 4] = ge.real
+            blk[:, lay.i_u + 8 * f + 4 : lay.i_u + 8 * f + 8] = -ge.imag
+            blk[:, lay.i_a + f * lay.na + k] = -1.0
+            a_ub.append(blk)
+            b_ub.append(-(y_d[r] * rot).real)
+        for j in range(4):
+            blk = np.zeros((K, lay.nv))
+            blk[:, lay.i_u + 8 * f + j] = rot.real
+            blk[:, lay.i_u + 8 * f + 4 + j] = -rot.imag
+            blk[:, lay.i_b + 4 * f + j] = -1.0
+            a_ub.append(blk)
+            b_ub.append(np.zeros(K))
+    return a_ub, b_ub
+
+
+def _band_rows(
+    plant: LinearPlant, lay: _LPLayout, s: DesignSettings
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Per tagline and side: the DC plus the harmonics within F_s +- (1 - reserve) delta (soft,
+    the excess penalised), the DC alone within the whole band (hard)."""
+    cs = 1.0 / math.cos(math.pi / s.polygon)
+    avail = (1.0 - s.band_reserve) * plant.delta
+    off = plant.u0 - plant.F_s  # the linearisation point's offset from the band centre
+    a_ub, b_ub = [], []
+    for j in range(4):
+        for sign in (1.0, -1.0):
+            # soft: the DC + the harmonics within F_s +- (1 - reserve) delta, excess e_j
+            row = np.zeros(lay.nv)
+            row[lay.i_dc + j] = sign
+            for f in range(lay.nf):
+                row[lay.i_b + 4 * f + j] = cs
+            row[lay.i_e + j] = -1.0
+            a_ub.append(row[None, :])
+            b_ub.append(np.array([avail[j] - sign * off[j]]))
+            # hard: the DC alone within the whole band
+            row = np.zeros(lay.nv)
+            row[lay.i_dc + j] = sign
+            a_ub.append(row[None, :])
+            b_ub.append(np.array([plant.delta[j] - sign * off[j]]))
+    return a_ub, b_ub
+
+
+def _static_offset_rows(
+    plant: LinearPlant, lay: _LPLayout, s: DesignSettings
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """|y0 + G0 dc| <= tol + slack for theta1 and psi1."""
+    g0 = _dc_gain(plant)
+    tol = math.radians(s.offset_tolerance_deg)
+    a_ub, b_ub = [], []
+    for k in range(2):  # |y0 + G0 dc| <= tol + s for theta1, psi1
+        for sign in (1.0, -1.0):
+            row = np.zeros(lay.nv)
+            row[lay.i_dc : lay.i_dc + 4] = sign * g0[k]
+            row[lay.i_s + k] = -1.0
+            a_ub.append(row[None, :])
+            b_ub.append(np.array([tol - sign * plant.y0[k]]))
+    return a_ub, b_ub
+
+
+def _read_optimum(
+    x: np.ndarray, fun: float, lay: _LPLayout, rows: Sequence[int]
+) -> FeedforwardOptimum:
+    """The LP's solution x as a FeedforwardOptimum."""
+    phasors = tuple(
+        x[lay.i_u + 8 * f : lay.i_u + 8 * f + 4] + 1j * x[lay.i_u + 8 * f + 4 : lay.i_u + 8 * f + 8]
+        for f in range(lay.nf)
+    )
+    amps = np.zeros(4)
+    for f in range(lay.nf):
+        for k, r in enumerate(rows):
+            amps[r] += x[lay.i_a + f * lay.na + k]
+    return FeedforwardOptimum(
+        dc=x[:4].copy(),
+        phasors=phasors,
+        amplitudes=amps,
+        offset_slack=x[lay.i_s : lay.i_s + 2].copy(),
+        objective=float(fun),
+    )
+
+
 def optimise_periodic(
-    plant: LinearPlant,
-    phi: np.ndarray,
-    gam_u: np.ndarray,
-    h: float,
+    sp: SampledPlant,
     ship: Mapping[str, float],
     unc: np.ndarray,
     rows: Sequence[int],
     settings: DesignSettings,
     fixed_dc: bool = False,
-) -> dict[str, Any]:
+) -> FeedforwardOptimum:
     """The LP of step 3 (and 1): DC change of the commands dc (4) and one command phasor per
     ship frequency, minimising the mean over `rows` of (sum of harmonic amplitudes) / unc,
     every tension inside F_s +- (1 - band_reserve) delta, static theta1 = psi1 = 0 (slack
-    penalised). Returns dc, phasors per component, predicted amplitudes."""
+    penalised). Returns dc, phasors per component, predicted amplitudes; fixed_dc keeps the DC
+    at the linearisation point."""
     comps = ship_components(ship)
-    nf, na = len(comps), len(rows)
-    K = settings.polygon
-    phis = np.linspace(0.0, 2 * math.pi, K, endpoint=False)
-    rot = np.exp(-1j * phis)
-    # variable layout
-    i_dc = 0
-    i_u = 4  # per component: 4 real, 4 imag
-    i_a = i_u + 8 * nf  # per component, per angle
-    i_b = i_a + nf * na  # per component, per tagline
-    i_s = i_b + 4 * nf  # offset slacks (theta1, psi1): |offset| <= tol + s
-    i_e = i_s + 2  # reserve excess per tagline
-    nv = i_e + 4
-    c = np.zeros(nv)
-    for f in range(nf):
-        for k, r in enumerate(rows):
-            c[i_a + f * na + k] = 1.0 / (unc[r] * na)
-    c[i_s : i_s + 2] = settings.offset_penalty
-    c[i_e : i_e + 4] = settings.reserve_penalty / plant.delta
-    a_ub, b_ub = [], []
-    for f, (axis, amp, w, phase) in enumerate(comps):
-        xu, xd = _sampled_response(plant, phi, gam_u, w, h)
-        d = ship_phasor(w)[axis] * amp * np.exp(1j * phase)
-        g_u, y_d = plant.C @ xu, plant.C @ (xd @ d)
-        for k, r in enumerate(rows):
-            ge = np.outer(rot, g_u[r])  # (K, 4)
-            blk = np.zeros((K, nv))
-            blk[:, i_u + 8 * f : i_u + 8 * f + 4] = ge.real
-            blk[:, i_u + 8 * f + 4 : i_u + 8 * f + 8] = -ge.imag
-            blk[:, i_a + f * na + k] = -1.0
-            a_ub.append(blk)
-            b_ub.append(-(y_d[r] * rot).real)
-        for j in range(4):
-            blk = np.zeros((K, nv))
-            blk[:, i_u + 8 * f + j] = rot.real
-            blk[:, i_u + 8 * f + 4 + j] = -rot.imag
-            blk[:, i_b + 4 * f + j] = -1.0
-            a_ub.append(blk)
-            b_ub.append(np.zeros(K))
-    cs = 1.0 / math.cos(math.pi / K)
-    avail = (1.0 - settings.band_reserve) * plant.delta
-    off = plant.u0 - plant.F_s  # the linearisation point's offset from the band centre
-    for j in range(4):
-        for sign in (1.0, -1.0):
-            # soft: the DC + the harmonics within F_s +- (1 - reserve) delta, excess e_j
-            row = np.zeros(nv)
-            row[i_dc + j] = sign
-            for f in range(nf):
-                row[i_b + 4 * f + j] = cs
-            row[i_e + j] = -1.0
-            a_ub.append(row[None, :])
-            b_ub.append(np.array([avail[j] - sign * off[j]]))
-            # hard: the DC alone within the whole band
-            row = np.zeros(nv)
-            row[i_dc + j] = sign
-            a_ub.append(row[None, :])
-            b_ub.append(np.array([plant.delta[j] - sign * off[j]]))
-    g0 = _dc_gain(plant)
-    tol = math.radians(settings.offset_tolerance_deg)
-    for k in range(2):  # |y0 + G0 dc| <= tol + s for theta1, psi1
-        for sign in (1.0, -1.0):
-            row = np.zeros(nv)
-            row[i_dc : i_dc + 4] = sign * g0[k]
-            row[i_s + k] = -1.0
-            a_ub.append(row[None, :])
-            b_ub.append(np.array([tol - sign * plant.y0[k]]))
-    bounds = [(None, None)] * (i_a) + [(0, None)] * (nv - i_a)
+    lay = _LPLayout(nf=len(comps), na=len(rows))
+    rot = np.exp(-1j * np.linspace(0.0, 2 * math.pi, settings.polygon, endpoint=False))
+    c = _lp_objective(lay, sp.plant, unc, rows, settings)
+    a_ub, b_ub = _harmonic_rows(sp, comps, rows, lay, rot)
+    for a_more, b_more in (
+        _band_rows(sp.plant, lay, settings),
+        _static_offset_rows(sp.plant, lay, settings),
+    ):
+        a_ub += a_more
+        b_ub += b_more
+    bounds = [(None, None)] * (lay.i_a) + [(0, None)] * (lay.nv - lay.i_a)
     if fixed_dc:
         bounds[:4] = [(0.0, 0.0)] * 4
     res = linprog(c, A_ub=np.vstack(a_ub), b_ub=np.concatenate(b_ub), bounds=bounds, method="highs")
     if res.status != 0:
         raise DesignError(f"feedforward LP failed: {res.message}")
-    x = res.x
-    phasors = [
-        x[i_u + 8 * f : i_u + 8 * f + 4] + 1j * x[i_u + 8 * f + 4 : i_u + 8 * f + 8]
-        for f in range(nf)
-    ]
-    amps = np.zeros(4)
-    for f in range(nf):
-        for k, r in enumerate(rows):
-            amps[r] += x[i_a + f * na + k]
-    return {
-        "dc": x[:4].copy(),
-        "phasors": phasors,
-        "amplitudes": amps,
-        "offset_slack": x[i_s : i_s + 2].copy(),
-        "objective": float(res.fun),
-    }
+    return _read_optimum(res.x, res.fun, lay, rows)
 
 
 # ---- 4 + 5: regulator and estimator -------------------------------------------------------
@@ -453,30 +558,34 @@ def estimator(
 # ---- assembly --------------------------------------------------------------------------------
 
 
-def _ship_maps(
-    plant: LinearPlant,
-    phi: np.ndarray,
-    gam_u: np.ndarray,
-    h: float,
-    ship: Mapping[str, float],
-    periodic: Callable[[Mapping[str, float]], dict[str, Any]],
-    settings: DesignSettings,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-    """The feedforward as maps of the controller's stored ship signals s = (roll, pitch,
-    roll_dot, pitch_dot at step k-1; v_roll, v_pitch at k, v a first-order low-pass of the
-    angle with its corner at the design frequency): x_ref_k = Pi s (n, 6), u_ff_k = Gamma s
-    (4, 6), and the low-pass poles (2,). Fitted by least squares over the seas with both
-    periods scaled by 1 +- robust_band (the periodic optimum re-solved at each, the operating
-    point kept), so the feedforward follows a sea off the design; the three signals per axis
-    give a gain and phase that vary with the frequency."""
-    n = phi.shape[0]
-    pi = np.zeros((n, 6))
-    gam = np.zeros((4, 6))
-    poles = np.zeros(2)
-    comps = ship_components(ship)
+@dataclass(frozen=True)
+class ShipMaps:
+    """The feedforward as maps of the controller's stored ship signals s (see _ship_maps)."""
+
+    pi: np.ndarray  # (n, 6): x_ref_k = Pi s
+    gamma: np.ndarray  # (4, 6): u_ff_k = Gamma s
+    poles: np.ndarray  # (2,): the low-pass poles of roll and pitch
+    fit: dict[str, Any]  # per axis: the pole, the period scales, the command fit's error
+
+
+def _robust_scales(settings: DesignSettings) -> tuple[Sequence[float], list[float]]:
+    """The ship-period scales the feedforward is fitted over, and their weights (the design
+    sea twice)."""
     band = settings.robust_band
     scales = np.linspace(1.0 - band, 1.0 + band, settings.robust_points) if band > 0 else [1.0]
     weights = [2.0 if abs(s - 1.0) < 1e-12 else 1.0 for s in scales]
+    return scales, weights
+
+
+def _periodic_states(
+    sp: SampledPlant,
+    ship: Mapping[str, float],
+    periodic: Callable[[Mapping[str, float]], FeedforwardOptimum],
+    scales: Sequence[float],
+) -> dict[int, list]:
+    """Per axis, at each sea with both periods scaled: (omega, the plant state's and the
+    command's periodic phasors per unit angle phasor at step k)."""
+    comps = ship_components(ship)
     fits: dict[int, list] = {axis: [] for axis, *_ in comps}
     for s in scales:
         sea = dict(ship)
@@ -485,63 +594,74 @@ def _ship_maps(
             sea[key] = float(ship[key]) * s
         opt = periodic(sea)
         for f, (axis, amp, w, phase) in enumerate(ship_components(sea)):
-            xu, xd = _sampled_response(plant, phi, gam_u, w, h)
+            xu, xd = _sampled_response(sp.plant, sp.phi, sp.gam_u, w, sp.h)
             d = ship_phasor(w)[axis] * amp * np.exp(1j * phase)
-            x_per = (xu @ opt["phasors"][f] + xd @ d) / d[axis]  # per unit angle phasor at k
-            u_per = opt["phasors"][f] / d[axis]
+            x_per = (xu @ opt.phasors[f] + xd @ d) / d[axis]  # per unit angle phasor at k
+            u_per = opt.phasors[f] / d[axis]
             fits[axis].append((w, x_per, u_per))
+    return fits
+
+
+def _fit_axis(
+    fits: list, a: float, h: float, weights: Sequence[float], n: int
+) -> tuple[np.ndarray, float]:
+    """Least squares of one axis's periodic states and commands on its three signals (the
+    previous angle, its rate, the low-pass with pole a): coefficients (3, n + 4) and the
+    command fit's relative error."""
+    basis = []
+    for w, _, _ in fits:
+        lag = np.exp(-1j * w * h)
+        basis.append([lag, 1j * w * lag, (1.0 - a) / (np.exp(1j * w * h) - a)])
+    bm = np.array(basis)  # (S, 3)
+    wt = np.sqrt(np.array(weights))[:, None]
+    lhs = np.vstack([(wt * bm).real, (wt * bm).imag])  # (2S, 3)
+    tx = np.array([x for _, x, _ in fits])  # (S, n)
+    tu = np.array([u for _, _, u in fits])  # (S, 4)
+    rhs = np.hstack([tx, tu]) * wt
+    coef = np.linalg.lstsq(lhs, np.vstack([rhs.real, rhs.imag]), rcond=None)[0]  # (3, n+4)
+    fitted = bm @ coef[:, n:]
+    err = np.abs(fitted - tu).max() / max(np.abs(tu).max(), 1e-300)
+    return coef, float(err)
+
+
+def _ship_maps(
+    sp: SampledPlant,
+    ship: Mapping[str, float],
+    periodic: Callable[[Mapping[str, float]], FeedforwardOptimum],
+    settings: DesignSettings,
+) -> ShipMaps:
+    """The feedforward as maps of the controller's stored ship signals s = (roll, pitch,
+    roll_dot, pitch_dot at step k-1; v_roll, v_pitch at k, v a first-order low-pass of the
+    angle with its corner at the design frequency): x_ref_k = Pi s (n, 6), u_ff_k = Gamma s
+    (4, 6), and the low-pass poles (2,). Fitted by least squares over the seas with both
+    periods scaled by 1 +- robust_band (the periodic optimum re-solved at each, the operating
+    point kept), so the feedforward follows a sea off the design; the three signals per axis
+    give a gain and phase that vary with the frequency."""
+    n = sp.phi.shape[0]
+    pi = np.zeros((n, 6))
+    gam = np.zeros((4, 6))
+    poles = np.zeros(2)
+    scales, weights = _robust_scales(settings)
+    fits = _periodic_states(sp, ship, periodic, scales)
     info = {}
-    for axis, _, w0, _ in comps:
-        a = math.exp(-w0 * h)
+    for axis, _, w0, _ in ship_components(ship):
+        a = math.exp(-w0 * sp.h)
         poles[axis] = a
-        basis = []
-        for w, _, _ in fits[axis]:
-            lag = np.exp(-1j * w * h)
-            basis.append([lag, 1j * w * lag, (1.0 - a) / (np.exp(1j * w * h) - a)])
-        bm = np.array(basis)  # (S, 3)
-        wt = np.sqrt(np.array(weights))[:, None]
-        lhs = np.vstack([(wt * bm).real, (wt * bm).imag])  # (2S, 3)
-        tx = np.array([x for _, x, _ in fits[axis]])  # (S, n)
-        tu = np.array([u for _, _, u in fits[axis]])  # (S, 4)
-        rhs = np.hstack([tx, tu]) * wt
-        coef = np.linalg.lstsq(lhs, np.vstack([rhs.real, rhs.imag]), rcond=None)[0]  # (3, n+4)
+        coef, err = _fit_axis(fits[axis], a, sp.h, weights, n)
         cols = [axis, 2 + axis, 4 + axis]
         pi[:, cols] = coef[:, :n].T
         gam[:, cols] = coef[:, n:].T
-        fitted = bm @ coef[:, n:]
-        err = np.abs(fitted - tu).max() / max(np.abs(tu).max(), 1e-300)
         info[("roll", "pitch")[axis]] = {
             "low_pass_pole": a,
             "scales": list(map(float, scales)),
-            "command_fit_rel_error": float(err),
+            "command_fit_rel_error": err,
         }
-    return pi, gam, poles, info
+    return ShipMaps(pi, gam, poles, info)
 
 
-def assemble(
-    plant: LinearPlant,
-    phi: np.ndarray,
-    gam_u: np.ndarray,
-    gam_d: np.ndarray,
-    h: float,
-    loop: _Loop,
-    gain_l: np.ndarray,
-    pi: np.ndarray,
-    gam_ff: np.ndarray,
-    poles: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Ac, Bc (NE inputs: y, then u), Cc of xc = [x_hat (n); z (2); w_prev (4); v (2)]."""
-    n = phi.shape[0]
-    nx = n + 8
-    iz, iw, iv = n, n + 2, n + 6
-    ac = np.zeros((nx, nx))
-    bc = np.zeros((nx, NE))
-    cc = np.zeros((NU, nx))
-    # output: u - u0 = Gamma s_k - Kx (x_hat - Pi s_k) - Kz z, s_k = (w_prev, v)
-    cc[:, :n] = -loop.k_x
-    cc[:, iz:iw] = -loop.k_z
-    cc[:, iw:] = gam_ff + loop.k_x @ pi
-    # ship input to the plant model over step k: d at mid-step from (w_k, w_prev)
+def _mid_step_ship(h: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ship input to the plant model over step k, d at mid-step from (w_k, w_prev):
+    (6, 4) per w_k and per w_prev."""
     # roll_ddot ~ (roll_dot_k - roll_dot_prev) / h; mid-step: r + r_dot h/2, r_dot + r_ddot h/2
     m_cur = np.zeros((6, 4))  # d_mid per w_k
     m_prev = np.zeros((6, 4))  # d_mid per w_prev
@@ -552,14 +672,33 @@ def assemble(
         m_prev[2 + a, 2 + a] = -0.5
         m_cur[4 + a, 2 + a] = 1.0 / h
         m_prev[4 + a, 2 + a] = -1.0 / h
+    return m_cur, m_prev
+
+
+def assemble(
+    sp: SampledPlant, loop: _Loop, gain_l: np.ndarray, ff: ShipMaps
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Ac, Bc (NE inputs: y, then u), Cc of xc = [x_hat (n); z (2); w_prev (4); v (2)]."""
+    plant, phi, h = sp.plant, sp.phi, sp.h
+    n = phi.shape[0]
+    nx = n + 8
+    iz, iw, iv = n, n + 2, n + 6
+    ac = np.zeros((nx, nx))
+    bc = np.zeros((nx, NE))
+    cc = np.zeros((NU, nx))
+    # output: u - u0 = Gamma s_k - Kx (x_hat - Pi s_k) - Kz z, s_k = (w_prev, v)
+    cc[:, :n] = -loop.k_x
+    cc[:, iz:iw] = -loop.k_z
+    cc[:, iw:] = ff.gamma + loop.k_x @ ff.pi
+    m_cur, m_prev = _mid_step_ship(h)
     # x_hat' = Phi x_hat + Gu (u - u0) + Gd d_mid + L (y - y0 - C x_hat)
     ac[:n, :n] = phi - gain_l @ plant.C
-    ac[:n, iw:iv] = gam_d @ m_prev
+    ac[:n, iw:iv] = sp.gam_d @ m_prev
     for i, col in enumerate(PLANT_TO_FMU):
         bc[:n, col] = gain_l[:, i]
     for a, col in enumerate(SHIP_FMU):
-        bc[:n, col] += (gam_d @ m_cur)[:, a]
-    bc[:n, NY:NE] = gam_u  # the plant's tagline order is u's (a test ties them)
+        bc[:n, col] += (sp.gam_d @ m_cur)[:, a]
+    bc[:n, NY:NE] = sp.gam_u  # the plant's tagline order is u's (a test ties them)
     # integrators: z' = z + h (theta1 - y0), psi1 likewise
     ac[iz:iw, iz:iw] = np.eye(2)
     bc[iz, Y_FMU.index("theta1")] = h
@@ -569,63 +708,92 @@ def assemble(
         bc[iw + a, col] = 1.0
     # low-pass of roll and pitch: v' = a v + (1 - a) angle
     for a in range(2):
-        ac[iv + a, iv + a] = poles[a]
-        bc[iv + a, SHIP_FMU[a]] = 1.0 - poles[a]
+        ac[iv + a, iv + a] = ff.poles[a]
+        bc[iv + a, SHIP_FMU[a]] = 1.0 - ff.poles[a]
     return ac, bc, cc
 
 
-def design(
-    params: CraneParams,
-    ship: Mapping[str, float],
-    h: float,
-    F_s: Sequence[float],
-    delta: Sequence[float],
-    settings: DesignSettings | None = None,
-) -> Design:
-    """The positioner for `params` under the regular sea `ship` at step h, bands F_s +- delta."""
-    settings = settings or DesignSettings()
-    F_s = np.asarray(F_s, dtype=float)
-    delta = np.asarray(delta, dtype=float)
+@dataclass(frozen=True)
+class _Problem:
+    """A design's inputs as its phases read them: the plant, the sea, the step, the bands, the
+    rules, the angles it acts on and their uncontrolled forced amplitudes (rad)."""
+
+    params: CraneParams
+    ship: Mapping[str, float]
+    h: float
+    F_s: np.ndarray
+    delta: np.ndarray
+    settings: DesignSettings
+    rows: Sequence[int]
+    unc: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Parts:
+    """What the design's phases made of a _Problem, for the parameters and the report."""
+
+    u_op: np.ndarray  # the operating point's tensions u0
+    sp: SampledPlant  # the plant linearised there
+    opt: FeedforwardOptimum  # the periodic feedforward at the design sea
+    loop: _Loop
+    est_poles: np.ndarray
+    ff: ShipMaps
+    law: tuple[np.ndarray, np.ndarray, np.ndarray]  # Ac, Bc, Cc
+
+
+def _check_inputs(ship: Mapping[str, float], F_s: np.ndarray, delta: np.ndarray) -> None:
+    """DesignError for a calm sea or a band that reaches a slack line."""
     if not ship_components(ship):
         raise DesignError("calm sea: the feedforward needs a roll or a pitch amplitude > 0")
     if np.any(F_s - delta <= 0):
         raise DesignError(f"bands F_s - delta must stay > 0 (no slack line): {F_s - delta}")
-    rows = _angle_rows(params)
-    unc = forced_amplitudes(linearize(params, np.zeros(4), delta), ship)
-    u_op = F_s.copy()
-    for _ in range(settings.passes):
-        plant = _bands(linearize(params, u_op, delta), F_s, delta)
-        phi, gam_u, gam_d = zoh(plant, h)
-        opt = optimise_periodic(plant, phi, gam_u, h, ship, unc, rows, settings)
-        u_op = u_op + opt["dc"]
-    plant = _bands(linearize(params, u_op, delta), F_s, delta)
-    phi, gam_u, gam_d = zoh(plant, h)
-    opt = optimise_periodic(plant, phi, gam_u, h, ship, unc, rows, settings, fixed_dc=True)
-    loop = regulator(plant, phi, gam_u, h, unc, rows, settings)
-    gain_l, est_poles = estimator(plant, phi, h, settings)
-    pi, gam_ff, lp_poles, ff_fit = _ship_maps(
-        plant,
-        phi,
-        gam_u,
-        h,
-        ship,
-        lambda sea: optimise_periodic(
-            plant, phi, gam_u, h, sea, unc, rows, settings, fixed_dc=True
-        ),
+
+
+def _sampled_at(pb: _Problem, u_op: np.ndarray) -> SampledPlant:
+    """The plant linearised at the tensions u_op, the scenario's bands kept, sampled at h."""
+    return sample(_bands(linearize(pb.params, u_op, pb.delta), pb.F_s, pb.delta), pb.h)
+
+
+def _operating_point(pb: _Problem) -> np.ndarray:
+    """Step 1: the DC tensions u0, by fixed-point passes from F_s (linearise, optimise the DC
+    change jointly with the feedforward, repeat)."""
+    u_op = pb.F_s.copy()
+    for _ in range(pb.settings.passes):
+        opt = optimise_periodic(_sampled_at(pb, u_op), pb.ship, pb.unc, pb.rows, pb.settings)
+        u_op = u_op + opt.dc
+    return u_op
+
+
+def _parts(pb: _Problem, u_op: np.ndarray) -> _Parts:
+    """Steps 2 to 5 about the operating point u_op, and the law's matrices."""
+    sp = _sampled_at(pb, u_op)
+    h, unc, rows, settings = pb.h, pb.unc, pb.rows, pb.settings
+    opt = optimise_periodic(sp, pb.ship, unc, rows, settings, fixed_dc=True)
+    loop = regulator(sp.plant, sp.phi, sp.gam_u, h, unc, rows, settings)
+    gain_l, est_poles = estimator(sp.plant, sp.phi, h, settings)
+    ff = _ship_maps(
+        sp,
+        pb.ship,
+        lambda sea: optimise_periodic(sp, sea, unc, rows, settings, fixed_dc=True),
         settings,
     )
-    ac, bc, cc = assemble(plant, phi, gam_u, gam_d, h, loop, gain_l, pi, gam_ff, lp_poles)
+    mats = assemble(sp, loop, gain_l, ff)
+    return _Parts(u_op, sp, opt, loop, est_poles, ff, mats)
+
+
+def _flat_params(pb: _Problem, parts: _Parts) -> dict[str, float]:
+    """The positioner's parameters: step, nx, bands, operating point and the nonzero entries
+    of Ac, Bc, Cc, flat and 1-based."""
+    ac, bc, cc = parts.law
     nx = ac.shape[0]
-    if nx > NX_MAX:
-        raise DesignError(f"{nx} controller states, the positioner holds {NX_MAX}")
     y0 = np.zeros(NY)
     for i, col in enumerate(PLANT_TO_FMU):
-        y0[col] = plant.y0[i]
-    out: dict[str, float] = {"sample_time": float(h), "nx": float(nx)}
+        y0[col] = parts.sp.plant.y0[i]
+    out: dict[str, float] = {"sample_time": float(pb.h), "nx": float(nx)}
     for j in range(NU):
-        out[F_S_FMU[j]] = float(F_s[j])
-        out[DELTA_FMU[j]] = float(delta[j])
-        out[f"u0[{j + 1}]"] = float(u_op[j])
+        out[F_S_FMU[j]] = float(pb.F_s[j])
+        out[DELTA_FMU[j]] = float(pb.delta[j])
+        out[f"u0[{j + 1}]"] = float(parts.u_op[j])
     for i in range(NY):
         out[f"y0[{i + 1}]"] = float(y0[i])
     for i in range(nx):
@@ -639,76 +807,127 @@ def design(
         for k in range(nx):
             if cc[j, k] != 0.0:
                 out[f"Cc[{j + 1},{k + 1}]"] = float(cc[j, k])
+    return out
+
+
+def _feedforward_info(pb: _Problem, parts: _Parts) -> dict[str, Any]:
+    """design.json `feedforward`: the fit, the command phasors, the predicted reductions."""
+    opt, unc, rows = parts.opt, pb.unc, pb.rows
+    return {
+        "fit": parts.ff.fit,
+        "phasors_N": [
+            {
+                "axis": ("roll", "pitch")[a],
+                "omega_rad_s": w,
+                "abs": np.abs(u).tolist(),
+                "arg_rad": np.angle(u).tolist(),
+            }
+            for (a, _, w, _), u in zip(ship_components(pb.ship), opt.phasors, strict=True)
+        ],
+        "predicted_amplitude_deg": np.degrees(opt.amplitudes).tolist(),
+        "predicted_reduction": [float(1 - opt.amplitudes[r] / unc[r]) for r in rows],
+        "predicted_average_reduction": float(
+            np.mean([1 - opt.amplitudes[r] / unc[r] for r in rows])
+        ),
+        "band_used_N": (np.abs(parts.u_op - pb.F_s) + sum(np.abs(u) for u in opt.phasors)).tolist(),
+    }
+
+
+def _lqr_info(pb: _Problem, parts: _Parts) -> dict[str, Any]:
+    """design.json `lqr`: rho, the weights by the rule, the closed loop's poles."""
+    sp, loop, unc, params = parts.sp, parts.loop, pb.unc, pb.params
+    phi, h = sp.phi, sp.h
     closed = np.linalg.eigvals(
-        np.block([[phi, np.zeros((phi.shape[0], 2))], [h * plant.C[:2], np.eye(2)]])
-        - np.vstack([gam_u, np.zeros((2, 4))]) @ np.hstack([loop.k_x, loop.k_z])
+        np.block([[phi, np.zeros((phi.shape[0], 2))], [h * sp.plant.C[:2], np.eye(2)]])
+        - np.vstack([sp.gam_u, np.zeros((2, 4))]) @ np.hstack([loop.k_x, loop.k_z])
     )
-    info = {
-        "settings": asdict(settings),
-        "step_s": h,
+    return {
+        "rho": loop.rho,
+        "weights": {
+            "angle_per_rad2": {ANGLES[r]: float(1.0 / unc[r] ** 2) for r in pb.rows},
+            "rate_factor": "0.1 / omega_n^2 of the angle weight",
+            "omega_n_rad_s": math.sqrt(params.gravity / params.hoist.length),
+            "integral_per_rad2_s2": {
+                ANGLES[k]: float(pb.settings.integral_weight / unc[k] ** 2) for k in range(2)
+            },
+            "command_per_N2": (loop.rho / pb.delta**2).tolist(),
+        },
+        "closed_loop_poles": _poles(closed, h),
+        "least_damping_visible": loop.least_damping,
+        "damping_goal": loop.damping_goal,
+    }
+
+
+def _kalman_info(pb: _Problem, parts: _Parts) -> dict[str, Any]:
+    """design.json `kalman`: the noise model and the estimator's poles."""
+    params, h = pb.params, pb.h
+    return {
+        "process_noise": {
+            "generalized_acceleration_rad_s2": pb.settings.process_noise
+            * params.gravity
+            / params.hoist.length,
+            "winch_tension_N": (WINCH_NOISE_OF_DELTA * pb.delta).tolist(),
+        },
+        "measurement_noise": {
+            "angle_deg": ANGLE_NOISE_DEG,
+            "rate_deg_s": RATE_NOISE_DEG_S,
+            "tension_N": (TENSION_NOISE_OF_F_S * np.maximum(pb.F_s, 1.0)).tolist(),
+        },
+        "poles": _poles(parts.est_poles, h),
+        "least_damping": _min_damping(parts.est_poles, h),
+    }
+
+
+def _design_info(pb: _Problem, parts: _Parts) -> dict[str, Any]:
+    """design.json: the rules, the states, the operating point and each step's report."""
+    plant, nx = parts.sp.plant, parts.law[0].shape[0]
+    return {
+        "settings": asdict(pb.settings),
+        "step_s": pb.h,
         "nx": nx,
         "states": list(plant.x_names)
         + ["int_theta1", "int_psi1"]
         + [f"prev_{Y_FMU[c]}" for c in SHIP_FMU]
         + ["lowpass_roll", "lowpass_pitch"],
-        "angles": [ANGLES[r] for r in rows],
-        "F_s": F_s.tolist(),
-        "delta": delta.tolist(),
-        "u0": u_op.tolist(),
+        "angles": [ANGLES[r] for r in pb.rows],
+        "F_s": pb.F_s.tolist(),
+        "delta": pb.delta.tolist(),
+        "u0": parts.u_op.tolist(),
         "y0_deg": np.degrees(plant.y0[:4]).tolist(),
-        "pretension_offset_deg": np.degrees(linearize(params, F_s, delta).y0[:4]).tolist(),
-        "uncontrolled_forced_amplitude_deg": np.degrees(unc).tolist(),
-        "feedforward": {
-            "fit": ff_fit,
-            "phasors_N": [
-                {
-                    "axis": ("roll", "pitch")[a],
-                    "omega_rad_s": w,
-                    "abs": np.abs(u).tolist(),
-                    "arg_rad": np.angle(u).tolist(),
-                }
-                for (a, _, w, _), u in zip(ship_components(ship), opt["phasors"], strict=True)
-            ],
-            "predicted_amplitude_deg": np.degrees(opt["amplitudes"]).tolist(),
-            "predicted_reduction": [float(1 - opt["amplitudes"][r] / unc[r]) for r in rows],
-            "predicted_average_reduction": float(
-                np.mean([1 - opt["amplitudes"][r] / unc[r] for r in rows])
-            ),
-            "band_used_N": (np.abs(u_op - F_s) + sum(np.abs(u) for u in opt["phasors"])).tolist(),
-        },
-        "lqr": {
-            "rho": loop.rho,
-            "weights": {
-                "angle_per_rad2": {ANGLES[r]: float(1.0 / unc[r] ** 2) for r in rows},
-                "rate_factor": "0.1 / omega_n^2 of the angle weight",
-                "omega_n_rad_s": math.sqrt(params.gravity / params.hoist.length),
-                "integral_per_rad2_s2": {
-                    ANGLES[k]: float(settings.integral_weight / unc[k] ** 2) for k in range(2)
-                },
-                "command_per_N2": (loop.rho / delta**2).tolist(),
-            },
-            "closed_loop_poles": _poles(closed, h),
-            "least_damping_visible": loop.least_damping,
-            "damping_goal": loop.damping_goal,
-        },
-        "kalman": {
-            "process_noise": {
-                "generalized_acceleration_rad_s2": settings.process_noise
-                * params.gravity
-                / params.hoist.length,
-                "winch_tension_N": (WINCH_NOISE_OF_DELTA * delta).tolist(),
-            },
-            "measurement_noise": {
-                "angle_deg": ANGLE_NOISE_DEG,
-                "rate_deg_s": RATE_NOISE_DEG_S,
-                "tension_N": (TENSION_NOISE_OF_F_S * np.maximum(F_s, 1.0)).tolist(),
-            },
-            "poles": _poles(est_poles, h),
-            "least_damping": _min_damping(est_poles, h),
-        },
-        "open_loop_poles": _poles(np.linalg.eigvals(phi), h),
+        "pretension_offset_deg": np.degrees(linearize(pb.params, pb.F_s, pb.delta).y0[:4]).tolist(),
+        "uncontrolled_forced_amplitude_deg": np.degrees(pb.unc).tolist(),
+        "feedforward": _feedforward_info(pb, parts),
+        "lqr": _lqr_info(pb, parts),
+        "kalman": _kalman_info(pb, parts),
+        "open_loop_poles": _poles(np.linalg.eigvals(parts.sp.phi), pb.h),
     }
-    return Design(params=out, info=info)
+
+
+def design(
+    params: CraneParams,
+    ship: Mapping[str, float],
+    h: float,
+    F_s: Sequence[float],
+    delta: Sequence[float],
+    settings: DesignSettings | None = None,
+) -> Design:
+    """The positioner for `params` under the regular sea `ship` at step h, bands F_s +- delta.
+
+    Phases: the inputs checked; the uncontrolled forced amplitudes; the operating point (step
+    1); the plant, feedforward, regulator and estimator about it (steps 2 to 5) and the law's
+    matrices; the flat parameters and the report."""
+    settings = settings or DesignSettings()
+    F_s = np.asarray(F_s, dtype=float)
+    delta = np.asarray(delta, dtype=float)
+    _check_inputs(ship, F_s, delta)
+    rows = _angle_rows(params)
+    unc = forced_amplitudes(linearize(params, np.zeros(4), delta), ship)
+    pb = _Problem(params, ship, h, F_s, delta, settings, rows, unc)
+    parts = _parts(pb, _operating_point(pb))
+    nx = parts.law[0].shape[0]
+    if nx > NX_MAX:
+        raise DesignError(f"{nx} controller states, the positioner holds {NX_MAX}")
+    return Design(params=_flat_params(pb, parts), info=_design_info(pb, parts))
 
 
 def _bands(plant: LinearPlant, F_s: np.ndarray, delta: np.ndarray) -> LinearPlant:
@@ -738,35 +957,8 @@ def _poles(eig: np.ndarray, h: float) -> list[dict[str, float]]:
 # ---- the design's own evaluation on the discrete linear model ------------------------------
 
 
-def simulate(
-    design_: Design,
-    params: CraneParams,
-    ship: Mapping[str, float],
-    h: float,
-    stop: float = 120.0,
-    window: float = 60.0,
-    taglines: bool = True,
-) -> dict[str, Any]:
-    """The discrete linear plant (linearised at the design's u0) in closed loop with the
-    positioner law, clamp included, from the vertical start at tensions F_s that `mtaps run`
-    uses; per angle half p-p, mean, peak (deg) over the last `window` s and band-edge
-    fractions. taglines=False: the uncontrolled run (taglines detached)."""
-    p = design_.params
-    F_s = np.array([p[name] for name in F_S_FMU])
-    delta = np.array([p[name] for name in DELTA_FMU])
-    u0 = np.array([p[f"u0[{j}]"] for j in range(1, NU + 1)]) if taglines else np.zeros(NU)
-    plant = linearize(params, u0, delta)
-    phi, gam_u, gam_d = zoh(plant, h)
-    n = phi.shape[0]
-    nq = (n - 4) // 2
-    ac, bc, cc, y0 = matrices(p)
-    steps = round(stop / h)
-    # start: vertical, at rest in the crane frame, winches at F_s (0 detached)
-    x = np.zeros(n)
-    x[:nq] = -plant.q0
-    x[2 * nq :] = (F_s if taglines else np.zeros(4)) - u0
-    xc = np.zeros(ac.shape[0])
-    t = np.arange(steps + 1) * h
+def _ship_signal(ship: Mapping[str, float]) -> Callable[[float], np.ndarray]:
+    """d(t): roll, pitch, their rates and their accelerations of the regular sea `ship`."""
     comps = ship_components(ship)
 
     def ship_at(tt: float) -> np.ndarray:
@@ -777,6 +969,31 @@ def simulate(
             d[4 + axis] = -amp * w * w * math.sin(w * tt + ph)
         return d
 
+    return ship_at
+
+
+def _closed_loop(
+    sp: SampledPlant,
+    law: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    bands: tuple[np.ndarray, np.ndarray, np.ndarray],
+    ship: Mapping[str, float],
+    t: np.ndarray,
+    taglines: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The plant sp and the law (Ac, Bc, Cc, y0) stepped over the instants t from the vertical
+    start, bands = (F_s, delta, u0): the angles (rad) and the clamped commands at each t."""
+    ac, bc, cc, y0 = law
+    F_s, delta, u0 = bands
+    plant, phi, gam_u, gam_d, h = sp.plant, sp.phi, sp.gam_u, sp.gam_d, sp.h
+    n = phi.shape[0]
+    nq = (n - 4) // 2
+    steps = t.size - 1
+    # start: vertical, at rest in the crane frame, winches at F_s (0 detached)
+    x = np.zeros(n)
+    x[:nq] = -plant.q0
+    x[2 * nq :] = (F_s if taglines else np.zeros(4)) - u0
+    xc = np.zeros(ac.shape[0])
+    ship_at = _ship_signal(ship)
     ys = np.zeros((steps + 1, 4))
     us = np.zeros((steps + 1, 4))
     lo, hi = F_s - delta, F_s + delta
@@ -796,6 +1013,30 @@ def simulate(
         meas[list(SHIP_FMU)] = d[:4]
         xc = ac @ xc + bc @ np.concatenate([meas - y0, u - u0])
         x = phi @ x + gam_u @ (u - u0) + gam_d @ ship_at(t[k] + 0.5 * h)
+    return ys, us
+
+
+def simulate(
+    design_: Design,
+    params: CraneParams,
+    ship: Mapping[str, float],
+    h: float,
+    stop: float = 120.0,
+    window: float = 60.0,
+    taglines: bool = True,
+) -> dict[str, Any]:
+    """The discrete linear plant (linearised at the design's u0) in closed loop with the
+    positioner law, clamp included, from the vertical start at tensions F_s that `mtaps run`
+    uses; per angle half p-p, mean, peak (deg) over the last `window` s and band-edge
+    fractions. taglines=False: the uncontrolled run (taglines detached)."""
+    p = design_.params
+    F_s = np.array([p[name] for name in F_S_FMU])
+    delta = np.array([p[name] for name in DELTA_FMU])
+    u0 = np.array([p[f"u0[{j}]"] for j in range(1, NU + 1)]) if taglines else np.zeros(NU)
+    sp = sample(linearize(params, u0, delta), h)
+    t = np.arange(round(stop / h) + 1) * h
+    ys, us = _closed_loop(sp, matrices(p), (F_s, delta, u0), ship, t, taglines)
+    lo, hi = F_s - delta, F_s + delta
     w = t >= t[-1] - window - 1e-9
     yw = np.degrees(ys[w])
     edge = np.mean((us[w] <= lo + 1e-9) | (us[w] >= hi - 1e-9), axis=0) if taglines else np.zeros(4)

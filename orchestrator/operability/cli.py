@@ -11,7 +11,7 @@ from orchestrator.errors import EXIT_CHECK_FAILED, EXIT_OK, UsageError
 
 def _cmd_operability(args: argparse.Namespace) -> int:
     from orchestrator.operability.spec import OperabilityError, load_spec
-    from orchestrator.operability.study import format_grid, run_study
+    from orchestrator.operability.study import StudyOptions, format_grid, run_study
 
     if args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
@@ -22,16 +22,14 @@ def _cmd_operability(args: argparse.Namespace) -> int:
         spec = load_spec(args.spec)
     except OperabilityError as exc:
         raise UsageError(f"invalid operability spec:\n  {exc}".replace("\n", "\n  ")) from None
-    result = run_study(
-        spec,
-        out,
-        Path(args.fmus),
+    options = StudyOptions(
         args.workers,
         args.scheduler,
         show_progress=sys.stderr.isatty(),
         rerun=args.rerun,
         keep_timeseries=args.keep_timeseries,
     )
+    result = run_study(spec, out, Path(args.fmus), options)
     for r in result.failed:
         params = ", ".join(f"{k}={r[k]}" for k in ("controller", "hs_m", "tp_s", "heading_deg",
                                                    "seed"))  # fmt: skip

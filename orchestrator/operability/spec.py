@@ -188,67 +188,22 @@ class Run:
 def load_spec(path: Path | str) -> Spec:
     """Read and check a spec file; raises OperabilityError listing every problem."""
     path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise OperabilityError(path, ["file not found"]) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise OperabilityError(path, [f"not valid TOML: {exc}"]) from exc
+    raw = _read_toml(path)
     problems: list[str] = []
     root = Fields(raw, problems, allowed=TOP_KEYS)
     name = root.string("name", path.stem)
-    base_raw: dict = {}
-    base = path.parent / str(raw.get("base", ""))
-    if "base" not in raw or not isinstance(raw.get("base"), str):
-        problems.append("base: required (the scenario file every run starts from)")
-    elif not base.is_file():
-        problems.append(f"base: scenario {base} not found")
-    else:
-        try:
-            base_raw = tomllib.loads(base.read_text())
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            problems.append(f"base: {base} is not valid TOML: {exc}")
-    duration = root.number("duration_s", positive=True)
-    ev = root.table("evaluation", prefix="[evaluation].", allowed={"window_s"})
-    window = ev.number("window_s", duration or 0.0, positive=True)
-    if duration and window and window > duration:
-        problems.append(f"[evaluation].window_s: {window:g} s is longer than duration_s")
-    grid = root.table("grid", prefix="[grid].", allowed={"hs_m", "tp_s", "heading_deg"},
-                      required=True)  # fmt: skip
-    hs = grid.items("hs_m", float)
-    tp = grid.items("tp_s", float)
-    for key, values, ok in (("hs_m", hs, lambda v: v >= 0), ("tp_s", tp, lambda v: v > 0)):
-        bad = [v for v in values if not ok(v)]
-        if bad:
-            bound = ">= 0" if key == "hs_m" else "> 0"
-            problems.append(f"[grid].{key}: every value must be {bound}, got {bad[0]:g}")
+    base, base_raw = _base(raw, path, problems)
+    duration, window = _duration_and_window(root, problems)
+    grid, hs, tp = _grid(root, problems)
     sea_table = root.table("sea", prefix="[sea].", required=True)
     sea = sea_table.choice("spectrum", [*SPECTRA, REGULAR], "jonswap")
     sea_table.keys({"spectrum", *SEA_KEYS.get(sea, set())})
     sea_fields = _sea_fields(sea, sea_table, path)
-    headings: tuple[float | None, ...] = (None,)
-    if "heading_deg" in grid:
-        headings = grid.items("heading_deg", float)
-        if "heading_deg" in sea_table:
-            problems.append("[sea].heading_deg: also in [grid]: give it in one place")
-    elif "heading_deg" in sea_fields:
-        headings = (float(sea_fields.pop("heading_deg")),)
-    elif sea in SPECTRA:
-        problems.append(
-            "[grid].heading_deg: required for an irregular sea (a list in [grid], or one "
-            "value as [sea].heading_deg; DNV: 180 head seas, 90 beam seas)"
-        )
-    sea_fields.pop("heading_deg", None)
+    headings = _headings(grid, sea_table, sea, sea_fields, problems)
     seeds = _seeds(root, problems)
     controllers = _controllers(raw.get("controllers"), path, problems)
     criteria = _criteria(raw.get("criteria"), problems)
-    st = root.table("statistics", prefix="[statistics].",
-                    allowed={"slack_ratio", "band_tolerance", "mpm_min_crossings"})  # fmt: skip
-    settings = Settings(
-        slack_ratio=st.number("slack_ratio", 0.1, minimum=0.0),
-        band_tolerance=st.number("band_tolerance", 0.01, minimum=0.0),
-        mpm_min_crossings=st.integer("mpm_min_crossings", MIN_CROSSINGS, minimum=2),
-    )
+    settings = _settings(root)
     if problems:
         raise OperabilityError(path, problems)
     return Spec(
@@ -268,6 +223,89 @@ def load_spec(path: Path | str) -> Spec:
         sea=sea,
         sea_fields=sea_fields,
         settings=settings,
+    )
+
+
+def _read_toml(path: Path) -> dict:
+    """The spec file's TOML (OperabilityError if it is missing or not TOML)."""
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise OperabilityError(path, ["file not found"]) from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise OperabilityError(path, [f"not valid TOML: {exc}"]) from exc
+
+
+def _base(raw: dict, path: Path, problems: list[str]) -> tuple[Path, dict]:
+    """The base scenario's path (relative to the spec file) and its TOML ({} if unreadable)."""
+    base_raw: dict = {}
+    base = path.parent / str(raw.get("base", ""))
+    if "base" not in raw or not isinstance(raw.get("base"), str):
+        problems.append("base: required (the scenario file every run starts from)")
+    elif not base.is_file():
+        problems.append(f"base: scenario {base} not found")
+    else:
+        try:
+            base_raw = tomllib.loads(base.read_text())
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            problems.append(f"base: {base} is not valid TOML: {exc}")
+    return base, base_raw
+
+
+def _duration_and_window(root: Fields, problems: list[str]) -> tuple[Any, Any]:
+    """duration_s and [evaluation].window_s (default: the whole run), the window no longer
+    than the run."""
+    duration = root.number("duration_s", positive=True)
+    ev = root.table("evaluation", prefix="[evaluation].", allowed={"window_s"})
+    window = ev.number("window_s", duration or 0.0, positive=True)
+    if duration and window and window > duration:
+        problems.append(f"[evaluation].window_s: {window:g} s is longer than duration_s")
+    return duration, window
+
+
+def _grid(root: Fields, problems: list[str]) -> tuple[Fields, tuple, tuple]:
+    """The [grid] table and its sea states: Hs (>= 0) and Tp (> 0)."""
+    grid = root.table("grid", prefix="[grid].", allowed={"hs_m", "tp_s", "heading_deg"},
+                      required=True)  # fmt: skip
+    hs = grid.items("hs_m", float)
+    tp = grid.items("tp_s", float)
+    for key, values, ok in (("hs_m", hs, lambda v: v >= 0), ("tp_s", tp, lambda v: v > 0)):
+        bad = [v for v in values if not ok(v)]
+        if bad:
+            bound = ">= 0" if key == "hs_m" else "> 0"
+            problems.append(f"[grid].{key}: every value must be {bound}, got {bad[0]:g}")
+    return grid, hs, tp
+
+
+def _headings(
+    grid: Fields, sea_table: Fields, sea: str, sea_fields: dict[str, Any], problems: list[str]
+) -> tuple[float | None, ...]:
+    """The headings: a list in [grid] or one value as [sea].heading_deg (taken out of
+    `sea_fields`); required for an irregular sea."""
+    headings: tuple[float | None, ...] = (None,)
+    if "heading_deg" in grid:
+        headings = grid.items("heading_deg", float)
+        if "heading_deg" in sea_table:
+            problems.append("[sea].heading_deg: also in [grid]: give it in one place")
+    elif "heading_deg" in sea_fields:
+        headings = (float(sea_fields.pop("heading_deg")),)
+    elif sea in SPECTRA:
+        problems.append(
+            "[grid].heading_deg: required for an irregular sea (a list in [grid], or one "
+            "value as [sea].heading_deg; DNV: 180 head seas, 90 beam seas)"
+        )
+    sea_fields.pop("heading_deg", None)
+    return headings
+
+
+def _settings(root: Fields) -> Settings:
+    """[statistics]: the per-run statistics' settings."""
+    st = root.table("statistics", prefix="[statistics].",
+                    allowed={"slack_ratio", "band_tolerance", "mpm_min_crossings"})  # fmt: skip
+    return Settings(
+        slack_ratio=st.number("slack_ratio", 0.1, minimum=0.0),
+        band_tolerance=st.number("band_tolerance", 0.01, minimum=0.0),
+        mpm_min_crossings=st.integer("mpm_min_crossings", MIN_CROSSINGS, minimum=2),
     )
 
 

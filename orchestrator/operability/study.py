@@ -206,42 +206,78 @@ class StudyResult:
         return [r for r in self.runs if r["error"]]
 
 
+@dataclass(frozen=True)
+class StudyOptions:
+    """How run_study runs: a LocalCluster of `workers` processes or an existing Dask
+    `scheduler`, with a progress bar or not; `rerun` runs the finished runs again,
+    `keep_timeseries` keeps each run's folder (OUT/work/); `runs` replaces plan(spec) (tests,
+    benchmarks)."""
+
+    workers: int = 2
+    scheduler: str | None = None
+    show_progress: bool = True
+    rerun: bool = False
+    keep_timeseries: bool = False
+    runs: Sequence[Run] | None = None
+
+
 def run_study(
-    spec: Spec,
-    out_dir: Path | str,
-    fmu_dir: Path | str,
-    workers: int = 2,
-    scheduler: str | None = None,
-    show_progress: bool = True,
-    rerun: bool = False,
-    keep_timeseries: bool = False,
-    runs: Sequence[Run] | None = None,
+    spec: Spec, out_dir: Path | str, fmu_dir: Path | str, options: StudyOptions = StudyOptions()
 ) -> StudyResult:
-    """Run every run of `spec` not yet finished in out_dir (all with `rerun`), then write the
-    tables and the diagrams. `runs` replaces plan(spec) (tests, benchmarks)."""
-    from tqdm import tqdm
-
-    from orchestrator.sweep import map_on_dask, run_point
-
+    """Run every run of `spec` not yet finished in out_dir (all with `options.rerun`), then
+    write the tables and the diagrams."""
     out = Path(out_dir)
     records_dir = out / "runs"
     records_dir.mkdir(parents=True, exist_ok=True)
-    work = out / "work"
-    todo = list(plan(spec) if runs is None else runs)
+    keyed = _keyed(spec, list(plan(spec) if options.runs is None else options.runs))
+    pending = [
+        (r, raw, k)
+        for r, raw, k in keyed
+        if options.rerun or not _finished(records_dir / f"{k}.json")
+    ]
+    _execute(spec, pending, len(keyed), out, fmu_dir, options)
+    rows = _rows(keyed, records_dir)
+    cells = summarise(spec, rows)
+    files = write_tables(spec, rows, cells, out)
+    from orchestrator.operability.plots import plot_operability
+
+    for c in spec.controllers:
+        files[f"diagram_{c.name}"] = plot_operability(spec, cells, c.name, out)
+    return StudyResult(rows, cells, len(pending), len(keyed) - len(pending), files)
+
+
+def _keyed(spec: Spec, todo: list[Run]) -> list[tuple[Run, dict, str]]:
+    """Each run with its scenario (TOML) and its record's key."""
     keyed = []
     for run in todo:
         raw = scenario_for(spec, run)
         keyed.append((run, raw, run_key(spec, run, raw)))
-    pending = [
-        (r, raw, k) for r, raw, k in keyed if rerun or not _finished(records_dir / f"{k}.json")
-    ]
-    post = functools.partial(run_statistics, settings=spec.settings, keep=keep_timeseries)
+    return keyed
+
+
+def _execute(
+    spec: Spec,
+    pending: list[tuple[Run, dict, str]],
+    total: int,
+    out: Path,
+    fmu_dir: Path | str,
+    options: StudyOptions,
+) -> None:
+    """Run the pending runs on Dask (the bar counts all `total`), each record written to
+    OUT/runs/ as it arrives (a worker that died: its error); then OUT/work/ goes unless the
+    timeseries are kept."""
+    from tqdm import tqdm
+
+    from orchestrator.sweep import map_on_dask, run_point
+
+    records_dir, work = out / "runs", out / "work"
+    post = functools.partial(run_statistics, settings=spec.settings, keep=options.keep_timeseries)
     args = [
         (i, raw, str(spec.base), str(Path(fmu_dir).resolve()), str((work / key).resolve()), post)
         for i, (_, raw, key) in enumerate(pending)
     ]
-    bar = tqdm(total=len(keyed), initial=len(keyed) - len(pending), desc=spec.name, unit="run",
-               disable=not show_progress)  # fmt: skip
+    bar = tqdm(total=total, initial=total - len(pending), desc=spec.name, unit="run",
+               disable=not options.show_progress)  # fmt: skip
 
     def write(i: int, result: dict) -> None:
         run, _, key = pending[i]
@@ -253,22 +289,21 @@ def run_study(
         return {"index": i, "error": f"worker: {type(exc).__name__}: {exc}"}
 
     if args:
-        map_on_dask(run_point, args, workers, scheduler, progress=lambda: bar.update(1),
-                    on_result=write, on_error=died)  # fmt: skip
+        map_on_dask(run_point, args, options.workers, options.scheduler,
+                    progress=lambda: bar.update(1), on_result=write, on_error=died)  # fmt: skip
     bar.close()
-    if not keep_timeseries:
+    if not options.keep_timeseries:
         shutil.rmtree(work, ignore_errors=True)
+
+
+def _rows(keyed: list[tuple[Run, dict, str]], records_dir: Path) -> list[dict[str, Any]]:
+    """Every run's row: its parameters, its error ("" if none) and its statistics, read back
+    from its record."""
     rows = []
     for run, _, key in keyed:
         record = json.loads((records_dir / f"{key}.json").read_text())
         rows.append({"key": key, **run.params(), "error": record["error"], **record["metrics"]})
-    cells = summarise(spec, rows)
-    files = write_tables(spec, rows, cells, out)
-    from orchestrator.operability.plots import plot_operability
-
-    for c in spec.controllers:
-        files[f"diagram_{c.name}"] = plot_operability(spec, cells, c.name, out)
-    return StudyResult(rows, cells, len(pending), len(keyed) - len(pending), files)
+    return rows
 
 
 def _finished(path: Path) -> bool:

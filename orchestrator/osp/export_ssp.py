@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
 if TYPE_CHECKING:
-    from orchestrator.osp.export_system import ExportedSystem
+    from orchestrator.osp.export_system import ExportedSystem, Instance
 
 #: the file libcosim's SSP loader reads from a folder
 SSD_FILE = "SystemStructure.ssd"
@@ -32,13 +32,8 @@ KINDS = {"input": "input", "output": "output", "parameter": "parameter"}
 
 def ssd_xml(system: ExportedSystem) -> str:
     """The SystemStructure.ssd text of an exported system."""
-    from orchestrator.osp.export_system import xml_value
-
     sc = system.scenario
-    used: dict[str, set[str]] = {i.name: set(i.initial) for i in system.instances}
-    for src, dst in system.connections:
-        used[src[0]].add(src[1])
-        used[dst[0]].add(dst[1])
+    used = _used_variables(system)
     xmlns = " ".join(f"xmlns:{p}={quoteattr(u)}" for p, u in NAMESPACES.items())
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
@@ -49,50 +44,85 @@ def ssd_xml(system: ExportedSystem) -> str:
         "    <ssd:Elements>",
     ]
     for inst in system.instances:
-        lines += [
-            f"      <ssd:Component name={quoteattr(inst.name)} source={quoteattr(inst.fmu.name)}>",
-            "        <ssd:Connectors>",
-        ]
-        for var in inst.variables.values():  # model-description order
-            if var.name in used[inst.name]:
-                kind = KINDS.get(var.causality, "inout")
-                lines.append(
-                    f'          <ssd:Connector name={quoteattr(var.name)} kind="{kind}">'
-                    f"<ssc:{var.kind}/></ssd:Connector>"
-                )
-        lines.append("        </ssd:Connectors>")
-        if inst.initial:
-            lines += [
-                "        <ssd:ParameterBindings>",
-                "          <ssd:ParameterBinding>",
-                "            <ssd:ParameterValues>",
-                '              <ssv:ParameterSet version="1.0" name="initialValues">',
-                "                <ssv:Parameters>",
-            ]
-            for name, value in inst.initial.items():
-                kind = inst.variables[name].kind
-                lines.append(
-                    f"                  <ssv:Parameter name={quoteattr(name)}>"
-                    f"<ssv:{kind} value={quoteattr(xml_value(value))}/></ssv:Parameter>"
-                )
-            lines += [
-                "                </ssv:Parameters>",
-                "              </ssv:ParameterSet>",
-                "            </ssd:ParameterValues>",
-                "          </ssd:ParameterBinding>",
-                "        </ssd:ParameterBindings>",
-            ]
-        lines.append("      </ssd:Component>")
+        lines += _component(inst, used[inst.name])
     lines += ["    </ssd:Elements>", "    <ssd:Connections>"]
-    for (s_inst, s_var), (t_inst, t_var) in system.connections:
+    lines += _connections(system)
+    lines += ["    </ssd:Connections>", "  </ssd:System>"]
+    lines += _default_experiment(system)
+    return "\n".join(lines)
+
+
+def _used_variables(system: ExportedSystem) -> dict[str, set[str]]:
+    """Per instance, the variables it connects or sets (each gets a connector)."""
+    used: dict[str, set[str]] = {i.name: set(i.initial) for i in system.instances}
+    for src, dst in system.connections:
+        used[src[0]].add(src[1])
+        used[dst[0]].add(dst[1])
+    return used
+
+
+def _component(inst: Instance, used: set[str]) -> list[str]:
+    """One instance's ssd:Component: its connectors and its initial values."""
+    lines = [
+        f"      <ssd:Component name={quoteattr(inst.name)} source={quoteattr(inst.fmu.name)}>",
+        "        <ssd:Connectors>",
+    ]
+    for var in inst.variables.values():  # model-description order
+        if var.name in used:
+            kind = KINDS.get(var.causality, "inout")
+            lines.append(
+                f'          <ssd:Connector name={quoteattr(var.name)} kind="{kind}">'
+                f"<ssc:{var.kind}/></ssd:Connector>"
+            )
+    lines.append("        </ssd:Connectors>")
+    if inst.initial:
+        lines += _parameter_bindings(inst)
+    lines.append("      </ssd:Component>")
+    return lines
+
+
+def _parameter_bindings(inst: Instance) -> list[str]:
+    """An instance's initial values as an inline parameter set."""
+    from orchestrator.osp.export_system import xml_value
+
+    lines = [
+        "        <ssd:ParameterBindings>",
+        "          <ssd:ParameterBinding>",
+        "            <ssd:ParameterValues>",
+        '              <ssv:ParameterSet version="1.0" name="initialValues">',
+        "                <ssv:Parameters>",
+    ]
+    for name, value in inst.initial.items():
+        kind = inst.variables[name].kind
         lines.append(
-            f"      <ssd:Connection startElement={quoteattr(s_inst)} "
-            f"startConnector={quoteattr(s_var)} endElement={quoteattr(t_inst)} "
-            f"endConnector={quoteattr(t_var)}/>"
+            f"                  <ssv:Parameter name={quoteattr(name)}>"
+            f"<ssv:{kind} value={quoteattr(xml_value(value))}/></ssv:Parameter>"
         )
     lines += [
-        "    </ssd:Connections>",
-        "  </ssd:System>",
+        "                </ssv:Parameters>",
+        "              </ssv:ParameterSet>",
+        "            </ssd:ParameterValues>",
+        "          </ssd:ParameterBinding>",
+        "        </ssd:ParameterBindings>",
+    ]
+    return lines
+
+
+def _connections(system: ExportedSystem) -> list[str]:
+    """One ssd:Connection per connection of the system."""
+    return [
+        f"      <ssd:Connection startElement={quoteattr(s_inst)} "
+        f"startConnector={quoteattr(s_var)} endElement={quoteattr(t_inst)} "
+        f"endConnector={quoteattr(t_var)}/>"
+        for (s_inst, s_var), (t_inst, t_var) in system.connections
+    ]
+
+
+def _default_experiment(system: ExportedSystem) -> list[str]:
+    """The run's start and stop times, and libcosim's fixed-step algorithm with its step."""
+    from orchestrator.osp.export_system import xml_value
+
+    return [
         f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{xml_value(float(system.stop))}">',
         "    <ssd:Annotations>",
         '      <ssc:Annotation type="com.opensimulationplatform">',
@@ -105,4 +135,3 @@ def ssd_xml(system: ExportedSystem) -> str:
         "</ssd:SystemStructureDescription>",
         "",
     ]
-    return "\n".join(lines)

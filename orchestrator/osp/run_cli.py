@@ -19,6 +19,7 @@ import json
 import math
 import platform
 import sys
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -26,8 +27,10 @@ from typing import TYPE_CHECKING
 from orchestrator.errors import EXIT_CHECK_FAILED, EXIT_INTERRUPTED, EXIT_OK, UsageError
 
 if TYPE_CHECKING:
+    import numpy as np
     import pandas as pd
 
+    from orchestrator.osp.run import ExportedRun
     from orchestrator.run import Recorder
 
 #: mtaps-export.json keys run-osp reads, with their types
@@ -122,20 +125,53 @@ def _record(frame: pd.DataFrame, n_steps: int) -> Recorder:
     return recorder
 
 
+@dataclass(frozen=True)
+class _Outcome:
+    """What a libcosim run gave: the rows it recorded and the error that stopped it (None if
+    it ran to the end), with its kind ("run" or "interrupted"; "" for none)."""
+
+    frame: pd.DataFrame
+    error: BaseException | None
+    kind: str
+
+    @property
+    def steps_done(self) -> int:
+        return max(0, len(self.frame) - 1)
+
+
 def _cmd_run_osp(args: argparse.Namespace) -> int:
     import importlib.util
 
     if importlib.util.find_spec("libcosimpy") is None:
         raise UsageError("needs libcosim (libcosimpy): pip install 'mtaps[osp]'")
-    from orchestrator.metrics import compute_metrics, summary_line
-    from orchestrator.osp.export_osp import EXPORT_INFO_FILE, OSP_FILE
-    from orchestrator.osp.export_ssp import SSD_FILE
-    from orchestrator.osp.run import ExportedRun, OspLoadError, OspRunError
-    from orchestrator.run import Progress, evaluate_checks
+    from orchestrator.osp.export_osp import EXPORT_INFO_FILE
 
     folder = Path(args.dir)
     info = read_export_info(folder, args.ssp)
     checks = _checks(info, folder / EXPORT_INFO_FILE)
+    out = _out_folder(args, folder)
+    files = folder_sha256(folder)
+    run = _load(folder, args)
+    name = info["scenario_name"]
+    outcome = _collect(run, *_advance(run, name, args.quiet))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").unlink(missing_ok=True)  # an earlier run's: not this one's
+    recorder = _record(outcome.frame, run.n_steps)
+    recorder.write_csv(out / "timeseries.csv")
+    manifest = _manifest(folder, args.ssp, files, info, run, outcome)
+    (out / "manifest.json").write_text(json.dumps(manifest, indent=2))
+    if outcome.error is not None:
+        print(
+            f"mtaps run-osp: {folder}: {manifest['error']}; partial results "
+            f"({outcome.steps_done} steps) in {out}",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED if outcome.kind == "interrupted" else EXIT_CHECK_FAILED
+    return _report(recorder.series(), info, checks, out, args.plot)
+
+
+def _out_folder(args: argparse.Namespace, folder: Path) -> Path:
+    """The results folder, after checking --stop and --out (UsageError if either is bad)."""
     if args.stop is not None and not (args.stop > 0 and math.isfinite(args.stop)):
         raise UsageError(f"--stop must be a finite number > 0, got {args.stop}")
     out = Path(args.out)
@@ -143,15 +179,28 @@ def _cmd_run_osp(args: argparse.Namespace) -> int:
         raise UsageError(f"--out {out}: exists and is not a folder")
     if out.resolve() == folder.resolve():
         raise UsageError(f"--out {out}: is the exported folder; write the results elsewhere")
-    files = folder_sha256(folder)
+    return out
+
+
+def _load(folder: Path, args: argparse.Namespace) -> ExportedRun:
+    """The export loaded in libcosim, at least one step long (UsageError if not)."""
+    from orchestrator.osp.run import ExportedRun, OspLoadError
+
     try:
         run = ExportedRun(folder, args.stop, args.ssp, log_level="fatal")
     except OspLoadError as exc:
         raise UsageError(" ".join(str(exc).split())) from None
     if run.n_steps < 1:
         raise UsageError(f"--stop {args.stop}: shorter than one step ({run.step_ns / 1e9} s)")
-    name = info["scenario_name"]
-    bar = Progress(run.n_steps * run.step_ns / 1e9, name, not args.quiet and sys.stderr.isatty())
+    return run
+
+
+def _advance(run: ExportedRun, name: str, quiet: bool) -> tuple[BaseException | None, str]:
+    """Step the run to its end with a progress bar; the error that stopped it and its kind."""
+    from orchestrator.osp.run import OspRunError
+    from orchestrator.run import Progress
+
+    bar = Progress(run.n_steps * run.step_ns / 1e9, name, not quiet and sys.stderr.isatty())
     error: BaseException | None = None
     kind = ""
     try:
@@ -164,6 +213,14 @@ def _cmd_run_osp(args: argparse.Namespace) -> int:
         error = OspRunError(f"interrupted at t = {run.time_reached:.6g} s")
         kind = "interrupted"
     bar.close()
+    return error, kind
+
+
+def _collect(run: ExportedRun, error: BaseException | None, kind: str) -> _Outcome:
+    """The rows libcosim recorded (none if the observer lost samples); a run that stopped
+    short of its rows is an error."""
+    from orchestrator.osp.run import OspRunError
+
     try:
         frame = run.frame()
     except OspRunError as exc:  # the observer lost samples: write none
@@ -175,19 +232,25 @@ def _cmd_run_osp(args: argparse.Namespace) -> int:
             OspRunError(f"libcosim recorded {len(frame)} of {run.n_steps + 1} rows"),
             "run",
         )
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "metrics.json").unlink(missing_ok=True)  # an earlier run's: not this one's
-    recorder = _record(frame, run.n_steps)
-    recorder.write_csv(out / "timeseries.csv")
-    steps_done = max(0, len(frame) - 1)
-    manifest = {
+    return _Outcome(frame, error, kind)
+
+
+def _manifest(
+    folder: Path, ssp: bool, files: dict[str, str], info: dict, run: ExportedRun, outcome: _Outcome
+) -> dict:
+    """OUT/manifest.json: that the run was libcosim's, what it loaded and how far it got."""
+    from orchestrator.osp.export_osp import OSP_FILE
+    from orchestrator.osp.export_ssp import SSD_FILE
+
+    error, steps_done = outcome.error, outcome.steps_done
+    return {
         "ran_in": "libcosim",
         "libcosimpy": _versions()["libcosimpy"],
         "export_folder": str(folder.resolve()),
-        "loaded_from": SSD_FILE if args.ssp else OSP_FILE,
+        "loaded_from": SSD_FILE if ssp else OSP_FILE,
         "files": files,
         "scenario": info.get("scenario"),
-        "scenario_name": name,
+        "scenario_name": info["scenario_name"],
         "scenario_sha256": info["scenario_sha256"],
         "paper_ref": info.get("paper_ref"),
         "python": sys.version.split()[0],
@@ -199,17 +262,17 @@ def _cmd_run_osp(args: argparse.Namespace) -> int:
         "completed": error is None,
         "partial": error is not None,
         "error": " ".join(str(error).split()) if error is not None else None,
-        "error_kind": kind or None,
+        "error_kind": outcome.kind or None,
     }
-    (out / "manifest.json").write_text(json.dumps(manifest, indent=2))
-    if error is not None:
-        print(
-            f"mtaps run-osp: {folder}: {manifest['error']}; partial results ({steps_done} steps) "
-            f"in {out}",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED if kind == "interrupted" else EXIT_CHECK_FAILED
-    series = recorder.series()
+
+
+def _report(series: dict[str, np.ndarray], info: dict, checks: list, out: Path, plot: bool) -> int:
+    """Write OUT/metrics.json (and the figures), print the summary line and the failed
+    checks; the exit status."""
+    from orchestrator.metrics import compute_metrics, summary_line
+    from orchestrator.run import evaluate_checks
+
+    name = info["scenario_name"]
     metrics = compute_metrics(
         series,
         info["window_s"],
@@ -218,7 +281,7 @@ def _cmd_run_osp(args: argparse.Namespace) -> int:
         dwell_s=info["stability_dwell_s"],
     )
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=True))
-    if args.plot:
+    if plot:
         from orchestrator.views.plots import plot_run
 
         plot_run(series, out, name, info["window_s"])

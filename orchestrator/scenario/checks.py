@@ -20,6 +20,7 @@ from typing import Any
 
 from exudyn_model.params import HOIST_MODELS, CraneParams
 from orchestrator.problems import did_you_mean
+from orchestrator.scenario.ports import ComponentPorts, KnownPorts
 from orchestrator.signals import ANGLES
 from orchestrator.system import CONTROLLED_MODES, CONTROLLER_MODES, controller_params
 
@@ -240,33 +241,34 @@ def range_problem(name: str, value: float, kind: str, lo: float | None, hi: floa
 
 
 def event_problem(
-    target: str, kind: str, value: float, ports: dict[str, Any]
+    target: str, kind: str, value: float, ports: KnownPorts
 ) -> tuple[str, str] | None:
     """(key, why) if an event on `target` (kind 'parameter' or 'input') setting `value`
     would fail: key 'target' if nothing can be set there, 'value' if that value cannot."""
-    why = _target_problem(target, kind, ports)
+    comp, _, name = target.partition(".")
+    found = ports.component(comp)
+    if found is None:
+        return "target", f"unknown component '{comp}' (ship, crane, controller)"
+    why = _target_problem(comp, name, kind, found)
     if why is not None:
         return "target", why
-    why = _value_problem(target, kind, value, ports)
+    why = _value_problem(comp, name, kind, value, found)
     return None if why is None else ("value", why)
 
 
-def _target_problem(target: str, kind: str, ports: dict[str, Any]) -> str | None:
-    comp, _, name = target.partition(".")
-    if f"{comp}.inputs" not in ports:
-        return f"unknown component '{comp}' (ship, crane, controller)"
-    model = ports.get(f"{comp}.model", comp)
+def _target_problem(comp: str, name: str, kind: str, found: ComponentPorts) -> str | None:
+    model = found.model
     if kind == "input":
-        inputs = ports[f"{comp}.inputs"]
+        inputs = found.inputs
         if name not in inputs:
             return f"{model} has no input '{name}'{did_you_mean(name, set(inputs) or {'(none)'})}"
         return None
-    params = ports.get(f"{comp}.parameters", set())
+    params = found.parameters
     if comp == "crane" or not params:
         return f"the {comp} has no parameters an event can change (only inputs: kind = 'input')"
     if name not in params:
         return f"{model} has no parameter '{name}'{did_you_mean(name, params)}"
-    tunable = ports.get(f"{comp}.tunable", set())
+    tunable = found.tunable
     if name not in tunable:
         shown = ", ".join(sorted(tunable)) or "none"
         return (
@@ -276,9 +278,9 @@ def _target_problem(target: str, kind: str, ports: dict[str, Any]) -> str | None
     return None
 
 
-def _value_problem(target: str, kind: str, value: float, ports: dict[str, Any]) -> str | None:
-    comp, _, name = target.partition(".")
-    model = ports.get(f"{comp}.model", comp)
+def _value_problem(
+    comp: str, name: str, kind: str, value: float, found: ComponentPorts
+) -> str | None:
     if kind == "input":
         if math.isinf(value):
             return f"{value} cannot be an input value (nan models a sensor fault)"
@@ -290,9 +292,9 @@ def _value_problem(target: str, kind: str, value: float, ports: dict[str, Any]) 
         return None
     if not math.isfinite(value):
         return f"a parameter must be finite, got {value}"
-    kind_, lo, hi = ports[f"{comp}.ranges"][name]
+    kind_, lo, hi = found.ranges[name]
     why = range_problem(name, value, kind_, lo, hi)
-    return f"{why} ({model}'s range)" if why else None
+    return f"{why} ({found.model}'s range)" if why else None
 
 
 # ---- ship, controller and checks (need the FMUs' ports) ------------------------------------
@@ -307,11 +309,11 @@ MODE_IN_PARAMS = (
 )
 
 
-def check_ship(table: dict, ship: dict[str, float], ports: dict, problems: list[str]) -> None:
+def check_ship(table: dict, ship: dict[str, float], ports: KnownPorts, problems: list[str]) -> None:
     """The ship's motion parameters against ShipMotion's own modelDescription ranges; an
     irregular sea needs a ShipMotion with the irregular mode (one problem if it has none)."""
-    ranges = ports.get("ship.ranges", {})
-    model = ports.get("ship.model", "ShipMotion")
+    ranges = ports.ship.ranges
+    model = ports.ship.model
     if "sea" in ship and "sea" not in ranges:
         problems.append(
             f"[ship].spectrum: {model} has no irregular sea (no parameter 'sea'): use a "
@@ -424,17 +426,17 @@ def effective_controller(
     file_params: dict[str, float],
     params_file: Path | None,
     merged: dict[str, float],
-    ports: dict,
+    ports: KnownPorts,
     problems: list[str],
 ) -> dict[str, float]:
     """The parameters the controller FMU will get at set-up (the plant-derived defaults, the
     params_file, [controller.params], the FMU's own defaults for the rest), checked as the FMU
     checks them: ranges, and the relations of its model_check_parameters."""
-    names = ports["controller.parameters"]
-    model = ports["controller.model"]
+    names = ports.controller.parameters
+    model = ports.controller.model
     given = {k: float(v) for k, v in merged.items() if k in names}
     derived = {k: v for k, v in controller_params(plant, given).items() if k in names}
-    values = {**ports["controller.starts"], **derived}
+    values = {**ports.controller.starts, **derived}
     if mode in CONTROLLER_MODES and "mode" in names:
         values["mode"] = float(CONTROLLER_MODES[mode])
     origin = {}
@@ -450,7 +452,7 @@ def effective_controller(
     for k, v in derived.items():
         if k in given or k == "mode":
             continue  # given values were checked where they were given
-        kind, lo, hi = ports["controller.ranges"][k]
+        kind, lo, hi = ports.controller.ranges[k]
         why = range_problem(k, v, kind, lo, hi)
         if why:
             problems.append(

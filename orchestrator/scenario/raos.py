@@ -197,7 +197,9 @@ def read_raos(path: Path | str) -> RaoTable:
 
 
 def parse_raos(text: str, path: Path | str, sha256: str = "") -> RaoTable:
-    """Validate the text of a raos.csv (see the module docstring); `path` names it."""
+    """Validate the text of a raos.csv (see the module docstring); `path` names it. Phases:
+    the header, the rows (each checked alone, no repeats), then the grid they must fill
+    (every heading and DOF at every frequency)."""
     path = Path(path)
     problems: list[str] = []
     lines = [
@@ -214,9 +216,44 @@ def parse_raos(text: str, path: Path | str, sha256: str = "") -> RaoTable:
         raise RaoError(path, problems)
     if len(lines) == 1:
         raise RaoError(path, [f"{path}: no RAO rows under the header (line {header_line})"])
+    values = _rao_rows(lines, header, columns, path, problems)
+    if problems:
+        raise RaoError(path, _capped(problems, path))
+    omegas = sorted({k[0] for k in values})
+    headings = sorted({k[2] for k in values})
+    _grid_problems(values, omegas, headings, columns["frequency"], path, problems)
+    if problems:
+        raise RaoError(path, _capped(problems, path))
+    shape = (len(headings), len(DOFS), len(omegas))
+    amp, phase = np.zeros(shape), np.zeros(shape)
+    for (w, dof, heading), (a, p) in values.items():
+        idx = (headings.index(heading), DOFS.index(dof), omegas.index(w))
+        amp[idx], phase[idx] = a, p
+    return RaoTable(
+        path=path,
+        omega=np.array(omegas),
+        headings=np.array(headings),
+        amp=amp,
+        phase=np.angle(np.exp(1j * phase)),  # as an angle in [-pi, pi], as interpolated
+        sha256=sha256,
+    )
 
-    rows: dict[tuple[float, str, float], int] = {}
-    values: dict[tuple[float, str, float], tuple[float, float]] = {}
+
+#: a table's row key: (omega rad/s, dof, heading rad)
+_Key = tuple[float, str, float]
+
+
+def _rao_rows(
+    lines: list[tuple[int, str]],
+    header: list[str],
+    columns: dict[str, str],
+    path: Path,
+    problems: list[str],
+) -> dict[_Key, tuple[float, float]]:
+    """(amplitude, phase) of every valid row under the header; a repeated key is named."""
+    header_line = lines[0][0]
+    rows: dict[_Key, int] = {}
+    values: dict[_Key, tuple[float, float]] = {}
     for n, line in lines[1:]:
         row = _row(line, header, columns, path, n, problems, header_line)
         if row is None:
@@ -231,11 +268,19 @@ def parse_raos(text: str, path: Path | str, sha256: str = "") -> RaoTable:
             continue
         rows[key] = n
         values[key] = (amp, phase)
-    if problems:
-        raise RaoError(path, _capped(problems, path))
+    return values
 
-    omegas = sorted({k[0] for k in values})
-    headings = sorted({k[2] for k in values})
+
+def _grid_problems(
+    values: dict[_Key, tuple[float, float]],
+    omegas: list[float],
+    headings: list[float],
+    unit: str,
+    path: Path,
+    problems: list[str],
+) -> None:
+    """The rows must fill the grid: 2 to MAX_FREQUENCIES frequencies, and a row at each of
+    them for every heading and DOF."""
     if len(omegas) > MAX_FREQUENCIES:
         problems.append(
             f"{path}: {len(omegas)} frequencies; ShipMotion takes at most {MAX_FREQUENCIES} "
@@ -243,7 +288,6 @@ def parse_raos(text: str, path: Path | str, sha256: str = "") -> RaoTable:
         )
     if len(omegas) < 2:
         problems.append(f"{path}: one frequency; the RAO needs at least 2 to interpolate")
-    unit = columns["frequency"]
     for heading in headings:
         for dof in DOFS:
             missing = [w for w in omegas if (w, dof, heading) not in values]
@@ -260,21 +304,6 @@ def parse_raos(text: str, path: Path | str, sha256: str = "") -> RaoTable:
                     f"heading and DOF needs a row at each of the table's {len(omegas)} "
                     "frequencies"
                 )
-    if problems:
-        raise RaoError(path, _capped(problems, path))
-    shape = (len(headings), len(DOFS), len(omegas))
-    amp, phase = np.zeros(shape), np.zeros(shape)
-    for (w, dof, heading), (a, p) in values.items():
-        idx = (headings.index(heading), DOFS.index(dof), omegas.index(w))
-        amp[idx], phase[idx] = a, p
-    return RaoTable(
-        path=path,
-        omega=np.array(omegas),
-        headings=np.array(headings),
-        amp=amp,
-        phase=np.angle(np.exp(1j * phase)),  # as an angle in [-pi, pi], as interpolated
-        sha256=sha256,
-    )
 
 
 def _columns(

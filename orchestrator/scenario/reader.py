@@ -13,9 +13,12 @@ import json
 import math
 import os
 import tomllib
+from collections.abc import Collection
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from exudyn_model.configs import CONFIGS
 from exudyn_model.params import PAYLOADS, SUSPENSIONS, CraneParams
 from orchestrator.master import ALGORITHMS, Connection, Event
 from orchestrator.metrics import DEFAULT_DWELL_S
@@ -40,13 +43,12 @@ from orchestrator.scenario.checks import (
     rao_band,
     relation_problems,
 )
+from orchestrator.scenario.ports import KnownPorts, read_ports
 from orchestrator.scenario.raos import RaoError, read_raos
 from orchestrator.sensors import SensorSpec
 from orchestrator.signals import ANGLES, HEAVE, TENSION_CMDS
 from orchestrator.system import (
     CONTROLLER_FMUS,
-    CRANE_INPUTS,
-    CRANE_OUTPUTS,
     DEFAULT_WIRING,
     MODES,
     POSITIONING,
@@ -108,18 +110,106 @@ def load_scenario(path: Path | str, fmu_dir: Path | str = "build/fmus") -> Scena
 
 def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmus") -> Scenario:
     """Validate an already-read scenario table (a sweep point is one); `path` names it in
-    messages and anchors relative FMU paths."""
+    messages and anchors relative FMU paths. Each table is read by its own phase, in the
+    order below (the order of the problems a user sees); the checks that need the FMUs run
+    once their ports are read."""
     path = Path(path)
     problems: list[str] = []
     root = Fields(raw, problems)
     root.keys(TOP_KEYS)
+    name, paper_ref, description = _names(root, raw, path, problems)
+    stop, step = _time(root, problems)
+    window, band, dwell = _evaluation(root, stop, problems)
+    master = root.table("master", prefix="[master].")
+    master.keys({"algorithm"})
+    algorithm = master.choice("algorithm", ALGORITHMS, "jacobi")
+    plant = _plant_table(root, problems)
+    ship_table = root.table("ship", prefix="[ship].")
+    ship, sea = _ship(ship_table, path)
+    ctrl_table = root.table("controller", prefix="[controller].")
+    ctrl = _controller_table(ctrl_table, path, problems)
+
+    fmu_dir = Path(fmu_dir)
+    fmus = {
+        "ship": _fmu_path(ship_table, path, fmu_dir / SHIP_FMU),
+        "controller": _fmu_path(ctrl_table, path, fmu_dir / CONTROLLER_FMUS[ctrl.mode]),
+    }
+    ports = read_ports(fmus, problems)
+    effective: dict[str, float] = {}
+    if ports is not None:
+        _check_controller(ctrl, ports, fmus["controller"], step, problems)
+    merged_params = _merged_params(ctrl, ports)
+    if ports is not None:
+        if sea is not None:
+            _sea_defaults(ship, sea, ports.ship.starts)
+        check_ship(ship_table.data, ship, ports, problems)
+        if plant.params is not None and not any(p.startswith("[controller") for p in problems):
+            effective = effective_controller(
+                ctrl.mode, plant.params, ctrl.params, ctrl.file_params, ctrl.params_file,
+                merged_params, ports, problems,
+            )  # fmt: skip
+
+    paper = _paper(raw.get("paper"), problems)
+    outputs = ports.crane.outputs if ports else None
+    sensors_table = root.table("sensors").data
+    sensors, seed = _sensors(sensors_table, problems, step or 0.01, stop, outputs)
+    events = _events(raw.get("events", []), problems, stop, ports, effective)
+    checks = _checks(raw.get("checks", []), problems)
+    connections = _connections(raw.get("connections", []), problems, ports, plant.taglines)
+
+    if problems:
+        raise ScenarioError(path, problems)
+    scenario = Scenario(
+        path=path,
+        name=name,
+        paper_ref=paper_ref,
+        description=description,
+        stop=stop,
+        step=step,
+        window_s=window,
+        band_deg=band,
+        dwell_s=dwell,
+        algorithm=algorithm,
+        plant_config=plant.config,
+        payload=plant.payload,
+        suspension=plant.suspension,
+        plant_overrides=dict(plant.overrides),
+        initial=plant.initial,
+        taglines=plant.taglines and ctrl.mode != "off",
+        ship=ship,
+        controller_mode=ctrl.mode,
+        controller_params={k: float(v) for k, v in merged_params.items()},
+        ship_fmu=fmus["ship"],
+        controller_fmu=fmus["controller"],
+        sensors=sensors,
+        seed=seed,
+        events=events,
+        checks=checks,
+        connections=connections,
+        paper=paper,
+        sha256=_digest(
+            raw,
+            ctrl.file_params if ctrl.params_file is not None else None,
+            sea["raos"]["sha256"] if sea and sea["raos"] else None,
+        ),
+        controller_params_file=ctrl.params_file,
+        sea=sea,
+    )
+    scenario.resolved(plant.params)
+    return scenario
+
+
+def _names(root: Fields, raw: dict, path: Path, problems: list[str]) -> tuple[str, str, str]:
+    """name (default: the file's stem; it becomes the run's folder), paper_ref, description."""
     name = root.string("name", path.stem) if "name" in raw else path.stem
     bad_name = name_problem(name, from_stem="name" not in raw)
     if bad_name:
         problems.append(bad_name)
-    paper_ref = root.string("paper_ref", "")
-    description = root.string("description", "")
+    return name, root.string("paper_ref", ""), root.string("description", "")
 
+
+def _time(root: Fields, problems: list[str]) -> tuple[float | None, float | None]:
+    """[time] stop and step (s): bounded, and a whole number of steps."""
     time = root.table("time", prefix="[time].")
     time.keys({"stop", "step"})
     stop = time.number("stop", positive=True)
@@ -137,7 +227,13 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
         )
     elif stop and step and abs(stop / step - round(stop / step)) > 1e-6:
         problems.append(f"[time].stop: {stop} s is not a whole number of {step} s steps")
+    return stop, step
 
+
+def _evaluation(
+    root: Fields, stop: float | None, problems: list[str]
+) -> tuple[float | None, float | None, float | None]:
+    """[evaluation] window_s (default: the whole run), band_deg, stability_dwell_s."""
     ev = root.table("evaluation", prefix="[evaluation].")
     ev.keys({"window_s", "band_deg", "stability_dwell_s"})
     window = ev.number("window_s", stop or 0.0, positive=True)
@@ -147,40 +243,68 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
         problems.append(f"[evaluation].window_s: {window} s is longer than the run ({stop} s)")
     if band is not None and band > 90.0:
         problems.append(f"[evaluation].band_deg: {band} deg is outside (0, 90] deg")
+    return window, band, dwell
 
-    master = root.table("master", prefix="[master].")
-    master.keys({"algorithm"})
-    algorithm = master.choice("algorithm", ALGORITHMS, "jacobi")
 
+@dataclass(frozen=True)
+class _PlantTable:
+    """[plant] as read: the plant's choice, its overrides and initial angles (rad), whether
+    the taglines are attached, and the plant it builds (None if it cannot be built)."""
+
+    config: str
+    payload: str
+    suspension: str
+    overrides: dict[str, Any]
+    initial: dict[str, float]
+    taglines: bool
+    params: CraneParams | None
+
+
+def _plant_table(root: Fields, problems: list[str]) -> _PlantTable:
     plant = root.table("plant", prefix="[plant].")
     plant.keys({"config", "payload", "suspension", "params", "initial", "taglines"})
     config = plant.choice("config", ["full_scale", "rig"], "full_scale")
     payload = plant.choice("payload", PAYLOADS, "sbp")
     suspension = plant.choice("suspension", SUSPENSIONS, "aspd")
     overrides = plant.table("params").data
-    initial_raw = plant.table("initial", prefix="[plant.initial].")
-    allowed_initial = {f"{a}_deg" for a in ANGLES}
-    initial_raw.keys(allowed_initial)
+    initial = _initial_angles(plant.table("initial", prefix="[plant.initial]."), problems)
+    taglines = plant.get("taglines", True)
+    if not isinstance(taglines, bool):
+        problems.append(f"[plant].taglines: must be true or false, got {taglines!r}")
+        taglines = True
+    params = _plant(config, suspension, payload, overrides, problems)
+    return _PlantTable(config, payload, suspension, overrides, initial, taglines, params)
+
+
+def _initial_angles(table: Fields, problems: list[str]) -> dict[str, float]:
+    """[plant.initial] <angle>_deg: the swing the run starts from, as <angle>_0 in rad."""
+    allowed = {f"{a}_deg" for a in ANGLES}
+    table.keys(allowed)
     initial = {}
-    for k in initial_raw.data:
-        if k in allowed_initial:
-            deg = initial_raw.number(k, 0.0)
+    for k in table.data:
+        if k in allowed:
+            deg = table.number(k, 0.0)
             if abs(deg) > MAX_INITIAL_DEG:
                 problems.append(
                     f"[plant.initial].{k}: {deg:g} deg is outside "
                     f"[-{MAX_INITIAL_DEG:g}, {MAX_INITIAL_DEG:g}] deg"
                 )
             initial[f"{k[:-4]}_0"] = deg * DEG
-    taglines_flag = plant.get("taglines", True)
-    if not isinstance(taglines_flag, bool):
-        problems.append(f"[plant].taglines: must be true or false, got {taglines_flag!r}")
-        taglines_flag = True
-    plant_p = _plant(config, suspension, payload, overrides, problems)
+    return initial
 
-    ship_table = root.table("ship", prefix="[ship].")
-    ship, sea = _ship(ship_table, path)
 
-    ctrl = root.table("controller", prefix="[controller].")
+@dataclass(frozen=True)
+class _ControllerTable:
+    """[controller] as read: the mode, [controller.params] as given, and the params_file's
+    values and path (None without one)."""
+
+    mode: str
+    params: dict[str, Any]
+    file_params: dict[str, float]
+    params_file: Path | None
+
+
+def _controller_table(ctrl: Fields, path: Path, problems: list[str]) -> _ControllerTable:
     ctrl.keys({"mode", "params", "fmu", "params_file"})
     mode = ctrl.choice("mode", list(MODES), "tension_law")
     cparams = ctrl.table("params").data
@@ -188,116 +312,65 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
         if not _finite(v):
             problems.append(f"[controller.params].{k}: must be a finite number, got {v!r}")
     file_params, params_file = _params_file(ctrl, path, problems)
+    return _ControllerTable(mode, cparams, file_params, params_file)
 
-    fmu_dir = Path(fmu_dir)
-    fmus = {
-        "ship": _fmu_path(ship_table, path, fmu_dir / SHIP_FMU),
-        "controller": _fmu_path(ctrl, path, fmu_dir / CONTROLLER_FMUS[mode]),
-    }
-    known_ports = _known_ports(fmus, problems)
-    if known_ports is not None:
-        ctrl_params = known_ports["controller.parameters"]
-        model = known_ports["controller.model"]
-        for k in cparams:
-            if k == "mode":
-                problems.append(MODE_IN_PARAMS.format(where="[controller.params].mode"))
-            elif k not in ctrl_params:
-                problems.append(
-                    f"[controller.params].{k}: {model} has no such parameter"
-                    f"{did_you_mean(k, ctrl_params)}"
-                )
-            elif _finite(cparams[k]):
-                _check_range(k, cparams[k], known_ports, f"[controller.params].{k}", problems)
-        for k in file_params:
-            if k == "mode":
-                where = f"[controller].params_file: {params_file}: mode"
-                problems.append(MODE_IN_PARAMS.format(where=where))
-            elif k not in ctrl_params:
-                problems.append(
-                    f"[controller].params_file: {params_file}: {k}: {model} has no such "
-                    f"parameter{did_you_mean(k, ctrl_params)}"
-                )
-            elif k not in cparams:
-                where = f"[controller].params_file: {params_file}: {k}"
-                _check_range(k, file_params[k], known_ports, where, problems)
-        needs = "nx" if mode == POSITIONING else "mode"
-        if needs not in ctrl_params:
+
+def _check_controller(
+    ctrl: _ControllerTable, ports: KnownPorts, fmu: Path, step: float | None, problems: list[str]
+) -> None:
+    """The controller's given parameters against its FMU ([controller.params] first, then the
+    params_file's that [controller.params] does not override), the FMU against the mode, and
+    the positioner's sample time against [time].step."""
+    file_where = f"[controller].params_file: {ctrl.params_file}: "
+    _check_given(ctrl.params, "[controller.params].", (), ports, problems)
+    _check_given(ctrl.file_params, file_where, ctrl.params, ports, problems)
+    names, model = ports.controller.parameters, ports.controller.model
+    needs = "nx" if ctrl.mode == POSITIONING else "mode"
+    if needs not in names:
+        problems.append(
+            f"[controller].mode: {ctrl.mode!r} needs a controller FMU with a '{needs}' "
+            f"parameter ({CONTROLLER_FMUS[ctrl.mode]}); {fmu} ({model}) has none"
+        )
+    elif ctrl.mode == POSITIONING and step is not None:
+        given = {**ports.controller.starts, **ctrl.file_params, **ctrl.params}
+        ts = given.get("sample_time")
+        if _finite(ts) and abs(float(ts) - step) > 1e-9 * step:
             problems.append(
-                f"[controller].mode: {mode!r} needs a controller FMU with a '{needs}' parameter "
-                f"({CONTROLLER_FMUS[mode]}); {fmus['controller']} ({model}) has none"
+                f"[time].step: {step} s differs from the positioner's sample_time {ts} s "
+                "(its design holds for one sample time; set [time].step or use a design "
+                "for this step)"
             )
-        elif mode == POSITIONING and step is not None:
-            ts = {**known_ports["controller.starts"], **file_params, **cparams}.get("sample_time")
-            if _finite(ts) and abs(float(ts) - step) > 1e-9 * step:
-                problems.append(
-                    f"[time].step: {step} s differs from the positioner's sample_time {ts} s "
-                    "(its design holds for one sample time; set [time].step or use a design "
-                    "for this step)"
-                )
-    merged_params = {**file_params, **cparams}  # explicit [controller.params] win
-    if mode == POSITIONING and params_file is not None and known_ports is not None:
-        # A design file is a whole design: the vector and matrix entries it leaves out are 0,
-        # not the deployed design's (design-controller writes only the non-zero entries).
+
+
+def _check_given(
+    params: dict[str, Any],
+    where: str,
+    overridden: Collection[str],
+    ports: KnownPorts,
+    problems: list[str],
+) -> None:
+    """Each given controller parameter: not `mode`, one the FMU has, and inside its range
+    (unless another source overrides it; a non-finite value has its own problem already)."""
+    names, model = ports.controller.parameters, ports.controller.model
+    for k, v in params.items():
+        if k == "mode":
+            problems.append(MODE_IN_PARAMS.format(where=f"{where}mode"))
+        elif k not in names:
+            problems.append(f"{where}{k}: {model} has no such parameter{did_you_mean(k, names)}")
+        elif _finite(v) and k not in overridden:
+            _check_range(k, v, ports, f"{where}{k}", problems)
+
+
+def _merged_params(ctrl: _ControllerTable, ports: KnownPorts | None) -> dict[str, Any]:
+    """The params_file's values with [controller.params] over them. A positioner's design
+    file is a whole design: the vector and matrix entries it leaves out are 0, not the
+    deployed design's (design-controller writes only the non-zero entries)."""
+    merged = {**ctrl.file_params, **ctrl.params}  # explicit [controller.params] win
+    if ctrl.mode == POSITIONING and ctrl.params_file is not None and ports is not None:
         design = ("y0[", "u0[", "Ac[", "Bc[", "Cc[")
-        zeros = {k: 0.0 for k in known_ports["controller.parameters"] if k.startswith(design)}
-        merged_params = {**zeros, **merged_params}
-    effective: dict[str, float] = {}
-    if known_ports is not None:
-        if sea is not None:
-            _sea_defaults(ship, sea, known_ports["ship.starts"])
-        check_ship(ship_table.data, ship, known_ports, problems)
-        if plant_p is not None and not any(p.startswith("[controller") for p in problems):
-            effective = effective_controller(
-                mode, plant_p, cparams, file_params, params_file, merged_params, known_ports,
-                problems,
-            )  # fmt: skip
-
-    paper = _paper(raw.get("paper"), problems)
-    outputs = known_ports["crane.outputs"] if known_ports else None
-    sensors_table = root.table("sensors").data
-    sensors, seed = _sensors(sensors_table, problems, step or 0.01, stop, outputs)
-    events = _events(raw.get("events", []), problems, stop, known_ports, effective)
-    checks = _checks(raw.get("checks", []), problems)
-    connections = _connections(raw.get("connections", []), problems, known_ports, taglines_flag)
-
-    if problems:
-        raise ScenarioError(path, problems)
-    return Scenario(
-        path=path,
-        name=name,
-        paper_ref=paper_ref,
-        description=description,
-        stop=stop,
-        step=step,
-        window_s=window,
-        band_deg=band,
-        dwell_s=dwell,
-        algorithm=algorithm,
-        plant_config=config,
-        payload=payload,
-        suspension=suspension,
-        plant_overrides=dict(overrides),
-        initial=initial,
-        taglines=bool(taglines_flag) and mode != "off",
-        ship=ship,
-        controller_mode=mode,
-        controller_params={k: float(v) for k, v in merged_params.items()},
-        ship_fmu=fmus["ship"],
-        controller_fmu=fmus["controller"],
-        sensors=sensors,
-        seed=seed,
-        events=events,
-        checks=checks,
-        connections=connections,
-        paper=paper,
-        sha256=_digest(
-            raw,
-            file_params if params_file is not None else None,
-            sea["raos"]["sha256"] if sea and sea["raos"] else None,
-        ),
-        controller_params_file=params_file,
-        sea=sea,
-    )
+        zeros = {k: 0.0 for k in ports.controller.ranges if k.startswith(design)}
+        merged = {**zeros, **merged}
+    return merged
 
 
 PAPER_COLUMNS = ("without", "mtas", "mtaps", "nftsmc", "positioning")
@@ -308,16 +381,17 @@ def _finite(v: Any) -> bool:
 
 
 def _check_range(
-    name: str, value: float, ports: dict[str, Any], where: str, problems: list[str]
+    name: str, value: float, ports: KnownPorts, where: str, problems: list[str]
 ) -> None:
     """A controller parameter the FMU would refuse at set-up: outside its declared range, a
     fraction for an Integer, or (the positioner's nx) more states than it has slots for."""
-    kind, lo, hi = ports["controller.ranges"][name]
-    if name == "nx" and "nx" in ports["controller.ranges"]:
-        lo, hi = 0.0, float(ports["controller.state_slots"])
+    ctrl = ports.controller
+    kind, lo, hi = ctrl.ranges[name]
+    if name == "nx" and "nx" in ctrl.ranges:
+        lo, hi = 0.0, float(ctrl.state_slots)
     why = range_problem(name, float(value), kind, lo, hi)
     if why:
-        problems.append(f"{where}: {why} ({ports['controller.model']}'s range)")
+        problems.append(f"{where}: {why} ({ctrl.model}'s range)")
 
 
 def _digest(raw: dict, file_params: dict | None, raos_sha256: str | None = None) -> str:
@@ -386,8 +460,6 @@ def _plant(
     config: str, suspension: str, payload: str, overrides: dict, problems: list[str]
 ) -> CraneParams | None:
     """The plant the run will build, or None (problems named per [plant.params] key)."""
-    from exudyn_model.configs import CONFIGS
-
     try:
         base = CONFIGS[config](suspension, payload)
     except (KeyError, ValueError, TypeError) as exc:
@@ -450,40 +522,13 @@ def _irregular_sea(ship: Fields, scenario: Path) -> tuple[dict[str, float], dict
     (default: ShipMotion's, filled in by _sea_defaults) and raos (a raos.csv relative to the
     scenario file; default: ShipMotion's parametric RAOs). No regular-sea key beside it."""
     spectrum = ship.choice("spectrum", SPECTRA, "jonswap")
-    for key in REGULAR_KEYS:
-        if key in ship:
-            what = "a preset is a regular sea" if key == "preset" else "a regular-sea field"
-            ship.add(
-                key,
-                f"{what}; with spectrum = {spectrum!r} the motion comes from the spectrum and "
-                "the RAOs (remove it, or remove spectrum)",
-            )
+    _refuse_regular_keys(ship, spectrum)
     hs = ship.number("hs_m", minimum=0.0)
     tp = ship.number("tp_s", positive=True)
-    heading_deg = ship.number("heading_deg")
-    if heading_deg is not None and not 0.0 <= heading_deg < 360.0:
-        ship.add(
-            "heading_deg",
-            f"must be in [0, 360) deg (DNV: 180 head seas, 90 beam seas), got {heading_deg:g}",
-        )
-        heading_deg = None
-    gamma_given = "gamma" in ship
-    if gamma_given and spectrum == "pierson_moskowitz":
-        ship.add("gamma", "Pierson-Moskowitz is JONSWAP with gamma = 1: remove gamma, or use "
-                 "spectrum = 'jonswap'")  # fmt: skip
-        gamma_given = False
-    gamma = ship.number("gamma", math.nan) if gamma_given else None
-    lo, hi = GAMMA_RANGE
-    if gamma is not None and math.isfinite(gamma) and not lo <= gamma <= hi:
-        ship.add("gamma", f"must be in [{lo:g}, {hi:g}], got {gamma:g}")
-    if gamma is not None and not lo <= gamma <= hi:
-        gamma = math.nan  # refused above: no default in its place
+    heading_deg = _heading_deg(ship)
+    gamma, gamma_given = _gamma(ship, spectrum)
     seed = ship.integer("seed", -1, minimum=0)
-    n_components = ship.integer("n_components", 0, minimum=N_COMPONENTS_RANGE[0])
-    if n_components > N_COMPONENTS_RANGE[1]:
-        ship.add("n_components", f"must be an integer in [1, {N_COMPONENTS_RANGE[1]}], got "
-                 f"{n_components}")  # fmt: skip
-        n_components = 0
+    n_components = _n_components(ship)
     if hs is not None and tp is not None and gamma is None:
         gamma = 1.0 if spectrum == "pierson_moskowitz" else dnv_gamma(hs, tp)
     out: dict[str, float] = {"sea": 1}
@@ -513,31 +558,96 @@ def _irregular_sea(ship: Fields, scenario: Path) -> tuple[dict[str, float], dict
     }  # fmt: skip
     out["rao_n"] = 0
     if "raos" in ship:
-        name = ship.string("raos", "")
-        if isinstance(ship.get("raos"), str) and not name:
-            ship.add("raos", "must name a raos.csv file (or leave raos out: the default RAOs)")
-        elif name:
-            file = Path(os.path.normpath(scenario.parent / name))
-            try:
-                table = read_raos(file)
-            except RaoError as exc:
-                for problem in exc.problems:
-                    ship.add("raos", problem)
-            else:
-                sea["raos"] = {"path": str(file), "sha256": table.sha256}
-                if heading_deg is not None:
-                    why = table.heading_problem(heading_deg * DEG)
-                    if why:
-                        ship.add("raos", why)
-                    else:
-                        out.update(table.fmu_parameters(heading_deg * DEG))
-                if tp is not None:
-                    low, high = rao_band(tp)
-                    band = f"the sea's band ({RAO_BAND[0]:g}-{RAO_BAND[1]:g} x 2 pi / tp_s)"
-                    why = table.coverage_problem(low, high, band)
-                    if why:
-                        ship.add("raos", why)
+        _sea_raos(ship, scenario, heading_deg, tp, out, sea)
     return out, sea
+
+
+def _refuse_regular_keys(ship: Fields, spectrum: str) -> None:
+    for key in REGULAR_KEYS:
+        if key in ship:
+            what = "a preset is a regular sea" if key == "preset" else "a regular-sea field"
+            ship.add(
+                key,
+                f"{what}; with spectrum = {spectrum!r} the motion comes from the spectrum and "
+                "the RAOs (remove it, or remove spectrum)",
+            )
+
+
+def _heading_deg(ship: Fields) -> float | None:
+    """heading_deg in [0, 360) deg (None if missing or refused)."""
+    heading_deg = ship.number("heading_deg")
+    if heading_deg is not None and not 0.0 <= heading_deg < 360.0:
+        ship.add(
+            "heading_deg",
+            f"must be in [0, 360) deg (DNV: 180 head seas, 90 beam seas), got {heading_deg:g}",
+        )
+        heading_deg = None
+    return heading_deg
+
+
+def _gamma(ship: Fields, spectrum: str) -> tuple[float | None, bool]:
+    """JONSWAP's gamma as given (nan if refused; None if not given: the caller's default)
+    and whether it was given."""
+    gamma_given = "gamma" in ship
+    if gamma_given and spectrum == "pierson_moskowitz":
+        ship.add("gamma", "Pierson-Moskowitz is JONSWAP with gamma = 1: remove gamma, or use "
+                 "spectrum = 'jonswap'")  # fmt: skip
+        gamma_given = False
+    gamma = ship.number("gamma", math.nan) if gamma_given else None
+    lo, hi = GAMMA_RANGE
+    if gamma is not None and math.isfinite(gamma) and not lo <= gamma <= hi:
+        ship.add("gamma", f"must be in [{lo:g}, {hi:g}], got {gamma:g}")
+    if gamma is not None and not lo <= gamma <= hi:
+        gamma = math.nan  # refused above: no default in its place
+    return gamma, gamma_given
+
+
+def _n_components(ship: Fields) -> int:
+    """n_components (0: ShipMotion's default)."""
+    n_components = ship.integer("n_components", 0, minimum=N_COMPONENTS_RANGE[0])
+    if n_components > N_COMPONENTS_RANGE[1]:
+        ship.add("n_components", f"must be an integer in [1, {N_COMPONENTS_RANGE[1]}], got "
+                 f"{n_components}")  # fmt: skip
+        n_components = 0
+    return n_components
+
+
+def _sea_raos(
+    ship: Fields,
+    scenario: Path,
+    heading_deg: float | None,
+    tp: float | None,
+    out: dict[str, float],
+    sea: dict[str, Any],
+) -> None:
+    """[ship].raos: read the table, record it in `sea`, and put its RAOs at the heading into
+    the FMU parameters `out`, if it covers the heading and the sea's band."""
+    name = ship.string("raos", "")
+    if isinstance(ship.get("raos"), str) and not name:
+        ship.add("raos", "must name a raos.csv file (or leave raos out: the default RAOs)")
+        return
+    if not name:
+        return
+    file = Path(os.path.normpath(scenario.parent / name))
+    try:
+        table = read_raos(file)
+    except RaoError as exc:
+        for problem in exc.problems:
+            ship.add("raos", problem)
+        return
+    sea["raos"] = {"path": str(file), "sha256": table.sha256}
+    if heading_deg is not None:
+        why = table.heading_problem(heading_deg * DEG)
+        if why:
+            ship.add("raos", why)
+        else:
+            out.update(table.fmu_parameters(heading_deg * DEG))
+    if tp is not None:
+        low, high = rao_band(tp)
+        band = f"the sea's band ({RAO_BAND[0]:g}-{RAO_BAND[1]:g} x 2 pi / tp_s)"
+        why = table.coverage_problem(low, high, band)
+        if why:
+            ship.add("raos", why)
 
 
 SENSOR_KEYS = {
@@ -616,7 +726,7 @@ def _events(
     items: Any,
     problems: list[str],
     stop: float | None,
-    ports: dict[str, Any] | None = None,
+    ports: KnownPorts | None = None,
     params: dict[str, float] | None = None,
 ) -> list[Event]:
     """[[events]]: parameter changes and input overrides, each checked against the real
@@ -629,57 +739,79 @@ def _events(
         problems.append("events: must be an array of tables ([[events]])")
         return out
     for n, item in enumerate(items):
-        where = f"[[events]] #{n + 1}: "
-        if not isinstance(item, dict):
-            problems.append(f"{where}must be a table")
+        event = _event(item, f"[[events]] #{n + 1}: ", stop, ports, problems)
+        if event is None:
             continue
-        for key in item:
-            if key not in EVENT_KEYS:
-                problems.append(f"{where}{key}: unknown key{did_you_mean(key, EVENT_KEYS)}")
-        t = item.get("time")
-        if isinstance(t, bool) or not isinstance(t, int | float) or not t >= 0:
-            problems.append(f"{where}time: must be a number >= 0, got {t!r}")
-            continue
-        if stop is not None and t > stop:
-            problems.append(f"{where}time: {t} s is after the end of the run ({stop} s)")
-        target = item.get("target")
-        kind = item.get("kind", "parameter")
-        if kind not in ("parameter", "input"):
-            problems.append(f"{where}kind: must be 'parameter' or 'input', got {kind!r}")
-            continue
-        if not isinstance(target, str) or target.count(".") != 1:
-            problems.append(f"{where}target: must be 'component.name', got {target!r}")
-            continue
-        value = item.get("value")
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            problems.append(
-                f"{where}value: must be a number (nan allowed for a sensor fault), got {value!r}"
-            )
-            continue
-        if ports is not None:
-            found = event_problem(target, kind, float(value), ports)
-            if found is not None:
-                problems.append(f"{where}{found[0]}: {target} = {value}: {found[1]}")
-                continue
-        out.append(Event(time=float(t), target=target, value=float(value), kind=kind))
+        out.append(event)
+        t, target, value, kind = event.time, event.target, event.value, event.kind
         if kind == "parameter" and target.startswith("controller."):
-            changes.append((float(t), n, target.partition(".")[2], float(value)))
+            changes.append((t, n, target.partition(".")[2], value))
         until = item.get("until")
         if until is not None:
-            if kind != "input" or not _finite(until) or until <= t:
-                problems.append(f"{where}until: only for kind = 'input', and after time")
+            if kind != "input" or not _finite(until) or until <= item["time"]:
+                problems.append(
+                    f"[[events]] #{n + 1}: until: only for kind = 'input', and after time"
+                )
             else:
                 out.append(Event(time=float(until), target=target, value=None, kind="input"))
     if params and ports is not None:
-        values = dict(params)
-        model = ports.get("controller.model", "controller")
-        for t, n, name, value in sorted(changes):
-            values[name] = value
-            origin = {name: f"{name} (set at {t:g} s)"}
-            for why in relation_problems(values, origin, model):
-                if name in why:
-                    problems.append(f"[[events]] #{n + 1}: value: {why}")
+        _event_relations(changes, params, ports.controller.model, problems)
     return out
+
+
+def _event(
+    item: Any, where: str, stop: float | None, ports: KnownPorts | None, problems: list[str]
+) -> Event | None:
+    """One [[events]] entry (its `until` aside), or None with its problem."""
+    if not isinstance(item, dict):
+        problems.append(f"{where}must be a table")
+        return None
+    for key in item:
+        if key not in EVENT_KEYS:
+            problems.append(f"{where}{key}: unknown key{did_you_mean(key, EVENT_KEYS)}")
+    t = item.get("time")
+    if isinstance(t, bool) or not isinstance(t, int | float) or not t >= 0:
+        problems.append(f"{where}time: must be a number >= 0, got {t!r}")
+        return None
+    if stop is not None and t > stop:
+        problems.append(f"{where}time: {t} s is after the end of the run ({stop} s)")
+    target = item.get("target")
+    kind = item.get("kind", "parameter")
+    if kind not in ("parameter", "input"):
+        problems.append(f"{where}kind: must be 'parameter' or 'input', got {kind!r}")
+        return None
+    if not isinstance(target, str) or target.count(".") != 1:
+        problems.append(f"{where}target: must be 'component.name', got {target!r}")
+        return None
+    value = item.get("value")
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        problems.append(
+            f"{where}value: must be a number (nan allowed for a sensor fault), got {value!r}"
+        )
+        return None
+    if ports is not None:
+        found = event_problem(target, kind, float(value), ports)
+        if found is not None:
+            problems.append(f"{where}{found[0]}: {target} = {value}: {found[1]}")
+            return None
+    return Event(time=float(t), target=target, value=float(value), kind=kind)
+
+
+def _event_relations(
+    changes: list[tuple[float, int, str, float]],
+    params: dict[str, float],
+    model: str,
+    problems: list[str],
+) -> None:
+    """The controller's parameter relations after each change (time, entry, name, value),
+    in time order: a change that breaks one is named."""
+    values = dict(params)
+    for t, n, name, value in sorted(changes):
+        values[name] = value
+        origin = {name: f"{name} (set at {t:g} s)"}
+        for why in relation_problems(values, origin, model):
+            if name in why:
+                problems.append(f"[[events]] #{n + 1}: value: {why}")
 
 
 def _checks(items: Any, problems: list[str]) -> list[Check]:
@@ -715,85 +847,25 @@ def _checks(items: Any, problems: list[str]) -> list[Check]:
     return out
 
 
-def _known_ports(fmus: dict[str, Path], problems: list[str]) -> dict[str, Any] | None:
-    """Ports of every component, read from the FMUs' model descriptions (with each FMU's
-    model name and parameter start values under "<comp>.model" and "<comp>.starts"). Each
-    FMU is opened through FmuArchive, the loader the run uses: an archive it would refuse
-    (unsafe members, sizes, modelIdentifier) is refused here, before anything runs."""
-    from orchestrator.fmu_archive import FmuArchive, FmuError
-
-    ports: dict[str, Any] = {"crane.inputs": set(CRANE_INPUTS), "crane.outputs": set(CRANE_OUTPUTS)}
-    ok = True
-    for comp, f in fmus.items():
-        where = "[ship].fmu" if comp == "ship" else "[controller].fmu"
-        if not f.is_file():
-            hint = (
-                "build the FMUs: `mtaps build-fmus --out DIR`, then pass --fmus DIR"
-                if f.name in (SHIP_FMU, *CONTROLLER_FMUS.values())
-                else "check the path"
-            )
-            problems.append(f"{where}: FMU file {f} not found ({hint})")
-            ok = False
-            continue
-        try:
-            with FmuArchive.open(f, name=comp) as arc:
-                md = arc.model_description
-        except FmuError as exc:  # one line naming the file and the cause
-            problems.append(f"{where}: {exc}")
-            ok = False
-            continue
-        ports[f"{comp}.inputs"] = {v.name for v in md.modelVariables if v.causality == "input"}
-        ports[f"{comp}.outputs"] = {v.name for v in md.modelVariables if v.causality == "output"}
-        ports[f"{comp}.parameters"] = {
-            v.name for v in md.modelVariables if v.causality == "parameter"
-        }
-        ports[f"{comp}.model"] = md.modelName
-        ports[f"{comp}.tunable"] = {
-            v.name
-            for v in md.modelVariables
-            if v.causality == "parameter" and v.variability == "tunable"
-        }
-        ports[f"{comp}.ranges"] = {
-            v.name: (
-                v.type,
-                None if v.min is None else float(v.min),
-                None if v.max is None else float(v.max),
-            )
-            for v in md.modelVariables
-            if v.causality == "parameter"
-        }
-        ports[f"{comp}.state_slots"] = sum(
-            1 for v in md.modelVariables if v.causality == "local" and v.name.startswith("x[")
-        )
-        ports[f"{comp}.starts"] = {
-            v.name: float(v.start)
-            for v in md.modelVariables
-            if v.causality == "parameter" and v.start is not None
-        }
-    return ports if ok else None
-
-
-def _default_kept(source: str, target: str, ports: dict[str, Any] | None) -> bool:
+def _default_kept(source: str, target: str, ports: KnownPorts | None) -> bool:
     """A default connection the components can carry: the positioner has no hoist_length; a
     ship FMU without heave outputs (roll and pitch only, e.g. a user's own) leaves the crane's
     heave at 0. A [[connections]] entry is always checked."""
     if ports is None:
         return True
     if target.startswith("controller."):
-        return target.partition(".")[2] in ports["controller.inputs"]
+        return target.partition(".")[2] in ports.controller.inputs
     if source.partition(".")[2] in HEAVE:
-        return source.partition(".")[2] in ports.get("ship.outputs", set())
+        return source.partition(".")[2] in ports.ship.outputs
     return True
 
 
 def _connections(
-    items: Any, problems: list[str], ports: dict[str, Any] | None, taglines: bool
+    items: Any, problems: list[str], ports: KnownPorts | None, taglines: bool
 ) -> list[Connection]:
     """Default wiring with the scenario's [[connections]] applied (source "" disconnects)."""
     wiring = {
-        target: source
-        for source, target in DEFAULT_WIRING
-        if _default_kept(source, target, ports)
+        target: source for source, target in DEFAULT_WIRING if _default_kept(source, target, ports)
     }
     if not isinstance(items, list):
         problems.append("connections: must be an array of tables ([[connections]])")
@@ -837,14 +909,14 @@ def _connections(
     return [Connection(source=s, target=t) for t, s in wiring.items()]
 
 
-def _check_port(
-    signal: str, kind: str, ports: dict[str, Any], problems: list[str], what: str
-) -> None:
+def _check_port(signal: str, kind: str, ports: KnownPorts, problems: list[str], what: str) -> None:
     comp, _, port = signal.partition(".")
-    key = f"{comp}.{kind}"
-    if key not in ports:
+    found = ports.component(comp)
+    if found is None:
         problems.append(f"{what} '{signal}': unknown component '{comp}' (ship, crane, controller)")
-    elif port not in ports[key]:
+        return
+    names = found.inputs if kind == "inputs" else found.outputs
+    if port not in names:
         problems.append(
-            f"{what} '{signal}': {comp} has no {kind[:-1]} '{port}'{did_you_mean(port, ports[key])}"
+            f"{what} '{signal}': {comp} has no {kind[:-1]} '{port}'{did_you_mean(port, names)}"
         )

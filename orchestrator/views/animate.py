@@ -361,22 +361,44 @@ def _check_out(out: Path) -> str:
     return ext
 
 
+@dataclass(frozen=True)
+class RenderOptions:
+    """How `render` draws: `fps` frames per video second, `speed` simulated seconds per video
+    second, the `view` (one of VIEWS), the simulated span `start`..`end` (None: where the runs
+    begin or end), `dpi` pixels per inch, and a progress bar or not."""
+
+    fps: float = 25.0
+    speed: float = 1.0
+    view: str = "iso"
+    start: float | None = None
+    end: float | None = None
+    dpi: float = 80
+    progress: bool = False
+
+
 def render(
-    folders: Sequence[str | Path],
-    out: str | Path,
-    fps: float = 25.0,
-    speed: float = 1.0,
-    view: str = "iso",
-    start: float | None = None,
-    end: float | None = None,
-    dpi: float = 80,
-    progress: bool = False,
+    folders: Sequence[str | Path], out: str | Path, options: RenderOptions = RenderOptions()
 ) -> RenderInfo:
     """Draw the runs in `folders` side by side into `out` (.gif, .mp4, or .png: one still at
-    `start`). Raises AnimationError or orchestrator.views.geometry.GeometryError (one line) for
-    input it cannot use."""
+    `options.start`). Raises AnimationError or orchestrator.views.geometry.GeometryError (one
+    line) for input it cannot use."""
     out = Path(out)
     ext = _check_out(out)
+    _check_options(options)
+    geoms = [load_geometry(f) for f in folders]
+    t0, t1 = _span(geoms, options.start, options.end)
+    times = frame_times(t0, t1, options.fps, options.speed) if ext != ".png" else np.array([t0])
+    figure = build_figure(geoms, options.view, options.dpi)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    began = time.perf_counter()
+    _write(figure, times, out, ext, options)
+    size = frame_size(len(geoms), options.dpi)
+    return RenderInfo(out, len(times), size, (t0, t1), time.perf_counter() - began)
+
+
+def _check_options(options: RenderOptions) -> None:
+    """fps, speed and dpi finite and > 0, the view one of VIEWS (AnimationError if not)."""
+    fps, speed, dpi, view = options.fps, options.speed, options.dpi, options.view
     if not (math.isfinite(fps) and fps > 0):
         raise AnimationError(f"--fps must be a finite number > 0, got {fps}")
     if not (math.isfinite(speed) and speed > 0):
@@ -385,7 +407,11 @@ def render(
         raise AnimationError(f"--dpi must be a finite number > 0, got {dpi}")
     if view not in VIEWS:
         raise AnimationError(f"--view must be one of {', '.join(VIEWS)}, not {view!r}")
-    geoms = [load_geometry(f) for f in folders]
+
+
+def _span(geoms: Sequence[Geometry], start: float | None, end: float | None) -> tuple[float, float]:
+    """The simulated span to draw: the one all runs share (a note on stderr when a longer
+    run is cut), within `start`..`end`."""
     t0, t1 = common_span(geoms)
     longest = max(float(g.time[-1]) for g in geoms)
     if longest > t1 + 1e-9:
@@ -394,13 +420,16 @@ def render(
     t1 = t1 if end is None else min(t1, end)
     if t1 < t0:
         raise AnimationError(f"--start/--end: nothing recorded between {t0:g} s and {t1:g} s")
-    times = frame_times(t0, t1, fps, speed) if ext != ".png" else np.array([t0])
-    figure = build_figure(geoms, view, dpi)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    began = time.perf_counter()
+    return t0, t1
+
+
+def _write(figure: Figure, times: np.ndarray, out: Path, ext: str, options: RenderOptions) -> None:
+    """Draw the frames into `out` as its extension says, with a progress bar if asked."""
     from tqdm import tqdm
 
-    bar = tqdm(total=len(times), unit="frame", desc=out.name, disable=not progress, leave=False)
+    bar = tqdm(
+        total=len(times), unit="frame", desc=out.name, disable=not options.progress, leave=False
+    )
     try:
         if ext == ".png":
             from PIL import Image
@@ -409,13 +438,11 @@ def render(
             Image.fromarray(_rgb(figure).copy()).save(out)
             bar.update(1)
         elif ext == ".gif":
-            _write_gif(figure, times, out, fps, bar)
+            _write_gif(figure, times, out, options.fps, bar)
         else:
-            _write_mp4(figure, times, out, fps, dpi, bar)
+            _write_mp4(figure, times, out, options.fps, options.dpi, bar)
     finally:
         bar.close()
-    size = frame_size(len(geoms), dpi)
-    return RenderInfo(out, len(times), size, (t0, t1), time.perf_counter() - began)
 
 
 def _rgb(figure: Figure) -> np.ndarray:

@@ -9,13 +9,11 @@ from orchestrator.errors import EXIT_OK, UsageError
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
-    from orchestrator.views.animate import AnimationError, render
+    from orchestrator.views.animate import AnimationError, RenderOptions, render
     from orchestrator.views.geometry import GeometryError
 
     try:
-        info = render(
-            args.results,
-            args.out,
+        options = RenderOptions(
             fps=args.fps,
             speed=args.speed,
             view=args.view,
@@ -24,6 +22,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
             dpi=args.dpi,
             progress=not args.quiet and sys.stderr.isatty(),
         )
+        info = render(args.results, args.out, options)
     except (AnimationError, GeometryError) as exc:
         raise UsageError(str(exc)) from None
     w, h = info.size

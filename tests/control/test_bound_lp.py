@@ -15,6 +15,7 @@ import pytest
 
 from orchestrator.control.bound import (
     BoundError,
+    LPPlant,
     LPSettings,
     common_period,
     ship_harmonics,
@@ -61,15 +62,10 @@ def _solve(delta: float, settings: LPSettings = FAST, rate: float | None = 500.0
     ship = ship_harmonics(SHIP)
     y0 = np.concatenate([np.zeros(8), F_S])
     return solve_periodic(
-        _response,
-        y0,
-        F_S,
-        F_S,
-        [delta] * 4,
+        LPPlant(_response, y0, F_S, F_S, [delta] * 4, rate_limit=rate),
         ship,
         ["theta1", "psi1"],
         {"theta1": 1.0, "psi1": 1.0},
-        rate_limit=rate,
         settings=settings,
     )
 
@@ -166,15 +162,10 @@ Y0_OFF = np.concatenate([[0.03, -0.02], np.zeros(6), F_S])
 def _solve_offset(delta: float, max_offset_deg: float | None):
     settings = LPSettings(control_dt=0.4, grid_dt=0.1, max_offset_deg=max_offset_deg)
     return solve_periodic(
-        _response,
-        Y0_OFF,
-        F_S,
-        F_S,
-        [delta] * 4,
+        LPPlant(_response, Y0_OFF, F_S, F_S, [delta] * 4, rate_limit=500.0),
         ship_harmonics(SHIP),
         ["theta1", "psi1"],
         {"theta1": 1.0, "psi1": 1.0},
-        rate_limit=500.0,
         settings=settings,
     )
 

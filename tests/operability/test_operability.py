@@ -88,7 +88,9 @@ def runs_table(out: Path) -> pd.DataFrame:
 def study(tmp_path_factory, fmu_dir):
     folder = tmp_path_factory.mktemp("operability")
     spec = ops.load_spec(write_spec(folder))
-    result = op.run_study(spec, folder / "out", fmu_dir, workers=2, show_progress=False)
+    result = op.run_study(
+        spec, folder / "out", fmu_dir, op.StudyOptions(workers=2, show_progress=False)
+    )
     return spec, result, folder
 
 
@@ -134,7 +136,9 @@ def test_new_criteria_reuse_the_finished_runs(study, fmu_dir):
     _, first, folder = study
     criteria = CRITERIA.replace("max = 0.001", "max = 90.0")
     spec = ops.load_spec(write_spec(folder, criteria, "tiny_lenient.toml"))
-    result = op.run_study(spec, folder / "out", fmu_dir, workers=1, show_progress=False)
+    result = op.run_study(
+        spec, folder / "out", fmu_dir, op.StudyOptions(workers=1, show_progress=False)
+    )
     assert result.executed == 0 and result.skipped == 16
     assert {c["verdict"] for c in result.cells} == {"pass"}
     assert [r["mpm_deg.theta1"] for r in result.runs] == [r["mpm_deg.theta1"] for r in first.runs]
@@ -151,7 +155,7 @@ def test_the_runs_table_in_either_format_holds_the_same_runs(
     out = tmp_path / fmt
     shutil.copytree(folder / "out" / "runs", out / "runs")  # judged again, nothing run
     monkeypatch.setattr(op, "table_format", lambda: fmt)
-    result = op.run_study(spec, out, fmu_dir, workers=1, show_progress=False)
+    result = op.run_study(spec, out, fmu_dir, op.StudyOptions(workers=1, show_progress=False))
     assert result.executed == 0 and result.skipped == 16
     assert (out / f"runs.{fmt}").is_file() and not (
         out / f"runs.{'csv' if fmt == 'parquet' else 'parquet'}"
@@ -164,7 +168,9 @@ def test_the_runs_table_in_either_format_holds_the_same_runs(
 
 def test_same_spec_gives_the_same_table(study, fmu_dir):
     spec, _, folder = study
-    again = op.run_study(spec, folder / "again", fmu_dir, workers=2, show_progress=False)
+    again = op.run_study(
+        spec, folder / "again", fmu_dir, op.StudyOptions(workers=2, show_progress=False)
+    )
     assert again.executed == 16
     pd.testing.assert_frame_equal(runs_table(folder / "out"), runs_table(folder / "again"))
 
@@ -192,7 +198,7 @@ def test_on_a_scheduler_the_test_starts(study, tmp_path, fmu_dir):
         )  # fmt: skip
         one = dataclasses.replace(spec, controllers=spec.controllers[1:])  # tension_law
         result = op.run_study(
-            one, tmp_path / "out", fmu_dir, scheduler=address, show_progress=False
+            one, tmp_path / "out", fmu_dir, op.StudyOptions(scheduler=address, show_progress=False)
         )
     finally:
         for proc in (worker, scheduler):
@@ -213,7 +219,9 @@ def test_a_failed_run_is_reported_and_the_others_complete_then_resume(tmp_path, 
     bad = dataclasses.replace(
         spec, controllers=spec.controllers[1:], hs_m=(1.5,), tp_s=(8.0, -1.0)
     )  # a period the scenario refuses: one cell of two
-    result = op.run_study(bad, tmp_path / "out", fmu_dir, workers=2, show_progress=False)
+    result = op.run_study(
+        bad, tmp_path / "out", fmu_dir, op.StudyOptions(workers=2, show_progress=False)
+    )
     assert result.executed == 4 and len(result.failed) == 2
     for r in result.failed:
         assert r["tp_s"] == -1.0 and "[ship].tp_s: must be > 0" in r["error"]
@@ -223,13 +231,17 @@ def test_a_failed_run_is_reported_and_the_others_complete_then_resume(tmp_path, 
     cells = {c["tp_s"]: c for c in result.cells}
     assert cells[-1.0]["verdict"] == "fail" and "2 of 2 runs failed" in cells[-1.0]["reasons"]
     # again: the finished runs are skipped, the failed ones run again
-    again = op.run_study(bad, tmp_path / "out", fmu_dir, workers=1, show_progress=False)
+    again = op.run_study(
+        bad, tmp_path / "out", fmu_dir, op.StudyOptions(workers=1, show_progress=False)
+    )
     assert (again.executed, again.skipped) == (2, 2)
     # an interrupted study (one record missing) runs only what is missing
     good_key = good[0]["key"]
     (tmp_path / "out" / "runs" / f"{good_key}.json").unlink()
     fixed = dataclasses.replace(bad, tp_s=(8.0,))
-    resumed = op.run_study(fixed, tmp_path / "out", fmu_dir, workers=1, show_progress=False)
+    resumed = op.run_study(
+        fixed, tmp_path / "out", fmu_dir, op.StudyOptions(workers=1, show_progress=False)
+    )
     assert (resumed.executed, resumed.skipped) == (1, 1) and not resumed.failed
 
 

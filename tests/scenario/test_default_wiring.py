@@ -4,21 +4,20 @@ and the positioner's missing hoist_length input is left out; everything else is 
 
 from __future__ import annotations
 
+from orchestrator.scenario.ports import ComponentPorts, KnownPorts
 from orchestrator.scenario.reader import _connections
 from orchestrator.signals import HEAVE, IMU, SHIP_MOTION
-from orchestrator.system import CRANE_INPUTS, CRANE_OUTPUTS, DEFAULT_WIRING
+from orchestrator.system import DEFAULT_WIRING
 
 
-def ports(ship_outputs: set[str], controller_inputs: set[str]) -> dict:
+def ports(ship_outputs: set[str], controller_inputs: set[str]) -> KnownPorts:
     controller_outputs = {f"tension_cmd_{j}" for j in range(1, 5)}
-    return {
-        "ship.inputs": set(),
-        "ship.outputs": ship_outputs,
-        "crane.inputs": set(CRANE_INPUTS),
-        "crane.outputs": set(CRANE_OUTPUTS),
-        "controller.inputs": controller_inputs,
-        "controller.outputs": controller_outputs,
-    }
+    return KnownPorts(
+        ship=ComponentPorts("ShipMotion", frozenset(), frozenset(ship_outputs)),
+        controller=ComponentPorts(
+            "MtapsController", frozenset(controller_inputs), frozenset(controller_outputs)
+        ),
+    )
 
 
 CONTROLLER_INPUTS = {t.partition(".")[2] for _, t in DEFAULT_WIRING if t.startswith("controller.")}

@@ -29,6 +29,7 @@ from gateway.loop import (
     FAULT_BITS,
     Controller,
     CycleLog,
+    CycleRow,
     Gateway,
     LoopConfig,
     bind_map,
@@ -894,8 +895,8 @@ def test_cycle_log_rows_written_in_full(tmp_path):
     weight is all the FMU's: 1); closing twice is harmless; latency and jitter kept."""
     path = tmp_path / "runs" / "today" / "gw.csv"
     log = CycleLog(path, ["theta1"], ["tension_cmd_1"])
-    log.row(3, 1024.5, 1.0e-5, 2.5e-4, 1, 256, 7, [0.12345678], [30.0], math.nan, 0.01)
-    log.row(4, 1024.51, -2.0e-6, 3.0e-4, 0, 0, 8, [math.nan], [41.25], 0.0, 0.01, 0.375)
+    log.row(CycleRow(3, 1024.5, 1.0e-5, 2.5e-4, 1, 256, 7, [0.12345678], [30.0], math.nan, 0.01))
+    log.row(CycleRow(4, 1024.51, -2.0e-6, 3.0e-4, 0, 0, 8, [math.nan], [41.25], 0.0, 0.01, 0.375))
     log.close()
     log.close()
     assert path.read_text() == (

@@ -19,7 +19,13 @@ from PIL import Image
 
 from orchestrator.run import run_scenario
 from orchestrator.scenario.reader import load_scenario
-from orchestrator.views.animate import build_figure, frame_size, render, tension_cmap
+from orchestrator.views.animate import (
+    RenderOptions,
+    build_figure,
+    frame_size,
+    render,
+    tension_cmap,
+)
 from orchestrator.views.geometry import load_geometry
 from tests.conftest import REPO, run_mtaps
 
@@ -150,13 +156,15 @@ def test_the_gif_has_a_frame_per_tenth_of_a_second_at_the_figures_size(runs, tmp
     """1 s at 10 fps: 11 frames; one panel at 20 dpi is (4.8 + 0.8) x 4.0 in = 112 x 80 px,
     two panels 208 x 80."""
     out = tmp_path / "one.gif"
-    info = render([runs["with"]], out, fps=10, end=1.0, dpi=20)
+    info = render([runs["with"]], out, RenderOptions(fps=10, end=1.0, dpi=20))
     with Image.open(out) as im:
         assert (im.n_frames, im.size) == (11, (112, 80))
         assert im.info["duration"] == 100
     assert info.frames == 11 and info.size == frame_size(1, 20) == (112, 80)
     out2 = tmp_path / "two.gif"
-    render([runs["without"], runs["with"]], out2, fps=5, speed=2.0, dpi=20)  # 2 s in 1 s
+    render(
+        [runs["without"], runs["with"]], out2, RenderOptions(fps=5, speed=2.0, dpi=20)
+    )  # 2 s in 1 s
     with Image.open(out2) as im:
         assert (im.n_frames, im.size) == (6, (208, 80))
 
