@@ -532,3 +532,21 @@ def test_a_positioner_design_file_is_a_whole_design(tmp_path, fmu_dir):
                       "nx": 1}  # fmt: skip
     given = {"Ac[1,1]": -0.5, "sample_time": 0.01, "nx": 1.0}
     assert {k: v for k, v in params.items() if v != 0.0} == given
+
+
+def test_a_design_files_left_out_entries_are_zeros_in_the_fmus_declared_order(fmu_dir):
+    """A positioner design file is a whole design: the y0/u0/Ac/Bc/Cc entries it leaves out
+    are 0, listed in MtapsPositioner's declared order (not a set's: that order changed with
+    PYTHONHASHSEED, and with it the order of the OSP export's initial values)."""
+    from fmpy import read_model_description
+
+    sc = load_scenario(REPO / "scenarios/paper/table2_sea_state_4_positioning.toml", fmu_dir)
+    md = read_model_description(str(fmu_dir / "MtapsPositioner.fmu"))
+    design = ("y0[", "u0[", "Ac[", "Bc[", "Cc[")
+    declared = [v.name for v in md.modelVariables if v.causality == "parameter"]
+    declared = [n for n in declared if n.startswith(design)]
+    given = tomllib.loads(sc.controller_params_file.read_text())
+    zeros = [k for k in sc.controller_params if k.startswith(design) and k not in given]
+    assert len(zeros) > 100  # the premise: most of the matrices are left out
+    assert all(sc.controller_params[k] == 0.0 for k in zeros)
+    assert zeros == [n for n in declared if n not in given]
