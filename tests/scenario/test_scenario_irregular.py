@@ -155,6 +155,35 @@ def test_left_out_seed_and_components_are_the_fmus_defaults_made_explicit(
     assert sc.ship["n_components"] == int(starts["n_components"]) == sc.sea["n_components"]
 
 
+def _with_starts(src: Path, dst: Path, starts: dict[str, str]) -> Path:
+    """A copy of the ShipMotion FMU whose modelDescription declares other start values: a
+    user's own build with other defaults (the binary is the shipped one)."""
+    import re
+    import zipfile
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                text = data.decode()
+                for name, start in starts.items():
+                    pattern = rf'(name="{name}".*?start=")[^"]*(")'
+                    text, n = re.subn(pattern, rf"\g<1>{start}\g<2>", text, count=1, flags=re.S)
+                    assert n == 1, name
+                data = text.encode()
+            zout.writestr(item, data)
+    return dst
+
+
+def test_a_left_out_seed_is_the_named_ship_fmus_own_default(tmp_path, fmu_dir, ship_fmu):
+    """A scenario naming a ShipMotion FMU whose seed start is not the shipped 1 gets that
+    FMU's seed, recorded for the manifest, not a value of the reader's own."""
+    fmu = _with_starts(ship_fmu, tmp_path / "OtherSeed.fmu", {"seed": "7", "n_components": "64"})
+    sc = load(tmp_path, fmu_dir, SEA + 'fmu = "OtherSeed.fmu"\n')
+    assert sc.ship["seed"] == 7 == sc.sea["seed"]
+    assert sc.ship["n_components"] == 64 == sc.sea["n_components"]
+
+
 def test_pierson_moskowitz_is_gamma_1_and_a_given_gamma_is_kept(tmp_path, fmu_dir):
     sc = load(tmp_path, fmu_dir, SEA.replace("jonswap", "pierson_moskowitz"))
     assert sc.ship["gamma"] == 1.0 and sc.sea["gamma_from"] == "pierson_moskowitz"

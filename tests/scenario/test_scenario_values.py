@@ -550,3 +550,22 @@ def test_a_design_files_left_out_entries_are_zeros_in_the_fmus_declared_order(fm
     assert len(zeros) > 100  # the premise: most of the matrices are left out
     assert all(sc.controller_params[k] == 0.0 for k in zeros)
     assert zeros == [n for n in declared if n not in given]
+
+
+def test_the_plant_checked_at_load_is_the_one_the_run_builds(fmu_dir):
+    """The plant is resolved once: the reader hands the plant it checked to the Scenario
+    (nothing builds it again), it is the plant the scenario's fields build, and a
+    dataclasses.replace copy with other [plant.params] builds its own."""
+    import dataclasses
+    import pickle
+
+    from orchestrator.system import build_plant
+
+    sc = load_scenario(REPO / "scenarios/rig/condition_1_sbp_positioning.toml", fmu_dir)
+    assert "plant" in vars(sc)
+    fresh = build_plant(sc.plant_config, sc.suspension, sc.payload, sc.plant_overrides)
+    assert pickle.dumps(sc.plant) == pickle.dumps(fresh)
+    longer = sc.plant.hoist.length + 0.1
+    copy = dataclasses.replace(sc, plant_overrides={"hoist.length": longer})
+    assert "plant" not in vars(copy)
+    assert copy.plant.hoist.length == longer != sc.plant.hoist.length
