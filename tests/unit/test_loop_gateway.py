@@ -1071,6 +1071,23 @@ def test_two_late_wake_ups_are_two_overruns_the_first_one_kept(controller_fmu, p
     assert summary["jitter_s"] == {"p50": 0.0, "p99": 1.5 * P, "max": 1.5 * P}
 
 
+def test_a_wake_up_over_two_periods_late_is_one_overrun_not_two(controller_fmu, plc, clock):
+    """Woken 2.5 periods after cycle 9's deadline, the cycle also ends more than a period past
+    the next deadline: one stall, one overrun (counted at the start, not again at the end),
+    one deadline miss, the two overrun slots skipped."""
+    gw = stand_in_gateway(controller_fmu, plc, StandIn([31.0, 26.0, 24.0, 29.0]))
+
+    def on_write(n: int) -> None:
+        if n == 9:
+            clock.oversleep = 2.5 * P
+
+    plc.on_write = on_write
+    summary = run(gw, 16)
+    assert plc.writes[9]["fault"] == B["overrun"]
+    assert (summary["overruns"], summary["deadline_misses"], summary["skipped_slots"]) == (1, 1, 2)
+    assert summary["jitter_s"]["max"] == 2.5 * P
+
+
 class SpinClock(FakeClock):
     """A clock that also moves by `tick` on every reading (a busy wait ends)."""
 
