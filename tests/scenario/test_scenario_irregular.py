@@ -178,7 +178,7 @@ def _with_starts(src: Path, dst: Path, starts: dict[str, str]) -> Path:
 def test_a_left_out_seed_is_the_named_ship_fmus_own_default(tmp_path, fmu_dir, ship_fmu):
     """A scenario naming a ShipMotion FMU whose seed start is not the shipped 1 gets that
     FMU's seed, recorded for the manifest, not a value of the reader's own."""
-    fmu = _with_starts(ship_fmu, tmp_path / "OtherSeed.fmu", {"seed": "7", "n_components": "64"})
+    _with_starts(ship_fmu, tmp_path / "OtherSeed.fmu", {"seed": "7", "n_components": "64"})
     sc = load(tmp_path, fmu_dir, SEA + 'fmu = "OtherSeed.fmu"\n')
     assert sc.ship["seed"] == 7 == sc.sea["seed"]
     assert sc.ship["n_components"] == 64 == sc.sea["n_components"]
