@@ -83,6 +83,7 @@ def run_one(
         gw_cmd = _cmd(
             "gateway", "--fmu", fmu, "--map", REPO / "gateway" / "data" / "paper_rig_map.toml",
             "--plc", address, "--rate", rate, "--duration", duration, "--allow-unvalidated",
+            "--max-safe-share", 1,
             "--log", log, *rt,
         )  # fmt: skip
         subprocess.run(

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gateway.regmap import DEFAULT_MAP
-from orchestrator.errors import EXIT_OK, UsageError
+from orchestrator.errors import EXIT_CHECK_FAILED, EXIT_OK, UsageError
 
 if TYPE_CHECKING:
     from gateway.loop import Controller, Gateway, LoopConfig, OutputSpec
@@ -21,6 +21,14 @@ if TYPE_CHECKING:
 
 DEFAULT_PLC = "127.0.0.1:5020"
 DEFAULT_RECORD = "results/validate/validation-record.json"
+#: the Modbus request timeout of a lock-step run when --timeout is not given: no deadline to
+#: keep, so long enough that a busy machine's scheduler hiccups are ridden out, not retried
+LOCKSTEP_REQUEST_TIMEOUT_S = 0.2
+#: a run with more of its cycles (since the PLC was first reached) in the safe state did not
+#: control the rig: it exits 1. Half: a healthy run spends a few cycles per fault episode
+#: there (3 recovering cycles each); one that spends half its time there is no run of the
+#: controller any more.
+DEFAULT_MAX_SAFE_SHARE = 0.5
 
 _GATEWAY_HELP = """\
 Load a controller FMU and close the loop with the rig's PLC over Modbus TCP.
@@ -44,7 +52,18 @@ valid Ed25519 signature by that key (RECORD.sig, `mtaps validate --sign-key`). W
 record: --allow-unvalidated (for bench work only; logged loudly). It connects to loopback
 unless --plc names another address. SIGINT/SIGTERM stop it cleanly: the safe state is written
 a last time, then the per-cycle CSV log and its summary (.summary.json).
-Exit status: 0 stopped normally, 2 bad input (map, FMU, record, options)."""
+
+--lockstep (against `mtaps rig-sim --lockstep`): no clock; cycle k waits for the rig's
+acknowledgement of plant step k (the map's [lockstep] registers), so the virtual rig
+advances one step per cycle whatever the machine's load, and two runs of a case log the same
+bytes. Everything else (map, codec, client, watchdog, FMU, clamp, record) is as on the rig.
+At the end (and every --status seconds) it prints the swing figures of the PLC's readings
+over the last --window seconds (half peak-to-peak, offset, peak per angle; tensions, slack)
+beside its cycle, miss and fault counts.
+Exit status: 0 a run that went as it should; 1 the PLC was never reached, more than
+--max-safe-share of the cycles since it was reached were in the safe state, or a lock-step
+partner stopped answering (--lockstep-timeout): one line says which; 2 bad input (map, FMU,
+record, options)."""
 
 _RIG_HELP = """\
 Serve the Exudyn rig model as a Modbus TCP PLC for hardware-in-the-loop tests.
@@ -63,7 +82,14 @@ their pretensions F_s (a run without a gateway is the uncontrolled baseline; --n
 detaches them instead). --inject replaces a sensor's value or freezes the heartbeat for a
 time window, e.g. --inject theta1=nan@5+1 --inject heartbeat=freeze@8+0.5 (VALUE in the
 register's unit, START and DURATION in seconds of plant time). The Modbus server runs in a
-child process. Stop with SIGINT/SIGTERM or --duration."""
+child process. Stop with SIGINT/SIGTERM or --duration.
+
+--lockstep: instead of the clock, each plant step waits for the gateway's next command
+block (`mtaps gateway --lockstep`, the map's [lockstep] registers); the run ends at
+--duration, when the gateway stops, or (exit 1, one line) when no block comes within
+--lockstep-timeout. At the end (and every --status seconds) it prints the plant's swing
+figures over the last --window seconds: half peak-to-peak, offset and peak per angle, the
+tensions' range and the slack samples."""
 
 
 _KEYGEN_HELP = """\
@@ -147,8 +173,7 @@ def _gateway_arguments(p: argparse.ArgumentParser) -> None:
         "--timeout",
         type=float,
         metavar="S",
-        help="Modbus request timeout, shorter than the period (default: half a period, at "
-        "most 50 ms)",
+        help="Modbus request timeout, shorter than the period (default: 0.8 period, at most 50 ms)",
     )
     p.add_argument(
         "--spin-us",
@@ -162,6 +187,54 @@ def _gateway_arguments(p: argparse.ArgumentParser) -> None:
         type=int,
         metavar="N",
         help="run under SCHED_FIFO priority N (1..99; needs root or CAP_SYS_NICE)",
+    )
+    _lockstep_arguments(
+        p, "each cycle waits for the rig's ack of its plant step (rig-sim --lockstep)"
+    )
+    _status_arguments(p, "the PLC's readings")
+    p.add_argument(
+        "--max-safe-share",
+        type=float,
+        default=DEFAULT_MAX_SAFE_SHARE,
+        metavar="F",
+        help="exit 1 if more than this share of the cycles since the PLC was first reached "
+        f"were in the safe state ({DEFAULT_MAX_SAFE_SHARE:g})",
+    )
+
+
+def _status_arguments(p: argparse.ArgumentParser, source: str) -> None:
+    """--status and --window, shared by `gateway` and `rig-sim`."""
+    from gateway.swing import DEFAULT_WINDOW_S
+
+    p.add_argument(
+        "--status",
+        type=float,
+        metavar="S",
+        help=f"print the swing figures of {source} every S seconds (default: at the end only)",
+    )
+    p.add_argument(
+        "--window",
+        type=float,
+        default=DEFAULT_WINDOW_S,
+        metavar="S",
+        help=f"the swing figures cover the last S seconds ({DEFAULT_WINDOW_S:g})",
+    )
+
+
+def _lockstep_arguments(p: argparse.ArgumentParser, what: str) -> None:
+    """--lockstep and --lockstep-timeout, shared by `gateway` and `rig-sim`."""
+    from gateway.lockstep import DEFAULT_TIMEOUT_S
+
+    p.add_argument(
+        "--lockstep", action="store_true", help=f"lock-step instead of real time: {what}"
+    )
+    p.add_argument(
+        "--lockstep-timeout",
+        type=float,
+        default=DEFAULT_TIMEOUT_S,
+        metavar="S",
+        help="lock-step: give up (exit 1) when the partner is silent for S s "
+        f"({DEFAULT_TIMEOUT_S:g})",
     )
 
 
@@ -217,6 +290,8 @@ def _rig_sim_arguments(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="run under SCHED_FIFO priority N (1..99; needs root or CAP_SYS_NICE)",
     )
+    _lockstep_arguments(p, "each plant step waits for the gateway's next command block")
+    _status_arguments(p, "the plant")
 
 
 def _realtime(priority: int | None, usage_error: type[Exception]) -> None:
@@ -237,10 +312,20 @@ def _positive(value: float | None, option: str, usage_error: type[Exception]) ->
         raise usage_error(f"{option} must be a positive number, got {value}")
 
 
+#: the default Modbus request timeout as a share of the period. Measured on loopback on this
+#: project's 2-core machine (bench/modbus_roundtrip.py, docs/rig.md): the read round trip's
+#: median is 0.45-0.5 ms, but its p99 5.4 ms with the neighbours' load alone (load 3.4) and
+#: 12.8 ms with two CPU-bound processes beside it (max 24 ms). Half a period (5 ms at 100 Hz)
+#: failed 3.4 % and 10.4 % of those reads (each a safe-state cycle, and a connection reset
+#: when two came in a row); 0.8 period (8 ms) 0.03 % and 6.6 %, and still leaves 2 ms of the
+#: cycle for the FMU step and the write. A dead PLC costs 3 ms more before its safe state.
+TIMEOUT_SHARE_OF_PERIOD = 0.8
+
+
 def default_timeout(rate: float) -> float:
-    """The Modbus request timeout when --timeout is not given: half a period, at most 50 ms
-    (always shorter than the period, at any rate)."""
-    return min(0.05, 0.5 / rate)
+    """The Modbus request timeout when --timeout is not given: 0.8 of a period, at most 50 ms
+    (always shorter than the period, at any rate; TIMEOUT_SHARE_OF_PERIOD says why)."""
+    return min(0.05, TIMEOUT_SHARE_OF_PERIOD / rate)
 
 
 def _cmd_gateway(args: argparse.Namespace) -> int:
@@ -254,8 +339,13 @@ def _cmd_gateway(args: argparse.Namespace) -> int:
         raise UsageError(f"--rate {args.rate} Hz is beyond what a Modbus TCP loop can do")
     _positive(args.duration, "--duration", UsageError)
     _positive(args.timeout, "--timeout", UsageError)
+    _positive(args.lockstep_timeout, "--lockstep-timeout", UsageError)
+    _positive(args.status, "--status", UsageError)
+    _positive(args.window, "--window", UsageError)
+    if not 0.0 <= args.max_safe_share <= 1.0:
+        raise UsageError(f"--max-safe-share must be within 0..1, got {args.max_safe_share}")
     period = 1.0 / args.rate
-    if args.timeout is not None and args.timeout >= period:
+    if args.timeout is not None and args.timeout >= period and not args.lockstep:
         raise UsageError(
             f"--timeout {args.timeout:g} s must be shorter than the period {period:g} s "
             f"(--rate {args.rate:g} Hz): a request may not outlast its cycle"
@@ -293,7 +383,7 @@ def _run_gateway(
     port: int,
     period: float,
 ) -> int:
-    from gateway.loop import format_summary
+    from gateway.loop import format_summary, run_verdict
 
     fmu_path = Path(args.fmu)
     _check_record(args, arc, fmu_path)
@@ -303,15 +393,21 @@ def _run_gateway(
     _realtime(args.rt_priority, UsageError)
     _on_stop_signals(gateway.stop)
     bands = ", ".join(f"{s.register.name} [{s.lo:g}, {s.hi:g}] N" for s in specs)
+    mode = "in lock-step" if args.lockstep else "in real time"
     print(
         f"gateway: {fmu_path.name} (sha256 {arc.sha256[:16]}…, loaded from its private copy) "
-        f"at {args.rate:g} Hz against {host}:{port}; bands {bands}",
+        f"at {args.rate:g} Hz {mode} against {host}:{port}; bands {bands}",
         flush=True,
     )
     summary = gateway.run()
     print(f"gateway: {format_summary(summary)}", flush=True)
+    print(f"gateway: {gateway.status_line()}", flush=True)
     if cfg.log:
         print(f"gateway: log {cfg.log}, summary {cfg.log.with_suffix('.summary.json')}")
+    verdict = summary.get("failure") or run_verdict(summary, f"{host}:{port}", args.max_safe_share)
+    if verdict:
+        print(f"mtaps gateway: {verdict}", file=sys.stderr, flush=True)
+        return EXIT_CHECK_FAILED
     return EXIT_OK
 
 
@@ -414,13 +510,20 @@ def _build_gateway(
     from gateway.loop import Gateway, LoopConfig
     from gateway.modbus import PlcClient
 
-    timeout = args.timeout or default_timeout(args.rate)
-    plc = PlcClient(regmap, host, port, timeout=timeout)
+    if args.lockstep and regmap.lockstep is None:
+        controller.terminate()
+        raise UsageError(f"--lockstep: {regmap.path} has no [lockstep] registers (cycle, ack)")
+    fallback = LOCKSTEP_REQUEST_TIMEOUT_S if args.lockstep else default_timeout(args.rate)
+    plc = PlcClient(regmap, host, port, timeout=args.timeout or fallback)
     cfg = LoopConfig(
         rate=args.rate,
         duration=args.duration,
         log=Path(args.log) if args.log else None,
         spin_s=args.spin_us * 1e-6,
+        lockstep=args.lockstep,
+        lockstep_timeout=args.lockstep_timeout,
+        window_s=args.window,
+        status_s=args.status,
     )
     return Gateway(controller, plc, specs, cfg), cfg
 
@@ -438,6 +541,7 @@ def _cmd_keygen(args: argparse.Namespace) -> int:
 
 
 def _cmd_rig_sim(args: argparse.Namespace) -> int:
+    from gateway.lockstep import LockstepTimeoutError
     from gateway.modbus import parse_address
     from gateway.regmap import MapError, load_map
     from gateway.virtual_rig import RigConfig, VirtualRig, parse_injection
@@ -446,6 +550,9 @@ def _cmd_rig_sim(args: argparse.Namespace) -> int:
     _positive(args.duration, "--duration", UsageError)
     _positive(args.step, "--step", UsageError)
     _positive(args.command_timeout, "--command-timeout", UsageError)
+    _positive(args.lockstep_timeout, "--lockstep-timeout", UsageError)
+    _positive(args.status, "--status", UsageError)
+    _positive(args.window, "--window", UsageError)
     try:
         host, port = parse_address(args.listen, 5020)
         injections = tuple(parse_injection(text) for text in args.inject)
@@ -471,6 +578,10 @@ def _cmd_rig_sim(args: argparse.Namespace) -> int:
         command_timeout=args.command_timeout,
         log=Path(args.log) if args.log else None,
         injections=injections,
+        lockstep=args.lockstep,
+        lockstep_timeout=args.lockstep_timeout,
+        window_s=args.window,
+        status_s=args.status,
     )
     try:
         rig = VirtualRig(cfg)
@@ -478,7 +589,8 @@ def _cmd_rig_sim(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     _on_stop_signals(rig.stop)
     _realtime(args.rt_priority, UsageError)
-    what = f"condition {args.condition}, {args.payload}, step {args.step * 1e3:g} ms"
+    clock = "lock-step" if args.lockstep else "real time"
+    what = f"condition {args.condition}, {args.payload}, step {args.step * 1e3:g} ms, {clock}"
 
     def ready() -> None:
         print(f"rig-sim: serving {regmap.path} on {host}:{port} ({what})", flush=True)
@@ -487,12 +599,17 @@ def _cmd_rig_sim(args: argparse.Namespace) -> int:
         summary = rig.run(on_ready=ready)
     except OSError as exc:
         raise UsageError(str(exc)) from None
+    except LockstepTimeoutError as exc:
+        print(f"mtaps rig-sim: {exc}", file=sys.stderr, flush=True)
+        return EXIT_CHECK_FAILED
+    ended = f", ended: {summary['ended']}" if "ended" in summary else ""
     print(
         f"rig-sim: {summary['steps']} steps ({summary['plant_time_s']:.2f} s), "
-        f"{summary['gateway_steps']} under gateway command, {summary['overruns']} overruns; "
-        f"log {cfg.log}",
+        f"{summary['gateway_steps']} under gateway command, {summary['overruns']} overruns"
+        f"{ended}; log {cfg.log}",
         flush=True,
     )
+    print(f"rig-sim: {rig.status_line()}", flush=True)
     return EXIT_OK
 
 

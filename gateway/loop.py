@@ -29,6 +29,15 @@ that a fault keeps from stepping for more than `state_reset_s` is re-instantiate
 the fault (its state x = 0, as its own fault handling does), so it never resumes from a state
 far behind the plant. Every commanded tension is clamped to its band on the gateway side too,
 whatever the FMU returns; nothing the PLC sends ends the loop.
+
+Lock-step (`LoopConfig.lockstep`, `mtaps gateway --lockstep` against `mtaps rig-sim
+--lockstep`; the protocol is gateway.lockstep). Cycle k waits for the rig's `ack` == k instead
+of a deadline, then runs the same read, watchdog, FMU step, clamp and write, with the
+`cycle` count k + 1 in the write; the watchdog's and the FMU retry's clock is the slot time
+k / rate instead of the monotonic clock, so a lock-step run is a function of its case alone
+(its log has no clock columns). A failed read or write is retried within the bound (the
+link's faults are the real-time run's to show); no ack within `lockstep_timeout` ends the
+run with LockstepTimeoutError.
 """
 
 from __future__ import annotations
@@ -45,8 +54,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gateway.codec import Codec
+from gateway.lockstep import DEFAULT_TIMEOUT_S, LockstepTimeoutError, poll
 from gateway.modbus import PlcClient
 from gateway.regmap import Register, RegisterMap
+from gateway.swing import DEFAULT_WINDOW_S, SwingWindow, format_figures
 from gateway.watchdog import FAULT_BITS, WARNINGS, OutputSpec, Watchdog, describe_fault
 
 if TYPE_CHECKING:
@@ -59,6 +70,7 @@ __all__ = [
     "CycleLog",
     "CycleRow",
     "Gateway",
+    "LockstepTimeoutError",
     "LoopConfig",
     "OutputSpec",
     "Watchdog",
@@ -66,6 +78,7 @@ __all__ = [
     "describe_fault",
     "dynamic_law",
     "format_summary",
+    "run_verdict",
     "set_realtime",
 ]
 B = FAULT_BITS
@@ -320,6 +333,14 @@ class LoopConfig:
     # Measured in the HIL positioner run (1 s ramp): average swing reduction -27 % with the
     # ramp, +48-50 % without. It is handed back without one.
     handback_s: float = 2.0
+    # Lock-step (gateway.lockstep): wait for the rig's ack instead of the clock, at most
+    # lockstep_timeout seconds of wall time per wait.
+    lockstep: bool = False
+    lockstep_timeout: float = DEFAULT_TIMEOUT_S
+    # How it went: swing figures from the PLC's readings over the last window_s, printed
+    # every status_s (None: only at the end).
+    window_s: float = DEFAULT_WINDOW_S
+    status_s: float | None = None
 
 
 def dynamic_law(fmu: object) -> bool:
@@ -355,7 +376,13 @@ class CycleRow:
 class CycleLog:
     """Per-cycle CSV rows (written as the loop runs) and the figures for the summary."""
 
-    def __init__(self, path: Path | None, inputs: list[str], outputs: list[str]) -> None:
+    #: the columns that depend on the clock, left out of a lock-step log (`clock` False)
+    CLOCK_COLUMNS = ("wall", "jitter_s", "latency_s", "late")
+
+    def __init__(
+        self, path: Path | None, inputs: list[str], outputs: list[str], clock: bool = True
+    ) -> None:
+        self.clock = clock
         self.latency = array("d")
         self.jitter = array("d")
         self.late = 0
@@ -369,6 +396,8 @@ class CycleLog:
             path.parent.mkdir(parents=True, exist_ok=True)
             self._f = open(path, "w", buffering=1 << 16)
             cols = ["k", "t", "wall", "jitter_s", "latency_s", "late", "fault", "plc_heartbeat"]
+            if not clock:
+                cols = [c for c in cols if c not in self.CLOCK_COLUMNS]
             cols += inputs + outputs + ["fmu_fault", "handback"]
             self._f.write(",".join(cols) + "\n")
 
@@ -378,9 +407,9 @@ class CycleLog:
         self.jitter.append(cycle.jitter)
         if self._f is not None:
             c = cycle
+            timing = f"{c.wall:.6f},{c.jitter:.6g},{c.latency:.6g},{c.late}," if self.clock else ""
             self._f.write(
-                f"{c.k},{c.k * c.period:.6f},{c.wall:.6f},{c.jitter:.6g},{c.latency:.6g},"
-                f"{c.late},{c.fault},{c.beat},"
+                f"{c.k},{c.k * c.period:.6f},{timing}{c.fault},{c.beat},"
                 + ",".join(f"{v:.7g}" for v in c.inputs)
                 + ","
                 + ",".join(f"{v:.7g}" for v in c.outputs)
@@ -414,6 +443,15 @@ class Gateway:
         self.period = 1.0 / cfg.rate
         self._stop = False
         m = self.codec.map
+        if cfg.lockstep and m.lockstep is None:
+            raise ValueError(f"{m.path}: no [lockstep] registers (cycle, ack) for --lockstep")
+        self._cycles_sent = 0  # lock-step: command blocks sent (the `cycle` register)
+        self.swing = SwingWindow([r.name for r in m.inputs], cfg.window_s, self.period)
+        self.reached = False  # a read succeeded at least once
+        self._reached_cycles = 0  # cycles since then ...
+        self._reached_safe = 0  # ... of which in the safe state
+        self._next_status = cfg.status_s
+        self._last_ack: int | None = None  # lock-step: the ack last read
         self._inputs = list(m.inputs)
         self._input_names = [r.name for r in self._inputs]
         # what the FMU reads; every map input is watched (bind_map: the FMU may use a subset)
@@ -477,13 +515,23 @@ class Gateway:
     def _cycle(self, k: int, now: float) -> tuple[int, int, list[float], list[float], float]:
         """Read, check, step, write. Returns (fault bits, heartbeat, inputs, commands, fmu
         fault output)."""
+        self._connect_if_due(now)
+        values, beat = self._read()
+        t_read = time.monotonic()
+        bits, commands, out = self._control(k, values, beat, t_read)
+        self._write(bits, commands, t_read)
+        return self._result(values, beat, bits, commands, out)
+
+    def _control(
+        self, k: int, values: dict[str, float] | None, beat: int, t_read: float
+    ) -> tuple[int, list[float], dict[str, float] | None]:
+        """The watchdog's check, the FMU step if all is healthy, the watchdog's decision:
+        (fault bits, commands, the FMU's outputs or None). `t_read` is the watchdog's clock
+        (monotonic; in lock-step the slot time)."""
         extra = B["write_failed"] if self._write_failed else 0
         overrun, self._overrun = self._overrun, False
         period = self.period
         self._t = k * period
-        self._connect_if_due(now)
-        values, beat = self._read()
-        t_read = time.monotonic()
         pre = self.watchdog.check(
             t_read, values, None if values is None else beat, self.controller.ok, extra
         )
@@ -495,7 +543,18 @@ class Gateway:
             if out is None:
                 self._next_fmu_retry = t_read + self.cfg.fmu_retry_s
         bits, commands = self.watchdog.decide(k * period, pre, out, overrun)
-        self._write(bits, commands, t_read)
+        return bits, commands, out
+
+    def _result(
+        self,
+        values: dict[str, float] | None,
+        beat: int,
+        bits: int,
+        commands: list[float],
+        out: dict[str, float] | None,
+    ) -> tuple[int, int, list[float], list[float], float]:
+        """What a cycle returns for its log row: (fault bits, heartbeat, inputs in map order,
+        commands, the FMU's fault output)."""
         fmu_fault = out.get("fault", math.nan) if out else math.nan
         inputs = (
             [values.get(n, math.nan) for n in self._input_names]
@@ -504,25 +563,98 @@ class Gateway:
         )
         return bits, beat, inputs, commands, fmu_fault
 
+    def _block(self, bits: int, commands: list[float]) -> list[int]:
+        """The write block: commands, fault bits, the next gateway heartbeat and the
+        lock-step `cycle` count (0 in real time)."""
+        self._gw_beat = (self._gw_beat + 1) % 65536
+        values = dict(zip(self._output_names, commands, strict=True))
+        return self.codec.write_block(values, bits, self._gw_beat, self._cycles_sent)
+
+    def _send(self, block: list[int]) -> bool:
+        """One write request; False (and write_failed noted) if it failed in any way."""
+        if not self.plc.connected:
+            self._write_failed = True
+            return False
+        try:
+            self.plc.write_raw(block)
+        except Exception:  # PlcError, or a bug: the next cycle raises write_failed
+            self._write_failed = True
+            return False
+        self._write_failed = False
+        return True
+
     def _write(self, bits: int, commands: list[float], now: float | None = None) -> None:
         """Write the commands, fault bits and gateway heartbeat in one request. A connection
         lost in this cycle's read is re-opened first (when due), so a PLC that garbled or
         dropped the read still gets the safe state and the fault bits in the same cycle."""
-        self._gw_beat = (self._gw_beat + 1) % 65536
-        if now is not None:
-            self._connect_if_due(now)
-        if not self.plc.connected:
+        try:
+            block = self._block(bits, commands)
+        except Exception:  # a bug: the next cycle raises write_failed
             self._write_failed = True
             return
-        try:
-            block = self.codec.write_block(
-                dict(zip(self._output_names, commands, strict=True)), bits, self._gw_beat
+        if now is not None:
+            self._connect_if_due(now)
+        self._send(block)
+
+    # ---- one lock-step cycle -------------------------------------------------------------
+
+    def _lockstep_cycle(self, k: int) -> tuple[int, int, list[float], list[float], float] | None:
+        """Wait for the rig's ack of step k, then check, step and write as `_cycle` does, on
+        the slot time k / rate, with `cycle` = k + 1; the write is retried until it is
+        through. None if a stop was requested while waiting."""
+        got = self._await_ack(k)
+        if got is None:
+            return None
+        values, beat = got
+        bits, commands, out = self._control(k, values, beat, k * self.period)
+        self._cycles_sent = k + 1
+        block = self._block(bits, commands)
+        sent = poll(
+            lambda: self._retry_send(block),
+            self.cfg.lockstep_timeout,
+            lambda: f"cannot write cycle {k}'s commands to the PLC at {self._where()}",
+            lambda: self._stop,
+        )
+        if sent is None:
+            return None
+        return self._result(values, beat, bits, commands, out)
+
+    def _retry_send(self, block: list[int]) -> bool | None:
+        """One attempt of a lock-step write (reconnecting when due): True, or None to retry."""
+        self._connect_if_due(time.monotonic())
+        return True if self._send(block) else None
+
+    def _await_ack(self, k: int) -> tuple[dict[str, float], int] | None:
+        """Poll the read block until the rig's ack is k (modulo the counter's range): the
+        inputs and heartbeat of plant step k; None if a stop was requested first;
+        LockstepTimeoutError after lockstep_timeout."""
+        lockstep = self.codec.map.lockstep
+        assert lockstep is not None
+        want = k % lockstep.ack.modulus
+
+        def attempt() -> tuple[dict[str, float], int] | None:
+            self._connect_if_due(time.monotonic())
+            if not self.plc.connected:
+                return None
+            try:
+                values, beat, ack = self.plc.read_lockstep()
+            except Exception:  # PlcError, or a bug: retried within the bound
+                return None
+            self._last_ack = ack
+            return (values, beat) if ack == want else None
+
+        def what() -> str:
+            if self._last_ack is None:
+                return f"no reply from a PLC at {self._where()}"
+            return (
+                f"the PLC at {self._where()} did not acknowledge cycle {k} (its ack register "
+                f"reads {self._last_ack}; is it `mtaps rig-sim --lockstep`?)"
             )
-            self.plc.write_raw(block)
-        except Exception:  # PlcError, or a bug: the next cycle raises write_failed
-            self._write_failed = True
-        else:
-            self._write_failed = False
+
+        return poll(attempt, self.cfg.lockstep_timeout, what, lambda: self._stop)
+
+    def _where(self) -> str:
+        return f"{getattr(self.plc, 'host', '?')}:{getattr(self.plc, 'port', '?')}"
 
     def _maintain(self, now: float) -> None:
         """Slow work after the outputs are out: re-instantiate a failed FMU, or a stateful one
@@ -554,7 +686,7 @@ class Gateway:
         `deadline_misses` counts each cycle that ran past the next deadline once, whatever
         number of slots it made the loop skip (`skipped_slots`)."""
         cfg, period = self.cfg, self.period
-        log = CycleLog(cfg.log, self._input_names, self._output_names)
+        log = CycleLog(cfg.log, self._input_names, self._output_names, clock=not cfg.lockstep)
         n_slots = None if cfg.duration is None else max(1, round(cfg.duration * cfg.rate))
         self.plc.connect()
         self._next_reconnect = time.monotonic() + cfg.reconnect_s
@@ -564,12 +696,16 @@ class Gateway:
         self._last_bits = 0
         k = 0
         start = time.monotonic() + period
+        slot = self._lockstep_slot if cfg.lockstep else self._slot
+        failure = None
         try:
             while not self._stop and (n_slots is None or k < n_slots):
-                k = self._slot(k, start, log)
+                k = slot(k, start, log)
+        except LockstepTimeoutError as exc:  # the rig stopped answering: the run ends, it says so
+            failure = str(exc)
         finally:
             self._shut_down(log)
-        return self._summary(log, k)
+        return self._summary(log, k, failure)
 
     def _slot(self, k: int, start: float, log: CycleLog) -> int:
         """Slot k (deadline start + k x period): wait for it, run the cycle, note its faults,
@@ -603,7 +739,62 @@ class Gateway:
                 handback=self.watchdog.weight,
             )
         )
+        self._observe(k, bits, beat, inputs)
         return k_next
+
+    def _lockstep_slot(self, k: int, start: float, log: CycleLog) -> int:
+        """Lock-step cycle k (no deadline: the rig's ack): run it, note its faults, do the
+        slow work on the slot time, log it. The next cycle (k itself if stopped meanwhile)."""
+        t0 = time.monotonic()
+        result = self._lockstep_cycle(k)
+        if result is None:
+            self._stop = True
+            return k
+        bits, beat, inputs, commands, fmu_fault = result
+        t1 = time.monotonic()
+        self._note_faults(k, bits, log)
+        self._maintain(k * self.period)
+        log.row(
+            CycleRow(
+                k=k,
+                wall=t0,
+                jitter=0.0,
+                latency=t1 - t0,
+                late=0,
+                fault=bits,
+                beat=beat,
+                inputs=inputs,
+                outputs=commands,
+                fmu_fault=fmu_fault,
+                period=self.period,
+                handback=self.watchdog.weight,
+            )
+        )
+        self._observe(k, bits, beat, inputs)
+        return k + 1
+
+    def _observe(self, k: int, bits: int, beat: int, inputs: list[float]) -> None:
+        """How the run goes: the PLC's readings into the swing window (a cycle that read
+        them), the share of the cycles since the PLC was first reached that were in the safe
+        state, and a status line every status_s of slot time."""
+        if beat >= 0:
+            self.reached = True
+            self.swing.add(dict(zip(self._input_names, inputs, strict=True)), k * self.period)
+        if self.reached:
+            self._reached_cycles += 1
+            self._reached_safe += 1 if bits & ~WARNINGS else 0
+        t = (k + 1) * self.period
+        if self._next_status is not None and t >= self._next_status - 1e-9:
+            self._next_status += self.cfg.status_s
+            print(f"gateway: t = {t:.1f} s: {self.status_line()}", flush=True)
+
+    def status_line(self) -> str:
+        """The swing figures of the PLC's readings and the safe-state share so far."""
+        figures = format_figures(self.swing.figures(), self.swing.covered_s)
+        if not self._reached_cycles:
+            return f"{figures}; the PLC was never reached"
+        share = 100 * self._reached_safe / self._reached_cycles
+        return f"{figures}; {share:.1f} % of the cycles since the PLC was reached in safe state"
 
     def _wait_until(self, deadline: float) -> None:
         """Sleep to spin_s before the deadline, then busy-wait to it."""
@@ -663,7 +854,9 @@ class Gateway:
         with contextlib.suppress(Exception):
             self.plc.close()
 
-    def _summary(self, log: CycleLog, slots: int) -> dict:
+    def _summary(self, log: CycleLog, slots: int, failure: str | None = None) -> dict:
+        """The run's figures (and `failure`: why a lock-step run ended early, or None),
+        written beside the log as .summary.json."""
         cycles = len(log.latency)
         lat = percentiles(log.latency)
         jit = percentiles(log.jitter)
@@ -688,6 +881,14 @@ class Gateway:
             "handback_s": self.watchdog.handback_s,
             "handbacks": self.watchdog.handbacks,
             "clamped_commands": self.clamped,
+            "mode": "lockstep" if self.cfg.lockstep else "realtime",
+            "failure": failure,
+            "reached_plc": self.reached,
+            "safe_share": (
+                self._reached_safe / self._reached_cycles if self._reached_cycles else None
+            ),
+            "swing_window_s": self.swing.covered_s,
+            "swing": self.swing.figures(),
         }
         if self.cfg.log is not None:
             Path(self.cfg.log).with_suffix(".summary.json").write_text(
@@ -696,10 +897,31 @@ class Gateway:
         return summary
 
 
+def run_verdict(summary: Mapping, where: str, max_safe_share: float) -> str | None:
+    """None if the run went as a run should; else the one line saying why not: the PLC was
+    never reached, or more than `max_safe_share` of the cycles since it was first reached
+    were in the safe state (start-up before the PLC answers is not counted)."""
+    if not summary.get("reached_plc"):
+        return (
+            f"never reached the PLC at {where}: {summary['fault_cycles']} cycles over "
+            f"{summary['duration_s']:.1f} s all in the safe state"
+        )
+    share = summary.get("safe_share")
+    if share is not None and share > max_safe_share:
+        return (
+            f"{100 * share:.1f} % of the cycles since the PLC was reached were in the safe "
+            f"state (limit {100 * max_safe_share:g} %, --max-safe-share): "
+            f"{summary['fault_episodes']} fault episode(s), {summary['deadline_misses']} "
+            "deadline misses"
+        )
+    return None
+
+
 def format_summary(s: dict) -> str:
     us = 1e6
+    mode = " in lock-step" if s.get("mode") == "lockstep" else ""
     return (
-        f"{s['cycles']} cycles at {s['rate_hz']:g} Hz over {s['duration_s']:.1f} s; "
+        f"{s['cycles']} cycles at {s['rate_hz']:g} Hz{mode} over {s['duration_s']:.1f} s; "
         f"latency p50/p99/max {s['latency_s']['p50'] * us:.0f}/{s['latency_s']['p99'] * us:.0f}/"
         f"{s['latency_s']['max'] * us:.0f} us; start jitter p50/p99/max "
         f"{s['jitter_s']['p50'] * us:.0f}/{s['jitter_s']['p99'] * us:.0f}/"

@@ -290,6 +290,21 @@ class PlcClient:
         except Exception as exc:
             raise PlcError(f"read block not decodable: {type(exc).__name__}: {exc}") from None
 
+    def read_lockstep(self) -> tuple[dict[str, float], int, int]:
+        """One read, decoded: SI inputs, the PLC heartbeat and the lock-step `ack` count
+        (the map must have [lockstep]). PlcError on any failure."""
+        regs = self.read_raw()
+        try:
+            values, beat = self.codec.read_inputs(regs)
+            ack = self.codec.read_ack(regs)
+        except PlcError:
+            raise
+        except Exception as exc:
+            raise PlcError(f"read block not decodable: {type(exc).__name__}: {exc}") from None
+        if ack is None:
+            raise PlcError("the register map has no [lockstep] registers")
+        return values, beat, ack
+
     def write_raw(self, regs: Sequence[int]) -> None:
         """Write the write block (exactly `codec.write_count` registers)."""
         c = self.codec

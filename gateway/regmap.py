@@ -5,6 +5,10 @@
 - ``[heartbeats.plc]``: a counter the PLC changes every PLC cycle (read with the inputs),
 - ``[heartbeats.gateway]``: a counter the gateway changes every cycle (written with the outputs),
 - ``[fault]``: the register the gateway writes its fault bits into (0 = healthy),
+- ``[lockstep]`` (optional): ``cycle``, a counter the gateway writes with its commands (the
+  number of commands sent), and ``ack``, a counter the PLC serves with its sensors (the plant
+  steps done); `mtaps rig-sim --lockstep` and `mtaps gateway --lockstep` advance the virtual
+  rig one step per gateway cycle through them (gateway.lockstep),
 - ``[plc]``: device id, read function ("holding" or "input" registers), word order.
 
 Each entry has ``register`` (0-based address), ``type`` (uint16, int16, uint32, int32,
@@ -52,9 +56,10 @@ TYPES: dict[str, tuple[str, int, float, float]] = {
 MAX_READ = 125  # Modbus limit for one read-registers request
 MAX_WRITE = 123  # and for one write-multiple-registers request
 _ENTRY_KEYS = {"register", "type", "scale", "unit", "min", "max", "safe", "description"}
-_TOP_KEYS = {"plc", "inputs", "outputs", "heartbeats", "fault", "description"}
+_TOP_KEYS = {"plc", "inputs", "outputs", "heartbeats", "fault", "lockstep", "description"}
 _PLC_KEYS = {"device_id", "read", "word_order"}
 _HEARTBEAT_KEYS = {"register", "type", "timeout_s", "description"}
+_COUNTER_KEYS = {"register", "type", "description"}
 
 DEFAULT_MAP = Path(__file__).with_name("data") / "paper_rig_map.toml"
 
@@ -102,6 +107,31 @@ class Heartbeat:
 
 
 @dataclass(frozen=True)
+class Counter:
+    """A lock-step counter register (uint16 or uint32, counting modulo its range)."""
+
+    address: int
+    type: str = "uint16"
+
+    @property
+    def size(self) -> int:
+        return TYPES[self.type][1]
+
+    @property
+    def modulus(self) -> int:
+        return int(TYPES[self.type][3]) + 1
+
+
+@dataclass(frozen=True)
+class Lockstep:
+    """The lock-step pair: `cycle` (written by the gateway with its commands: how many it has
+    sent) and `ack` (served by the PLC with its sensors: how many plant steps it has done)."""
+
+    cycle: Counter
+    ack: Counter
+
+
+@dataclass(frozen=True)
 class RegisterMap:
     path: Path
     device_id: int
@@ -112,12 +142,15 @@ class RegisterMap:
     plc_heartbeat: Heartbeat
     gateway_heartbeat: Heartbeat | None
     fault: Register
+    lockstep: Lockstep | None = None
 
     @property
     def read_span(self) -> tuple[int, int]:
         """(first address, count) of the one read request."""
         spans = [(r.address, r.size) for r in self.inputs]
         spans.append((self.plc_heartbeat.address, self.plc_heartbeat.size))
+        if self.lockstep is not None:
+            spans.append((self.lockstep.ack.address, self.lockstep.ack.size))
         lo = min(a for a, _ in spans)
         return lo, max(a + n for a, n in spans) - lo
 
@@ -127,6 +160,8 @@ class RegisterMap:
         spans = [(r.address, r.size) for r in self.outputs] + [(self.fault.address, 1)]
         if self.gateway_heartbeat is not None:
             spans.append((self.gateway_heartbeat.address, self.gateway_heartbeat.size))
+        if self.lockstep is not None:
+            spans.append((self.lockstep.cycle.address, self.lockstep.cycle.size))
         lo = min(a for a, _ in spans)
         return lo, max(a + n for a, n in spans) - lo
 
@@ -184,6 +219,7 @@ def _parse(path: Path, raw: dict[str, Any], problems: list[str]) -> RegisterMap 
     fault = _entry("fault", fault_table, output=True) if fault_table.data else None
     if fault is not None and fault.type not in ("uint16", "int16"):
         fault_table.add("type", f"must be uint16 or int16, got {fault.type!r}")
+    lockstep = _lockstep(top) if "lockstep" in raw else None
     if not inputs and "inputs" in raw:
         top.add("inputs", "no input registers")
     if not outputs and "outputs" in raw:
@@ -200,6 +236,7 @@ def _parse(path: Path, raw: dict[str, Any], problems: list[str]) -> RegisterMap 
         plc_heartbeat=plc_beat,
         gateway_heartbeat=gw_beat,
         fault=fault,
+        lockstep=lockstep,
     )
 
 
@@ -284,6 +321,31 @@ def _heartbeat(beats: Fields, key: str, required: bool) -> Heartbeat | None:
     return Heartbeat(address=address, type=typ, timeout_s=0.05 if timeout is None else timeout)
 
 
+def _lockstep(top: Fields) -> Lockstep | None:
+    """[lockstep]: its `cycle` and `ack` counters, both required."""
+    table = top.table("lockstep")
+    table.keys({"cycle", "ack", "description"}, lambda key, allowed: " (expected cycle, ack)")
+    cycle, ack = _counter(table, "cycle"), _counter(table, "ack")
+    return None if cycle is None or ack is None else Lockstep(cycle=cycle, ack=ack)
+
+
+def _counter(table: Fields, key: str) -> Counter | None:
+    spec = table.get(key)
+    if not isinstance(spec, dict):
+        table.add(key, f"missing table [{table.at(key)}]" if spec is None else "must be a table")
+        return None
+    f = table.table(key)
+    n0 = len(f.problems)
+    f.keys(_COUNTER_KEYS)
+    address = f.integer("register", None, 0, 0xFFFF)
+    typ = f.get("type", "uint16")
+    if typ not in ("uint16", "uint32"):
+        f.add("type", f"a lock-step counter is uint16 or uint32, got {typ!r}")
+    if len(f.problems) > n0 or address is None:
+        return None
+    return Counter(address=address, type=typ)
+
+
 def _check_layout(m: RegisterMap, problems: list[str]) -> None:
     """No two values share a register; each request fits one Modbus frame; the write block
     has no gaps (one write of a span with a gap would overwrite registers nobody named)."""
@@ -294,6 +356,9 @@ def _check_layout(m: RegisterMap, problems: list[str]) -> None:
     if m.gateway_heartbeat is not None:
         named.append(("heartbeats.gateway", m.gateway_heartbeat.address, m.gateway_heartbeat.size))
     named.append(("fault", m.fault.address, 1))
+    if m.lockstep is not None:
+        named.append(("lockstep.ack", m.lockstep.ack.address, m.lockstep.ack.size))
+        named.append(("lockstep.cycle", m.lockstep.cycle.address, m.lockstep.cycle.size))
     for where, address, size in named:
         for a in range(address, address + size):
             if a > 0xFFFF:
@@ -318,6 +383,8 @@ def _check_layout(m: RegisterMap, problems: list[str]) -> None:
     written = [(r.address, r.size) for r in m.outputs] + [(m.fault.address, 1)]
     if m.gateway_heartbeat is not None:
         written.append((m.gateway_heartbeat.address, m.gateway_heartbeat.size))
+    if m.lockstep is not None:
+        written.append((m.lockstep.cycle.address, m.lockstep.cycle.size))
     covered = {a for address, size in written for a in range(address, address + size)}
     gaps = [a for a in range(lo, lo + count) if a not in covered]
     if gaps:
@@ -327,7 +394,7 @@ def _check_layout(m: RegisterMap, problems: list[str]) -> None:
         )
     read_lo, read_n = m.read_span
     for where, address, _ in named:
-        if where.startswith(("outputs.", "fault", "heartbeats.gateway")) and (
+        if where.startswith(("outputs.", "fault", "heartbeats.gateway", "lockstep.cycle")) and (
             read_lo <= address < read_lo + read_n
         ):
             problems.append(

@@ -19,6 +19,14 @@ controller off" baseline (`--no-taglines` detaches them instead, the paper's "wi
 
 Fault injection (`Injection`) replaces a sensor register's value for a time window or
 freezes the heartbeat, to exercise the gateway's watchdog.
+
+Lock-step (`RigConfig.lockstep`, `mtaps rig-sim --lockstep`; the protocol is gateway.lockstep):
+instead of its clock, plant step k waits for the gateway's `cycle` register to reach k + 1,
+applies the command block that came with `cycle` == k (the pretensions before the first:
+the Jacobi order of `mtaps run`), steps and serves the sensors with `ack` = k + 1. The log
+then has no wall-clock column, so two lock-step runs of a case write the same bytes. The
+rig ends when the gateway's `stopped` fault bit arrives instead of a new cycle, or with
+LockstepTimeoutError when nothing arrives within `lockstep_timeout`.
 """
 
 from __future__ import annotations
@@ -35,7 +43,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gateway.codec import Codec
+from gateway.lockstep import DEFAULT_TIMEOUT_S, poll
 from gateway.regmap import UNITS, RegisterMap
+from gateway.swing import DEFAULT_WINDOW_S, SwingWindow, format_figures
+from gateway.watchdog import FAULT_BITS
 from orchestrator.signals import ANGLES, HOIST_LENGTH, IMU, TAGLINES, TENSION_CMDS, TENSIONS
 
 CONDITIONS = {1: "rig_condition_1", 2: "rig_condition_2"}
@@ -258,6 +269,10 @@ class RigConfig:
     command_timeout: float = 0.1
     log: Path | None = None
     injections: tuple[Injection, ...] = ()
+    lockstep: bool = False
+    lockstep_timeout: float = DEFAULT_TIMEOUT_S
+    window_s: float = DEFAULT_WINDOW_S  # swing figures over the last window_s ...
+    status_s: float | None = None  # ... printed every status_s of plant time (None: at the end)
 
 
 class VirtualRig:
@@ -276,10 +291,14 @@ class VirtualRig:
                     f"--inject {inj.signal}: not an input register of {m.path} "
                     f"({', '.join(sorted(known))}, or heartbeat)"
                 )
+        if cfg.lockstep and m.lockstep is None:
+            raise ValueError(f"{m.path}: no [lockstep] registers (cycle, ack) for --lockstep")
         missing = [c for c in CMDS if c not in {r.name for r in m.outputs}]
         if missing:
             raise ValueError(f"{m.path}: no command register for {', '.join(missing)}")
         self.plant = RigPlant(cfg.ship_fmu, cfg.condition, cfg.payload, cfg.taglines, cfg.step)
+        self.swing = SwingWindow(list(self.plant.outputs), cfg.window_s, cfg.step)
+        self._next_status = cfg.status_s
         unknown = sorted(known - set(self.plant.outputs))
         if unknown:
             self.plant.terminate()
@@ -291,7 +310,19 @@ class VirtualRig:
     def stop(self) -> None:
         self._stop = True
 
-    def run(self, on_ready: Callable[[], None] | None = None) -> dict[str, float]:
+    def status_line(self) -> str:
+        """The plant's swing figures over the last window."""
+        return format_figures(self.swing.figures(), self.swing.covered_s)
+
+    def _observe(self, t: float, out: dict[str, float]) -> None:
+        """The plant's outputs at plant time t into the swing window; a status line every
+        status_s."""
+        self.swing.add(out, t)
+        if self._next_status is not None and t >= self._next_status - 1e-9:
+            self._next_status += self.cfg.status_s
+            print(f"rig-sim: t = {t:.1f} s: {self.status_line()}", flush=True)
+
+    def run(self, on_ready: Callable[[], None] | None = None) -> dict[str, object]:
         cfg, plant = self.cfg, self.plant
         size = max(
             self.codec.read_address + self.codec.read_count,
@@ -301,7 +332,7 @@ class VirtualRig:
         shared = ctx.Array("H", size)
         writes = ctx.Value("Q", 0, lock=False)
         ready, failed = ctx.Event(), ctx.Value("i", 0, lock=False)
-        self._write_sensors(shared, plant.outputs, 0, 0.0)
+        self._write_sensors(shared, plant.outputs, 0, 0.0, 0)
         server = ctx.Process(
             target=serve_registers,
             args=(cfg.regmap, shared, writes, cfg.host, cfg.port, ready, failed, os.getpid()),
@@ -317,9 +348,10 @@ class VirtualRig:
             )
         if on_ready is not None:
             on_ready()
-        log = _RigLog(cfg.log, cfg.regmap) if cfg.log else None
+        log = _RigLog(cfg.log, cfg.regmap, clock=not cfg.lockstep) if cfg.log else None
+        loop = self._lockstep_loop if cfg.lockstep else self._loop
         try:
-            return self._loop(plant, shared, writes, server, log)
+            return loop(plant, shared, writes, server, log)
         finally:
             server.terminate()
             server.join(5.0)
@@ -329,7 +361,7 @@ class VirtualRig:
 
     def _loop(
         self, plant: RigPlant, shared: object, writes: object, server: object, log: _RigLog | None
-    ) -> dict[str, float]:
+    ) -> dict[str, object]:
         cfg, codec = self.cfg, self.codec
         h = cfg.step
         n_stop = None if cfg.duration is None else round(cfg.duration / h)
@@ -362,22 +394,119 @@ class VirtualRig:
             else:
                 applied, source = list(plant.pretension), 0
             out = plant.step(applied)
-            if not any(i.signal == "heartbeat" and i.active(t + h) for i in cfg.injections):
-                heartbeat = (heartbeat + 1) % 65536
-            self._write_sensors(shared, out, heartbeat, t + h)
+            heartbeat = self._next_heartbeat(heartbeat, t + h)
+            self._write_sensors(shared, out, heartbeat, t + h, 0)
             if log:
                 log.row(t, wall, source, received, applied, fault, out, plant.ship_motion)
+            self._observe(t + h, out)
             k += 1
         return {
             "steps": k,
             "plant_time_s": k * h,
             "overruns": overruns,
             "gateway_steps": gateway_steps,
+            "swing": self.swing.figures(),
         }
 
+    def _lockstep_loop(
+        self, plant: RigPlant, shared: object, writes: object, server: object, log: _RigLog | None
+    ) -> dict[str, object]:
+        """Plant step k when the gateway's cycle k + 1 has come, with the command of its
+        cycle k (see the module doc); sensors and `ack` = k + 1 served together."""
+        cfg = self.cfg
+        h = cfg.step
+        n_stop = None if cfg.duration is None else round(cfg.duration / h)
+        heartbeat, gateway_steps, k = 0, 0, 0
+        held: list[int] | None = None  # the command block the next step applies
+        ended = "duration"
+        while n_stop is None or k < n_stop:
+            block = self._await_cycle(shared, server, k)
+            if block is None:
+                ended = self._why_ended(server)
+                break
+            t = k * h
+            received, fault, applied, source = self._command(held, plant)
+            gateway_steps += source
+            out = plant.step(applied)
+            heartbeat = self._next_heartbeat(heartbeat, t + h)
+            self._write_sensors(shared, out, heartbeat, t + h, k + 1)
+            if log:
+                log.row(t, 0.0, source, received, applied, fault, out, plant.ship_motion)
+            self._observe(t + h, out)
+            held = block
+            k += 1
+        return {
+            "steps": k,
+            "plant_time_s": k * h,
+            "overruns": 0,
+            "gateway_steps": gateway_steps,
+            "ended": ended,
+            "swing": self.swing.figures(),
+        }
+
+    def _why_ended(self, server: object) -> str:
+        """Why a lock-step wait was left without a command block."""
+        if self._stop:
+            return "stopped"
+        if not server.is_alive():
+            return "the Modbus server process ended"
+        return "the gateway stopped"
+
+    def _await_cycle(self, shared: object, server: object, k: int) -> list[int] | None:
+        """The write block once the gateway's `cycle` register reads k + 1 (modulo its
+        range); None if the gateway stopped (its `stopped` bit with no new cycle) or a stop
+        was requested; LockstepTimeoutError after lockstep_timeout."""
+        codec = self.codec
+        lockstep = codec.map.lockstep
+        assert lockstep is not None
+        base, n = codec.write_address, codec.write_count
+        want = (k + 1) % lockstep.cycle.modulus
+        stopped = False
+
+        def attempt() -> list[int] | None:
+            nonlocal stopped
+            with shared.get_lock():
+                block = list(shared[base : base + n])
+            if int(codec.decode(block, lockstep.cycle, base)) == want:
+                return block
+            stopped = bool(int(codec.decode(block, codec.map.fault, base)) & FAULT_BITS["stopped"])
+            return None
+
+        def what() -> str:
+            return f"no command block with cycle {k + 1} from the gateway for plant step {k}"
+
+        def give_up() -> bool:
+            return self._stop or stopped or not server.is_alive()
+
+        return poll(attempt, self.cfg.lockstep_timeout, what, give_up)
+
+    def _command(
+        self, block: list[int] | None, plant: RigPlant
+    ) -> tuple[list[float], int, list[float], int]:
+        """(received, fault register, applied, source) of a lock-step plant step from the
+        command block it applies (None before the first: the pretensions, source 0); a
+        non-finite command also gives the pretensions."""
+        codec = self.codec
+        if block is None:
+            return list(plant.pretension), 0, list(plant.pretension), 0
+        base = codec.write_address
+        received = [codec.decode(block, codec.map.output(c), base) for c in CMDS]
+        fault = int(codec.decode(block, codec.map.fault, base))
+        if all(map(math.isfinite, received)):
+            return received, fault, received, 1
+        return received, fault, list(plant.pretension), 0
+
+    def _next_heartbeat(self, heartbeat: int, t: float) -> int:
+        """The PLC heartbeat after the step ending at plant time t (held while frozen)."""
+        if any(i.signal == "heartbeat" and i.active(t) for i in self.cfg.injections):
+            return heartbeat
+        return (heartbeat + 1) % 65536
+
     def _write_sensors(
-        self, shared: object, out: dict[str, float], heartbeat: int, t: float
+        self, shared: object, out: dict[str, float], heartbeat: int, t: float, ack: int
     ) -> None:
+        """The read block (sensors at plant time t, injections applied, the heartbeat and the
+        lock-step `ack`) into the shared registers in one go."""
         codec = self.codec
         base, n = codec.read_address, codec.read_count
         regs = [0] * n
@@ -388,6 +517,8 @@ class VirtualRig:
                     value = inj.value * UNITS[reg.unit][1]  # register unit -> SI (no scale)
             codec.encode_into(regs, reg, base, value)
         codec.encode_into(regs, codec.map.plc_heartbeat, base, float(heartbeat))
+        if codec.map.lockstep is not None:
+            codec.encode_into(regs, codec.map.lockstep.ack, base, float(ack))
         with shared.get_lock():
             shared[base : base + n] = regs
 
@@ -395,11 +526,12 @@ class VirtualRig:
 class _RigLog:
     """Every plant step: time, commands received and applied, fault register, sensors."""
 
-    def __init__(self, path: Path, regmap: RegisterMap) -> None:
+    def __init__(self, path: Path, regmap: RegisterMap, clock: bool = True) -> None:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         self._f = open(path, "w", buffering=1 << 16)
-        cols = ["t", "wall", "source"]
+        self.clock = clock  # False (lock-step): no wall column, the log is the case's alone
+        cols = ["t", "wall", "source"] if clock else ["t", "source"]
         cols += [f"received_{j}" for j in TAGLINES] + [f"applied_{j}" for j in TAGLINES]
         cols += ["fault_register", *LOG_SENSORS, *MEAS, "roll", "pitch"]
         self._f.write(",".join(cols) + "\n")
@@ -417,8 +549,9 @@ class _RigLog:
     ) -> None:
         values = [*received, *applied]
         sensors = [out[s] for s in LOG_SENSORS] + [out[m] for m in MEAS]
+        wall_col = f"{wall:.6f}," if self.clock else ""
         self._f.write(
-            f"{t:.3f},{wall:.6f},{source},"
+            f"{t:.3f},{wall_col}{source},"
             + ",".join(f"{v:.6g}" for v in values)
             + f",{fault},"
             + ",".join(f"{v:.8g}" for v in sensors)

@@ -1,11 +1,16 @@
 """`mtaps gateway` against `mtaps rig-sim` on loopback: hardware-in-the-loop control, the
 watchdog's safe state under faults and the recovery after them, and the validation gate.
 
-Each test starts its own rig-sim and gateway processes on free loopback ports. Times from
-the two logs are compared on CLOCK_MONOTONIC (`wall` columns), which every process on the
-machine shares. "Within one cycle" is checked in cycles, not milliseconds: the first gateway
-cycle that starts after the rig wrote the fault must already command the safe state, and the
-first rig step after that cycle's write must see the raised fault register.
+Each test starts its own rig-sim and gateway processes on free loopback ports. The physics
+(swing, offsets, bands, the clamp, the positioner) is judged in lock-step (`--lockstep` on
+both: one plant step per gateway cycle, so the figures are the case's alone and the same on
+a busy machine); what only real time shows (safe state within one cycle, recovery, the PLC
+going away and coming back) runs in real time, with limits in cycles, not milliseconds.
+Times from the two real-time logs are compared on CLOCK_MONOTONIC (`wall` columns), which
+every process on the machine shares: the first gateway cycle that starts after the rig
+wrote the fault must already command the safe state, and the first rig step after that
+cycle's write must see the raised fault register. The real-time run's physics figures are
+printed by bench/hil_realtime.py with the machine's load.
 """
 
 from __future__ import annotations
@@ -119,6 +124,29 @@ def _output(tmp: Path, name: str) -> str:
     return (tmp / f"{name}.out").read_text()
 
 
+def _run_lockstep(
+    tmp: Path,
+    fmu: Path,
+    duration: float,
+    rig_args: tuple = (),
+    gw_args: tuple = (),
+    rig_name: str = "rig_ctrl",
+    gw_name: str = "gw",
+) -> tuple[Path, Path]:
+    """`mtaps rig-sim --lockstep` and `mtaps gateway --lockstep` for `duration` s of plant
+    time (both given it: the gateway's last cycle sends the command of the rig's last step);
+    their logs (rig, gateway), once both exited 0."""
+    port = _free_port()
+    rig_log, gw_log = tmp / f"{rig_name}.csv", tmp / f"{gw_name}.csv"
+    rig_cmd = ["rig-sim", "--lockstep", "--listen", f"127.0.0.1:{port}", "--log", rig_log]
+    rig = _mtaps([*rig_cmd, "--duration", duration, *rig_args], rig_log)
+    _wait_listening(port, rig)
+    gw = _mtaps(_gateway_args(fmu, port, gw_log, duration, "--lockstep", *gw_args), gw_log)
+    assert gw.wait(600) == 0, _output(tmp, gw_name)
+    assert rig.wait(60) == 0, _output(tmp, rig_name)
+    return rig_log, gw_log
+
+
 def _gateway_args(fmu: Path, port: int, log: Path, duration: float | None, *extra: object) -> list:
     timing = [] if duration is None else ["--duration", duration]
     return [
@@ -173,26 +201,23 @@ def validated_fmu(controller_fmu: Path, tmp_path_factory: pytest.TempPathFactory
 # ---- hardware in the loop ----------------------------------------------------------------------
 
 
-HIL_S = 20.0
+HIL_S = 20.0  # plant time of the lock-step HIL runs (+2 s), s
 T_POS_FREEZE = 3.0  # plant time of the heartbeat freeze in the positioner's HIL run
 
 
 ANGLES = ("theta1", "psi1", "theta2", "psi2")
 #: How far the controller may move an angle's offset from where the taglines at pretension hold
 #: it (the uncontrolled rig under the gateway test): the tension law damps the swing about that
-#: equilibrium and must not shift it. The real-time run is not reproducible (the gateway's
-#: timing against the rig's): measured for the real law over five runs, theta1 shifted 0.1 to
-#: 1.04 deg; tests/variants.py's BIASED_PAIR (16 N on one tagline pair) is meant to move it by
-#: well over 2 deg.
+#: equilibrium and must not shift it. In lock-step the run is the case's alone (the same
+#: figures on every run, busy machine or not): the real law shifts theta1 by +0.75 deg,
+#: tests/variants.py's BIASED_PAIR (16 N on one tagline pair) by +4.49 deg (psi1 -2.05 deg).
+#: In real time the same cases measured +0.1..+1.04 and +0.28..+4.5 deg (load 0-5).
 MAX_OFFSET_SHIFT_DEG = 2.0
-#: Peak |angle| with control at most this x the uncontrolled peak: measured for the real law up
-#: to 1.13 (psi2, which Eq. 51 does not act on, through the real-time run's jitter).
+#: Peak |angle| with control at most this x the uncontrolled peak.
 MAX_PEAK_RATIO = 1.25
 #: The angles Eq. 51 acts on: their oscillation and peak are gated one by one. The beam's
 #: theta2/psi2 count in the total swing and their offsets are gated, but not their oscillation
-#: or peak one by one: through the real-time run's jitter psi2 measured 6.6-9.1 deg half
-#: peak-to-peak (peak up to 1.34 x) against 7.49 deg uncontrolled over seven runs, the law
-#: barely acting on it.
+#: or peak one by one: the law barely acts on psi2.
 LAW_ANGLES = ("theta1", "psi1")
 
 
@@ -253,19 +278,16 @@ def _report(ctrl: dict, free: dict) -> str:
 
 
 def _hil_against_free(tmp: Path, fmu: Path, *gw_args: object) -> tuple:
-    """`fmu` through the gateway against rig-sim (condition 1, beam in the ASPD) for HIL_S
-    (+2 s), beside an uncontrolled rig-sim (taglines at pretension, no gateway); the two rig
-    logs, the share of the run under gateway command and the judged window."""
-    p_ctrl, p_free = _free_port(), _free_port()
-    rig_args = ("--condition", 1, "--payload", "sbp", "--duration", HIL_S + 2.0)
-    free = _start_rig(tmp, "rig_free", p_free, *rig_args)
-    gw = _start_gateway(tmp, fmu, p_ctrl, *gw_args)
+    """`fmu` through the gateway against rig-sim (condition 1, beam in the ASPD) in lock-step
+    for HIL_S (+2 s), beside an uncontrolled rig-sim (taglines at pretension, no gateway:
+    its physics does not depend on its clock); the two rig logs, the share of the run under
+    gateway command and the judged window."""
+    rig_args = ("--condition", 1, "--payload", "sbp")
+    free = _start_rig(tmp, "rig_free", _free_port(), *rig_args, "--duration", HIL_S + 2.0)
     try:
-        ctrl = _start_rig(tmp, "rig_ctrl", p_ctrl, *rig_args)
-        assert ctrl.wait(90) == 0, _output(tmp, "rig_ctrl")
-        assert free.wait(90) == 0, _output(tmp, "rig_free")
+        _run_lockstep(tmp, fmu, HIL_S + 2.0, rig_args, gw_args)
+        assert free.wait(120) == 0, _output(tmp, "rig_free")
     finally:
-        assert _stop(gw) == 0, _output(tmp, "gw")
         _stop(free)
     rig = pd.read_csv(tmp / "rig_ctrl.csv")
     base = pd.read_csv(tmp / "rig_free.csv")
@@ -276,52 +298,54 @@ def _hil_against_free(tmp: Path, fmu: Path, *gw_args: object) -> tuple:
 
 
 def test_hil_control_reduces_swing_and_keeps_bands(validated_fmu, tmp_path):
-    """The rig under the gateway at 100 Hz for 20 s (+2 s), against the uncontrolled rig
-    (taglines at pretension, no gateway) over the same plant-time window: swing_problems finds
-    nothing (oscillation lower, offsets where the pretensions hold them, peaks not higher); no
-    tension outside its band in the rig log."""
+    """The rig under the gateway in lock-step at 100 Hz for 20 s (+2 s), against the
+    uncontrolled rig (taglines at pretension, no gateway) over the same plant-time window:
+    swing_problems finds nothing (oscillation lower, offsets where the pretensions hold them,
+    peaks not higher); no tension outside its band in the rig log; and the swing figures the
+    gateway and rig-sim print are the rig log's."""
     fmu, record = validated_fmu
     rig, base, share, window = _hil_against_free(tmp_path, fmu, "--record", record)
     assert "validated:" in _output(tmp_path, "gw")
-    # On a loaded machine the gateway can stall past the rig's command timeout (the winches
-    # then hold pretension); most of the run must still be under its command.
-    assert share > 0.75, f"the gateway commanded only {100 * share:.0f} % of the run"
+    assert share == 1.0, f"the gateway commanded only {100 * share:.0f} % of the run"
     ctrl, free = _swing_figures(rig, *window), _swing_figures(base, *window)
     report = _report(ctrl, free)
     print(
         f"HIL half p-p/offset/peak over plant time {window[0]:.1f}..{window[1]:.1f} s "
         f"({100 * share:.1f} % under gateway command): {report}"
     )
-    # psi2 is barely reduced by the tension law on this rig (6.99 vs 7.49 deg measured)
+    # psi2 is barely reduced by the tension law on this rig (6.94 vs 7.49 deg measured)
     problems = swing_problems(ctrl, free)
     assert not problems, f"{problems}: {report}"
     _assert_in_bands(rig, "received")
     _assert_in_bands(rig, "applied")
-    print(_output(tmp_path, "gw").strip().splitlines()[-2])
+    # the gateway says how it went: the swing it saw in the PLC's readings (one step before
+    # the rig's log rows, through float32 registers) is the rig's
+    said = json.loads((tmp_path / "gw.summary.json").read_text())["swing"]["angles"]
+    for a in ANGLES:
+        seen = float(np.degrees(rig[a].max() - rig[a].min()) / 2)
+        assert abs(np.degrees(said[a]["amplitude"]) - seen) < 0.01, (a, said[a], seen)
+    assert "swing over the last 22 s" in _output(tmp_path, "gw")
+    assert "swing over the last 22 s" in _output(tmp_path, "rig_ctrl")
+    print(_output(tmp_path, "gw").strip().splitlines()[-3])
 
 
 def test_hil_swing_check_sees_an_offset(tmp_path):
     """A controller that biases one tagline pair (tests/variants.py BIASED_PAIR: +/- 16 N on
     taglines 1 and 3, clamped into the bands) through the gateway moves theta1 toward F, off
-    the pretension equilibrium, and the swing check rejects it. The real-time run is not
-    reproducible: measured over four runs theta1 moved +1.6 to +4.5 deg and psi1 up to -2.0
-    deg (the real law: 0.1 to 1.04 deg); in most runs the offset names the problem, in the
-    others the lost swing reduction does (the bias saturates a tagline). Either way the check
-    fails it, and the offset moved more than the real law's ever did."""
+    the pretension equilibrium, and the swing check rejects it, naming the angle, the figure
+    and the limit. In lock-step the figure is the case's: +4.49 deg (the real law: +0.75)."""
     from tests.variants import BIASED_PAIR
 
     fmu = build_controller_variant(tmp_path / "variant", BIASED_PAIR)
     rig, base, share, window = _hil_against_free(tmp_path, fmu, "--allow-unvalidated")
-    assert share > 0.75, f"the gateway commanded only {100 * share:.0f} % of the run"
+    assert share == 1.0, f"the gateway commanded only {100 * share:.0f} % of the run"
     ctrl, free = _swing_figures(rig, *window), _swing_figures(base, *window)
     problems = swing_problems(ctrl, free)
     print(f"biased pair through the gateway: {_report(ctrl, free)}; problems {problems}")
-    assert problems, _report(ctrl, free)
     shift = ctrl["offset"]["theta1"] - free["offset"]["theta1"]
-    assert shift > 1.2, f"theta1 offset moved only {shift:+.2f} deg"
+    assert shift > MAX_OFFSET_SHIFT_DEG, f"theta1 offset moved only {shift:+.2f} deg"
     moved = [p for p in problems if p.startswith("theta1 offset moved +")]
-    if shift > MAX_OFFSET_SHIFT_DEG:  # the problem names the angle and the figure
-        assert moved and f"{shift:+.2f} deg" in moved[0] and "limit 2 deg" in moved[0], problems
+    assert moved and f"{shift:+.2f} deg" in moved[0] and "limit 2 deg" in moved[0], problems
     _assert_in_bands(rig, "received")
 
 
@@ -345,7 +369,8 @@ def _offsets(
 @pytest.fixture(scope="module")
 def positioner_hil(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> dict:
     """MtapsPositioner.fmu (with a passing record for its bytes) through `mtaps gateway`
-    against `mtaps rig-sim` (condition 1, beam in the ASPD) for 20 s (+2 s), beside a rig-sim
+    against `mtaps rig-sim` (condition 1, beam in the ASPD) in lock-step for 20 s (+2 s),
+    beside a rig-sim
     with the taglines detached (the uncontrolled baseline validate judges against). The PLC
     heartbeat freezes for 0.3 s at 3 s, long before the judged window: the gateway's safe
     state, and the stateful positioner re-instantiated before it commands again."""
@@ -356,17 +381,15 @@ def positioner_hil(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> d
     shutil.copyfile(fmu_dir / "MtapsPositioner.fmu", fmu)
     record = write_passing_record(fmu, tmp / "validation-record.json")
     starts = {v.name: v.start for v in read_model_description(str(fmu)).modelVariables}
-    p_ctrl, p_free = _free_port(), _free_port()
-    rig_args = ("--condition", 1, "--payload", "sbp", "--duration", HIL_S + 2.0)
-    free = _start_rig(tmp, "rig_free", p_free, *rig_args, "--no-taglines")
-    gw = _start_gateway(tmp, fmu, p_ctrl, "--record", record)
+    rig_args = ("--condition", 1, "--payload", "sbp")
+    free = _start_rig(
+        tmp, "rig_free", _free_port(), *rig_args, "--duration", HIL_S + 2.0, "--no-taglines"
+    )
     try:
         freeze = ("--inject", f"heartbeat=freeze@{T_POS_FREEZE}+0.3")
-        ctrl = _start_rig(tmp, "rig_ctrl", p_ctrl, *rig_args, *freeze)
-        assert ctrl.wait(90) == 0, _output(tmp, "rig_ctrl")
-        assert free.wait(90) == 0, _output(tmp, "rig_free")
+        _run_lockstep(tmp, fmu, HIL_S + 2.0, (*rig_args, *freeze), ("--record", record))
+        assert free.wait(120) == 0, _output(tmp, "rig_free")
     finally:
-        assert _stop(gw) == 0, _output(tmp, "gw")
         _stop(free)
     rig = pd.read_csv(tmp / "rig_ctrl.csv")
     base = pd.read_csv(tmp / "rig_free.csv")
@@ -408,7 +431,7 @@ def positioner_hil(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> d
         f"{out['mean_ctrl']['theta1']:+.2f}/{out['mean_ctrl']['psi1']:+.2f} deg "
         f"(detached {out['mean_free']['theta1']:+.2f}/{out['mean_free']['psi1']:+.2f} deg)"
     )
-    print(out["gw_out"].strip().splitlines()[-2])
+    print(out["gw_out"].strip().splitlines()[-3])
     return out
 
 
@@ -418,11 +441,10 @@ QUIET_BEFORE_S = 3.0  # a safe-state episode's kick on the beam fades within ~3 
 def _quiet_window(rig: pd.DataFrame) -> tuple[tuple[float, float], int]:
     """The judged 10 s of plant time: the latest window ending by HIL_S + 2 s whose span and
     the QUIET_BEFORE_S before it saw no disturbed rig step (the gateway's fault register
-    raised, i.e. the safe pretensions commanded, or no command at all), starting between 8 s
-    and 12 s. The positioner's operating point (tensions 16/35/35/43 N on the rig) is far from
-    the safe pretensions F_s (30/25/25/30 N), so every safe-state episode a loaded machine
-    causes kicks the beam; those reactions are tested by the fault tests, the control here.
-    If no window is quiet, the last 10 s are judged as they are. Returns the window and the
+    raised, i.e. the safe command commanded, or no command at all), starting between 8 s
+    and 12 s: the heartbeat freeze at 3 s and its safe-state episode kick the beam; those
+    reactions are tested by the fault tests, the control here. If no window is quiet, the
+    last 10 s are judged as they are. Returns the window and the
     number of disturbed steps in and before it."""
     late = rig[rig.t >= 2.0]
     bad_t = late.t[(late.source == 0) | (late.fault_register != 0)].to_numpy()
@@ -441,11 +463,12 @@ def test_hil_positioner_keeps_every_command_in_band(positioner_hil):
     run = positioner_hil
     assert "validated:" in run["gw_out"]
     assert "watched but not passed" in run["gw_out"]  # hoist_length: the positioner has none
-    assert run["share"] > 0.75, f"the gateway commanded only {100 * run['share']:.0f} % of the run"
+    assert run["share"] == 1.0, f"the gateway commanded only {100 * run['share']:.0f} % of the run"
     _assert_in_bands(run["rig"], "received")
     _assert_in_bands(run["rig"], "applied")
     healthy = run["gw"][run["gw"].fault == 0]
-    assert len(healthy) > 0.75 * len(run["gw"][run["gw"].t >= 2.0])
+    late = run["gw"][run["gw"].t >= 2.0]
+    assert len(healthy) >= len(late) - round(0.3 / PERIOD) - 10  # all but the freeze's episode
     assert (healthy.fmu_fault == 0).all()
 
 
@@ -502,6 +525,7 @@ def test_hil_positioner_reduces_swing_and_holds_position(positioner_hil, request
     tension law alone leaves theta1 about 6 deg off)."""
     run = positioner_hil
     quiet = f"{run['disturbed']} disturbed rig steps in and 3 s before the judged window"
+    assert run["disturbed"] == 0, quiet
     if run["nx"] == 0:
         request.applymarker(
             pytest.mark.xfail(
@@ -540,7 +564,9 @@ def fault_run(tmp_path_factory: pytest.TempPathFactory) -> dict:
     args = ["--duration", T_FMU + 3.0]
     for inj in injections:
         args += ["--inject", inj]
-    gw = _start_gateway(tmp, fmu, port, "--allow-unvalidated")
+    # the faults are the point, and a busy machine adds its own: the share of cycles in the
+    # safe state is no verdict on this run (its exit status must still be 0)
+    gw = _start_gateway(tmp, fmu, port, "--allow-unvalidated", "--max-safe-share", 1)
     try:
         rig = _start_rig(tmp, "rig", port, *args)
         assert rig.wait(90) == 0, _output(tmp, "rig")
@@ -562,14 +588,63 @@ def _injected_at(rig: pd.DataFrame, t_inj: float) -> float:
     return float(rig.loc[(rig.t - t_inj).abs() < 1e-6, "wall"].iloc[0])
 
 
+#: fault bits found before the FMU is stepped: a cycle with any of them does not step it
+PRE_STEP = sum(
+    FAULT_BITS[b]
+    for b in (
+        "heartbeat_stale",
+        "read_failed",
+        "write_failed",
+        "non_finite_input",
+        "input_out_of_range",
+    )
+)
+
+
+def _first_that_could_see(gw: pd.DataFrame, bit: str, w_inj: float, detect_within: float):
+    """The first gateway cycle that could see the fault the rig wrote by monotonic time
+    w_inj: one that read the PLC (a cycle whose read failed, as on a loaded machine, sees
+    nothing) and started after w_inj + detect_within; for `fmu_error` one that also stepped
+    the FMU (no other fault before the step); for `heartbeat_stale` one that started more
+    than the timeout after the end of the read that first saw the frozen count."""
+    read = gw[(gw.plc_heartbeat >= 0) & (gw.wall > w_inj)]
+    if bit == "fmu_error":
+        read = read[read.fault & PRE_STEP == 0]
+    if bit == "heartbeat_stale":
+        frozen = read[read.fault & FAULT_BITS[bit] != 0].plc_heartbeat.iloc[0]
+        seen = gw[(gw.plc_heartbeat == frozen) & (gw.wall > w_inj - 1.0)].iloc[0]
+        return read[read.wall > seen.wall + seen.latency_s + 0.05].iloc[0]
+    return read[read.wall > w_inj + detect_within].iloc[0]
+
+
+#: a real-time run on a machine that cannot keep its rate shows nothing about the gateway:
+#: above this deadline-miss rate the real-time checks skip, naming the figures and the load
+#: (measured at load 10-11 on the 2 cores, two busy processes and other sessions: 23 % of the
+#: deadlines missed, 99 % of the cycles in the safe state, no healthy cycle between faults;
+#: at load 4-8 the same tests passed with a few % of misses)
+MAX_MISS_RATE = 0.10
+
+
+def _require_real_time(summary: dict, what: str) -> None:
+    """Skip (with the figures) when the machine could not keep the real-time rate."""
+    if summary["miss_rate"] > MAX_MISS_RATE:
+        safe = summary.get("safe_share") or 0.0
+        pytest.skip(
+            f"{what}: this machine could not keep 100 Hz ({100 * summary['miss_rate']:.1f} % "
+            f"deadline misses, {100 * safe:.0f} % of the cycles in the safe state, load "
+            f"{os.getloadavg()[0]:.1f}): no real-time verdict; the physics is judged in "
+            "lock-step, bench/hil_realtime.py prints these figures"
+        )
+
+
 def _check_fault(run: dict, t_inj: float, bit: str, detect_within: float) -> dict:
     gw, rig = run["gw"], run["rig"]
     assert run["rc"] == 0, run["out"]
+    _require_real_time(json.loads(run["summary"]), bit)
     w_inj = _injected_at(rig, t_inj)
     before = gw[gw.wall < w_inj]
     assert (before.fault == 0).any(), "the gateway was not controlling before the fault"
-    after = gw[gw.wall > w_inj + detect_within]
-    first = after.iloc[0]
+    first = _first_that_could_see(gw, bit, w_inj, detect_within)
     # Flags raised before the rig wrote the fault are other faults (a stall on a loaded machine).
     w_write = _injected_at(rig, t_inj - RIG_STEP)
     faulted = gw[(gw.wall > w_write) & (gw.fault & FAULT_BITS[bit] != 0)]
@@ -640,7 +715,8 @@ def test_fmu_error_gives_safe_state_and_fmu_is_reset(fault_run):
 def test_rig_stopped_and_restarted(validated_fmu, tmp_path):
     fmu, record = validated_fmu
     port = _free_port()
-    gw = _start_gateway(tmp_path, fmu, port, "--record", record)
+    # the outage is the point: the safe-state share of this run is no verdict on it
+    gw = _start_gateway(tmp_path, fmu, port, "--record", record, "--max-safe-share", 1)
     try:
         rig = _start_rig(tmp_path, "rig1", port, "--duration", 5.0)
         assert rig.wait(60) == 0
@@ -655,6 +731,7 @@ def test_rig_stopped_and_restarted(validated_fmu, tmp_path):
     finally:
         assert _stop(gw) == 0, _output(tmp_path, "gw")
     gw_log = tmp_path / "gw.csv"
+    _require_real_time(json.loads(gw_log.with_suffix(".summary.json").read_text()), "restart")
     g = pd.read_csv(gw_log)
     assert (g[g.wall < gone - 1.0].fault == 0).any(), "not controlling before the stop"
     first_after = g[g.wall > gone].iloc[0]
@@ -662,7 +739,8 @@ def test_rig_stopped_and_restarted(validated_fmu, tmp_path):
     after = g[g.wall > gone]
     first_read = after[after.fault & FAULT_BITS["read_failed"] == 0].iloc[0]
     down = after[after.k < first_read.k]
-    assert len(down) > 100, f"only {len(down)} cycles without the PLC (stopped for > 1.5 s)"
+    slots = int(first_read.k - first_after.k)  # rows may skip slots on a busy machine
+    assert slots > 100, f"only {slots} slots without the PLC (stopped for > 1.5 s)"
     assert (down.fault & FAULT_BITS["read_failed"] != 0).all()
     healthy = after[after.fault == 0]
     assert len(healthy), "never recovered after the restart"
@@ -723,10 +801,14 @@ def test_refuses_failed_record(controller_fmu, tmp_path):
 
 
 def test_allow_unvalidated_runs_without_plc(controller_fmu, tmp_path):
-    """No record, no PLC: it runs (loudly), holds the safe state and keeps reconnecting."""
+    """No record, no PLC: it runs (loudly), holds the safe state and keeps reconnecting; a run
+    that never reached the PLC ends with exit 1 and one line saying so (not a quiet 0)."""
     r = _gateway_now(tmp_path, controller_fmu, "--allow-unvalidated")
-    assert r.returncode == 0, r.stderr
+    assert r.returncode == 1, r.stderr
     assert "UNVALIDATED" in r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith("mtaps gateway: never reached the PLC at 127.0.0.1:"), last
+    assert "all in the safe state" in last and "the PLC was never reached" in r.stdout
     g = pd.read_csv(tmp_path / "gw.csv")
     assert len(g) > 10
     assert (g.fault & FAULT_BITS["read_failed"] != 0).all()
@@ -767,7 +849,7 @@ def test_register_the_fmu_does_not_read_is_only_watched(controller_fmu, tmp_path
         MAP.read_text() + '\n[inputs.wind_speed]\nregister = 40\ntype = "float32"\nunit = "m"\n'
     )
     r = _gateway_now(tmp_path, controller_fmu, "--allow-unvalidated", "--map", extra)
-    assert r.returncode == 0, r.stderr
+    assert r.returncode == 1 and "never reached the PLC" in r.stderr, r.stderr  # it ran
     assert "'wind_speed'" in r.stderr and "watched but not passed" in r.stderr, r.stderr
 
 
@@ -833,22 +915,18 @@ def test_hil_gateway_clamps_an_fmu_that_leaves_its_bands(tmp_path):
     own commands leave the tension bands (shown by replaying its steps), yet every command the
     gateway wrote, and every tension the rig received and applied, is inside its band. Only the
     gateway's clamp stands between such an FMU and the winches: each command it wrote is the
-    FMU's command clamped to the band, and the summary counts the clamped commands."""
+    FMU's command clamped to the band, and the summary counts the clamped commands. In
+    lock-step: the bands are judged on a run the machine's load cannot change."""
     from tests.variants import NO_CLAMP
 
     fmu = build_controller_variant(tmp_path / "variant", NO_CLAMP)
-    port = _free_port()
-    gw_proc = _start_gateway(tmp_path, fmu, port, "--allow-unvalidated")
-    try:
-        rig_proc = _start_rig(tmp_path, "rig", port, "--condition", 1, "--duration", CLAMP_S)
-        assert rig_proc.wait(90) == 0, _output(tmp_path, "rig")
-    finally:
-        assert _stop(gw_proc) == 0, _output(tmp_path, "gw")
+    rig_args = ("--condition", 1)
+    _run_lockstep(tmp_path, fmu, CLAMP_S, rig_args, ("--allow-unvalidated",), rig_name="rig")
     gw = pd.read_csv(tmp_path / "gw.csv")
     rig = pd.read_csv(tmp_path / "rig.csv")
     summary = json.loads((tmp_path / "gw.summary.json").read_text())
     commanding = gw[(gw.fault & ~FAULT_BITS["overrun"]) == 0]
-    assert len(commanding) > 0.5 * CLAMP_S / PERIOD, "the gateway hardly commanded"
+    assert len(commanding) >= CLAMP_S / PERIOD - 5, "the gateway did not command every cycle"
     raw = _replay_raw(fmu, gw).set_index("k")
     both = commanding.set_index("k").join(raw, how="inner")
     assert len(both) == len(commanding)

@@ -52,7 +52,7 @@ from gateway.regmap import DEFAULT_MAP, RegisterMap, load_map
 RATE = 100.0
 PERIOD = 1.0 / RATE
 TIMEOUT = 0.5 * PERIOD  # what `mtaps gateway` uses by default at 100 Hz
-SLOW_S = 1.5 * PERIOD  # a reply slower than the cycle (and than the timeout, half a period)
+SLOW_S = 1.5 * PERIOD  # a reply slower than the cycle (and than the timeout, 0.8 period)
 BAD_S = 1.0  # how long a mode misbehaves
 WAIT_S = 60.0  # the most any condition is waited for (a loaded machine), never asserted
 TOL = 1e-4  # float32 registers
@@ -518,9 +518,9 @@ def test_late_reply_is_dropped_by_transaction_id_not_taken_for_the_next(raw_plc)
         ("exception", r"function 3: code 4 \(server device failure\)", True),
         ("wrong_unit", "reply from unit 2, expected 1", True),
         ("wrong_function", "reply with function code 4, expected 3", True),
-        ("halved_byte_count", "byte count 36 and 36 data bytes", True),
-        ("long_count", "byte count 76 and 76 data bytes", True),
-        ("long_frame", "byte count 72 and 76 data bytes", True),
+        ("halved_byte_count", "byte count 37 and 37 data bytes", True),
+        ("long_count", "byte count 78 and 78 data bytes", True),
+        ("long_frame", "byte count 74 and 78 data bytes", True),
         ("wrong_transaction_id", "transaction id", False),
         ("garbage", None, False),
         ("close_mid_reply", "connection closed by the PLC mid-reply", False),
@@ -560,9 +560,22 @@ def test_stalled_gateway_raises_overrun_once(regmap: RegisterMap, controller_fmu
     log = tmp_path / "gw.csv"
     repo = Path(__file__).resolve().parents[2]
     cmd = [sys.executable, "-c", "import sys; from orchestrator.cli import main; sys.exit(main())"]
-    cmd += ["gateway", "--fmu", str(controller_fmu), "--map", str(DEFAULT_MAP), "--plc",
-            f"127.0.0.1:{server.port}", "--rate", str(RATE), "--log", str(log),
-            "--allow-unvalidated"]  # fmt: skip
+    cmd += [
+        "gateway",
+        "--fmu",
+        str(controller_fmu),
+        "--map",
+        str(DEFAULT_MAP),
+        "--plc",
+        f"127.0.0.1:{server.port}",
+        "--rate",
+        str(RATE),
+        "--log",
+        str(log),
+        "--allow-unvalidated",
+        "--max-safe-share",
+        "1",
+    ]  # fmt: skip (the stall is the point)
     out = (tmp_path / "gw.out").open("w")
     proc = subprocess.Popen(
         cmd, cwd=repo, env={**os.environ, "PYTHONPATH": str(repo)}, stdout=out, stderr=out

@@ -412,7 +412,8 @@ def test_fmu_swapped_at_validated_line_cannot_run(
     status = main(gateway(fmu, tmp_path, "--record", record, duration=0.3))
     monkeypatch.undo()
     out, err = capsys.readouterr()
-    assert status == 0, out + err
+    # it ran (nothing listens on the PLC port: exit 1, "never reached the PLC")
+    assert status == 1 and "never reached the PLC" in err, out + err
     assert swap.swapped and sha256_file(fmu) == sha256_file(other)
     assert swap.mapped, f"no MtapsController.so mapped while the loop ran: {out}"
     for lib, digest in swap.mapped.items():
@@ -450,7 +451,8 @@ def test_signed_record_is_accepted_with_trust(capsys, fmu, tmp_path, keys, resto
     verify(record.read_bytes(), record, public)
     status = main(gateway(fmu, tmp_path, "--record", record, "--trust", public, duration=0.2))
     out, err = capsys.readouterr()
-    assert status == 0, out + err
+    # accepted, and it ran (nothing listens on the PLC port: exit 1, "never reached the PLC")
+    assert status == 1 and "never reached the PLC" in err, out + err
     assert f"signed by {public}" in out
 
 

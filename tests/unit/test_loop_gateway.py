@@ -1311,3 +1311,39 @@ def test_controller_terminate_closes_its_archive_whatever_the_instance_says(
         ctrl = Controller(theirs)
         ctrl.terminate()
         assert not theirs.closed and ctrl.path == controller_fmu
+
+
+def test_swing_window_figures_are_hand_computed():
+    """Amplitude (half peak-to-peak), offset (mean) and peak of a sampled sine plus an offset
+    over the last window only; non-finite samples left out; slack counted below 5 N."""
+    from gateway.swing import SwingWindow, format_figures
+
+    w = SwingWindow(["theta1", "tension_meas_1", "hoist_length"], window_s=1.0, period=0.01)
+    for k in range(300):  # the window keeps the last 100 samples: k = 200..299
+        t = k * 0.01
+        w.add(
+            {
+                "theta1": 0.1 + 0.2 * math.sin(2 * math.pi * t) if k != 250 else math.nan,
+                "tension_meas_1": 3.0 if k in (10, 260) else 20.0 + k / 100,
+            }
+        )
+    f = w.figures()
+    theta1 = f["angles"]["theta1"]
+    assert theta1["amplitude"] == pytest.approx(0.2, abs=1e-3)
+    assert theta1["offset"] == pytest.approx(0.1, abs=1e-3)
+    assert theta1["peak"] == pytest.approx(0.3, abs=1e-3)
+    assert f["tensions"]["tension_meas_1"] == {"min": 3.0, "max": 20.0 + 299 / 100, "slack": 1}
+    assert w.covered_s == pytest.approx(1.0)
+    line = format_figures(f, w.covered_s)
+    assert "theta1 11.46/+5.73/17.19 deg" in line and "1 3.0..23.0 N" in line, line
+
+
+def test_run_verdict_names_what_went_wrong():
+    from gateway.loop import run_verdict
+
+    base = {"fault_cycles": 50, "duration_s": 0.5, "fault_episodes": 3, "deadline_misses": 7}
+    never = run_verdict({**base, "reached_plc": False}, "h:1", 0.5)
+    assert never.startswith("never reached the PLC at h:1: 50 cycles over 0.5 s"), never
+    busy = run_verdict({**base, "reached_plc": True, "safe_share": 0.6}, "h:1", 0.5)
+    assert busy.startswith("60.0 % of the cycles") and "limit 50 %" in busy, busy
+    assert run_verdict({**base, "reached_plc": True, "safe_share": 0.5}, "h:1", 0.5) is None

@@ -52,8 +52,9 @@ def write(tmp_path: Path, text: str, name: str = "map.toml") -> Path:
 
 def test_shipped_map_loads_and_fits_one_read_and_one_write():
     m = load_map(DEFAULT_MAP)
-    assert m.read_span == (0, 36)
-    assert m.write_span == (100, 10)
+    assert m.read_span == (0, 37)  # the lock-step ack at 36
+    assert m.write_span == (100, 11)  # the lock-step cycle at 110
+    assert (m.lockstep.ack.address, m.lockstep.cycle.address) == (36, 110)
     assert {r.name for r in m.inputs} >= {"theta1", "psi1", "tension_meas_4", "hoist_length"}
     assert [r.name for r in m.outputs] == [f"tension_cmd_{j}" for j in range(1, 5)]
     theta1 = m.input("theta1")
@@ -303,3 +304,46 @@ def test_read_block_of_the_wrong_size_is_a_plc_error_not_an_index_error():
     for bad in (good[: c.read_count // 2], [*good, 0], [], [*good[:-1], 0x10000], [*good[:-1], -1]):
         with pytest.raises(PlcError):
             c.read_inputs(bad)
+
+
+LOCKSTEP = """
+[lockstep.ack]
+register = 6
+type = "uint16"
+[lockstep.cycle]
+register = 13
+type = "uint16"
+"""
+
+
+def test_lockstep_counters_widen_the_blocks_and_wrap(tmp_path):
+    """[lockstep]: the ack joins the read block, the cycle the write block; both count
+    modulo 65536 (uint16), so cycle 65537 is written as 1 and an ack of 7 reads as 7."""
+    m = load_map(write(tmp_path, MINIMAL + LOCKSTEP))
+    assert m.read_span == (0, 7) and m.write_span == (10, 4)
+    assert m.lockstep.ack.modulus == 65536
+    c = Codec(m)
+    block = c.write_block({"tension_cmd_1": 30.0}, 0, 5, cycle=65537)
+    assert block[13 - 10] == 1
+    regs = [0] * c.read_count
+    c.encode_into(regs, m.lockstep.ack, c.read_address, 7.0)
+    assert c.read_ack(regs) == 7
+    assert Codec(load_map(write(tmp_path, MINIMAL, "bare.toml"))).read_ack(regs) is None
+
+
+def test_lockstep_problems_are_listed(tmp_path):
+    text = MINIMAL + LOCKSTEP.replace("register = 13", "register = 3").replace(
+        '[lockstep.ack]\nregister = 6\ntype = "uint16"',
+        '[lockstep.ack]\nregister = 6\ntype = "float32"',
+    )
+    with pytest.raises(MapError) as err:
+        load_map(write(tmp_path, text))
+    text_err = str(err.value)
+    assert "lockstep.ack.type: a lock-step counter is uint16 or uint32" in text_err, text_err
+    with pytest.raises(MapError) as err:
+        load_map(write(tmp_path, MINIMAL + LOCKSTEP.replace("register = 13", "register = 3")))
+    text_err = str(err.value)
+    assert "lockstep.cycle.register: register 3 is already used by inputs.theta1" in text_err
+    assert "lockstep.cycle.register: 3 lies inside the read block" in text_err, text_err
+    with pytest.raises(MapError, match=r"lockstep.ack: missing table \[lockstep.ack\]"):
+        load_map(write(tmp_path, MINIMAL + "[lockstep.cycle]\nregister = 13\n"))
