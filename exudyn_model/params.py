@@ -2,13 +2,17 @@
 
 The paper gives the jib geometry (Table 1, section 5) and the rig's masses; everything else
 has a documented default in configs.py. Any leaf can be overridden by name, either dotted
-("hoist.EA") or, where unique, bare ("EA"), through `override`.
+("hoist.EA") or, where unique, bare ("EA"), through `override`. `checked_override` is the
+one check of such overrides (a scenario's [plant.params], Crane.fmu's plant_overrides and
+`override` itself run it): every name known, every value of its leaf's type, finite, inside
+its range, then the plant's own cross-checks (`validate`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -215,6 +219,12 @@ def validate(p: CraneParams) -> list[str]:
         out.append("payload.mass must be > 0")
     if p.hoist.model == "ancf" and not p.hoist.mass_per_length > 0:
         out.append("hoist.mass_per_length must be > 0 for the ANCF rope")
+    weight = p.hanging_mass * p.gravity
+    if p.hoist.EA > 0 and weight >= p.hoist.EA:  # False for nan: reported above
+        out.append(
+            f"hoist.EA = {p.hoist.EA:g} N must exceed the hanging weight {weight:g} N "
+            "((hook.mass + payload.mass) * gravity): the rope would stretch past its length"
+        )
     out += _validate_aspd(p)
     return out
 
@@ -244,31 +254,208 @@ def _validate_aspd(p: CraneParams) -> list[str]:
 
 def leaf_paths(obj: Any, prefix: str = "") -> dict[str, str]:
     """Map dotted leaf paths of a dataclass tree to themselves (the names `override` takes)."""
-    out = {}
+    return {path: path for path in leaf_values(obj, prefix)}
+
+
+def leaf_values(obj: Any, prefix: str = "") -> dict[str, Any]:
+    """Dotted leaf path -> value of a dataclass tree, in field order."""
+    out: dict[str, Any] = {}
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
-        path = f"{prefix}{f.name}"
         if dataclasses.is_dataclass(value):
-            out.update(leaf_paths(value, path + "."))
+            out.update(leaf_values(value, f"{prefix}{f.name}."))
         else:
-            out[path] = path
+            out[f"{prefix}{f.name}"] = value
     return out
 
 
-def override(params: CraneParams, values: dict[str, Any]) -> CraneParams:
-    """A copy of `params` with leaves replaced; names are dotted paths or unique leaf names."""
-    paths = list(leaf_paths(params))
-    resolved: dict[str, Any] = {}
+# ---- the one check of an override -------------------------------------------------------------
+
+HALF_PI = math.pi / 2
+#: Leaves that must be > 0 (every plant number must be finite).
+POSITIVE = {
+    "hook.mass",
+    "hook.radius_of_gyration",
+    "payload.radius",
+    "hoist.length",
+    "hoist.EA",
+    "winch.time_constant",
+    "winch.rate_limit",
+    "gripper.stiffness",
+    "gravity",
+    "solver.max_inner_step",
+    "solver.newton_relative_tolerance",
+}
+#: Leaves that must be >= 0.
+NON_NEGATIVE = {
+    *(f"geometry.{k}" for k in ("L_O2D", "L_O2E", "L_EF", "L_O2H", "L_HM", "L_MN", "L_O2K")),
+    "hook.platform_half_width",
+    "hook.tagline_drop",
+    "payload.mass",
+    "payload.length",
+    "hoist.damping_ratio",
+    "hoist.mass_per_length",
+    "hoist.bending_stiffness",
+    "gripper.clamping_force",
+    "gripper.friction_coefficient",
+    "gripper.lever_arm",
+    "gripper.damping",
+}
+#: Leaves with a closed range: the jib angles (the controller FMU's own [-pi/2, pi/2]), the
+#: solver's, and the ANCF rope's element count: 8 by default; its dense Newton solve grows
+#: with the cube of the count (a 10 ms rig step, measured: 8 elements 1 ms, 100 39 ms, 200
+#: 190 ms, 400 580 ms; 1000 had not done 10 steps after 10 min, 900 MB; 1e5 crashed the
+#: process), so 100 at most. The inner step: 10 ms by default; 1e-5 s is 1000 inner steps
+#: per 10 ms step (about 25 ms), 1e-12 s ran past 60 s for one.
+RANGES = {
+    "geometry.beta1": (-HALF_PI, HALF_PI),
+    "geometry.beta2": (-HALF_PI, HALF_PI),
+    "geometry.luff": (-HALF_PI, HALF_PI),
+    "geometry.slew": (-2 * math.pi, 2 * math.pi),
+    "solver.spectral_radius": (0.0, 1.0),
+    "solver.max_inner_step": (1e-5, 1.0),
+    "hoist.ancf_elements": (1, 100),
+    "solver.jacobian_refresh_steps": (1, 10000),
+}
+#: The largest size of any plant number: our largest is hoist.EA = 1e8 N (full scale);
+#: lengths, masses and stiffnesses of 1e300 overflowed or divided by zero in the build.
+MAX_MAGNITUDE = 1e12
+#: The smallest value of a leaf that must be > 0: our smallest is the solver's relative
+#: tolerance 1e-8; a hoist 1e-300 m long divided by zero in the build.
+MIN_POSITIVE = 1e-12
+#: Leaves the configuration itself chooses (configs.CONFIGS[name](suspension, payload.kind)):
+#: never overridden. Each caller says where they are set instead.
+CHOSEN = ("name", "suspension", "payload.kind")
+
+
+@dataclass(frozen=True)
+class OverrideProblem:
+    """Why an override cannot be applied: `key` as the caller gave it (None: no key, the
+    configuration as a whole, e.g. a payload it gives), `why` naming the leaf and its range."""
+
+    key: str | None
+    why: str
+
+
+def _is_number(v: Any) -> bool:
+    return not isinstance(v, bool) and isinstance(v, int | float)
+
+
+def _show(lo: float, hi: float) -> str:
+    return f"[{lo:g}, {hi:g}]"
+
+
+def leaf_problem(path: str, value: Any, default: Any) -> str | None:
+    """Why `value` cannot replace the leaf `path` (whose default is `default`), or None: the
+    default's type (a list or tuple of as many finite numbers for a tuple, a whole number
+    for an int), finite, at most MAX_MAGNITUDE in size, POSITIVE (and >= MIN_POSITIVE),
+    NON_NEGATIVE and RANGES. The leaves of CHOSEN are the caller's to refuse."""
+    if isinstance(default, str):
+        if path == "hoist.model" and value not in HOIST_MODELS:
+            return f"must be one of {list(HOIST_MODELS)}, got {value!r}"
+        return None if isinstance(value, str) else f"must be a string, got {value!r}"
+    if isinstance(default, tuple):
+        ok = isinstance(value, list | tuple) and len(value) == len(default)
+        if not ok or not all(_is_number(x) and math.isfinite(x) for x in value):
+            return f"must be a list of {len(default)} finite numbers, got {value!r}"
+        if any(abs(x) > MAX_MAGNITUDE for x in value):
+            return f"{path}: every number must be at most {MAX_MAGNITUDE:g} in size"
+        return None
+    # each message names the leaf path too: the key may be a bare name ("EA")
+    if not _is_number(value) or not math.isfinite(value):
+        return f"{path} must be a finite number, got {value!r}"
+    if abs(value) > MAX_MAGNITUDE:
+        return f"{path} = {value!r} is larger than {MAX_MAGNITUDE:g} in size"
+    if isinstance(default, int) and value != int(value):
+        return f"{path} must be a whole number, got {value!r}"
+    if path in POSITIVE and not value > 0:
+        return f"{path} must be a finite number > 0, got {value!r}"
+    if path in POSITIVE and value < MIN_POSITIVE:
+        return f"{path} = {value!r} is smaller than {MIN_POSITIVE:g}"
+    if path in NON_NEGATIVE and not value >= 0:
+        return f"{path} must be a finite number >= 0, got {value!r}"
+    if path in RANGES:
+        lo, hi = RANGES[path]
+        if not lo <= value <= hi:
+            return f"{path} = {value!r} is outside {_show(lo, hi)}"
+    return None
+
+
+def _resolve(name: str, paths: list[str]) -> tuple[str | None, str]:
+    """(the leaf path `name` names, '') or (None, why not): a dotted path, or a unique leaf
+    name."""
+    if name in paths:
+        return name, ""
+    matches = [p for p in paths if p.rsplit(".", 1)[-1] == name]
+    if len(matches) == 1:
+        return matches[0], ""
+    return None, f"ambiguous, use one of {matches}" if matches else "unknown parameter"
+
+
+#: what a leaf of CHOSEN gets when the caller gives no wording of its own
+_CHOSEN_WHY = "chosen by the configuration (name, suspension, payload kind): not overridable"
+
+
+def checked_override(
+    base: CraneParams, values: Mapping[str, Any], chosen: Mapping[str, str] | None = None
+) -> tuple[CraneParams | None, list[OverrideProblem]]:
+    """(`base` with `values`, []) or (None, every reason it cannot be, in the order given):
+    each key known (a dotted path or a unique leaf name), not a leaf of CHOSEN (`chosen`
+    says why, per leaf, in the caller's words), no leaf given twice, each value as
+    leaf_problem wants it; then, if all of that holds, the plant's own cross-checks
+    (`validate`), each under the key it is about."""
+    leaves = leaf_values(base)
+    paths = list(leaves)
+    out: list[OverrideProblem] = []
+    given: dict[str, str] = {}  # leaf path -> the key it was given by
     for name, value in values.items():
-        if name in paths:
-            resolved[name] = value
+        path, why = _resolve(name, paths)
+        if path is None:
+            out.append(OverrideProblem(name, why))
             continue
-        matches = [p for p in paths if p.rsplit(".", 1)[-1] == name]
-        if len(matches) != 1:
-            hint = f"ambiguous, use one of {matches}" if matches else "unknown parameter"
-            raise KeyError(f"{name!r}: {hint}")
-        resolved[matches[0]] = value
-    return _replace(params, resolved)
+        if path in given:
+            out.append(OverrideProblem(name, f"{path} is given twice (as {given[path]!r} too)"))
+            continue
+        given[path] = name
+        if path in CHOSEN:
+            why = (chosen or {}).get(path, _CHOSEN_WHY)
+        else:
+            why = leaf_problem(path, value, leaves[path]) or ""
+        if why:
+            out.append(OverrideProblem(name, why))
+    if out:
+        return None, out
+    try:
+        return _replace(base, {path: values[name] for path, name in given.items()}), []
+    except (KeyError, ValueError, TypeError) as exc:  # the plant's own cross-checks
+        return None, _by_key(str(exc), given)
+
+
+def _by_key(message: str, given: dict[str, str]) -> list[OverrideProblem]:
+    """CraneParams' own "crane parameters 'rig': a must ...; b must ..." as one problem per
+    part, each under the key that gave the leaf it names (None if no key did, e.g. a
+    payload the configuration gives)."""
+    _, sep, rest = message.partition(": ")
+    parts = (rest if sep and message.startswith("crane parameters") else message).split("; ")
+    return [OverrideProblem(given.get(part.split(" ", 1)[0]), part) for part in parts]
+
+
+def override(params: CraneParams, values: Mapping[str, Any]) -> CraneParams:
+    """A copy of `params` with leaves replaced; names are dotted paths or unique leaf names.
+    Checked by checked_override: KeyError for an unknown or ambiguous name, else ValueError
+    naming every bad value."""
+    new, problems = checked_override(params, values)
+    for p in problems:
+        if p.why == "unknown parameter" or p.why.startswith("ambiguous"):
+            raise KeyError(f"{p.key!r}: {p.why}")
+    if new is None:
+        raise ValueError(
+            f"crane parameters '{params.name}': "
+            + "; ".join(
+                p.why if p.key is None or p.key in p.why else f"{p.key}: {p.why}" for p in problems
+            )
+        )
+    return new
 
 
 def _replace(obj: Any, resolved: dict[str, Any], prefix: str = "") -> Any:
@@ -286,5 +473,7 @@ def _replace(obj: Any, resolved: dict[str, Any], prefix: str = "") -> Any:
                 new = tuple(float(x) for x in new)
             elif isinstance(value, float):
                 new = float(new)
+            elif isinstance(value, int) and not isinstance(value, bool):
+                new = int(new)  # a whole float (8.0) as the int the leaf holds
             changes[f.name] = new
     return dataclasses.replace(obj, **changes)

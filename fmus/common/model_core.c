@@ -71,8 +71,11 @@ static void set_start_values(ModelInstance *m) {
 #endif
 }
 
+/* The outputs, recomputed if stale, in every state after instantiation but Error (whose
+ * values are those of the failure). A restored state's outputs are therefore always the
+ * model's, never the bytes it came in. */
 static void ensure_calculated(ModelInstance *m) {
-    if (m->dirty && (m->state & (CORE_ST_INIT | CORE_ST_STEP))) {
+    if (m->dirty && (m->state & (CORE_ST_INIT | CORE_ST_STEP | CORE_ST_TERMINATED))) {
         model_calculate(m);
         m->dirty = 0;
     }
@@ -375,7 +378,9 @@ static void refuse(const ModelInstance *m, const char *function, const char *fmt
  * core_set_real/integer demand), no fixed parameter different from the instance's once its
  * initialization has ended (setting refuses that too), every local finite, the time
  * finite, model_check_parameters (as the end of initialization runs it) for a state past
- * initialization, and model_check_state. All checks run on a candidate copy (`trial`), so
+ * initialization, and model_check_state. A state in the Error state is refused: it is an
+ * instance that failed, whose outputs the model never recomputes (restored, it would report
+ * whatever its bytes hold). All checks run on a candidate copy (`trial`), so
  * the instance is untouched unless every one passes. Returns 1 if it may (logging nothing),
  * else 0 with one log line naming the variable or the model's own reason. */
 static int restorable(const ModelInstance *m, const SavedState *s, ModelInstance *trial,
@@ -383,6 +388,13 @@ static int restorable(const ModelInstance *m, const SavedState *s, ModelInstance
     const int initialized = (m->state & (CORE_ST_STEP | CORE_ST_TERMINATED | CORE_ST_ERROR)) != 0;
     const char *problem;
     size_t k;
+    if (s->state == CORE_ST_ERROR) {
+        refuse(m, function,
+               "it is the Error state of an instance that failed (%sReset or a new instance "
+               "starts again)",
+               m->api);
+        return 0;
+    }
     if (!isfinite(s->v.time)) {
         refuse(m, function, "time %g is not finite", s->v.time);
         return 0;

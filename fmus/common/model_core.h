@@ -177,8 +177,9 @@ const char *model_check_parameters(const ModelInstance *m);
 /* Called when an FMU state is restored (set or deserialized) on a candidate copy of the
  * instance holding the state to restore (after the core has checked every parameter's
  * range and finiteness, every local's finiteness, and, for a state past initialization,
- * model_check_parameters): return NULL if the model's own state (locals, discrete outputs
- * decided in doStep) is one the model can be in, otherwise a static message naming it. */
+ * model_check_parameters; a state claiming the Error state never gets here: the core
+ * refuses it): return NULL if the model's own state (locals, discrete outputs decided in
+ * doStep) is one the model can be in, otherwise a static message naming it. */
 const char *model_check_state(const ModelInstance *m);
 
 /* Compute outputs (and locals) from parameters, inputs and m->v.time.

@@ -10,7 +10,8 @@ The FMU holds
 - binaries/linux64/: pythonfmu's unchanged libpythonfmu-export.so and, as Crane.so, a small C
   layer (status_shim.c, compiled here) that turns errors the slave logs into fmi2Error;
 - modelDescription.xml: pythonfmu's own (from the slave, in a subprocess) completed with
-  units, UnitDefinitions, descriptions, InitialUnknowns, a default experiment and a GUID
+  units, UnitDefinitions, descriptions, the parameters' ranges (min/max: what the slave
+  refuses outside), InitialUnknowns, a default experiment and a GUID
   derived from the content.
 Reproducible: sorted entries, fixed time stamps, no build date: the same sources give the
 same bytes.
@@ -66,14 +67,16 @@ as an fmi2Error log line (the first call after fmi2Instantiate fails).</li>
 <li>Python hosts (FMPy, libcosimpy) need nothing else. A native host must load libpython
 before the FMU (LD_PRELOAD=/path/to/libpython3.11.so) and point PYTHONPATH at the
 site-packages holding exudyn and numpy; the binary is not linked against libpython.</li>
-<li>The resource location must be a file: URI of the unpacked resources folder.</li>
+<li>The resource location must be a file: URI (any percent escapes) or an absolute path of
+the unpacked resources folder; the folder's path may hold any character.</li>
 </ul>
 <h2>Parameters</h2>
 <p>config 0 = rig, 1 = full_scale; suspension 0 = hook, 1 = aspd; payload 0 = none,
 1 = regular, 2 = sbp; plant_overrides "path=value;path=value" with the dotted plant parameter
-paths of a scenario's [plant.params]; theta1_0, psi1_0, theta2_0, psi2_0, tension_0_1..4,
-taglines, sea_fastened as ExudynCrane.setup takes them. The Exudyn model is built during
-initialisation from the values set then.</p>
+paths of a scenario's [plant.params], checked as a scenario's are (at most 16384
+characters); theta1_0, psi1_0, theta2_0, psi2_0 (within +-pi/2 rad), tension_0_1..4 (0 to
+1e8 N), taglines and sea_fastened (0 or 1) as ExudynCrane.setup takes them. The Exudyn model
+is built during initialisation from the values set then.</p>
 <h2>Errors</h2>
 <p>A bad parameter, a non-finite input or a failed solver step returns fmi2Error with one log
 line naming the variable or the time; every later call fails the same way. Under libcosim,
@@ -213,8 +216,8 @@ def _pythonfmu_description(res: Path, package: str) -> ET.Element:
 
 def complete_description(root: ET.Element, version: str) -> ET.Element:
     """pythonfmu's model description completed: units and UnitDefinitions, descriptions,
-    InitialUnknowns, a default experiment; no build date (reproducible); the GUID is set
-    later from the content."""
+    the parameters' min/max, InitialUnknowns, a default experiment; no build date
+    (reproducible); the GUID is set later from the content."""
     root.attrib.pop("generationDateAndTime", None)
     root.set("generationTool", f"PythonFMU {PYTHONFMU_VERSION} (mtaps fmus/crane/build.py)")
     root.set("version", version)
@@ -241,6 +244,9 @@ def complete_description(root: ET.Element, version: str) -> ET.Element:
         typed = sv.find(var.kind)
         if var.unit:
             typed.set("unit", var.unit)
+        for attribute, bound in (("min", var.low), ("max", var.high)):
+            if bound is not None:
+                typed.set(attribute, str(int(bound)) if var.kind == "Integer" else repr(bound))
     structure = root.find("ModelStructure")
     for child in list(structure):
         structure.remove(child)

@@ -33,16 +33,21 @@ from fmus.crane.variables import (
     EXUDYN_RANGE,
     EXUDYN_SPEC,
     MODEL_IDENTIFIER,
+    OVERRIDE_ELSEWHERE,
     PAYLOAD_CODES,
     SETUP,
     SUSPENSION_CODES,
     VARIABLES,
+    override_message,
+    parameter_problem,
     parse_overrides,
 )
 
 _KINDS = {"Real": Real, "Integer": Integer, "String": String}
 #: log category of an error whose status the C layer defers (status_shim.c's DEFERRED)
 DEFERRED = "deferredError"
+#: the longest log line (a hostile value or a long exception text stays one bounded line)
+MAX_LINE = 2000
 
 
 def environment_problem() -> str | None:
@@ -66,6 +71,15 @@ def environment_problem() -> str | None:
             f"install a matching one (pip install 'exudyn{EXUDYN_SPEC}')"
         )
     return None
+
+
+def resources_folder(resources: object) -> str:
+    """The resources folder pythonfmu was given, as a real path: status_shim.c hands it
+    /proc/self/fd/N of the folder when pythonfmu would misread the folder's own path."""
+    import os
+
+    text = str(resources or "")
+    return os.path.realpath(text) if text.startswith("/proc/self/fd/") else text
 
 
 def terminates_on_init_error(resources: object) -> bool:
@@ -97,7 +111,8 @@ def _import_crane() -> str | None:
 
 
 def _one_line(text: object) -> str:
-    return " ".join(str(text).split())
+    line = " ".join(str(text).split())
+    return line if len(line) <= MAX_LINE else line[: MAX_LINE - 3] + "..."
 
 
 class Crane(Fmi2Slave):
@@ -150,7 +165,7 @@ class Crane(Fmi2Slave):
         self._last_getter: Any = None
         # libcosim ends the process on an error status during its initialisation: there the
         # initialisation errors are logged at once but failed at the first fmi2DoStep.
-        self._defer = terminates_on_init_error(self.resources)
+        self._defer = terminates_on_init_error(resources_folder(self.resources))
         _leave_host_path(self.resources)
         problem = environment_problem() or _import_crane()
         if problem is not None:
@@ -457,6 +472,42 @@ class Crane(Fmi2Slave):
         self._fail(f"Crane: parameter {name} = {value!r} is not one of {choices}")
         return None
 
+    def _setup_problem(self) -> str | None:
+        """The first input that is not finite or set-up parameter outside its range (as a log
+        line), or None."""
+        values = self._values
+        for v in VARIABLES:
+            if v.kind == "Real" and v.causality == "input" and not math.isfinite(values[v.name]):
+                at = f"at initialisation (t = {self._t0:.9g} s)"
+                return f"Crane: input {v.name} is {values[v.name]} {at}"
+        for name in SETUP:
+            why = parameter_problem(name, values[name])
+            if why is not None:
+                return f"Crane: {why}"
+        return None
+
+    def _plant(self, config: str, suspension: str, payload: str) -> Any:
+        """The plant's CraneParams with plant_overrides applied, checked by the one check
+        every override passes (exudyn_model.params.checked_override); None after a failure
+        (logged)."""
+        try:
+            overrides = parse_overrides(self._values["plant_overrides"])
+        except ValueError as exc:
+            self._fail(f"Crane: parameter plant_overrides: {exc}")
+            return None
+        from exudyn_model.configs import CONFIGS
+        from exudyn_model.params import checked_override
+
+        params, problems = checked_override(
+            CONFIGS[config](suspension, payload), overrides, OVERRIDE_ELSEWHERE
+        )
+        if params is None:
+            self._fail(
+                f"Crane: parameter plant_overrides of the {config}/{suspension}/{payload} "
+                f"plant: {override_message(problems)}"
+            )
+        return params
+
     def _build(self) -> Any:
         values = self._values
         config = self._code("config", CONFIG_CODES)
@@ -464,31 +515,12 @@ class Crane(Fmi2Slave):
         payload = self._code("payload", PAYLOAD_CODES)
         if config is None or suspension is None or payload is None:
             return None
-        for v in VARIABLES:
-            if v.kind == "Real" and v.causality != "output" and not math.isfinite(values[v.name]):
-                what = "input" if v.causality == "input" else "parameter"
-                self._fail(
-                    f"Crane: {what} {v.name} is {values[v.name]} at initialisation "
-                    f"(t = {self._t0:.9g} s)"
-                )
-                return None
-        try:
-            overrides = parse_overrides(values["plant_overrides"])
-        except ValueError as exc:
-            self._fail(f"Crane: parameter plant_overrides: {exc}")
+        problem = self._setup_problem()
+        if problem is not None:
+            self._fail(problem)
             return None
-        from exudyn_model.configs import CONFIGS
-        from exudyn_model.params import override
-
-        try:
-            params = CONFIGS[config](suspension, payload)
-            if overrides:
-                params = override(params, overrides)
-        except (KeyError, ValueError, TypeError) as exc:
-            detail = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-            self._fail(
-                f"Crane: parameter plant_overrides ({values['plant_overrides']!r}): {detail}"
-            )
+        params = self._plant(config, suspension, payload)
+        if params is None:
             return None
         from exudyn_model.component import ExudynCrane
         from exudyn_model.ports import CRANE_INPUTS

@@ -31,6 +31,22 @@ CONFIG_CODES: tuple[str, ...] = ("rig", "full_scale")
 SUSPENSION_CODES: tuple[str, ...] = ("hook", "aspd")
 PAYLOAD_CODES: tuple[str, ...] = ("none", "regular", "sbp")
 
+#: the largest initial swing angle, rad: beyond the horizontal is no swing the plant starts
+#: from (a scenario's [plant.initial] allows +-90 deg too)
+MAX_INITIAL_ANGLE = math.pi / 2
+#: the largest initial winch tension, N: the controller FMUs' largest pretension F_s_j
+MAX_TENSION = 1.0e8
+#: the longest plant_overrides text: every leaf of the full-scale plant at once encodes to
+#: 934 characters, our scenarios' largest [plant.params] to 28
+MAX_OVERRIDES_CHARS = 16384
+#: plant_overrides' leaves the structural parameters choose, and where to set them instead
+#: (exudyn_model.params.CHOSEN; the one check of an override says so in these words)
+OVERRIDE_ELSEWHERE = {
+    "name": "set with the config parameter, not in plant_overrides",
+    "suspension": "set with the suspension parameter, not in plant_overrides",
+    "payload.kind": "set with the payload parameter, not in plant_overrides",
+}
+
 #: the units the FMU uses, as FMI 2 BaseUnit exponents
 UNIT_DEFINITIONS: dict[str, dict[str, int]] = {
     "rad": {"rad": 1},
@@ -46,7 +62,8 @@ UNIT_DEFINITIONS: dict[str, dict[str, int]] = {
 @dataclass(frozen=True)
 class Variable:
     """One FMI 2 scalar variable. `kind` is Real, Integer or String; `initial` is the FMI
-    initial attribute (None: the default for the causality/variability)."""
+    initial attribute (None: the default for the causality/variability); `low`/`high` its
+    closed range (the modelDescription's min/max; the slave refuses a value outside it)."""
 
     name: str
     kind: str
@@ -56,6 +73,8 @@ class Variable:
     unit: str = ""
     start: float | int | str | None = None
     initial: str | None = None
+    low: float | None = None
+    high: float | None = None
 
 
 _SHIP_WORDS = {"roll": "roll angle", "pitch": "pitch angle"}
@@ -110,17 +129,17 @@ def _variables() -> tuple[Variable, ...]:
         Variable(
             "config", "Integer", "parameter", "fixed",
             "crane configuration: " + codes(f"{i} = {c}" for i, c in enumerate(CONFIG_CODES)),
-            start=0,
+            start=0, low=0, high=len(CONFIG_CODES) - 1,
         ),
         Variable(
             "suspension", "Integer", "parameter", "fixed",
             "suspension: " + codes(f"{i} = {c}" for i, c in enumerate(SUSPENSION_CODES)),
-            start=1,
+            start=1, low=0, high=len(SUSPENSION_CODES) - 1,
         ),
         Variable(
             "payload", "Integer", "parameter", "fixed",
             "payload: " + codes(f"{i} = {c}" for i, c in enumerate(PAYLOAD_CODES)),
-            start=2,
+            start=2, low=0, high=len(PAYLOAD_CODES) - 1,
         ),
         Variable(
             "plant_overrides", "String", "parameter", "fixed",
@@ -133,21 +152,23 @@ def _variables() -> tuple[Variable, ...]:
         Variable(
             f"{a}_0", "Real", "parameter", "fixed",
             f"initial {_ANGLE_WORDS[a].replace(f' ({a})', '')} ({a}), crane frame", "rad", 0.0,
+            low=-MAX_INITIAL_ANGLE, high=MAX_INITIAL_ANGLE,
         )
         for a in ANGLES
     ]  # fmt: skip
     out += [
         Variable(
             f"tension_0_{j}", "Real", "parameter", "fixed",
-            f"initial winch tension of tagline {j}", "N", 0.0,
+            f"initial winch tension of tagline {j}", "N", 0.0, low=0.0, high=MAX_TENSION,
         )
         for j in TAGLINES
     ]  # fmt: skip
     out += [
         Variable("taglines", "Integer", "parameter", "fixed",
-                 "taglines attached: 1 yes, 0 no", start=1),
+                 "taglines attached: 1 yes, 0 no", start=1, low=0, high=1),
         Variable("sea_fastened", "Integer", "parameter", "fixed",
-                 "1: the hook is held rigidly to the jib (transport), 0: it hangs", start=0),
+                 "1: the hook is held rigidly to the jib (transport), 0: it hangs", start=0,
+                 low=0, high=1),
     ]  # fmt: skip
     return tuple(out)
 
@@ -189,9 +210,20 @@ def encode_overrides(overrides: Mapping[str, Any]) -> str:
     return ";".join(parts)
 
 
+def _clip(text: str, limit: int = 120) -> str:
+    """`text` cut to `limit` characters (a hostile value stays one short line)."""
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def parse_overrides(text: str) -> dict[str, Any]:
     """The `plant_overrides` text back as {path: value} (int, float, tuple of floats or str);
-    raises ValueError naming the malformed entry."""
+    raises ValueError naming the malformed entry, a path given twice, or a text longer than
+    MAX_OVERRIDES_CHARS."""
+    if len(text) > MAX_OVERRIDES_CHARS:
+        raise ValueError(
+            f"{len(text)} characters is longer than the {MAX_OVERRIDES_CHARS} allowed "
+            "(every plant parameter at once takes under 1000)"
+        )
     out: dict[str, Any] = {}
     for entry in text.split(";"):
         entry = entry.strip()
@@ -200,13 +232,15 @@ def parse_overrides(text: str) -> dict[str, Any]:
         path, sep, raw = entry.partition("=")
         path, raw = path.strip(), raw.strip()
         if not sep or not path or not raw:
-            raise ValueError(f"plant_overrides entry {entry!r} is not 'path=value'")
+            raise ValueError(f"plant_overrides entry {_clip(entry)!r} is not 'path=value'")
+        if path in out:
+            raise ValueError(f"plant_overrides {_clip(path)}: given twice")
         if "," in raw:
             try:
                 out[path] = tuple(float(x) for x in raw.split(","))
             except ValueError:
                 raise ValueError(
-                    f"plant_overrides {path}: {raw!r} is not a list of numbers"
+                    f"plant_overrides {_clip(path)}: {_clip(raw)!r} is not a list of numbers"
                 ) from None
             continue
         if _INT.match(raw):
@@ -217,6 +251,36 @@ def parse_overrides(text: str) -> dict[str, Any]:
         except ValueError:
             out[path] = raw
     return out
+
+
+def parameter_problem(name: str, value: Any) -> str | None:
+    """Why `value` cannot be the set-up or structural parameter `name` (not plant_overrides:
+    that is exudyn_model.params.checked_override's), or None: an Integer's whole number, a
+    Real's finite number, inside the variable's [low, high]."""
+    var = VARIABLES[VALUE_REFERENCES[name]]
+    number = not isinstance(value, bool) and isinstance(value, int | float)
+    if var.kind == "Integer" and not (number and value == int(value)):
+        return f"parameter {name} = {_clip(repr(value))} is not a whole number"
+    if not number or not math.isfinite(value):
+        return f"parameter {name} = {_clip(repr(value))} is not a finite number"
+    if var.low is not None and var.high is not None and not var.low <= value <= var.high:
+        unit = f" {var.unit}" if var.unit else ""
+        return (
+            f"parameter {name} = {value!r} is outside [{var.low:g}, {var.high:g}]{unit} "
+            f"({var.description})"
+        )
+    return None
+
+
+def override_message(problems: list[Any]) -> str:
+    """exudyn_model.params.checked_override's problems as the text of one log line: each
+    under its key, the first 5 in full, the rest counted."""
+    shown = [
+        _clip(p.why if p.key is None else f"{_clip(p.key, 60)!r}: {p.why}", 300)
+        for p in problems[:5]
+    ]
+    more = f"; and {len(problems) - 5} more" if len(problems) > 5 else ""
+    return "; ".join(shown) + more
 
 
 def crane_start_values(
@@ -250,12 +314,11 @@ def crane_start_values(
     for name, value in setup.items():
         if name not in SETUP:
             raise ValueError(f"Crane.fmu has no set-up parameter {name!r} (known: {SETUP})")
-        kind = VARIABLES[VALUE_REFERENCES[name]].kind
-        if kind == "Integer":
-            out[name] = int(value)
-        else:
-            number = float(value)
-            if not math.isfinite(number):
-                raise ValueError(f"Crane.fmu: set-up parameter {name} is {number}")
-            out[name] = number
+        number: int | float = float(value)
+        if VARIABLES[VALUE_REFERENCES[name]].kind == "Integer" and float(number).is_integer():
+            number = int(number)
+        why = parameter_problem(name, number)
+        if why is not None:
+            raise ValueError(f"Crane.fmu: set-up {why}")
+        out[name] = number
     return out

@@ -8,20 +8,27 @@ from pathlib import Path
 
 from orchestrator.errors import EXIT_CHECK_FAILED, EXIT_OK, UsageError
 
+#: LocalCluster worker processes at most (each a Python with the plant: ~150 MB)
+MAX_WORKERS = 256
+
 
 def _cmd_operability(args: argparse.Namespace) -> int:
-    from orchestrator.operability.spec import OperabilityError, load_spec
-    from orchestrator.operability.study import StudyOptions, format_grid, run_study
+    from orchestrator.operability.spec import OperabilityError
+    from orchestrator.operability.study import StudyOptions, format_grid, load_study, run_study
 
-    if args.workers < 1:
-        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    if not 1 <= args.workers <= MAX_WORKERS:
+        raise UsageError(f"--workers must be in [1, {MAX_WORKERS}], got {args.workers}")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out}: exists and is not a directory")
     try:
-        spec = load_spec(args.spec)
+        spec = load_study(args.spec, args.fmus)
     except OperabilityError as exc:
         raise UsageError(f"invalid operability spec:\n  {exc}".replace("\n", "\n  ")) from None
+    try:
+        (out / "runs").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out {out}: cannot create it: {exc.strerror or exc}") from None
     options = StudyOptions(
         args.workers,
         args.scheduler,
@@ -73,7 +80,9 @@ interruption, or new criteria on old runs); failed runs are run again.
 
 Exit 0 when every run completed (whatever the verdicts), 1 when a run failed (each is
 reported with its parameters; the others complete), 2 for a bad spec (every problem at once,
-with the file and the key).
+with the file and the key: the spec's own, and those of a run of each grid value and each
+controller parsed against the base scenario before anything runs; limits: 100 values per
+axis, none twice, 1000 seeds, 20 controllers, 50 000 runs) or an --out it cannot create.
 
 Spec file (scenarios/operability/*.toml):
   name = "rig_operability"

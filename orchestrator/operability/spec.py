@@ -27,6 +27,13 @@ study and the cells are orchestrator/operability/study.py's.
     band_tolerance = 0.01                # at a band edge: within 1 % of delta
     mpm_min_crossings = 10
 
+Limits, checked at load (our specs, scenarios/operability/, are 3 KB with 3 values per axis,
+3 seeds, 3 controllers: 81 runs): the file and the base scenario at most MAX_FILE_BYTES, at
+most MAX_AXIS_VALUES values per grid axis (none twice), MAX_SEEDS seeds, MAX_CONTROLLERS
+controllers and MAX_RUNS runs in all. The values each run gives its scenario (the [sea]
+fields, Hs, Tp, heading, seed, duration, window, the controllers) are checked against the base
+scenario by `orchestrator.operability.study.check_runs` before anything runs.
+
 `[sea] spectrum = "regular"` is the regular-sea stand-in (for a ShipMotion without the
 irregular mode): roll amplitude = roll_deg_per_m x Hs, roll period = Tp, pitch amplitude =
 pitch_deg_per_m x Hs, pitch period = pitch_period_ratio x Tp, and the seed draws the roll
@@ -36,14 +43,16 @@ and pitch phases; the heading is recorded but does not change the motion.
 from __future__ import annotations
 
 import math
-import tomllib
+import os
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from orchestrator.operability.stats import MIN_CROSSINGS, STATISTICS
-from orchestrator.problems import Fields, is_finite, is_integer
-from orchestrator.scenario.checks import METRICS, REGULAR_KEYS
+from orchestrator.problems import Fields, did_you_mean, is_finite, is_integer
+from orchestrator.scenario.checks import METRICS, REGULAR_KEYS, name_problem
+from orchestrator.scenario.raos import FileRefusedError, NotTomlError, read_toml_file
 from orchestrator.signals import ANGLES
 from orchestrator.system import MODES
 
@@ -90,14 +99,38 @@ TOP_KEYS = {
 }
 PARAM_COLUMNS = ("controller", "mode", "hs_m", "tp_s", "heading_deg", "seed")
 
+#: the largest spec file and base scenario read (ours: 3 KB and under 2 KB)
+MAX_FILE_BYTES = 2**20
+#: values per grid axis (hs_m, tp_s, heading_deg), seeds, controllers, and runs in all: a
+#: study of 20 Hs x 20 Tp x 4 headings x 10 seeds x 3 controllers is 48 000 runs (days on a
+#: cluster), set-up 0.3 ms a run; the 1e6-cell grids and 1e9 seeds a typo makes are refused
+MAX_AXIS_VALUES = 100
+MAX_SEEDS = 1000
+MAX_CONTROLLERS = 20
+MAX_RUNS = 50_000
+#: problems listed (the rest counted) and the longest line shown
+MAX_LISTED = 30
+MAX_LINE = 500
+
 
 class OperabilityError(ValueError):
     """An invalid spec file; `problems` lists every issue, each naming its key."""
 
     def __init__(self, path: Path, problems: list[str]) -> None:
         self.path = Path(path)
-        self.problems = problems
-        super().__init__("\n".join(f"{path}: {p}" for p in problems))
+        self.problems = _bounded(problems)
+        super().__init__("\n".join(f"{path}: {p}" for p in self.problems))
+
+
+def _bounded(problems: list[str]) -> list[str]:
+    """At most MAX_LISTED problems, each one line of at most MAX_LINE characters."""
+    out = []
+    for p in problems[:MAX_LISTED]:
+        line = " ".join(p.split())
+        out.append(line if len(line) <= MAX_LINE else line[:MAX_LINE] + "...")
+    if len(problems) > MAX_LISTED:
+        out.append(f"... and {len(problems) - MAX_LISTED} more problems")
+    return out
 
 
 @dataclass(frozen=True)
@@ -192,6 +225,7 @@ def load_spec(path: Path | str) -> Spec:
     problems: list[str] = []
     root = Fields(raw, problems, allowed=TOP_KEYS)
     name = root.string("name", path.stem)
+    _name_problem(name, "name" not in raw, problems)
     base, base_raw = _base(raw, path, problems)
     duration, window = _duration_and_window(root, problems)
     grid, hs, tp = _grid(root, problems)
@@ -204,6 +238,7 @@ def load_spec(path: Path | str) -> Spec:
     controllers = _controllers(raw.get("controllers"), path, problems)
     criteria = _criteria(raw.get("criteria"), problems)
     settings = _settings(root)
+    _size_problem(len(hs) * len(tp) * len(headings) * len(seeds) * len(controllers), problems)
     if problems:
         raise OperabilityError(path, problems)
     return Spec(
@@ -227,29 +262,77 @@ def load_spec(path: Path | str) -> Spec:
 
 
 def _read_toml(path: Path) -> dict:
-    """The spec file's TOML (OperabilityError if it is missing or not TOML)."""
+    """The spec file's TOML (OperabilityError if it is missing, not a regular file of at
+    most MAX_FILE_BYTES, or not TOML)."""
     try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise OperabilityError(path, ["file not found"]) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise OperabilityError(path, [f"not valid TOML: {exc}"]) from exc
+        return read_toml_file(path, MAX_FILE_BYTES)
+    except FileRefusedError as exc:
+        raise OperabilityError(path, [str(exc)]) from None
+    except NotTomlError as exc:
+        raise OperabilityError(path, [f"not valid TOML: {exc}"]) from None
 
 
 def _base(raw: dict, path: Path, problems: list[str]) -> tuple[Path, dict]:
     """The base scenario's path (relative to the spec file) and its TOML ({} if unreadable)."""
     base_raw: dict = {}
     base = path.parent / str(raw.get("base", ""))
-    if "base" not in raw or not isinstance(raw.get("base"), str):
+    if "base" not in raw or not isinstance(raw.get("base"), str) or not raw["base"]:
         problems.append("base: required (the scenario file every run starts from)")
-    elif not base.is_file():
-        problems.append(f"base: scenario {base} not found")
-    else:
-        try:
-            base_raw = tomllib.loads(base.read_text())
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            problems.append(f"base: {base} is not valid TOML: {exc}")
+        return base, base_raw
+    try:
+        base_raw = read_toml_file(base, MAX_FILE_BYTES)
+    except FileRefusedError as exc:
+        problems.append(
+            f"base: scenario {base} not found" if exc.missing else f"base: {base}: {exc}"
+        )
+    except NotTomlError as exc:
+        problems.append(f"base: {base} is not valid TOML: {exc}")
     return base, base_raw
+
+
+def _name_problem(name: Any, from_stem: bool, problems: list[str]) -> None:
+    """The study's name starts every run's name, its results folder: one plain name."""
+    if isinstance(name, str):
+        why = name_problem(name, from_stem)
+        if why:
+            problems.append(why.replace("a results folder", "the runs' results folders"))
+
+
+def _file_problem(file: Path) -> str | None:
+    """Why `file` (a params_file or raos.csv the spec names) is not a regular file, or None
+    (its content is checked with the runs: study.check_runs)."""
+    try:
+        mode = os.stat(file).st_mode
+    except OSError:
+        return f"{file} not found"
+    if stat.S_ISDIR(mode):
+        return f"{file} is a folder, not a file"
+    if not stat.S_ISREG(mode):
+        return f"{file}: not a regular file (a FIFO, socket or device is not read)"
+    return None
+
+
+def _size_problem(runs: int, problems: list[str]) -> None:
+    if runs > MAX_RUNS:
+        problems.append(
+            f"[grid] x [seeds] x controllers: {runs} runs, more than the {MAX_RUNS} a study "
+            "may hold (split it into several specs)"
+        )
+
+
+def _axis(grid: Fields, key: str, problems: list[str]) -> tuple[float, ...]:
+    """One grid axis: at most MAX_AXIS_VALUES values, none twice."""
+    value = grid.get(key)
+    if isinstance(value, list) and len(value) > MAX_AXIS_VALUES:
+        problems.append(
+            f"[grid].{key}: {len(value)} values, more than the {MAX_AXIS_VALUES} an axis may hold"
+        )
+        return ()
+    values = grid.items(key, float)
+    twice = sorted({v for v in values if values.count(v) > 1})
+    if twice:
+        problems.append(f"[grid].{key}: {twice[0]:g} is listed twice (each value once)")
+    return values
 
 
 def _duration_and_window(root: Fields, problems: list[str]) -> tuple[Any, Any]:
@@ -267,8 +350,8 @@ def _grid(root: Fields, problems: list[str]) -> tuple[Fields, tuple, tuple]:
     """The [grid] table and its sea states: Hs (>= 0) and Tp (> 0)."""
     grid = root.table("grid", prefix="[grid].", allowed={"hs_m", "tp_s", "heading_deg"},
                       required=True)  # fmt: skip
-    hs = grid.items("hs_m", float)
-    tp = grid.items("tp_s", float)
+    hs = _axis(grid, "hs_m", problems)
+    tp = _axis(grid, "tp_s", problems)
     for key, values, ok in (("hs_m", hs, lambda v: v >= 0), ("tp_s", tp, lambda v: v > 0)):
         bad = [v for v in values if not ok(v)]
         if bad:
@@ -284,7 +367,7 @@ def _headings(
     `sea_fields`); required for an irregular sea."""
     headings: tuple[float | None, ...] = (None,)
     if "heading_deg" in grid:
-        headings = grid.items("heading_deg", float)
+        headings = _axis(grid, "heading_deg", problems)
         if "heading_deg" in sea_table:
             problems.append("[sea].heading_deg: also in [grid]: give it in one place")
     elif "heading_deg" in sea_fields:
@@ -325,8 +408,9 @@ def _sea_fields(sea: str, table: Fields, spec: Path) -> dict[str, Any]:
     if "raos" in table:
         name = table.string("raos", "")
         file = spec.parent / name
-        if name and not file.is_file():
-            table.add("raos", f"{file} not found")
+        why = _file_problem(file) if name else None
+        if why:
+            table.add("raos", why)
         out["raos"] = str(file.resolve())
     return out
 
@@ -338,6 +422,9 @@ def _seeds(root: Fields, problems: list[str]) -> tuple[int, ...]:
         problems.append("[seeds]: give count (and first) or list, not both")
     if "list" in seeds:
         values = seeds.get("list")
+        if isinstance(values, list) and len(values) > MAX_SEEDS:
+            problems.append(f"[seeds].list: {len(values)} seeds, more than the {MAX_SEEDS} allowed")
+            return ()
         if (
             not isinstance(values, list)
             or not values
@@ -350,6 +437,9 @@ def _seeds(root: Fields, problems: list[str]) -> tuple[int, ...]:
         return tuple(values)
     count = seeds.integer("count", minimum=1)
     first = seeds.integer("first", 1, minimum=0)
+    if count and count > MAX_SEEDS:
+        problems.append(f"[seeds].count: {count} seeds, more than the {MAX_SEEDS} allowed")
+        return ()
     return tuple(range(first, first + count)) if count else ()
 
 
@@ -361,6 +451,11 @@ def _controllers(items: Any, spec: Path, problems: list[str]) -> tuple[Controlle
             + ") or tables {mode, name, params_file, params}"
         )  # fmt: skip
         return ()
+    if len(items) > MAX_CONTROLLERS:
+        problems.append(
+            f"controllers: {len(items)} controllers, more than the {MAX_CONTROLLERS} allowed"
+        )
+        return ()
     out: list[Controller] = []
     for n, item in enumerate(items):
         where = f"controllers #{n + 1}"
@@ -371,11 +466,15 @@ def _controllers(items: Any, spec: Path, problems: list[str]) -> tuple[Controlle
         if mode is None:
             continue
         name = f.string("name", mode)
+        if name != mode and isinstance(name, str) and name_problem(name, False):
+            f.add("name", f"{name!r} cannot be part of a results folder's name: use 1-100 "
+                  "letters, digits, '.', '_' or '-', starting with a letter or digit")  # fmt: skip
         params_file = None
         if "params_file" in f:
             file = spec.parent / str(f.string("params_file", ""))
-            if not file.is_file():
-                f.add("params_file", f"{file} not found")
+            why = _file_problem(file)
+            if why:
+                f.add("params_file", why)
             params_file = str(file.resolve())
         params = f.table("params", prefix=f"{where}: params.").data
         for k, v in params.items():
@@ -402,8 +501,6 @@ def _criteria(items: Any, problems: list[str]) -> tuple[Criterion, ...]:
                    allowed={"metric", "statistic", "max", "min"})  # fmt: skip
         metric = f.string("metric")
         if metric is not None and metric not in RUN_METRICS:
-            from orchestrator.problems import did_you_mean
-
             f.add(
                 "metric", f"{metric!r} is not a per-run metric{did_you_mean(metric, RUN_METRICS)}"
             )

@@ -13,11 +13,17 @@ statistics settings, so an interrupted study resumes where it stopped (a finishe
 not run again; a failed one is). The cells' statistics across seeds (mean, P90, max, ...)
 meet the criteria; the tables and one operability diagram per controller are written to DIR.
 
+Before anything runs, `check_runs` parses a run of every grid value, every controller and
+the largest seed as the worker will (scenario/reader.py), so a value the base scenario or an
+FMU refuses is one problem at load naming the spec's key (exit 2), not a failed run per cell.
+The LocalCluster's scratch space is a temporary folder of the study's, removed after it.
+
 The spec file's format: orchestrator/operability/spec.py.
 """
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import functools
 import hashlib
@@ -25,7 +31,8 @@ import itertools
 import json
 import math
 import shutil
-from collections.abc import Sequence
+import tempfile
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -36,10 +43,14 @@ from orchestrator.operability.spec import (
     REGULAR_SHIP_KEYS,
     SPECTRA,
     TAGLINE_METRICS,
+    OperabilityError,
     Run,
     Settings,
     Spec,
+    load_spec,
 )
+from orchestrator.scenario.raos import FileRefusedError, read_regular_file
+from orchestrator.scenario.reader import MAX_PARAMS_FILE_BYTES, ScenarioError, parse_scenario
 from orchestrator.signals import ANGLES
 from orchestrator.sweep import apply_point
 
@@ -106,9 +117,84 @@ def scenario_for(spec: Spec, run: Run) -> dict:
 
 
 def run_name(spec: Spec, run: Run) -> str:
+    """The run's scenario name (its results folder): a plain name for any values ('+' of an
+    exponent dropped)."""
     heading = "" if run.heading_deg is None else f"-h{run.heading_deg:g}"
     name = f"{spec.name}-{run.controller.name}-hs{run.hs_m:g}-tp{run.tp_s:g}{heading}-s{run.seed}"
-    return name[:100]
+    return name.replace("+", "")[:100]
+
+
+# ---- the runs checked before any runs --------------------------------------------------------
+
+#: a run's scenario key -> the spec key that set it (the rest are the base scenario's)
+SPEC_KEYS = (
+    ("[time].stop", "duration_s"),
+    ("[time]:", "duration_s"),
+    ("[evaluation].window_s", "[evaluation].window_s"),
+    ("[ship].hs_m", "[grid].hs_m"),
+    ("[ship].tp_s", "[grid].tp_s"),
+    ("[ship].heading_deg", "heading_deg"),
+    ("[ship].seed", "[seeds]"),
+    ("[ship].gamma", "[sea].gamma"),
+    ("[ship].raos", "[sea].raos"),
+    ("[ship].n_components", "[sea].n_components"),
+    ("[ship].spectrum", "[sea].spectrum"),
+    ("[ship].roll_amplitude_deg", "[sea].roll_deg_per_m"),
+    ("[ship].pitch_amplitude_deg", "[sea].pitch_deg_per_m"),
+    ("[ship].roll_period", "[grid].tp_s"),
+    ("[ship].pitch_period", "[sea].pitch_period_ratio"),
+    ("[controller", "controllers"),
+    ("name", "name"),
+)
+
+
+def load_study(path: Path | str, fmu_dir: Path | str) -> Spec:
+    """load_spec, then check_runs: every problem of the file and of its runs' scenarios."""
+    spec = load_spec(path)
+    check_runs(spec, fmu_dir)
+    return spec
+
+
+def check_runs(spec: Spec, fmu_dir: Path | str) -> None:
+    """Parse a run of each grid value and each controller (the largest seed, the other axes
+    at their first value) as the worker will; OperabilityError naming the spec's key of each
+    problem found (the base scenario's own problems name the base)."""
+    found: dict[str, str] = {}  # each problem once, in the first run that has it
+    for run in representative_runs(spec):
+        try:
+            parse_scenario(scenario_for(spec, run), spec.base, fmu_dir)
+        except ScenarioError as exc:
+            for p in exc.problems:
+                found.setdefault(p, _spec_problem(spec, run, p))
+    if found:
+        raise OperabilityError(spec.path, list(found.values()))
+
+
+def representative_runs(spec: Spec) -> list[Run]:
+    """One run per controller, Hs, Tp and heading (the others at their first value) with the
+    largest seed: a value that breaks a run breaks one of these (the checks are per value:
+    the sea state's, the controller's, the duration's)."""
+    c0, hs0, tp0, h0 = spec.controllers[0], spec.hs_m[0], spec.tp_s[0], spec.heading_deg[0]
+    seed = max(spec.seeds)
+    runs = [Run(c, hs0, tp0, h0, seed) for c in spec.controllers]
+    runs += [Run(c0, hs, tp0, h0, seed) for hs in spec.hs_m[1:]]
+    runs += [Run(c0, hs0, tp, h0, seed) for tp in spec.tp_s[1:]]
+    runs += [Run(c0, hs0, tp0, h, seed) for h in spec.heading_deg[1:]]
+    return runs
+
+
+def _spec_problem(spec: Spec, run: Run, problem: str) -> str:
+    """A run's scenario problem as the spec's: named by the spec key that set the value."""
+    label = ", ".join(f"{k} {v}" for k, v in run.params().items() if k != "mode")
+    for prefix, key in SPEC_KEYS:
+        if problem.startswith(prefix):
+            if key == "controllers":
+                n = spec.controllers.index(run.controller) + 1
+                key = f"controllers #{n} ({run.controller.name})"
+            elif key == "heading_deg":
+                key = "[grid].heading_deg" if len(spec.heading_deg) > 1 else "heading_deg"
+            return f"{key}: in the run ({label}): {problem}"
+    return f"base: {spec.base}: {problem}"
 
 
 def run_key(spec: Spec, run: Run, raw: dict | None = None) -> str:
@@ -116,15 +202,25 @@ def run_key(spec: Spec, run: Run, raw: dict | None = None) -> str:
     of its params_file and the statistics' settings."""
     raw = dict(scenario_for(spec, run) if raw is None else raw)
     raw.pop("name", None)
-    pf = run.controller.params_file
     content = {
         "scenario": raw,
         "base_dir": str(spec.base.parent.resolve()),
-        "params_file": Path(pf).read_text() if pf and Path(pf).is_file() else None,
+        "params_file": _params_text(run.controller.params_file),
         "settings": asdict(spec.settings),
     }
     text = json.dumps(content, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def _params_text(path: str | None) -> str | None:
+    """The params_file's text for a run's key (None if unreadable: check_runs or the run
+    says why)."""
+    if not path:
+        return None
+    try:
+        return read_regular_file(Path(path), MAX_PARAMS_FILE_BYTES).decode("utf-8", "replace")
+    except FileRefusedError:
+        return None
 
 
 def run_statistics(sc: Any, res: Any, settings: Settings, keep: bool = False) -> dict:
@@ -289,11 +385,28 @@ def _execute(
         return {"index": i, "error": f"worker: {type(exc).__name__}: {exc}"}
 
     if args:
-        map_on_dask(run_point, args, options.workers, options.scheduler,
-                    progress=lambda: bar.update(1), on_result=write, on_error=died)  # fmt: skip
+        with _scratch_space():
+            map_on_dask(run_point, args, options.workers, options.scheduler,
+                        progress=lambda: bar.update(1), on_result=write,
+                        on_error=died)  # fmt: skip
     bar.close()
     if not options.keep_timeseries:
         shutil.rmtree(work, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def _scratch_space() -> Iterator[Path]:
+    """Dask's `temporary-directory` (a LocalCluster's dask-scratch-space) in a temporary
+    folder of ours, removed on the way out: Dask removes its workers' folders but leaves the
+    dask-scratch-space folder itself in the system's temp folder."""
+    import dask
+
+    folder = tempfile.mkdtemp(prefix="mtaps-operability-")
+    try:
+        with dask.config.set({"temporary-directory": folder}):
+            yield Path(folder)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _rows(keyed: list[tuple[Run, dict, str]], records_dir: Path) -> list[dict[str, Any]]:

@@ -51,8 +51,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
             "(override and reset actions at the events' step times). Refused with one line and "
             "exit 2: [sensors] with noise, bias, quantisation, delay or dropout (an OSP system "
             "has no sensor stage), [master] algorithm = 'gauss-seidel' (libcosim's fixed-step "
-            "algorithm is Jacobi), a missing FMU folder or Crane.fmu, and a DIR that exists "
-            "and is not empty (unless --force)."
+            "algorithm is Jacobi), a missing FMU folder or Crane.fmu, a DIR that exists "
+            "and is not empty (unless --force) and a DIR that cannot be created or written (what "
+            "was written is removed). mtaps-export.json records each FMU's sha256: `mtaps "
+            "run-osp` refuses the folder if an FMU is replaced."
         ),
     )
     p.add_argument(

@@ -32,6 +32,7 @@ exists and is not empty (unless `force`).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import shutil
@@ -39,6 +40,7 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from orchestrator.errors import UsageError
+from orchestrator.fmu_archive import one_line
 from orchestrator.osp.export_ssp import SSD_FILE, ssd_xml
 from orchestrator.osp.export_system import (
     CRANE_FMU,
@@ -143,15 +145,17 @@ def events_yaml(system: ExportedSystem) -> str:
     return "\n".join(lines) + "\n"
 
 
-def export_info(system: ExportedSystem) -> dict:
+def export_info(system: ExportedSystem, fmu_sha256: dict[str, str]) -> dict:
     """mtaps-export.json: what `mtaps run-osp` needs to compute metrics.json as `mtaps run`
-    does (evaluation window, stability band, the plant's slew angle, the checks) and to say
-    what the folder is (scenario name, file, sha256, paper reference; stop, step)."""
+    does (evaluation window, stability band, the plant's slew angle, the checks), to say
+    what the folder is (scenario name, file, sha256, paper reference; stop, step) and to
+    know the FMUs it holds (each instance's FMU file, each file's sha256: run-osp refuses a
+    folder whose FMUs differ)."""
     from orchestrator.system import plant_params
 
     sc = system.scenario
     return {
-        "format": 1,
+        "format": 2,
         "scenario": str(sc.path),
         "scenario_name": sc.name,
         "scenario_sha256": sc.digest(),
@@ -164,47 +168,88 @@ def export_info(system: ExportedSystem) -> dict:
         "suspension": sc.suspension,
         "slew_rad": float(plant_params(sc).geometry.slew),
         "checks": [{"metric": c.metric, "min": c.min, "max": c.max} for c in sc.checks],
+        "instances": {i.name: i.fmu.name for i in system.instances},
+        "fmus": dict(fmu_sha256),
     }
 
 
 # ---- the folder --------------------------------------------------------------------------------
 
 
-def prepare_out_dir(out_dir: Path, force: bool) -> None:
+def prepare_out_dir(out_dir: Path, force: bool) -> bool:
     """Refuse (one line) an output path that is a file, or a folder that is not empty unless
-    `force` (then the files an earlier export wrote go first)."""
+    `force` (then the files an earlier export wrote go first). True if the folder was made
+    here."""
     if out_dir.exists() and not out_dir.is_dir():
-        raise UsageError(f"{out_dir}: exists and is not a folder")
+        raise UsageError(f"{one_line(out_dir)}: exists and is not a folder")
     if out_dir.is_dir() and any(out_dir.iterdir()):
         if not force:
             raise UsageError(
-                f"{out_dir}: folder exists and is not empty (use --force to write into it)"
+                f"{one_line(out_dir)}: folder exists and is not empty (use --force to write "
+                "into it)"
             )
         for name in KNOWN_FILES:
             (out_dir / name).unlink(missing_ok=True)
+    made = not out_dir.is_dir()
     out_dir.mkdir(parents=True, exist_ok=True)
+    return made
 
 
 def export_scenario(sc: Scenario, fmu_dir: Path, out_dir: Path, force: bool = False) -> list[Path]:
     """Write `sc` as an OSP folder: the FMUs, OspSystemStructure.xml, SystemStructure.ssd,
-    mtaps-export.json and (if it has events) events.yml. Returns the files written."""
+    mtaps-export.json and (if it has events) events.yml. Returns the files written. A folder
+    that cannot be made or written is a UsageError of one line; what was written is removed
+    again."""
     check_fmu_dir(fmu_dir)
     system = exported_system(sc, fmu_dir / CRANE_FMU)
     names = [i.fmu.name for i in system.instances]
     if len(set(names)) != len(names):
         raise UsageError(f"{sc.path}: two instances use FMU files of the same name ({names})")
-    sources = {fmu_dir.resolve(), *(i.fmu.parent.resolve() for i in system.instances)}
-    if out_dir.resolve() in sources:
-        raise UsageError(f"{out_dir}: is an FMU folder the export reads from; choose another DIR")
-    prepare_out_dir(out_dir, force)
-    written = []
-    for inst in system.instances:
-        written.append(Path(shutil.copyfile(inst.fmu, out_dir / inst.fmu.name)))
-    (out_dir / OSP_FILE).write_text(osp_xml(system))
-    (out_dir / SSD_FILE).write_text(ssd_xml(system))
-    (out_dir / EXPORT_INFO_FILE).write_text(json.dumps(export_info(system), indent=2) + "\n")
-    written += [out_dir / OSP_FILE, out_dir / SSD_FILE, out_dir / EXPORT_INFO_FILE]
+    try:
+        sources = {fmu_dir.resolve(), *(i.fmu.parent.resolve() for i in system.instances)}
+        reads_from = out_dir.resolve() in sources
+    except (OSError, RuntimeError) as exc:  # RuntimeError: a symlink loop
+        raise UsageError(f"{one_line(out_dir)}: cannot be resolved ({exc})") from None
+    if reads_from:
+        raise UsageError(
+            f"{one_line(out_dir)}: is an FMU folder the export reads from; choose another DIR"
+        )
+    texts = {OSP_FILE: osp_xml(system), SSD_FILE: ssd_xml(system)}
     if system.events:
-        (out_dir / EVENTS_FILE).write_text(events_yaml(system))
-        written.append(out_dir / EVENTS_FILE)
+        texts[EVENTS_FILE] = events_yaml(system)
+    written: list[Path] = []
+    made = False
+    try:
+        made = prepare_out_dir(out_dir, force)
+        written += _write_files(system, texts, out_dir)
+    except OSError as exc:
+        for path in written:
+            path.unlink(missing_ok=True)
+        if made:
+            shutil.rmtree(out_dir, ignore_errors=True)
+        what = exc.filename if exc.filename is not None else out_dir
+        raise UsageError(
+            f"{one_line(out_dir)}: cannot write the export ({one_line(what)}: "
+            f"{exc.strerror or exc})"
+        ) from None
+    return written
+
+
+def _write_files(system: ExportedSystem, texts: dict[str, str], out_dir: Path) -> list[Path]:
+    """The FMUs (their bytes read once, hashed as written), the texts and mtaps-export.json;
+    the paths, each appended as soon as it exists."""
+    written: list[Path] = []
+    sha256 = {}
+    for inst in system.instances:
+        data = inst.fmu.read_bytes()
+        target = out_dir / inst.fmu.name
+        written.append(target)
+        target.write_bytes(data)
+        sha256[inst.fmu.name] = hashlib.sha256(data).hexdigest()
+    for name, text in texts.items():
+        written.append(out_dir / name)
+        (out_dir / name).write_text(text)
+    written.append(out_dir / EXPORT_INFO_FILE)
+    info = json.dumps(export_info(system, sha256), indent=2)
+    (out_dir / EXPORT_INFO_FILE).write_text(info + "\n")
     return written

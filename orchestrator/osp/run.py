@@ -17,8 +17,6 @@ the run advances with execution.step, whose status is checked.
 
 from __future__ import annotations
 
-import math
-import xml.etree.ElementTree as ET
 from ctypes import POINTER, c_double, c_int, c_int64, c_size_t, c_uint32
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -34,7 +32,6 @@ if TYPE_CHECKING:
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimObserver import CosimObserver
 
-_OSP_NS = "{http://opensimulationplatform.com/MSMI/OSPSystemStructure}"
 #: steps per libcosim call (the status is checked after each)
 _CHUNK = 1000
 
@@ -47,21 +44,25 @@ class OspLoadError(OspRunError):
     """The folder is not a system libcosim can load (a bad or incomplete export): bad input."""
 
 
-def read_times(folder: Path) -> tuple[int, float]:
-    """(step in ns, stop in s) of an exported folder's OspSystemStructure.xml."""
-    path = Path(folder) / OSP_FILE
+def read_times(folder: Path, ssp: bool = False) -> tuple[int, float]:
+    """(step in ns, stop in s) of an exported folder's OspSystemStructure.xml (with `ssp`, its
+    SystemStructure.ssd), read strictly (orchestrator/osp/system_file.py)."""
+    from orchestrator.errors import UsageError
+    from orchestrator.osp.folder import MAX_SYSTEM_FILE_BYTES
+    from orchestrator.osp.system_file import read_system_file
+
+    path = Path(folder) / (SSD_FILE if ssp else OSP_FILE)
     try:
-        root = ET.parse(path).getroot()
-    except (OSError, ET.ParseError) as exc:
+        with open(path, "rb") as f:
+            data = f.read(MAX_SYSTEM_FILE_BYTES + 1)
+        if len(data) > MAX_SYSTEM_FILE_BYTES:
+            raise UsageError(f"{path}: more than {MAX_SYSTEM_FILE_BYTES} bytes")
+        system = read_system_file(data, path, ssp)
+    except OSError as exc:
         raise OspLoadError(f"{path}: {exc}") from None
-    try:
-        step = float(root.findtext(f"{_OSP_NS}BaseStepSize", "nan"))
-        stop = float(root.findtext(f"{_OSP_NS}EndTime", "nan"))
-    except ValueError:
-        step = stop = math.nan
-    if not (step > 0 and stop > 0):
-        raise OspLoadError(f"{path}: needs BaseStepSize and EndTime")
-    return round(step * NS_PER_S), stop
+    except UsageError as exc:
+        raise OspLoadError(str(exc)) from None
+    return system.step_ns, system.stop
 
 
 class ExportedRun:
@@ -87,7 +88,7 @@ class ExportedRun:
 
         folder = Path(folder)
         self.folder = folder
-        self.step_ns, end = read_times(folder)
+        self.step_ns, end = read_times(folder, ssp)
         self.n_steps = round((end if stop is None else min(stop, end)) * NS_PER_S / self.step_ns)
         self.steps_done = 0
         log_output_level(CosimLogLevel[log_level.upper()])

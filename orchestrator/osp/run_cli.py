@@ -1,107 +1,50 @@
-"""Registers `mtaps run-osp`: run a folder `mtaps export-osp` wrote in libcosim
-(orchestrator/osp/run.py) and write what `mtaps run` writes for the same scenario.
+"""Registers `mtaps run-osp`: run a folder `mtaps export-osp` wrote in libcosim and write
+what `mtaps run` writes for the same scenario.
+
+The folder is untrusted input: orchestrator/osp/vet.py checks it whole (files, sizes,
+mtaps-export.json, the system file, the FMUs and their sha256, the initial values, the
+events) and stages the checked bytes in a private folder; orchestrator/osp/isolated.py runs
+them in a child process (libcosim ends its process on an FMU's error during
+initialisation) whose temporary files live in that private folder, removed at the end
+whatever happened.
 
 OUT/timeseries.csv goes through orchestrator.run.Recorder and OUT/metrics.json through
 orchestrator.metrics.compute_metrics with the evaluation window, band and slew angle the export
 recorded in mtaps-export.json, so the files compare with `mtaps run`'s directly (the columns
 are the FMUs' outputs: `mtaps run` also records the Exudyn crane's extra outputs, e.g.
 crane.gripper_slip). OUT/manifest.json says the run was libcosim's (libcosimpy version, the
-sha256 of every file of the folder). Exit 2 for a folder that is missing, not an export or
-that libcosim cannot load, and without libcosimpy; exit 1 if a step fails (the rows so far
+sha256 of every file of the folder, the FMUs swapped on purpose). Exit 2 for a folder that is
+refused, that libcosim cannot load or whose system fails before its first step is done (a
+value an FMU refuses), and without libcosimpy; exit 1 if a later step fails (the rows so far
 are written, marked partial) or a [[checks]] entry fails; 130 on Ctrl-C.
 """
 
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import math
+import os
 import platform
+import shutil
 import sys
-from dataclasses import dataclass
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from orchestrator.errors import EXIT_CHECK_FAILED, EXIT_INTERRUPTED, EXIT_OK, UsageError
+from orchestrator.fmu_archive import one_line
 
 if TYPE_CHECKING:
     import numpy as np
     import pandas as pd
 
-    from orchestrator.osp.run import ExportedRun
+    from orchestrator.osp.isolated import ChildOutcome
+    from orchestrator.osp.vet import CheckedExport
     from orchestrator.run import Recorder
-
-#: mtaps-export.json keys run-osp reads, with their types
-_INFO_KEYS = {
-    "scenario_name": str,
-    "scenario_sha256": str,
-    "window_s": (int, float),
-    "band_deg": (int, float),
-    "stability_dwell_s": (int, float),
-    "slew_rad": (int, float),
-    "checks": list,
-}
-
-
-def read_export_info(folder: Path, ssp: bool) -> dict:
-    """The folder's mtaps-export.json, after checking the folder is an export (one line
-    UsageError naming what is missing)."""
-    from orchestrator.osp.export_osp import EXPORT_INFO_FILE, OSP_FILE
-    from orchestrator.osp.export_ssp import SSD_FILE
-
-    if not folder.is_dir():
-        raise UsageError(
-            f"{folder}: no such folder (write one with `mtaps export-osp SCENARIO DIR`)"
-        )
-    for name in (OSP_FILE, SSD_FILE) if ssp else (OSP_FILE,):
-        if not (folder / name).is_file():
-            raise UsageError(
-                f"{folder}: no {name}: not a folder `mtaps export-osp` wrote "
-                "(write one with `mtaps export-osp SCENARIO DIR`)"
-            )
-    path = folder / EXPORT_INFO_FILE
-    if not path.is_file():
-        raise UsageError(
-            f"{folder}: no {EXPORT_INFO_FILE} (the evaluation window and band the metrics need): "
-            "export the scenario again with `mtaps export-osp`"
-        )
-    try:
-        info = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise UsageError(f"{path}: not readable JSON ({' '.join(str(exc).split())})") from None
-    if not isinstance(info, dict):
-        raise UsageError(f"{path}: not an object")
-    for key, kind in _INFO_KEYS.items():
-        value = info.get(key)
-        if not isinstance(value, kind) or isinstance(value, bool):
-            raise UsageError(f"{path}: {key} missing or not a {_type_name(kind)}")
-    if not (math.isfinite(info["window_s"]) and info["window_s"] > 0):
-        raise UsageError(f"{path}: window_s must be > 0, got {info['window_s']}")
-    return info
-
-
-def _type_name(kind: type | tuple[type, ...]) -> str:
-    return "number" if isinstance(kind, tuple) else {str: "string", list: "list"}[kind]
-
-
-def _checks(info: dict, path: Path) -> list:
-    from orchestrator.system import Check
-
-    try:
-        return [Check(c["metric"], c.get("min"), c.get("max")) for c in info["checks"]]
-    except (TypeError, KeyError, AttributeError):
-        raise UsageError(f"{path}: checks: each needs a metric (and min and/or max)") from None
-
-
-def folder_sha256(folder: Path) -> dict[str, str]:
-    """sha256 of every file in the folder, by name (what libcosim loaded)."""
-    return {
-        p.name: hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(folder.iterdir())
-        if p.is_file()
-    }
 
 
 def _versions() -> dict[str, str]:
@@ -111,6 +54,140 @@ def _versions() -> dict[str, str]:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             out[pkg] = "not installed"
+    return out
+
+
+@contextmanager
+def private_folder() -> Iterator[Path]:
+    """A new folder only this user can enter (the staged export, the child's TMPDIR, its
+    log and results), removed with everything in it at the end."""
+    work = Path(tempfile.mkdtemp(prefix="mtaps-run-osp-"))
+    try:
+        os.chmod(work, 0o700)
+        yield work
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def _cmd_run_osp(args: argparse.Namespace) -> int:
+    import importlib.util
+
+    if importlib.util.find_spec("libcosimpy") is None:
+        raise UsageError("needs libcosim (libcosimpy): pip install 'mtaps[osp]'")
+    from orchestrator.osp.vet import check_export, stage
+
+    folder = Path(args.dir)
+    out = _out_folder(args, folder)
+    with private_folder() as work:
+        checked = check_export(folder, args.ssp, args.stop, args.allow_swapped_fmus, work)
+        from orchestrator.osp.isolated import run_isolated  # numpy and pandas: after the checks
+
+        staged = stage(checked, work / "export")
+        name = checked.info["scenario_name"]
+        n_steps = _n_steps(checked, args.stop)
+        if n_steps < 1:
+            step_s = checked.system.step_ns / 1e9
+            raise UsageError(f"--stop {args.stop}: shorter than one step ({step_s} s)")
+        bar = _progress(checked, n_steps, name, args.quiet)
+        try:
+            outcome = run_isolated(staged, work, args.stop, args.ssp, bar.observe)
+        finally:
+            bar.close()
+        outcome = outcome.in_folder(staged, folder).complete(n_steps)
+    _refuse_failed_setup(checked, outcome)
+    return _write_results(args, checked, outcome, out, n_steps)
+
+
+def _n_steps(checked: CheckedExport, stop: float | None) -> int:
+    system = checked.system
+    end = system.stop if stop is None else min(stop, system.stop)
+    return round(end * 1e9 / system.step_ns)
+
+
+class _Bar:
+    """orchestrator.run.Progress fed with steps (the child reports steps, not seconds)."""
+
+    def __init__(self, step_s: float, n_steps: int, name: str, enabled: bool) -> None:
+        from orchestrator.run import Progress
+
+        self.step_s = step_s
+        self.bar = Progress(n_steps * step_s, name, enabled)
+
+    def observe(self, k: int, _n_steps: int) -> None:
+        self.bar.observe(k, k * self.step_s, {})
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _progress(checked: CheckedExport, n_steps: int, name: str, quiet: bool) -> _Bar:
+    step_s = checked.system.step_ns / 1e9
+    return _Bar(step_s, n_steps, name, not quiet and sys.stderr.isatty())
+
+
+def _refuse_failed_setup(checked: CheckedExport, outcome: ChildOutcome) -> None:
+    """A system libcosim could not load, or that failed before its first step was done (an
+    FMU refused a value at set-up, or its process ended there): bad input, one line."""
+    where = checked.folder / checked.system_name
+    if outcome.kind == "load":
+        raise UsageError(outcome.error or "libcosim could not load the folder")
+    if outcome.kind in ("run", "crash") and outcome.steps_done == 0:
+        raise UsageError(f"{where}: libcosim could not set the system up: {outcome.error}")
+
+
+def _write_results(
+    args: argparse.Namespace,
+    checked: CheckedExport,
+    outcome: ChildOutcome,
+    out: Path,
+    n_steps: int,
+) -> int:
+    """OUT/timeseries.csv, manifest.json and (for a whole run) metrics.json; the exit status."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        for stale in ("metrics.json", "timeseries.csv"):  # an earlier run's: not this one's
+            (out / stale).unlink(missing_ok=True)
+        series = None
+        if outcome.frame is not None:
+            recorder = _record(outcome.frame, n_steps)
+            recorder.write_csv(out / "timeseries.csv")
+            series = recorder.series()
+        manifest = _manifest(checked, outcome)
+        (out / "manifest.json").write_text(json.dumps(manifest, indent=2))
+    except OSError as exc:
+        raise UsageError(
+            f"--out {one_line(out)}: cannot write the results ({exc.strerror or exc})"
+        ) from None
+    if outcome.error is not None:
+        rows = "" if outcome.frame is not None else " (the rows were lost with the process)"
+        print(
+            f"mtaps run-osp: {checked.folder}: {manifest['error']}; partial results "
+            f"({outcome.steps_done} steps){rows} in {out}",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED if outcome.kind == "interrupted" else EXIT_CHECK_FAILED
+    return _report(series or {}, checked.info, checked.checks, out, args.plot)
+
+
+def _out_folder(args: argparse.Namespace, folder: Path) -> Path:
+    """The results folder, after checking --stop and --out (UsageError if either is bad)."""
+    if args.stop is not None and not (args.stop > 0 and math.isfinite(args.stop)):
+        raise UsageError(f"--stop must be a finite number > 0, got {args.stop}")
+    out = Path(args.out)
+    shown = one_line(out)
+    try:
+        if out.exists() and not out.is_dir():
+            raise UsageError(f"--out {shown}: exists and is not a folder")
+        same = out.resolve() == folder.resolve()
+        existing = next(p for p in (out, *out.absolute().parents) if p.exists())
+    except (OSError, RuntimeError) as exc:  # RuntimeError: a symlink loop
+        raise UsageError(f"--out {shown}: cannot be resolved ({exc})") from None
+    if same:
+        raise UsageError(f"--out {shown}: is the exported folder; write the results elsewhere")
+    if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
+        raise UsageError(
+            f"--out {shown}: {one_line(existing)} is not a folder this user can write into"
+        )
     return out
 
 
@@ -125,130 +202,19 @@ def _record(frame: pd.DataFrame, n_steps: int) -> Recorder:
     return recorder
 
 
-@dataclass(frozen=True)
-class _Outcome:
-    """What a libcosim run gave: the rows it recorded and the error that stopped it (None if
-    it ran to the end), with its kind ("run" or "interrupted"; "" for none)."""
-
-    frame: pd.DataFrame
-    error: BaseException | None
-    kind: str
-
-    @property
-    def steps_done(self) -> int:
-        return max(0, len(self.frame) - 1)
-
-
-def _cmd_run_osp(args: argparse.Namespace) -> int:
-    import importlib.util
-
-    if importlib.util.find_spec("libcosimpy") is None:
-        raise UsageError("needs libcosim (libcosimpy): pip install 'mtaps[osp]'")
-    from orchestrator.osp.export_osp import EXPORT_INFO_FILE
-
-    folder = Path(args.dir)
-    info = read_export_info(folder, args.ssp)
-    checks = _checks(info, folder / EXPORT_INFO_FILE)
-    out = _out_folder(args, folder)
-    files = folder_sha256(folder)
-    run = _load(folder, args)
-    name = info["scenario_name"]
-    outcome = _collect(run, *_advance(run, name, args.quiet))
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "metrics.json").unlink(missing_ok=True)  # an earlier run's: not this one's
-    recorder = _record(outcome.frame, run.n_steps)
-    recorder.write_csv(out / "timeseries.csv")
-    manifest = _manifest(folder, args.ssp, files, info, run, outcome)
-    (out / "manifest.json").write_text(json.dumps(manifest, indent=2))
-    if outcome.error is not None:
-        print(
-            f"mtaps run-osp: {folder}: {manifest['error']}; partial results "
-            f"({outcome.steps_done} steps) in {out}",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED if outcome.kind == "interrupted" else EXIT_CHECK_FAILED
-    return _report(recorder.series(), info, checks, out, args.plot)
-
-
-def _out_folder(args: argparse.Namespace, folder: Path) -> Path:
-    """The results folder, after checking --stop and --out (UsageError if either is bad)."""
-    if args.stop is not None and not (args.stop > 0 and math.isfinite(args.stop)):
-        raise UsageError(f"--stop must be a finite number > 0, got {args.stop}")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out}: exists and is not a folder")
-    if out.resolve() == folder.resolve():
-        raise UsageError(f"--out {out}: is the exported folder; write the results elsewhere")
-    return out
-
-
-def _load(folder: Path, args: argparse.Namespace) -> ExportedRun:
-    """The export loaded in libcosim, at least one step long (UsageError if not)."""
-    from orchestrator.osp.run import ExportedRun, OspLoadError
-
-    try:
-        run = ExportedRun(folder, args.stop, args.ssp, log_level="fatal")
-    except OspLoadError as exc:
-        raise UsageError(" ".join(str(exc).split())) from None
-    if run.n_steps < 1:
-        raise UsageError(f"--stop {args.stop}: shorter than one step ({run.step_ns / 1e9} s)")
-    return run
-
-
-def _advance(run: ExportedRun, name: str, quiet: bool) -> tuple[BaseException | None, str]:
-    """Step the run to its end with a progress bar; the error that stopped it and its kind."""
-    from orchestrator.osp.run import OspRunError
-    from orchestrator.run import Progress
-
-    bar = Progress(run.n_steps * run.step_ns / 1e9, name, not quiet and sys.stderr.isatty())
-    error: BaseException | None = None
-    kind = ""
-    try:
-        while run.steps_done < run.n_steps:
-            run.advance(100)
-            bar.observe(run.steps_done, run.time_reached, {})
-    except OspRunError as exc:
-        error, kind = exc, "run"
-    except KeyboardInterrupt:
-        error = OspRunError(f"interrupted at t = {run.time_reached:.6g} s")
-        kind = "interrupted"
-    bar.close()
-    return error, kind
-
-
-def _collect(run: ExportedRun, error: BaseException | None, kind: str) -> _Outcome:
-    """The rows libcosim recorded (none if the observer lost samples); a run that stopped
-    short of its rows is an error."""
-    from orchestrator.osp.run import OspRunError
-
-    try:
-        frame = run.frame()
-    except OspRunError as exc:  # the observer lost samples: write none
-        import pandas as pd
-
-        frame, error, kind = pd.DataFrame({"time": []}), error or exc, kind or "run"
-    if error is None and len(frame) != run.n_steps + 1:
-        error, kind = (
-            OspRunError(f"libcosim recorded {len(frame)} of {run.n_steps + 1} rows"),
-            "run",
-        )
-    return _Outcome(frame, error, kind)
-
-
-def _manifest(
-    folder: Path, ssp: bool, files: dict[str, str], info: dict, run: ExportedRun, outcome: _Outcome
-) -> dict:
+def _manifest(checked: CheckedExport, outcome: ChildOutcome) -> dict:
     """OUT/manifest.json: that the run was libcosim's, what it loaded and how far it got."""
-    from orchestrator.osp.export_osp import OSP_FILE
-    from orchestrator.osp.export_ssp import SSD_FILE
-
+    info = checked.info
+    step_s = checked.system.step_ns / 1e9
     error, steps_done = outcome.error, outcome.steps_done
     return {
         "ran_in": "libcosim",
         "libcosimpy": _versions()["libcosimpy"],
-        "export_folder": str(folder.resolve()),
-        "loaded_from": SSD_FILE if ssp else OSP_FILE,
-        "files": files,
+        "export_folder": str(checked.folder.resolve()),
+        "loaded_from": checked.system_name,
+        "files": checked.files,
+        "loaded_files": sorted(checked.staged),
+        "fmus_swapped": checked.swapped,
         "scenario": info.get("scenario"),
         "scenario_name": info["scenario_name"],
         "scenario_sha256": info["scenario_sha256"],
@@ -256,9 +222,9 @@ def _manifest(
         "python": sys.version.split()[0],
         "platform": platform.platform(),
         "packages": _versions(),
-        "step_s": run.step_ns / 1e9,
+        "step_s": step_s,
         "steps_done": steps_done,
-        "time_reached_s": round(steps_done * run.step_ns / 1e9, 9),
+        "time_reached_s": round(steps_done * step_s, 9),
         "completed": error is None,
         "partial": error is not None,
         "error": " ".join(str(error).split()) if error is not None else None,
@@ -306,10 +272,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
             "step), OUT/metrics.json (computed by the same code with the evaluation window "
             "and band recorded in DIR/mtaps-export.json) and OUT/manifest.json (that it ran "
             "in libcosim, the libcosimpy version, the sha256 of every file of DIR), and "
-            "print the same summary line, so the two runs compare file by file. Exit 2 for a "
-            "DIR that is missing, not an export or that libcosim cannot load, or without "
-            "libcosimpy; exit 1 if a step fails (the rows so far are written, manifest.json "
-            "marks them partial) or a [[checks]] entry of the scenario fails."
+            "print the same summary line, so the two runs compare file by file. DIR is "
+            "checked as untrusted input before libcosim sees it: only the files and the XML an "
+            "export writes (no DTD or entity), every FMU a plain file of DIR whose sha256 is the "
+            "one mtaps-export.json recorded, every initial value within its FMU's range, the "
+            "times within a scenario's bounds; libcosim runs a private copy of what was checked "
+            "in a child process. Exit 2 for a DIR that is refused, that libcosim cannot load or "
+            "whose system fails before its first step, or without libcosimpy; exit 1 if a "
+            "later step fails (the rows so far are written, manifest.json marks them partial) "
+            "or a [[checks]] entry of the scenario fails."
         ),
     )
     p.add_argument("dir", metavar="DIR", help="a folder `mtaps export-osp SCENARIO DIR` wrote")
@@ -321,6 +292,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--ssp",
         action="store_true",
         help="load SystemStructure.ssd (SSP 1.0) instead of OspSystemStructure.xml",
+    )
+    p.add_argument(
+        "--allow-swapped-fmus",
+        action="store_true",
+        help="run FMUs whose sha256 differs from the one mtaps-export.json recorded (you "
+        "replaced them on purpose; manifest.json lists them under fmus_swapped)",
     )
     p.add_argument("--plot", action="store_true", help="also write PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -2,7 +2,8 @@
 
 Everything a component would refuse later (at set-up, or at the first step) is refused here,
 when the scenario is loaded, with the key and the allowed range: the plant's parameters by
-leaf (type, finite, positive where physical), the controller's parameters as the FMU will
+leaf (type, finite, positive where physical, ranges: exudyn_model.params.checked_override, the
+one check Crane.fmu's plant_overrides pass too), the controller's parameters as the FMU will
 receive them (the plant-derived defaults included) against the FMU's own modelDescription
 ranges and the relations its `model_check_parameters` enforces (fmus/controller/model.c,
 fmus/positioner/model.c), the ship's motion against ShipMotion's ranges, scenario events
@@ -12,19 +13,17 @@ the run folder's name. orchestrator/scenario/reader.py reads the file and calls 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import re
 from pathlib import Path
 from typing import Any
 
-from exudyn_model.params import HOIST_MODELS, CraneParams
+from exudyn_model.params import CraneParams, checked_override
 from orchestrator.problems import did_you_mean
 from orchestrator.scenario.ports import ComponentPorts, KnownPorts
 from orchestrator.signals import ANGLES
 from orchestrator.system import CONTROLLED_MODES, CONTROLLER_MODES, controller_params
 
-HALF_PI = math.pi / 2
 DEG = math.pi / 180.0
 
 # ---- the run's name (it becomes a folder) ---------------------------------------------------
@@ -48,145 +47,27 @@ def name_problem(name: str, from_stem: bool) -> str | None:
 
 # ---- plant parameters ----------------------------------------------------------------------
 
-#: Leaves that must be > 0 (all plant numbers must be finite).
-PLANT_POSITIVE = {
-    "hook.mass",
-    "hook.radius_of_gyration",
-    "payload.radius",
-    "hoist.length",
-    "hoist.EA",
-    "winch.time_constant",
-    "winch.rate_limit",
-    "gripper.stiffness",
-    "gravity",
-    "solver.max_inner_step",
-    "solver.newton_relative_tolerance",
-}
-#: Leaves that must be >= 0.
-PLANT_NON_NEGATIVE = {
-    *(f"geometry.{k}" for k in ("L_O2D", "L_O2E", "L_EF", "L_O2H", "L_HM", "L_MN", "L_O2K")),
-    "hook.platform_half_width",
-    "hook.tagline_drop",
-    "payload.mass",
-    "payload.length",
-    "hoist.damping_ratio",
-    "hoist.mass_per_length",
-    "hoist.bending_stiffness",
-    "gripper.clamping_force",
-    "gripper.friction_coefficient",
-    "gripper.lever_arm",
-    "gripper.damping",
-}
-#: Leaves with a closed range (the jib angles: the controller FMU's own [-pi/2, pi/2]).
-PLANT_RANGES = {
-    "geometry.beta1": (-HALF_PI, HALF_PI),
-    "geometry.beta2": (-HALF_PI, HALF_PI),
-    "geometry.luff": (-HALF_PI, HALF_PI),
-    "geometry.slew": (-2 * math.pi, 2 * math.pi),
-    "solver.spectral_radius": (0.0, 1.0),
-    "hoist.ancf_elements": (1, 1000),
-    "solver.jacobian_refresh_steps": (1, 10000),
-}
-#: Leaves a scenario sets elsewhere: overriding them here would bypass that key.
+#: Leaves a scenario sets elsewhere: overriding them here would bypass that key (the one
+#: check, exudyn_model.params.checked_override, says so in these words).
 PLANT_ELSEWHERE = {
-    "name": "[plant].config",
-    "suspension": "[plant].suspension",
-    "payload.kind": "[plant].payload",
+    "name": "set with [plant].config, not in [plant.params]",
+    "suspension": "set with [plant].suspension, not in [plant.params]",
+    "payload.kind": "set with [plant].payload, not in [plant.params]",
 }
-
-
-def _leaf_values(obj: Any, prefix: str = "") -> dict[str, Any]:
-    out = {}
-    for f in dataclasses.fields(obj):
-        value = getattr(obj, f.name)
-        if dataclasses.is_dataclass(value):
-            out.update(_leaf_values(value, f"{prefix}{f.name}."))
-        else:
-            out[f"{prefix}{f.name}"] = value
-    return out
-
-
-def _is_number(v: Any) -> bool:
-    return not isinstance(v, bool) and isinstance(v, int | float)
-
-
-def _show(lo: float, hi: float) -> str:
-    return f"[{lo:g}, {hi:g}]"
-
-
-def _leaf_problem(path: str, value: Any, default: Any) -> str | None:
-    """Why `value` cannot replace the plant leaf `path` (whose default is `default`)."""
-    if path in PLANT_ELSEWHERE:
-        return f"set with {PLANT_ELSEWHERE[path]}, not in [plant.params]"
-    if isinstance(default, str):
-        if path == "hoist.model" and value not in HOIST_MODELS:
-            return f"must be one of {list(HOIST_MODELS)}, got {value!r}"
-        return None if isinstance(value, str) else f"must be a string, got {value!r}"
-    if isinstance(default, tuple):
-        ok = isinstance(value, list) and len(value) == len(default)
-        if not ok or not all(_is_number(x) and math.isfinite(x) for x in value):
-            return f"must be a list of {len(default)} finite numbers, got {value!r}"
-        return None
-    # each message names the leaf path too: the key may be a bare name ("EA")
-    if not _is_number(value) or not math.isfinite(value):
-        return f"{path} must be a finite number, got {value!r}"
-    if isinstance(default, int) and value != int(value):
-        return f"{path} must be a whole number, got {value!r}"
-    if path in PLANT_POSITIVE and not value > 0:
-        return f"{path} must be a finite number > 0, got {value!r}"
-    if path in PLANT_NON_NEGATIVE and not value >= 0:
-        return f"{path} must be a finite number >= 0, got {value!r}"
-    if path in PLANT_RANGES:
-        lo, hi = PLANT_RANGES[path]
-        if not lo <= value <= hi:
-            return f"{path} = {value!r} is outside {_show(lo, hi)}"
-    return None
 
 
 def plant_problems(
     base: CraneParams, overrides: dict[str, Any], problems: list[str]
 ) -> CraneParams | None:
-    """`base` with `overrides` ([plant.params]), every bad leaf named; None if any is bad."""
-    from exudyn_model.params import override
-
-    leaves = _leaf_values(base)
-    bad = False
-    paths: dict[str, str] = {}  # leaf path -> the key the scenario gave it by
-    for name, value in overrides.items():
-        matches = [p for p in leaves if p == name] or [
-            p for p in leaves if p.rsplit(".", 1)[-1] == name
-        ]
-        if len(matches) != 1:
-            hint = f"ambiguous, use one of {matches}" if matches else "unknown parameter"
-            problems.append(f"[plant.params].{name}: {hint}")
-            bad = True
-            continue
-        paths[matches[0]] = name
-        why = _leaf_problem(matches[0], value, leaves[matches[0]])
-        if why is not None:
-            problems.append(f"[plant.params].{name}: {why}")
-            bad = True
-    if bad:
-        return None
-    try:
-        return override(base, overrides)
-    except (KeyError, ValueError, TypeError) as exc:  # the plant's own cross-checks
-        problems.extend(_named(str(exc), paths))
-        return None
-
-
-def _named(message: str, paths: dict[str, str]) -> list[str]:
-    """CraneParams' own "crane parameters 'rig': a must ...; b must ..." as one problem per
-    part, each under the [plant.params] key it is about (or under [plant] if the scenario set
-    none of the leaves it names, e.g. a payload the configuration gives)."""
-    _, sep, rest = message.partition(": ")
-    parts = (rest if sep and message.startswith("crane parameters") else message).split("; ")
-    out = []
-    for part in parts:
-        leaf = part.split(" ", 1)[0]
-        key = paths.get(leaf)
-        out.append(f"[plant.params].{key}: {part}" if key else f"[plant]: {part}")
-    return out
+    """`base` with `overrides` ([plant.params]), every bad leaf named; None if any is bad.
+    The check is exudyn_model.params.checked_override, the one Crane.fmu's plant_overrides
+    and every other override pass."""
+    params, found = checked_override(base, overrides, PLANT_ELSEWHERE)
+    for p in found:
+        problems.append(
+            f"[plant]: {p.why}" if p.key is None else f"[plant.params].{p.key}: {p.why}"
+        )
+    return params
 
 
 # ---- controller parameters -----------------------------------------------------------------

@@ -18,8 +18,13 @@ and its phase. Columns (a header row first; `#` lines are comments; any row orde
 
 Everything inside is SI (rad/s, rad/m, m/m, rad); degrees appear only where a column's name
 says so. Every heading needs roll, pitch and heave at each of the table's frequencies (the
-FMU takes one frequency vector), at most MAX_FREQUENCIES of them. Every problem is found at
-once and named by file, line and column (`read_raos` raises RaoError listing them).
+FMU takes one frequency vector), at most MAX_FREQUENCIES of them, at most MAX_HEADINGS
+headings. Every problem is found at once and named by file, line and column (`read_raos`
+raises RaoError listing them).
+
+The file is untrusted input: it must be a regular file (not a FIFO or a device) of at most
+MAX_FILE_BYTES, and it is checked in time linear in its size (each row once; the grid check
+runs only once the frequencies and headings are known to be within their limits).
 
 For a heading between the table's headings the RAO is interpolated linearly in heading,
 around the circle (the last heading to the first through 360 deg), on the complex
@@ -35,8 +40,12 @@ from __future__ import annotations
 import csv
 import hashlib
 import math
+import os
+import stat
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -49,6 +58,12 @@ TWO_PI = 2.0 * math.pi
 DOFS = ("roll", "pitch", "heave")
 #: the FMU's tabulated-RAO slots (rao_omega[1..64])
 MAX_FREQUENCIES = 64
+#: the most headings a table may hold (one per degree)
+MAX_HEADINGS = 360
+#: the largest raos.csv read: a full table (360 headings x 3 DOFs x 64 frequencies) is
+#: 2.6 MB; our example (scenarios/raos/example_crane_vessel.csv) is 80 KB. A file of this
+#: size with every row distinct is refused in about 2 s.
+MAX_FILE_BYTES = 4 * 2**20
 #: the widest heading gap the table may be interpolated across
 MAX_HEADING_GAP_DEG = 90.0
 #: problems listed per file before the rest are counted
@@ -182,11 +197,9 @@ def read_raos(path: Path | str) -> RaoTable:
     """Read and validate a raos.csv; raises RaoError listing every problem found."""
     path = Path(path)
     try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise RaoError(path, [f"{path}: file not found"]) from None
-    except OSError as exc:
-        raise RaoError(path, [f"{path}: cannot be read: {exc.strerror or exc}"]) from None
+        data = read_regular_file(path, MAX_FILE_BYTES)
+    except FileRefusedError as exc:
+        raise RaoError(path, [f"{path}: {exc}"]) from None
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -194,6 +207,66 @@ def read_raos(path: Path | str) -> RaoTable:
             path, [f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})"]
         ) from None
     return parse_raos(text, path, hashlib.sha256(data).hexdigest())
+
+
+class FileRefusedError(ValueError):
+    """A file a scenario (or a spec) names that is not read: missing (`missing`), not a
+    regular file, too large or unreadable; the message says which, without the path."""
+
+    def __init__(self, why: str, missing: bool = False) -> None:
+        super().__init__(why)
+        self.missing = missing
+
+
+class NotTomlError(ValueError):
+    """A file that is not valid TOML (the message is the parser's, one line)."""
+
+
+def read_toml_file(path: Path, limit: int) -> dict[str, Any]:
+    """The TOML table in the regular file at `path` (at most `limit` bytes, UTF-8, newlines
+    read as Path.read_text reads them); FileRefusedError if it cannot be read, NotTomlError if it is
+    not TOML (a document nested too deeply for the parser included)."""
+    data = read_regular_file(path, limit)
+    try:
+        text = data.decode("utf-8")
+        return tomllib.loads(text.replace("\r\n", "\n").replace("\r", "\n"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise NotTomlError(" ".join(str(exc).split())) from None
+    except RecursionError:
+        raise NotTomlError("nested too deeply") from None
+
+
+def read_regular_file(path: Path, limit: int) -> bytes:
+    """The bytes of the regular file at `path`, at most `limit` of them, through one
+    descriptor opened without blocking (a FIFO or a device is refused, never waited on or
+    read without end); FileRefusedError saying why not."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+    except FileNotFoundError:
+        raise FileRefusedError("file not found", missing=True) from None
+    except OSError as exc:
+        raise FileRefusedError(f"cannot be read: {exc.strerror or exc}") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise FileRefusedError("is a folder, not a file")
+        if not stat.S_ISREG(mode):
+            raise FileRefusedError("not a regular file (a FIFO, socket or device is not read)")
+        chunks, n = [], 0
+        while n <= limit and (chunk := os.read(fd, min(1 << 20, limit + 1 - n))):
+            chunks.append(chunk)
+            n += len(chunk)
+    except OSError as exc:
+        raise FileRefusedError(f"cannot be read: {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
+    if n > limit:
+        raise FileRefusedError(f"larger than the {_size(limit)} allowed")
+    return b"".join(chunks)
+
+
+def _size(n: int) -> str:
+    return f"{n / 2**20:g} MiB" if n >= 2**20 else f"{n / 2**10:g} KiB"
 
 
 def parse_raos(text: str, path: Path | str, sha256: str = "") -> RaoTable:
@@ -226,8 +299,9 @@ def parse_raos(text: str, path: Path | str, sha256: str = "") -> RaoTable:
         raise RaoError(path, _capped(problems, path))
     shape = (len(headings), len(DOFS), len(omegas))
     amp, phase = np.zeros(shape), np.zeros(shape)
+    at_h, at_w = _positions(headings), _positions(omegas)
     for (w, dof, heading), (a, p) in values.items():
-        idx = (headings.index(heading), DOFS.index(dof), omegas.index(w))
+        idx = (at_h[heading], DOFS.index(dof), at_w[w])
         amp[idx], phase[idx] = a, p
     return RaoTable(
         path=path,
@@ -237,6 +311,10 @@ def parse_raos(text: str, path: Path | str, sha256: str = "") -> RaoTable:
         phase=np.angle(np.exp(1j * phase)),  # as an angle in [-pi, pi], as interpolated
         sha256=sha256,
     )
+
+
+def _positions(values: list[float]) -> dict[float, int]:
+    return {v: i for i, v in enumerate(values)}
 
 
 #: a table's row key: (omega rad/s, dof, heading rad)
@@ -279,13 +357,21 @@ def _grid_problems(
     path: Path,
     problems: list[str],
 ) -> None:
-    """The rows must fill the grid: 2 to MAX_FREQUENCIES frequencies, and a row at each of
-    them for every heading and DOF."""
+    """The rows must fill the grid: 2 to MAX_FREQUENCIES frequencies, at most MAX_HEADINGS
+    headings, and a row at each frequency for every heading and DOF (looked for only within
+    those limits: at most MAX_HEADINGS x 3 x MAX_FREQUENCIES look-ups)."""
     if len(omegas) > MAX_FREQUENCIES:
         problems.append(
             f"{path}: {len(omegas)} frequencies; ShipMotion takes at most {MAX_FREQUENCIES} "
             "(resample the table)"
         )
+    if len(headings) > MAX_HEADINGS:
+        problems.append(
+            f"{path}: {len(headings)} headings; a table may hold at most {MAX_HEADINGS} "
+            "(one per degree)"
+        )
+    if len(omegas) > MAX_FREQUENCIES or len(headings) > MAX_HEADINGS:
+        return
     if len(omegas) < 2:
         problems.append(f"{path}: one frequency; the RAO needs at least 2 to interpolate")
     for heading in headings:

@@ -44,7 +44,13 @@ from orchestrator.scenario.checks import (
     relation_problems,
 )
 from orchestrator.scenario.ports import KnownPorts, read_ports
-from orchestrator.scenario.raos import RaoError, read_raos
+from orchestrator.scenario.raos import (
+    FileRefusedError,
+    NotTomlError,
+    RaoError,
+    read_raos,
+    read_toml_file,
+)
 from orchestrator.sensors import SensorSpec
 from orchestrator.signals import ANGLES, HEAVE, TENSION_CMDS
 from orchestrator.system import (
@@ -65,6 +71,21 @@ MIN_STEP_S = 1.0e-6
 MAX_STEPS = 2.0e7  # every step is recorded: ~200 MB per 10 signals at this size
 #: An initial swing beyond the horizontal is no swing the plant (or the rig) can start from.
 MAX_INITIAL_DEG = 90.0
+#: A params_file's size and entries: our largest (scenarios/designs/) is 20 KB with 598
+#: entries; a dense design of MtapsPositioner's 32 states is about 70 KB, 1822 entries (the
+#: FMU has 1827 parameters).
+MAX_PARAMS_FILE_BYTES = 2**20
+MAX_PARAMS_FILE_KEYS = 10_000
+#: The key of a params_file that says it is a partial positioner design on purpose.
+PARTIAL_KEY = "partial"
+#: What a positioner design file gives in full (`mtaps design-controller` writes all of them):
+#: left out, y0 and u0 would run as 0 (commands pinned at a band edge) and the rest as the
+#: deployed design's values.
+DESIGN_ENTRIES = ("sample_time", "nx", "F_s_", "delta_", "u0[", "y0[")
+#: Unknown parameter names listed per source (the rest are counted), and the most names a
+#: "known:" hint lists (MtapsController's 38 are listed; MtapsPositioner's 1827 are not).
+MAX_UNKNOWN_LISTED = 20
+MAX_HINT_NAMES = 40
 
 
 class ScenarioError(ValueError):
@@ -302,6 +323,7 @@ class _ControllerTable:
     params: dict[str, Any]
     file_params: dict[str, float]
     params_file: Path | None
+    partial: bool | None = None  # the file's `partial` (None: no file read)
 
 
 def _controller_table(ctrl: Fields, path: Path, problems: list[str]) -> _ControllerTable:
@@ -311,8 +333,8 @@ def _controller_table(ctrl: Fields, path: Path, problems: list[str]) -> _Control
     for k, v in cparams.items():
         if not _finite(v):
             problems.append(f"[controller.params].{k}: must be a finite number, got {v!r}")
-    file_params, params_file = _params_file(ctrl, path, problems)
-    return _ControllerTable(mode, cparams, file_params, params_file)
+    file_params, params_file, partial = _params_file(ctrl, path, problems)
+    return _ControllerTable(mode, cparams, file_params, params_file, partial)
 
 
 def _check_controller(
@@ -340,6 +362,27 @@ def _check_controller(
                 "(its design holds for one sample time; set [time].step or use a design "
                 "for this step)"
             )
+    if ctrl.mode == POSITIONING and ctrl.partial is False:
+        _check_whole_design(ctrl, ports, problems)
+
+
+def _check_whole_design(ctrl: _ControllerTable, ports: KnownPorts, problems: list[str]) -> None:
+    """A positioner design file gives every entry `mtaps design-controller` writes (or
+    [controller.params] does), unless it says `partial = true`: an empty or cut file would
+    otherwise run on zeros, its commands pinned at a band edge."""
+    given = {**ctrl.file_params, **ctrl.params}
+    needed = [
+        n for n in ports.controller.ranges if n in DESIGN_ENTRIES or n.startswith(DESIGN_ENTRIES)
+    ]
+    missing = [n for n in needed if n not in given]
+    if not missing:
+        return
+    shown = ", ".join(missing[:6]) + (f" and {len(missing) - 6} more" if len(missing) > 6 else "")
+    problems.append(
+        f"[controller].params_file: {_shown(ctrl.params_file)}: a positioner design without "
+        f"{shown} of the entries `mtaps design-controller` writes (left out, u0 and y0 run as "
+        f"0): give them, or write `{PARTIAL_KEY} = true` in the file"
+    )
 
 
 def _check_given(
@@ -352,13 +395,38 @@ def _check_given(
     """Each given controller parameter: not `mode`, one the FMU has, and inside its range
     (unless another source overrides it; a non-finite value has its own problem already)."""
     names, model = ports.controller.parameters, ports.controller.model
+    unknown = 0
     for k, v in params.items():
         if k == "mode":
             problems.append(MODE_IN_PARAMS.format(where=f"{where}mode"))
         elif k not in names:
-            problems.append(f"{where}{k}: {model} has no such parameter{did_you_mean(k, names)}")
+            unknown += 1
+            if unknown <= MAX_UNKNOWN_LISTED:
+                problems.append(
+                    f"{where}{_shown(k)}: {model} has no such parameter{_hint(k, names, model)}"
+                )
         elif _finite(v) and k not in overridden:
             _check_range(k, v, ports, f"{where}{k}", problems)
+    if unknown > MAX_UNKNOWN_LISTED:
+        problems.append(
+            f"{where}... and {unknown - MAX_UNKNOWN_LISTED} more names {model} has no parameter of"
+        )
+
+
+def _hint(name: str, names: Collection[str], model: str) -> str:
+    """did_you_mean's hint, but no list of more than MAX_HINT_NAMES names."""
+    hint = did_you_mean(name[:200], names)
+    if len(names) > MAX_HINT_NAMES and not hint.startswith(" (did you mean"):
+        return f" ({model} has {len(names)} parameters, none of them close)"
+    return hint
+
+
+def _shown(text: str | Path | None, limit: int = 100) -> str:
+    """A name, path or repr as one bounded line: as it is when printable, else its repr."""
+    text = str(text)
+    if not text.isprintable():
+        text = repr(text)
+    return text if len(text) <= limit else text[:limit] + "..."
 
 
 def _merged_params(ctrl: _ControllerTable, ports: KnownPorts | None) -> dict[str, Any]:
@@ -407,35 +475,61 @@ def _digest(raw: dict, file_params: dict | None, raos_sha256: str | None = None)
 
 def _params_file(
     ctrl: Fields, scenario: Path, problems: list[str]
-) -> tuple[dict[str, float], Path | None]:
+) -> tuple[dict[str, float], Path | None, bool | None]:
     """[controller].params_file: flat name = value pairs (e.g. `mtaps design-controller`'s
-    controller_params.toml), relative to the scenario file. For the positioner it is a whole
-    design: the y0/u0/Ac/Bc/Cc entries it leaves out are 0 (see parse_scenario)."""
+    controller_params.toml), relative to the scenario file, and its `partial` (None when no
+    file was read). For the positioner it is a whole design: the y0/u0/Ac/Bc/Cc entries it
+    leaves out are 0 (see parse_scenario), and one without the entries design-controller
+    writes is refused unless it says `partial = true` (_check_whole_design)."""
     if "params_file" not in ctrl:
-        return {}, None
+        return {}, None, None
     name = ctrl.string("params_file", "")
     if not name:
         if isinstance(ctrl.get("params_file"), str):
             problems.append("[controller].params_file: must name a file")
-        return {}, None
+        return {}, None, None
     file = scenario.parent / name
-    if not file.is_file():
-        problems.append(f"[controller].params_file: {file} not found")
-        return {}, file
-    try:
-        raw = tomllib.loads(file.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        problems.append(f"[controller].params_file: {file} is not valid TOML: {exc}")
-        return {}, file
+    raw = _read_params_file(file, problems)
+    if raw is None:
+        return {}, file, None
+    partial = raw.pop(PARTIAL_KEY, False)
+    if not isinstance(partial, bool):
+        problems.append(
+            f"[controller].params_file: {_shown(file)}: {PARTIAL_KEY}: must be true or false, "
+            f"got {_shown(repr(partial))}"
+        )
+        partial = None  # refused: no completeness check on top
     out = {}
     for k, v in raw.items():
         if not _finite(v):
             problems.append(
-                f"[controller].params_file: {file}: {k}: must be a finite number, got {v!r}"
+                f"[controller].params_file: {_shown(file)}: {_shown(k)}: must be a finite "
+                f"number, got {_shown(repr(v))}"
             )
         else:
             out[k] = float(v)
-    return out, file
+    return out, file, partial
+
+
+def _read_params_file(file: Path, problems: list[str]) -> dict[str, Any] | None:
+    """The params_file's table: a regular file of at most MAX_PARAMS_FILE_BYTES holding at
+    most MAX_PARAMS_FILE_KEYS entries (None, the problem recorded, if not)."""
+    where = f"[controller].params_file: {_shown(file)}"
+    try:
+        raw = read_toml_file(file, MAX_PARAMS_FILE_BYTES)
+    except FileRefusedError as exc:
+        problems.append(f"{where} not found" if exc.missing else f"{where}: {exc}")
+        return None
+    except NotTomlError as exc:
+        problems.append(f"{where} is not valid TOML: {_shown(str(exc), 300)}")
+        return None
+    if len(raw) > MAX_PARAMS_FILE_KEYS:
+        problems.append(
+            f"{where}: {len(raw)} entries, more than the {MAX_PARAMS_FILE_KEYS} a parameter "
+            "file may hold"
+        )
+        return None
+    return raw
 
 
 def _paper(table: Any, problems: list[str]) -> dict[str, Any] | None:

@@ -26,11 +26,19 @@ Decisions (a crane engineer's, documented for the user):
 
 `frame_data(geometry, t)` is the pure part (arrays of what a frame shows); `Panel.update`
 puts them into the artists; `render` loops and writes.
+
+Every option and the size of what it asks for is checked before anything is drawn (fps up to
+MAX_FPS, dpi in DPI_RANGE, at most MAX_FRAMES frames, MAX_PANELS panels and MAX_PIXELS a
+frame), and the picture is written to a hidden file beside --out, renamed onto it when
+complete: a refused or failed render leaves no file (no 0-byte GIF) and an --out it cannot
+write is one line before the first frame.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import secrets
 import sys
 import time
 from collections.abc import Sequence
@@ -55,6 +63,14 @@ BAND_COLOURS = ("#2b50d6", "#1f9e4a", "#d62828")
 UNDER, OVER = "#0b0b40", "#ff00ff"
 #: the GIF's palette size (one palette for all frames)
 GIF_COLORS = 255
+#: the limits of what a render may ask for: a GIF's frame lasts at least 10 ms (100 fps);
+#: 36 000 frames is an hour of video at 10 fps (a 200 s run at the default 10 fps is 2001);
+#: 40 Mpx a frame is 10 panels at 300 dpi (the default, one panel at 80 dpi, is 0.13 Mpx)
+MAX_FPS = 100.0
+DPI_RANGE = (10.0, 600.0)
+MAX_FRAMES = 36_000
+MAX_PANELS = 12
+MAX_PIXELS = 40_000_000
 TAGLINE_ANCHORS = ("F", "S", "N", "K")
 JIB_LINES = (("O2", "D"), ("E", "F"), ("H", "M_S", "S"), ("H", "M_N", "N"))
 #: the ASPD box's 12 edges, as corner indices of (+-1, +-1, +-1) in binary order
@@ -77,6 +93,12 @@ def frame_size(n_panels: int, dpi: float) -> tuple[int, int]:
 def common_span(geoms: Sequence[Geometry]) -> tuple[float, float]:
     """The time span every record covers."""
     return max(float(g.time[0]) for g in geoms), min(float(g.time[-1]) for g in geoms)
+
+
+def frame_count(t0: float, t1: float, fps: float, speed: float) -> float:
+    """How many frames frame_times gives (a float: inf when the span is too long for it)."""
+    intervals = (t1 - t0) / (speed / fps) + 1e-9
+    return math.floor(intervals) + 1.0 if math.isfinite(intervals) else math.inf
 
 
 def frame_times(t0: float, t1: float, fps: float, speed: float) -> np.ndarray:
@@ -385,26 +407,85 @@ def render(
     out = Path(out)
     ext = _check_out(out)
     _check_options(options)
+    _check_size(len(folders), options.dpi)
     geoms = [load_geometry(f) for f in folders]
     t0, t1 = _span(geoms, options.start, options.end)
+    if ext != ".png":
+        _check_frames(frame_count(t0, t1, options.fps, options.speed), options)
     times = frame_times(t0, t1, options.fps, options.speed) if ext != ".png" else np.array([t0])
-    figure = build_figure(geoms, options.view, options.dpi)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    began = time.perf_counter()
-    _write(figure, times, out, ext, options)
+    partial = _reserve(out, ext)
+    try:
+        figure = build_figure(geoms, options.view, options.dpi)
+        began = time.perf_counter()
+        try:
+            _write(figure, times, partial, ext, options)
+        except OSError as exc:
+            raise AnimationError(f"--out {out}: cannot write it: {exc.strerror or exc}") from None
+        os.replace(partial, out)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
     size = frame_size(len(geoms), options.dpi)
     return RenderInfo(out, len(times), size, (t0, t1), time.perf_counter() - began)
 
 
+def _reserve(out: Path, ext: str) -> Path:
+    """A new hidden file beside `out` (same extension: ffmpeg reads the format from it) that
+    the render writes and then renames onto `out`: AnimationError now if it cannot be made."""
+    if out.is_dir():
+        raise AnimationError(f"--out {out}: is a folder; name a {ext} file")
+    if out.parent.exists() and not out.parent.is_dir():
+        raise AnimationError(f"--out {out}: {out.parent} is not a folder")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        partial = out.parent / f".{out.stem}.{secrets.token_hex(4)}.partial{ext}"
+        os.close(os.open(partial, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+    except OSError as exc:
+        raise AnimationError(f"--out {out}: cannot write there: {exc.strerror or exc}") from None
+    return partial
+
+
+def _check_size(panels: int, dpi: float) -> None:
+    """One to MAX_PANELS panels and at most MAX_PIXELS a frame (AnimationError if not)."""
+    if panels < 1:
+        raise AnimationError("no results folder to draw")
+    if panels > MAX_PANELS:
+        raise AnimationError(
+            f"{panels} results folders: at most {MAX_PANELS} panels side by side are drawn"
+        )
+    w, h = frame_size(panels, dpi)
+    if w * h > MAX_PIXELS:
+        raise AnimationError(
+            f"--dpi {dpi:g}: {panels} panel(s) would be {w}x{h} px, more than the "
+            f"{MAX_PIXELS / 1e6:g} Mpx a frame may have (lower --dpi)"
+        )
+
+
+def _check_frames(n: float, options: RenderOptions) -> None:
+    if n > MAX_FRAMES:
+        shown = "too many" if not math.isfinite(n) else f"{n:.6g}"
+        raise AnimationError(
+            f"--fps {options.fps:g} / --speed {options.speed:g}: {shown} frames, more than the "
+            f"{MAX_FRAMES} a render may have (lower --fps, raise --speed or shorten "
+            "--start/--end)"
+        )
+
+
 def _check_options(options: RenderOptions) -> None:
-    """fps, speed and dpi finite and > 0, the view one of VIEWS (AnimationError if not)."""
+    """fps in (0, MAX_FPS], speed finite and > 0, dpi in DPI_RANGE, start and end finite if
+    given, the view one of VIEWS (AnimationError if not)."""
     fps, speed, dpi, view = options.fps, options.speed, options.dpi, options.view
-    if not (math.isfinite(fps) and fps > 0):
-        raise AnimationError(f"--fps must be a finite number > 0, got {fps}")
+    if not (math.isfinite(fps) and 0 < fps <= MAX_FPS):
+        raise AnimationError(f"--fps must be a number in (0, {MAX_FPS:g}], got {fps}")
     if not (math.isfinite(speed) and speed > 0):
         raise AnimationError(f"--speed must be a finite number > 0, got {speed}")
-    if not (math.isfinite(dpi) and dpi > 0):
-        raise AnimationError(f"--dpi must be a finite number > 0, got {dpi}")
+    if not (math.isfinite(dpi) and DPI_RANGE[0] <= dpi <= DPI_RANGE[1]):
+        raise AnimationError(
+            f"--dpi must be a number in [{DPI_RANGE[0]:g}, {DPI_RANGE[1]:g}], got {dpi}"
+        )
+    for flag, value in (("--start", options.start), ("--end", options.end)):
+        if value is not None and not math.isfinite(value):
+            raise AnimationError(f"{flag} must be a finite number of seconds, got {value}")
     if view not in VIEWS:
         raise AnimationError(f"--view must be one of {', '.join(VIEWS)}, not {view!r}")
 

@@ -43,12 +43,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
             "rope, the four taglines coloured by tension within their band, the hook or ASPD "
             "and the beam, with the time and the four swing angles. Headless (matplotlib "
             "Agg). GIF through Pillow, MP4 through ffmpeg (when matplotlib finds it), PNG: "
-            "one still at --start. Exit 2 for a folder without geometry or an unknown format."
+            "one still at --start. Exit 2, one line, nothing written, for a folder without "
+            "geometry or with files `mtaps run` did not write (non-finite or far-off values, "
+            "times that do not increase, a bad manifest), an unknown format, an --out it "
+            "cannot write, or options out of range (at most 36 000 frames, 12 panels, 40 Mpx "
+            "a frame)."
         ),
     )
     p.add_argument("results", nargs="+", metavar="RESULTS_DIR", help="results folder(s)")
     p.add_argument("--out", required=True, metavar="FILE", help="FILE.gif, FILE.mp4 or FILE.png")
-    p.add_argument("--fps", type=float, default=10.0, help="video frames per second (default: 10)")
+    p.add_argument(
+        "--fps", type=float, default=10.0, help="video frames per second, up to 100 (default: 10)"
+    )
     p.add_argument(
         "--speed",
         type=float,
@@ -58,6 +64,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--view", choices=("iso", "side", "top"), default="iso", help="default: iso")
     p.add_argument("--start", type=float, metavar="S", help="first simulated second drawn")
     p.add_argument("--end", type=float, metavar="S", help="last simulated second drawn")
-    p.add_argument("--dpi", type=float, default=80.0, help="pixels per inch (default: 80)")
+    p.add_argument("--dpi", type=float, default=80.0, help="pixels per inch, 10-600 (default: 80)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_animate, extra="sim")

@@ -334,8 +334,9 @@ POS_MODE = 'mode = "positioning"'
 def test_positioning_mode_runs_end_to_end(tmp_path, fmus):
     """mode = "positioning" runs MtapsPositioner with a params_file: its commands follow the
     design (here a 1-state law on theta1) inside the bands, and the manifest names both."""
-    # a whole design (entries left out are 0): u0 = F_s, one state on theta1
+    # a partial design on purpose (entries left out are 0): u0 = F_s, one state on theta1
     (tmp_path / "design.toml").write_text(
+        "partial = true\n"
         '"nx" = 1\n"Ac[1,1]" = 0.5\n"Bc[1,1]" = 1.0\n"Cc[1,1]" = 200.0\n"Cc[2,1]" = 1.0\n'
         '"u0[1]" = 30.0\n"u0[2]" = 25.0\n"u0[3]" = 25.0\n"u0[4]" = 30.0\n'
     )

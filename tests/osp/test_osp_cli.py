@@ -2,6 +2,7 @@
 same scenario (timeseries.csv angles to 1e-8 deg, metrics.json to 1e-8, the same summary and
 check lines) plus a manifest saying it ran in libcosim; bad folders, a missing libcosimpy and
 a failing libcosim run end in one line with exit 2 or 1, a failed run's rows so far written.
+Hostile folders: tests/integration/test_hostile_osp.py.
 """
 
 from __future__ import annotations
@@ -210,10 +211,21 @@ def test_folders_that_are_not_an_export_are_refused(runs, tmp_path):
 
 
 def test_a_folder_libcosim_cannot_load_is_refused(runs, tmp_path):
+    """A Crane.fmu swapped on purpose whose library is not one: it passes the archive's
+    vetting, libcosim cannot load it."""
+    import zipfile
+
     folder = copy_export(runs, tmp_path)
-    (folder / "Crane.fmu").write_text("not a zip")
-    line = one_line(run_mtaps("run-osp", folder, "--out", tmp_path / "out"), 2, "Crane.fmu")
-    assert "libcosim" in line
+    with (
+        zipfile.ZipFile(runs["tmp"] / "osp" / "Crane.fmu") as src,
+        zipfile.ZipFile(folder / "Crane.fmu", "w", zipfile.ZIP_DEFLATED) as dst,
+    ):
+        for info in src.infolist():
+            library = info.filename.endswith(".so")
+            dst.writestr(info, b"not a library" if library else src.read(info))
+    proc = run_mtaps("run-osp", folder, "--out", tmp_path / "out", "--allow-swapped-fmus")
+    line = one_line(proc, 2, "libcosim", str(folder / "OspSystemStructure.xml"))
+    assert "mtaps-run-osp-" not in line  # the user's folder, not the private copy
     assert not (tmp_path / "out").exists()
 
 
@@ -240,6 +252,7 @@ def test_a_failing_step_writes_the_rows_so_far(runs, tmp_path):
 
 
 def test_a_crane_that_refuses_its_configuration_fails_in_one_line(runs, tmp_path):
+    """Refused before the first step is done: bad input (exit 2), nothing written."""
     folder = copy_export(runs, tmp_path)
     xml = folder / "OspSystemStructure.xml"
     text = xml.read_text()
@@ -247,8 +260,8 @@ def test_a_crane_that_refuses_its_configuration_fails_in_one_line(runs, tmp_path
     xml.write_text(text.replace('variable="config"><Integer value="0"/>',
                                 'variable="config"><Integer value="7"/>'))  # fmt: skip
     out = tmp_path / "out"
-    one_line(run_mtaps("run-osp", folder, "--out", out), 1, "config = 7")
-    assert json.loads((out / "manifest.json").read_text())["steps_done"] == 0
+    one_line(run_mtaps("run-osp", folder, "--out", out), 2, "config = 7")
+    assert not out.exists()
 
 
 def test_without_libcosimpy_the_line_says_what_to_install(runs, tmp_path):

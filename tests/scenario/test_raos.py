@@ -262,3 +262,97 @@ def test_the_example_file_is_the_current_default_rao():
     spec.loader.exec_module(module)
     committed = (REPO / "scenarios" / "raos" / "example_crane_vessel.csv").read_text()
     assert committed == module.table_text(), "run python scenarios/raos/make_example.py"
+
+
+# ---- hostile files: bounded time, regular files only -------------------------------------------
+
+
+def _read_in_child(path: Path, timeout: float = 60.0) -> list[str]:
+    """read_raos(path) in a fresh interpreter (a FIFO would block this one): its problems, or
+    [] if it read the file. A hang fails the test at `timeout` instead of hanging the suite."""
+    import json
+    import subprocess
+    import sys
+
+    code = (
+        "import json, sys\n"
+        "from orchestrator.scenario.raos import RaoError, read_raos\n"
+        "try:\n    read_raos(sys.argv[1]); print('[]')\n"
+        "except RaoError as e:\n    print(json.dumps(e.problems))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code, str(path)],
+        capture_output=True, text=True, cwd=REPO, timeout=timeout,
+        env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"},
+    )  # fmt: skip
+    assert proc.returncode == 0 and not proc.stderr, proc.stderr[-2000:]
+    return json.loads(proc.stdout)
+
+
+def test_a_fifo_or_a_device_is_refused_at_once(tmp_path):
+    """A FIFO (which blocked the reader forever) and /dev/zero (read until memory ran out):
+    one problem each, "not a regular file"; a folder says it is one."""
+    import os
+
+    fifo = tmp_path / "raos.csv"
+    os.mkfifo(fifo)
+    assert _read_in_child(fifo) == [
+        f"{fifo}: not a regular file (a FIFO, socket or device is not read)"
+    ]
+    zero = tmp_path / "zero.csv"
+    zero.symlink_to("/dev/zero")
+    [problem] = _read_in_child(zero)
+    assert problem == f"{zero}: not a regular file (a FIFO, socket or device is not read)"
+    with pytest.raises(RaoError) as err:
+        read_raos(tmp_path)
+    assert err.value.problems == [f"{tmp_path}: is a folder, not a file"]
+
+
+def test_a_file_over_the_size_limit_is_refused_unread(tmp_path):
+    from orchestrator.scenario.raos import MAX_FILE_BYTES
+
+    path = tmp_path / "raos.csv"
+    body = table(grid())
+    path.write_text(body + "#" * (MAX_FILE_BYTES - len(body)) + "\n")  # one byte too many
+    with pytest.raises(RaoError) as err:
+        read_raos(path)
+    assert err.value.problems == [f"{path}: larger than the 4 MiB allowed"]
+    path.write_text(body + "#" * (MAX_FILE_BYTES - len(body) - 1) + "\n")  # at the limit
+    assert read_raos(path).n_frequencies == 3
+
+
+def test_distinct_rows_are_refused_without_the_grid_search(tmp_path):
+    """13 600 rows, each a frequency and a heading of its own (400 KB: 35-63 s to refuse
+    before, the grid's look-ups growing as rows squared; 1e6 rows would have taken days):
+    refused on the counts alone, two problems, in well under the hang guard."""
+    import time
+
+    path = tmp_path / "raos.csv"
+    rows = [f"{0.1 + i * 1e-5:.6f},roll,{(i * 0.0137) % 360:.5f},0.1,0" for i in range(1, 13601)]
+    path.write_text(HEADER + "\n" + "\n".join(rows) + "\n")
+    began = time.perf_counter()
+    with pytest.raises(RaoError) as err:
+        read_raos(path)
+    assert time.perf_counter() - began < 30.0  # hang guard (about 0.3 s here)
+    assert err.value.problems == [
+        f"{path}: 13600 frequencies; ShipMotion takes at most 64 (resample the table)",
+        f"{path}: 13600 headings; a table may hold at most 360 (one per degree)",
+    ]
+
+
+def test_more_headings_than_one_per_degree_are_refused(tmp_path):
+    headings = [k * 359.0 / 360 for k in range(361)]
+    problems = refused(table(grid(headings=headings, omegas=(0.3, 0.6))), tmp_path)
+    assert problems == [
+        f"{tmp_path / 'raos.csv'}: 361 headings; a table may hold at most 360 (one per degree)"
+    ]
+    parse_raos(table(grid(headings=headings[:360], omegas=(0.3, 0.6))), "ok.csv")  # 360 is fine
+
+
+def test_a_full_table_at_the_limits_reads(tmp_path):
+    """360 headings x 3 DOFs x 64 frequencies (2.6 MB, under the 4 MiB limit) reads."""
+    omegas = [0.1 + 0.05 * k for k in range(MAX_FREQUENCIES)]
+    path = tmp_path / "raos.csv"
+    path.write_text(table(grid(headings=range(360), omegas=omegas)))
+    t = read_raos(path)
+    assert t.amp.shape == (360, 3, MAX_FREQUENCIES)

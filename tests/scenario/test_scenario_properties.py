@@ -151,7 +151,7 @@ PARAM_NAMES = st.sampled_from(
 def test_any_params_file_entry_is_merged_or_named(tmp_path, fmu_dir, key, value):
     """A params_file entry is either a positioner parameter (merged as a float) or a problem
     naming the file and the key; never another exception."""
-    (tmp_path / "design.toml").write_text(f'"{key}" = {toml_value(value)}\n')
+    (tmp_path / "design.toml").write_text(f'partial = true\n"{key}" = {toml_value(value)}\n')
     path = tmp_path / "p.toml"
     path.write_text(POSITIONING.format(extra=""))
     try:
@@ -181,7 +181,7 @@ def _controller_wiring(sc) -> dict[str, str]:
 
 
 def test_positioning_uses_the_positioner_with_the_imu_wired(tmp_path, fmu_dir):
-    (tmp_path / "design.toml").write_text('"nx" = 2\n"Cc[1,1]" = 3.0\n')
+    (tmp_path / "design.toml").write_text('partial = true\n"nx" = 2\n"Cc[1,1]" = 3.0\n')
     path = tmp_path / "p.toml"
     path.write_text(POSITIONING.format(extra='[controller.params]\n"Cc[1,1]" = 4.0\n'))
     sc = load_scenario(path, fmu_dir)
@@ -206,11 +206,11 @@ def test_positioning_uses_the_positioner_with_the_imu_wired(tmp_path, fmu_dir):
 
 
 def test_params_file_changes_the_digest(tmp_path, fmu_dir):
-    (tmp_path / "design.toml").write_text('"nx" = 2\n')
+    (tmp_path / "design.toml").write_text('partial = true\n"nx" = 2\n')
     path = tmp_path / "p.toml"
     path.write_text(POSITIONING.format(extra=""))
     first = load_scenario(path, fmu_dir).digest()
-    (tmp_path / "design.toml").write_text('"nx" = 3\n')
+    (tmp_path / "design.toml").write_text('partial = true\n"nx" = 3\n')
     assert load_scenario(path, fmu_dir).digest() != first
 
 

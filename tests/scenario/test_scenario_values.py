@@ -450,7 +450,7 @@ def test_a_paper_link_names_one_of_tables_2_to_5_and_defaults_to_the_uncontrolle
 def test_the_positioner_sample_time_precedence_and_tolerance(tmp_path, fmu_dir):
     """[controller.params] wins over the params_file, which wins over the FMU's start; the
     tolerance is 1e-9 of a step."""
-    (tmp_path / "d.toml").write_text("sample_time = 0.02\n")
+    (tmp_path / "d.toml").write_text("partial = true\nsample_time = 0.02\n")
     base = RIG + '[controller]\nmode = "positioning"\n'
     sc = load(tmp_path, fmu_dir, base + "[controller.params]\nnx = 1\n")
     assert sc.controller_params == {"nx": 1.0}  # no design file: nothing zeroed
@@ -521,7 +521,9 @@ def test_a_raos_file_without_the_seas_heading_is_named_at_ship_raos(tmp_path, fm
 def test_a_positioner_design_file_is_a_whole_design(tmp_path, fmu_dir):
     """The y0/u0/Ac/Bc/Cc entries a design file leaves out are 0, not the deployed design's
     (u0[1] deployed is 15 N)."""
-    (tmp_path / "d.toml").write_text('sample_time = 0.01\nnx = 1\n"Ac[1,1]" = -0.5\n')
+    (tmp_path / "d.toml").write_text(
+        'partial = true\nsample_time = 0.01\nnx = 1\n"Ac[1,1]" = -0.5\n'
+    )
     text = RIG + '[controller]\nmode = "positioning"\nparams_file = "d.toml"\n'
     params = load(tmp_path, fmu_dir, text).controller_params
     counts: dict[str, int] = {}
@@ -569,3 +571,114 @@ def test_the_plant_checked_at_load_is_the_one_the_run_builds(fmu_dir):
     copy = dataclasses.replace(sc, plant_overrides={"hoist.length": longer})
     assert "plant" not in vars(copy)
     assert copy.plant.hoist.length == longer != sc.plant.hoist.length
+
+
+# ---- hostile params_files: bounded messages, regular files, whole designs ----------------------
+
+POSITIONING = RIG + '[controller]\nmode = "positioning"\nparams_file = "d.toml"\n'
+DESIGN = REPO / "scenarios/designs/table4_condition_1/controller_params.toml"
+
+
+def test_unknown_params_file_names_are_listed_boundedly(tmp_path, fmu_dir):
+    """2000 names the positioner does not have: 20 listed, the rest counted, and no list of
+    its 1827 parameters in any of them (each listed all 1827 before: 38 MB of stderr for
+    2000 keys); a near miss still gets its did-you-mean."""
+    keys = "".join(f'"zz_{i}" = 1.0\n' for i in range(2000))
+    (tmp_path / "d.toml").write_text("partial = true\n" + keys + '"Ac[1,1" = 1.0\n')
+    found = refused(tmp_path, fmu_dir, POSITIONING)
+    where = f"[controller].params_file: {tmp_path / 'd.toml'}: "
+    assert len(found) == 21 and sum(map(len, found)) < 5000, (len(found), found[:2])
+    assert found[0] == (
+        where + "zz_0: MtapsPositioner has no such parameter (MtapsPositioner has 1827 "
+        "parameters, none of them close)"
+    )
+    assert found[-1] == where + "... and 1981 more names MtapsPositioner has no parameter of"
+    (tmp_path / "d.toml").write_text('partial = true\n"Ac[1,1" = 1.0\n')
+    [problem] = refused(tmp_path, fmu_dir, POSITIONING)
+    assert problem.endswith("has no such parameter (did you mean 'Ac[1,1]'?)")
+
+
+def test_a_params_file_key_or_value_is_shown_on_one_bounded_line(tmp_path, fmu_dir):
+    (tmp_path / "p.toml").write_text('"a\\nb" = 1.0\nlong = "' + "x" * 100_000 + '"\n')
+    found = refused(tmp_path, fmu_dir, RIG + '[controller]\nparams_file = "p.toml"\n')
+    assert len(found) == 2 and all("\n" not in p and len(p) < 1000 for p in found), found
+    assert "'a\\nb': MtapsController has no such parameter" in found[1]
+    assert found[0].endswith(": long: must be a finite number, got '" + "x" * 99 + "...")
+
+
+def test_a_params_file_must_be_a_small_regular_file(tmp_path, fmu_dir):
+    """A FIFO, a device, a folder, a file over 1 MiB, more than 10 000 entries, TOML nested
+    past the parser's recursion: one problem each, naming the file (a FIFO and /dev/zero
+    read as "not found" before, an oversized or deep file was read whole or crashed)."""
+    import os
+
+    from orchestrator.scenario.reader import MAX_PARAMS_FILE_BYTES, MAX_PARAMS_FILE_KEYS
+
+    scenario = RIG + '[controller]\nparams_file = "{name}"\n'
+    os.mkfifo(tmp_path / "fifo.toml")
+    (tmp_path / "zero.toml").symlink_to("/dev/zero")
+    (tmp_path / "dir.toml").mkdir()
+    (tmp_path / "big.toml").write_text("K = 1.0\n" + "#" * MAX_PARAMS_FILE_BYTES + "\n")
+    (tmp_path / "many.toml").write_text(
+        "".join(f"k{i} = 1\n" for i in range(MAX_PARAMS_FILE_KEYS + 1))
+    )
+    (tmp_path / "deep.toml").write_text("K = " + "[" * 100_000 + "\n")
+    expected = {
+        "fifo.toml": ": not a regular file (a FIFO, socket or device is not read)",
+        "zero.toml": ": not a regular file (a FIFO, socket or device is not read)",
+        "dir.toml": ": is a folder, not a file",
+        "big.toml": ": larger than the 1 MiB allowed",
+        "many.toml": ": 10001 entries, more than the 10000 a parameter file may hold",
+        "deep.toml": " is not valid TOML: nested too deeply",
+    }
+    for name, tail in expected.items():
+        [problem] = refused(tmp_path, fmu_dir, scenario.format(name=name))
+        assert problem == f"[controller].params_file: {tmp_path / name}{tail}", problem
+
+
+def test_an_empty_or_cut_positioner_design_is_refused_unless_it_says_partial(tmp_path, fmu_dir):
+    """An empty design file ran an all-zero design (u0 = 0: every command at its band's low
+    edge) with status OK; one without some of the entries design-controller writes is
+    refused naming them, unless the file says `partial = true` (then the left-out y0/u0/Ac/
+    Bc/Cc are 0, as documented) or [controller.params] gives them."""
+    (tmp_path / "d.toml").write_text("")
+    [problem] = refused(tmp_path, fmu_dir, POSITIONING)
+    assert problem == (
+        f"[controller].params_file: {tmp_path / 'd.toml'}: a positioner design without F_s_1, "
+        "F_s_2, F_s_3, F_s_4, delta_1, delta_2 and 24 more of the entries `mtaps "
+        "design-controller` writes (left out, u0 and y0 run as 0): give them, or write "
+        "`partial = true` in the file"
+    )
+    lines = DESIGN.read_text().splitlines()
+    cut = [line for line in lines if not line.startswith(('"u0[', '"y0[16]'))]
+    (tmp_path / "d.toml").write_text("\n".join(cut) + "\n")
+    [problem] = refused(tmp_path, fmu_dir, POSITIONING)
+    assert "a positioner design without y0[16], u0[1], u0[2], u0[3], u0[4] of the" in problem
+    given = '[controller.params]\n"y0[16]" = 1.0\n' + "".join(
+        f'"u0[{j}]" = 20.0\n' for j in range(1, 5)
+    )
+    assert load(tmp_path, fmu_dir, POSITIONING + given).controller_params["u0[4]"] == 20.0
+    (tmp_path / "d.toml").write_text("partial = true\n" + "\n".join(cut) + "\n")
+    sc = load(tmp_path, fmu_dir, POSITIONING)
+    assert sc.controller_params["u0[1]"] == 0.0 and "partial" not in sc.controller_params
+    (tmp_path / "d.toml").write_text("partial = 1\n")
+    [problem] = refused(tmp_path, fmu_dir, POSITIONING)
+    assert (
+        problem
+        == f"[controller].params_file: {tmp_path / 'd.toml'}: partial: must be true or false, got 1"
+    )
+
+
+def test_a_design_that_design_controller_writes_loads_unchanged(tmp_path, fmu_dir):
+    """params_toml (what `mtaps design-controller` writes) of a whole design: accepted as it
+    is, its values merged exactly and its digest as before (no `partial` key needed)."""
+    from orchestrator.control.design import params_toml
+
+    values = tomllib.loads(DESIGN.read_text())
+    (tmp_path / "d.toml").write_text(params_toml(values, "a design"))
+    sc = load(tmp_path, fmu_dir, POSITIONING)
+    assert {k: sc.controller_params[k] for k in values} == {k: float(v) for k, v in values.items()}
+    raw = tomllib.loads((tmp_path / "s.toml").read_text())
+    content = {"scenario": raw, "params_file": {k: float(v) for k, v in values.items()}}
+    digest = hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode())
+    assert sc.sha256 == digest.hexdigest()
