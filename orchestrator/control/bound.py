@@ -8,7 +8,9 @@ u(t); after the transients the swing it leaves is the plant's response to the sh
 LTI plant under a T-periodic disturbance and a convex objective, the optimum over a long horizon
 can be taken T-periodic (the average of the T-shifted copies of an optimal command is periodic,
 feasible, since the bands are convex, and no worse, since the objective is convex). So the
-bound is one periodic optimisation over one common period:
+bound is one periodic optimisation over one common period (an irregular sea has none: its
+bound is the finite-horizon clairvoyant one, clairvoyant.py, which reuses this module's
+scenario handling, references and tagline summary):
 
 - unknowns: the four tension commands as periodic samples `control_dt` apart (default 0.2 s,
   10 per rig pendulum period), linearly interpolated (so a sample inside the band keeps the
@@ -694,6 +696,49 @@ def _preset_ship(sc: Any, overrides: Mapping[str, Any]) -> dict[str, float]:
     return dict(SHIP_PRESETS[preset])
 
 
+#: the largest seed ShipMotion takes (its `seed` is an FMI Integer)
+MAX_SEED = 2**31 - 1
+
+
+def _seed_value(key: str, value: Any) -> int:
+    """An irregular sea's seed what-if: an integer in [0, MAX_SEED]."""
+    v = _number(key, value)
+    if v != int(v) or not 0 <= v <= MAX_SEED:
+        raise BoundError(f"--set {key}: must be an integer in [0, {MAX_SEED}], got {value!r}")
+    return int(v)
+
+
+def _ship_overrides(
+    sc: Any, overrides: Mapping[str, Any]
+) -> tuple[dict[str, float], dict[str, Any] | None]:
+    """The ship's what-ifs: (ShipMotion parameters, the irregular sea as stated or None).
+    ship.preset replaces the whole ship with a regular preset; then, or in a regular sea,
+    ship.<roll|pitch>_<amplitude_deg|period|phase_deg> change it; in an irregular sea
+    ship.seed draws another realisation. A key of the other kind of sea is refused."""
+    ship = _preset_ship(sc, overrides)
+    sea = None if "ship.preset" in overrides else (dict(sc.sea) if sc.sea else None)
+    kind = "irregular ([ship] spectrum)" if sea is not None else "regular"
+    for key, value in overrides.items():
+        if key == "ship.preset" or not key.startswith("ship."):
+            continue
+        if key == "ship.seed":
+            if sea is None:
+                raise BoundError(f"--set {key}: only for an irregular sea; this sea is regular")
+            ship["seed"] = sea["seed"] = _seed_value(key, value)
+        elif key in SHIP_SET_KEYS:
+            if sea is not None:
+                raise BoundError(
+                    f"--set {key}: a regular-sea key, but this sea is {kind}: use ship.seed, "
+                    "or ship.preset for a regular sea"
+                )
+            name, v = _ship_value(key, value)
+            ship[name] = v
+        else:
+            known = ", ".join(["ship.preset", "ship.seed", *sorted(SHIP_SET_KEYS)])
+            raise BoundError(f"--set {key}: unknown ship key (known: {known})")
+    return ship, sea
+
+
 def _ship_value(key: str, value: Any) -> tuple[str, float]:
     """A ship what-if (SHIP_SET_KEYS) as (ShipMotion parameter, SI value)."""
     name, factor = SHIP_SET_KEYS[key]
@@ -748,9 +793,9 @@ def _plant_value(key: str, value: Any, base: Any, leaves: list[str]) -> tuple[st
 
 def apply_overrides(sc: Any, overrides: Mapping[str, Any]) -> tuple[Any, dict[str, float], float]:
     """The scenario with the what-ifs applied: (scenario, controller band overrides, band
-    scale). Keys: ship.preset and ship.<roll|pitch>_<amplitude_deg|period|phase_deg>; F_s_j,
-    delta_j, band_scale; anything else is a crane parameter (exudyn_model.params.override:
-    dotted, e.g. hook.tagline_drop, or a unique leaf name, e.g. tagline_drop)."""
+    scale). Keys: the ship's (_ship_overrides); F_s_j, delta_j, band_scale; anything else is
+    a crane parameter (exudyn_model.params.override: dotted, e.g. hook.tagline_drop, or a
+    unique leaf name, e.g. tagline_drop)."""
     from exudyn_model.params import leaf_paths, override
     from orchestrator.system import plant_params
 
@@ -759,17 +804,11 @@ def apply_overrides(sc: Any, overrides: Mapping[str, Any]) -> tuple[Any, dict[st
     band_scale = 1.0
     base = plant_params(sc)
     leaves = list(leaf_paths(base))
-    ship = _preset_ship(sc, overrides)
+    ship, sea = _ship_overrides(sc, overrides)
     for key, value in overrides.items():
-        if key == "ship.preset":
+        if key.startswith("ship."):
             continue
-        if key in SHIP_SET_KEYS:
-            name, v = _ship_value(key, value)
-            ship[name] = v
-        elif key.startswith("ship."):
-            known = ", ".join(["ship.preset", *sorted(SHIP_SET_KEYS)])
-            raise BoundError(f"--set {key}: unknown ship key (known: {known})")
-        elif key == "band_scale":
+        if key == "band_scale":
             band_scale = _band_value(key, value)
         elif key in BAND_SET_KEYS:
             bands[key] = _band_value(key, value)
@@ -778,19 +817,21 @@ def apply_overrides(sc: Any, overrides: Mapping[str, Any]) -> tuple[Any, dict[st
             plant[path] = v
     try:
         override(base, {k: v for k, v in plant.items() if k not in sc.plant_overrides})
-        new = dataclasses.replace(sc, ship=ship, plant_overrides=plant)
+        new = dataclasses.replace(sc, ship=ship, sea=sea, plant_overrides=plant)
         plant_params(new)
     except (KeyError, ValueError, TypeError) as exc:
         raise BoundError(f"--set: {exc}") from None
     return new, bands, band_scale
 
 
-_REFERENCE_CACHE: dict[str, dict[str, float]] = {}
+_REFERENCE_CACHE: dict[str, dict[str, dict[str, float]]] = {}
 
 
-def exudyn_uncontrolled(sc: Any) -> dict[str, float]:
-    """Half peak-to-peak (rad) of every angle in the Exudyn run of the scenario's "without"
-    case: taglines detached, controller off, same plant, ship, [time] and window."""
+def exudyn_uncontrolled_stats(sc: Any) -> dict[str, dict[str, float]]:
+    """The window's statistics (metrics.json's angles_deg: amplitude = half p-p, mean,
+    max_abs, rms; deg) of every angle in the Exudyn run of the scenario's "without" case:
+    taglines detached, controller off, same plant, ship (an irregular sea: the same seed),
+    [time] and window. Cached per process."""
     from orchestrator.run import run_scenario
     from orchestrator.system import CONTROLLER_FMUS
 
@@ -807,6 +848,7 @@ def exudyn_uncontrolled(sc: Any) -> dict[str, float]:
             sc.initial,
             sc.algorithm,
             str(sc.ship_fmu),
+            [(c.source, c.target) for c in sc.connections],
         ],
         sort_keys=True,
         default=str,
@@ -828,10 +870,15 @@ def exudyn_uncontrolled(sc: Any) -> dict[str, float]:
             res = run_scenario(without, Path(tmp), progress=False)
         if res.error is not None or res.metrics is None:
             raise BoundError(f"the uncontrolled Exudyn run failed: {res.error}")
-        _REFERENCE_CACHE[key] = {
-            a: math.radians(res.metrics["angles_deg"][a]["amplitude"]) for a in ANGLE_INDEX
-        }
-    return dict(_REFERENCE_CACHE[key])
+        _REFERENCE_CACHE[key] = {a: dict(res.metrics["angles_deg"][a]) for a in ANGLE_INDEX}
+    return {a: dict(v) for a, v in _REFERENCE_CACHE[key].items()}
+
+
+def exudyn_uncontrolled(sc: Any) -> dict[str, float]:
+    """Half peak-to-peak (rad) of every angle in the Exudyn run of the scenario's "without"
+    case (exudyn_uncontrolled_stats)."""
+    stats = exudyn_uncontrolled_stats(sc)
+    return {a: math.radians(stats[a]["amplitude"]) for a in ANGLE_INDEX}
 
 
 def linear_uncontrolled(params: Any, ship: ShipHarmonics, n: int = 4096) -> dict[str, float]:
@@ -865,7 +912,7 @@ class BoundResult:
         return json.dumps(self.summary, indent=2, allow_nan=True)
 
 
-def _scenario_bands(
+def scenario_bands(
     p: Any, sc: Any, bands: Mapping[str, float], band_scale: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """F_s and delta (4 each, N): the controller's defaults, the scenario's and the what-ifs'
@@ -909,13 +956,14 @@ def _angle_summary(
     return per_angle
 
 
-def _tagline_summary(
-    opt: PeriodicOptimum, F_s: np.ndarray, delta: np.ndarray
+def tagline_summary(
+    command: np.ndarray, tension: np.ndarray, F_s: np.ndarray, delta: np.ndarray
 ) -> list[dict[str, float]]:
-    """Per tagline: its band, the fraction of the period at each edge, the tension's range."""
+    """Per tagline: its band, the fraction of the samples of `command` (4, n) at each edge,
+    the range of `tension` (4, n) (N)."""
     taglines = []
     for j in range(4):
-        cmd = opt.command[j]
+        cmd = command[j]
         tol = EDGE_FRACTION * max(delta[j], 1e-9)
         taglines.append(
             {
@@ -924,11 +972,18 @@ def _tagline_summary(
                 "delta_N": float(delta[j]),
                 "at_upper_edge": float(np.mean(cmd >= F_s[j] + delta[j] - tol)),
                 "at_lower_edge": float(np.mean(cmd <= F_s[j] - delta[j] + tol)),
-                "tension_min_N": float(np.min(opt.tension[j])),
-                "tension_max_N": float(np.max(opt.tension[j])),
+                "tension_min_N": float(np.min(tension[j])),
+                "tension_max_N": float(np.max(tension[j])),
             }
         )
     return taglines
+
+
+def _tagline_summary(
+    opt: PeriodicOptimum, F_s: np.ndarray, delta: np.ndarray
+) -> list[dict[str, float]]:
+    """Per tagline: its band, the fraction of the period at each edge, the tension's range."""
+    return tagline_summary(opt.command, opt.tension, F_s, delta)
 
 
 def _average(
@@ -974,11 +1029,11 @@ def _lp_summary(opt: PeriodicOptimum, linearize_s: float) -> dict[str, Any]:
     }
 
 
-def _load_for_bound(
+def load_for_bound(
     scenario: Any, overrides: Mapping[str, Any], fmu_dir: str | Path
 ) -> tuple[Any, dict[str, float], float]:
-    """The Scenario (read if a file) with the what-ifs applied, refused for an irregular sea:
-    (scenario, band overrides, band scale) as apply_overrides gives them."""
+    """The Scenario (read if a file) with the what-ifs applied, either sea: (scenario, band
+    overrides, band scale) as apply_overrides gives them."""
     from orchestrator.scenario.reader import ScenarioError, load_scenario
 
     if isinstance(scenario, str | Path):
@@ -986,11 +1041,19 @@ def _load_for_bound(
             scenario = load_scenario(scenario, fmu_dir)
         except ScenarioError as exc:
             raise BoundError(str(exc)) from None
-    sc, bands, band_scale = apply_overrides(scenario, overrides)
+    return apply_overrides(scenario, overrides)
+
+
+def _load_for_bound(
+    scenario: Any, overrides: Mapping[str, Any], fmu_dir: str | Path
+) -> tuple[Any, dict[str, float], float]:
+    """load_for_bound, refused for an irregular sea (the clairvoyant bound's)."""
+    sc, bands, band_scale = load_for_bound(scenario, overrides, fmu_dir)
     if sc.sea is not None:
         raise BoundError(
-            f"{sc.path}: [ship] spectrum: the bound is for a regular (periodic) sea; give a "
-            "preset or the regular roll/pitch fields"
+            f"{sc.path}: [ship] spectrum: the periodic bound is for a regular (periodic) sea; "
+            "an irregular sea has the clairvoyant bound (orchestrator/control/clairvoyant.py, "
+            "which `mtaps bound` runs for it)"
         )
     return sc, bands, band_scale
 
@@ -1019,7 +1082,7 @@ def compute_bound(
     sc, bands, band_scale = _load_for_bound(scenario, overrides, fmu_dir)
     p = plant_params(sc)
     ship = ship_harmonics(sc.ship)
-    F_s, delta = _scenario_bands(p, sc, bands, band_scale)
+    F_s, delta = scenario_bands(p, sc, bands, band_scale)
     angles = case_angles(sc.payload)
     t0 = time.perf_counter()
     plant = linearize(p, F_s, delta)
