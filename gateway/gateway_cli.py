@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import signal
 import sys
 from pathlib import Path
@@ -16,6 +17,7 @@ from orchestrator.errors import EXIT_CHECK_FAILED, EXIT_OK, UsageError
 
 if TYPE_CHECKING:
     from gateway.loop import Controller, Gateway, LoopConfig, OutputSpec
+    from gateway.record import Record
     from gateway.regmap import RegisterMap
     from orchestrator.fmu_archive import FmuArchive
 
@@ -156,6 +158,13 @@ def _gateway_arguments(p: argparse.ArgumentParser) -> None:
         metavar="KEY.pub",
         help="accept only a record signed by this Ed25519 public key (PEM): RECORD.sig, "
         "written by `mtaps validate --sign-key`",
+    )
+    p.add_argument(
+        "--rig",
+        metavar="RIG.toml",
+        help="refuse a record validated against any other rig file than this one (its "
+        "sha256 must be the record's rig_sha256; default: any rig, the record's rig file "
+        "checked when present)",
     )
     p.add_argument(
         "--allow-unvalidated",
@@ -354,6 +363,8 @@ def _cmd_gateway(args: argparse.Namespace) -> int:
         raise UsageError(f"--spin-us must be >= 0, got {args.spin_us}")
     if args.trust is not None and args.allow_unvalidated:
         raise UsageError("--trust and --allow-unvalidated contradict each other")
+    if args.rig is not None and args.allow_unvalidated:
+        raise UsageError("--rig and --allow-unvalidated contradict each other")
     try:
         host, port = parse_address(args.plc, 502)
     except ValueError as exc:
@@ -426,7 +437,9 @@ def _check_record(args: argparse.Namespace, arc: FmuArchive, fmu_path: Path) -> 
         )
         return
     try:
-        record = require_valid(fmu_path, args.record, sha256=arc.sha256, trust=args.trust)
+        record = require_valid(
+            fmu_path, args.record, sha256=arc.sha256, trust=args.trust, rig=args.rig
+        )
     except RecordError as exc:
         raise UsageError(
             f"refusing to load the FMU: {exc} (validate it with `mtaps validate`, or "
@@ -439,6 +452,18 @@ def _check_record(args: argparse.Namespace, arc: FmuArchive, fmu_path: Path) -> 
         f"{record.created_utc}{signed})",
         flush=True,
     )
+    print(f"validated for rig: {_rig_line(record, args.rig)}", flush=True)
+
+
+def _rig_line(record: Record, rig: str | None) -> str:
+    """Which rig file the record was validated against, its sha256, and how it was checked."""
+    if rig is not None:
+        how = f"the --rig {rig} given, same bytes"
+    elif os.path.lexists(record.rig_file):
+        how = "present here, same bytes"
+    else:
+        how = "not on this machine, not compared; --rig FILE to require it"
+    return f"{record.rig_file} sha256 {record.rig_sha256} ({how})"
 
 
 def _load_controller(arc: FmuArchive, fmu_path: Path) -> Controller:

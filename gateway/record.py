@@ -266,22 +266,57 @@ def _no_constant(name: str) -> Any:
     raise ValueError(f"non-standard JSON constant {name}")
 
 
-def parse_record(data: bytes, source: Path | str) -> Record:
-    """The record these bytes hold, every field checked; RecordError with one line naming
-    `source` and the first problem otherwise."""
-    where = f"{source}: malformed validation record"
+#: the largest integer a record may hold (a count or a step index is far below; a bigger one
+#: would turn into inf where a reader takes it as a float)
+MAX_RECORD_INT = 2**63
+
+
+def _finite_float(text: str) -> float:
+    """A JSON number with a fraction or exponent, refused if it parses to inf (1e400) or NaN:
+    strict JSON has neither, and a check's figure of inf would compare as passing."""
+    value = float(text)
+    if not math.isfinite(value):
+        shown = text if len(text) <= 40 else text[:40] + "..."
+        raise ValueError(f"number {shown} is out of range (it parses to {value})")
+    return value
+
+
+def _bounded_int(text: str) -> int:
+    """A JSON integer, refused beyond +-MAX_RECORD_INT (float() of it could be inf)."""
+    if len(text.lstrip("-")) > 19 or abs(value := int(text)) > MAX_RECORD_INT:
+        shown = text if len(text) <= 40 else text[:40] + "..."
+        raise ValueError(f"integer {shown} is out of range (beyond +-2**63)")
+    return value
+
+
+def _strict_json(data: bytes, where: str) -> Any:
+    """The JSON value of `data`: UTF-8, no duplicate keys, no NaN or Infinity, no number that
+    parses to inf, no integer beyond 2**63; RecordError "<where>: <why>" otherwise."""
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise RecordError(f"{where}: not UTF-8 (byte {exc.start})") from None
     try:
-        raw = json.loads(text, object_pairs_hook=_no_duplicates, parse_constant=_no_constant)
+        return json.loads(
+            text,
+            object_pairs_hook=_no_duplicates,
+            parse_constant=_no_constant,
+            parse_float=_finite_float,
+            parse_int=_bounded_int,
+        )
     except json.JSONDecodeError as exc:
         raise RecordError(
             f"{where}: not JSON ({exc.msg} at line {exc.lineno} column {exc.colno})"
         ) from None
     except (ValueError, RecursionError) as exc:
         raise RecordError(f"{where}: {exc}") from None
+
+
+def parse_record(data: bytes, source: Path | str) -> Record:
+    """The record these bytes hold, every field checked; RecordError with one line naming
+    `source` and the first problem otherwise."""
+    where = f"{source}: malformed validation record"
+    raw = _strict_json(data, where)
     if not isinstance(raw, dict):
         raise RecordError(f"{where}: a JSON {_json_type(raw)}, not an object")
     fmt = raw.get("format")
@@ -385,15 +420,33 @@ def check_rig_file(record: Record, source: Path | str) -> None:
         )
 
 
+def check_expected_rig(record: Record, rig: Path | str, source: Path | str) -> str:
+    """The sha256 of the rig file `rig` (the gateway's --rig: the rig it is about to drive)
+    if the record was validated against those bytes; RecordError with one line otherwise
+    (a record for another rig, or a rig file that cannot be read). The bytes count, not the
+    path: a copy of the validated rig file elsewhere is the same rig."""
+    digest = sha256_bytes(read_capped(rig, MAX_RIG_BYTES, "rig file"))
+    if digest != record.rig_sha256:
+        raise RecordError(
+            f"{source}: validated for another rig: rig file {_shown(record.rig_file)} "
+            f"(sha256 {record.rig_sha256[:16]}…), not --rig {_shown(str(rig))} "
+            f"(sha256 {digest[:16]}…); validate the FMU for this rig "
+            f"(`mtaps validate FMU --rig {_shown(str(rig))}`)"
+        )
+    return digest
+
+
 def require_valid(
     fmu: Path | str,
     record_path: Path | str,
     sha256: str | None = None,
     trust: Path | str | None = None,
+    rig: Path | str | None = None,
 ) -> Record:
     """The record for this FMU if it is well-formed, passed, matches the FMU's bytes (their
-    sha256 `sha256`, as loaded; hashed from the file `fmu` now if None) and its rig file, and,
-    with `trust` (an Ed25519 public key, PEM), carries a valid signature by that key.
+    sha256 `sha256`, as loaded; hashed from the file `fmu` now if None) and its rig file,
+    with `trust` (an Ed25519 public key, PEM) carries a valid signature by that key, and with
+    `rig` (a rig file) was validated against that rig file's bytes (check_expected_rig).
     RecordError with one line otherwise. The record file is read once: the bytes checked
     against the signature are the bytes parsed."""
     data = read_record_bytes(record_path)
@@ -413,4 +466,6 @@ def require_valid(
             f"{fmu}: its validation record {record_path} says FAIL ({verdict_of(record.checks)[1]})"
         )
     check_rig_file(record, record_path)
+    if rig is not None:
+        check_expected_rig(record, rig, record_path)
     return record

@@ -26,11 +26,11 @@ key. The encoding is gateway.codec, the Modbus client gateway.modbus.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from orchestrator.files import FileRefusedError, NotTomlError, read_toml_file
 from orchestrator.problems import REGISTER_MAP, Fields, listing, no_hint
 
 #: unit -> (SI unit, factor to SI)
@@ -175,16 +175,20 @@ class RegisterMap:
 # ---- loading and validation --------------------------------------------------------------
 
 
+#: a register map's size: the paper rig's (gateway/data/paper_rig_map.toml) is 5.9 KB
+MAX_MAP_BYTES = 2**20
+
+
 def load_map(path: Path | str) -> RegisterMap:
     """Load and validate a register map; MapError lists every problem (file + key)."""
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise MapError(f"{path}: no such register map") from None
-    except (OSError, UnicodeDecodeError) as exc:
+        raw = read_toml_file(path, MAX_MAP_BYTES)
+    except FileRefusedError as exc:
+        if exc.missing:
+            raise MapError(f"{path}: no such register map") from None
         raise MapError(f"{path}: unreadable register map: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
+    except NotTomlError as exc:
         raise MapError(f"{path}: invalid TOML: {exc}") from None
     problems: list[str] = []
     regmap = _parse(path, raw, problems)

@@ -23,16 +23,52 @@ from typing import Any
 
 Hint = Callable[[str, Collection[str]], str]
 
+#: A hint's bounds, whatever a file holds: the names compared and shown are cut to
+#: MAX_NAME_CHARS, a "known:" list stops at MAX_LISTED_NAMES names or MAX_LIST_CHARS
+#: characters ("... (N in all)"; MtapsController's 38 parameters, 420 characters, are listed
+#: whole), and a table reports at most MAX_UNKNOWN_KEYS unknown keys ("... and K more").
+MAX_NAME_CHARS = 100
+MAX_LISTED_NAMES = 40
+MAX_LIST_CHARS = 500
+MAX_UNKNOWN_KEYS = 20
+
+
+def shown_name(name: str) -> str:
+    """A key as a message shows it: its repr if it is not printable, cut to MAX_NAME_CHARS."""
+    text = name if name.isprintable() else repr(name)
+    return text if len(text) <= MAX_NAME_CHARS else text[:MAX_NAME_CHARS] + "..."
+
+
+def name_list(names: Collection[str]) -> str:
+    """ "a, b, c" of the sorted names, bounded: at most MAX_LISTED_NAMES names and
+    MAX_LIST_CHARS characters, then ", ... (N in all)"."""
+    ordered = sorted(names)
+    shown: list[str] = []
+    length = 0
+    for name in ordered[:MAX_LISTED_NAMES]:
+        text = shown_name(name)
+        if length + len(text) + 2 > MAX_LIST_CHARS:
+            break
+        shown.append(text)
+        length += len(text) + 2
+    if len(shown) == len(ordered):
+        return ", ".join(shown)
+    return ", ".join([*shown, f"... ({len(ordered)} in all)"])
+
 
 def did_you_mean(key: str, allowed: Collection[str]) -> str:
-    """ " (did you mean 'x'?)" for the closest allowed name, else " (known: a, b, ...)"."""
-    match = difflib.get_close_matches(key, sorted(allowed), n=1)
-    return f" (did you mean '{match[0]}'?)" if match else f" (known: {', '.join(sorted(allowed))})"
+    """ " (did you mean 'x'?)" for the closest allowed name, else " (known: a, b, ...)";
+    bounded whatever `key` and `allowed` hold (one suggestion; name_list's bounds)."""
+    names = sorted(allowed)
+    match = difflib.get_close_matches(key[:MAX_NAME_CHARS], names, n=1)
+    if match:
+        return f" (did you mean '{shown_name(match[0])}'?)"
+    return f" (known: {name_list(names)})"
 
 
 def listing(label: str) -> Hint:
-    """A hint listing every allowed name: " (<label> a, b, ...)"."""
-    return lambda key, allowed: f" ({label} {', '.join(sorted(allowed))})"
+    """A hint listing the allowed names: " (<label> a, b, ...)", bounded (name_list)."""
+    return lambda key, allowed: f" ({label} {name_list(allowed)})"
 
 
 def no_hint(key: str, allowed: Collection[str]) -> str:
@@ -157,11 +193,17 @@ class Fields:
     # ---- reads ---------------------------------------------------------------------------
 
     def keys(self, allowed: Collection[str], hint: Hint | None = None) -> None:
-        """Report every key not in `allowed`: "<key>: unknown key<hint>"."""
+        """Report the keys not in `allowed`: "<key>: unknown key<hint>", the first
+        MAX_UNKNOWN_KEYS of them, then "... and K more unknown keys" (bounded output for a
+        file of any number of keys)."""
         hint = self.style.unknown if hint is None else hint
         unknown = [k for k in self.data if k not in allowed]
-        for key in sorted(unknown) if self.style.sort_unknown else unknown:
-            self.add(key, f"unknown key{hint(key, allowed)}")
+        ordered = sorted(unknown) if self.style.sort_unknown else unknown
+        for key in ordered[:MAX_UNKNOWN_KEYS]:
+            self.add(shown_name(key), f"unknown key{hint(key, allowed)}")
+        if len(ordered) > MAX_UNKNOWN_KEYS:
+            more = f"... and {len(ordered) - MAX_UNKNOWN_KEYS} more unknown keys"
+            self.problems.append(f"{self.name}: {more}" if self.name else more)
 
     def table(
         self,

@@ -26,15 +26,20 @@ from __future__ import annotations
 import copy
 import itertools
 import math
-import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from orchestrator.files import FileRefusedError, NotTomlError, read_toml_file
 from orchestrator.scenario.reader import ScenarioError, parse_scenario
 
 OVERRIDE_TABLES = ("plant.params.", "controller.params.")
+#: a sweep file's and its base scenario's size: our largest sweep
+#: (scenarios/sweeps/fig11_ss5_L_decreasing.toml) is 1.5 KB, our largest scenario 682 bytes
+MAX_SWEEP_BYTES = 2**20
+#: the most points a sweep may run (grid product plus [[points]]): our largest has 10
+MAX_SWEEP_POINTS = 10_000
 
 
 class SweepError(ValueError):
@@ -79,35 +84,61 @@ def apply_point(raw: dict, point: dict[str, Any]) -> dict:
     return out
 
 
+SWEEP_KEYS = ("name", "base", "description", "grid", "points", "plot", "metrics")
+#: unknown keys listed before the rest are counted
+MAX_LISTED = 20
+
+
+def _bounded(text: str, limit: int = 200) -> str:
+    """A key, path or parser message as one bounded line."""
+    text = text if text.isprintable() else repr(text)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def _base(base: Path, problems: list[str]) -> dict:
+    """The base scenario's TOML ({} with the problem recorded if it cannot be read)."""
+    try:
+        return read_toml_file(base, MAX_SWEEP_BYTES)
+    except FileRefusedError as exc:
+        why = "not found" if exc.missing else str(exc)
+        problems.append(f"base: scenario {_bounded(str(base))} {why}")
+    except NotTomlError as exc:
+        problems.append(f"base: {_bounded(str(base))} is not valid TOML: {_bounded(str(exc))}")
+    return {}
+
+
 def load_sweep(path: Path | str) -> Sweep:
+    """Read and check a sweep file and its base scenario's TOML (SweepError listing every
+    problem); the points are validated when they run."""
     path = Path(path)
     problems: list[str] = []
     try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SweepError(path, ["file not found"]) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(path, [f"not valid TOML: {exc}"]) from exc
-    for key in raw:
-        if key not in {"name", "base", "description", "grid", "points", "plot", "metrics"}:
-            problems.append(f"{key}: unknown key")
+        raw = read_toml_file(path, MAX_SWEEP_BYTES)
+    except FileRefusedError as exc:
+        raise SweepError(path, [str(exc)]) from None
+    except NotTomlError as exc:
+        raise SweepError(path, [f"not valid TOML: {_bounded(str(exc))}"]) from None
+    unknown = [k for k in raw if k not in SWEEP_KEYS]
+    problems += [f"{_bounded(key)}: unknown key" for key in unknown[:MAX_LISTED]]
+    if len(unknown) > MAX_LISTED:
+        problems.append(f"... and {len(unknown) - MAX_LISTED} more unknown keys")
     base = path.parent / str(raw.get("base", ""))
-    base_raw: dict = {}
+    base_raw = _base(base, problems) if "base" in raw else {}
     if "base" not in raw:
         problems.append("base: required (the scenario file the sweep varies)")
-    elif not base.is_file():
-        problems.append(f"base: scenario {base} not found")
-    else:
-        try:
-            base_raw = tomllib.loads(base.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            problems.append(f"base: {base} is not valid TOML: {exc}")
     grid = raw.get("grid", {})
     if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
         problems.append("grid: must be a table of non-empty lists")
         grid = {}
-    points = [dict(zip(grid, combo, strict=True)) for combo in itertools.product(*grid.values())]
+    size = math.prod(len(v) for v in grid.values()) if grid else 0
     extra = raw.get("points", [])
+    if size + (len(extra) if isinstance(extra, list) else 0) > MAX_SWEEP_POINTS:
+        problems.append(
+            f"grid: {size} grid points and {len(extra) if isinstance(extra, list) else 0} "
+            f"[[points]], more than the {MAX_SWEEP_POINTS} a sweep may run"
+        )
+        raise SweepError(path, problems)
+    points = [dict(zip(grid, combo, strict=True)) for combo in itertools.product(*grid.values())]
     if not isinstance(extra, list) or not all(isinstance(p, dict) for p in extra):
         problems.append("points: must be an array of tables ([[points]])")
         extra = []

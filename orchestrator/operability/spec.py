@@ -49,10 +49,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from orchestrator.files import FileRefusedError, NotTomlError, read_toml_file
 from orchestrator.operability.stats import MIN_CROSSINGS, STATISTICS
 from orchestrator.problems import Fields, did_you_mean, is_finite, is_integer
 from orchestrator.scenario.checks import METRICS, REGULAR_KEYS, name_problem
-from orchestrator.scenario.raos import FileRefusedError, NotTomlError, read_toml_file
 from orchestrator.signals import ANGLES
 from orchestrator.system import MODES
 

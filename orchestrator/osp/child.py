@@ -21,6 +21,12 @@ from pathlib import Path
 
 #: steps per report after the first (which also initialises the system)
 CHUNK = 100
+#: no report from the child for this long: the parent (orchestrator/osp/isolated.py) takes
+#: it as hung and kills it (our slowest scenario, full scale, takes < 1 s for CHUNK steps;
+#: loading, before the first report, a few seconds); `mtaps run-osp --stall-s` sets it, up
+#: to MAX_STALL_S
+STALL_S = 300.0
+MAX_STALL_S = 86_400.0
 
 
 def main(argv: list[str]) -> int:

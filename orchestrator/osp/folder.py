@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from orchestrator.errors import UsageError
+from orchestrator.files import format_size
 from orchestrator.fmu_archive import DEFAULT_LIMITS, MiB, one_line
 
 #: entries a folder may hold (an export writes 5 to 7 files)
@@ -120,20 +121,16 @@ def _kind(mode: int) -> str:
     return "not a regular file"
 
 
-def _mib(n: int) -> str:
-    return f"{n / MiB:.3g} MiB"
-
-
 def _check_size(path: Path, size: int, limit: int, total: int) -> None:
     if size > limit:
         raise UsageError(
-            f"{one_line(path)}: {_mib(size)}, more than the {_mib(limit)} a file of this kind "
-            "may have in an export folder"
+            f"{one_line(path)}: {format_size(size)}, more than the {format_size(limit)} a file "
+            "of this kind may have in an export folder"
         )
     if total > MAX_TOTAL_BYTES:
         raise UsageError(
-            f"{one_line(path)}: the folder's files pass {_mib(MAX_TOTAL_BYTES)} in all: not an "
-            "export folder"
+            f"{one_line(path)}: the folder's files pass {format_size(MAX_TOTAL_BYTES)} in all: "
+            "not an export folder"
         )
 
 

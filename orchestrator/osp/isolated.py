@@ -8,11 +8,18 @@ that may crash. The child's TMPDIR is a folder inside the caller's private folde
 libcosim's unpacked FMUs (libcosim_* folders) go with it whatever happens to the child; its
 output goes to a log file there (the crash message is read from it). It runs in its own
 session: Ctrl-C reaches `mtaps`, which passes one SIGINT on (the child then stops and
-writes the rows so far). A child that reports no progress for `stall_s` is killed.
+writes the rows so far).
+
+The watchdog: a child that reports no progress for `stall_s` (STALL_S, or `mtaps run-osp
+--stall-s`) is killed and reaped, and the outcome says so ("crash", exit status -SIGKILL).
+The child's command is a parameter (CHILD_COMMAND by default), so a test can run the
+watchdog against a real child that never reports (tests/osp/test_watchdog.py, and the whole
+command in tests/integration/test_hostile_osp.py).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import select
@@ -20,7 +27,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,11 +35,11 @@ import numpy as np
 import pandas as pd
 
 from orchestrator.fmu_archive import one_line
+from orchestrator.osp.child import STALL_S
 from orchestrator.osp.export_system import NS_PER_S
 
-#: no report from the child for this long: it is taken as hung and killed (a report comes
-#: after the first step and every 100 steps; our slowest, full scale, takes < 1 s for 100)
-STALL_S = 300.0
+#: the child: orchestrator/osp/child.py, given STAGED RESULT FD [--stop S] [--ssp]
+CHILD_COMMAND = (sys.executable, "-P", "-m", "orchestrator.osp.child")
 #: how long an interrupted child may take to write its rows
 _INTERRUPT_WAIT_S = 60.0
 _LOG = "child.log"
@@ -42,13 +49,15 @@ _MAX_LINE = 200
 @dataclass(frozen=True)
 class ChildOutcome:
     """What the child gave: the rows (None if it wrote none), the error and its kind ("run",
-    "interrupted", "load", "crash"; "" for none), the steps done and the step (ns)."""
+    "interrupted", "load", "crash"; "" for none), the steps done, the step (ns) and how its
+    process ended (its exit status; -N for signal N, -9 when the watchdog killed it)."""
 
     frame: pd.DataFrame | None
     error: str | None
     kind: str
     steps_done: int
     step_ns: int | None
+    exit_status: int | None = None
 
     def in_folder(self, staged: Path, folder: Path) -> ChildOutcome:
         """The outcome with the staged copy's path in its message read as `folder` (the
@@ -56,7 +65,7 @@ class ChildOutcome:
         if self.error is None:
             return self
         error = self.error.replace(str(staged), str(folder))
-        return ChildOutcome(self.frame, error, self.kind, self.steps_done, self.step_ns)
+        return dataclasses.replace(self, error=error)
 
     def complete(self, n_steps: int) -> ChildOutcome:
         """The outcome, a run that ended without an error but short of its rows made one."""
@@ -64,7 +73,7 @@ class ChildOutcome:
         if self.error is not None or rows == n_steps + 1:
             return self
         error = f"libcosim recorded {rows} of {n_steps + 1} rows"
-        return ChildOutcome(self.frame, error, "run", self.steps_done, self.step_ns)
+        return dataclasses.replace(self, error=error, kind="run")
 
 
 def run_isolated(
@@ -74,15 +83,18 @@ def run_isolated(
     ssp: bool,
     on_progress: Callable[[int, int], None] | None = None,
     stall_s: float = STALL_S,
+    child: Sequence[str] | None = None,
 ) -> ChildOutcome:
-    """Run the export staged in `staged` in a child process; `work` (private) holds its
-    temporary folder, log and results. `on_progress(steps_done, n_steps)` after each report."""
+    """Run the export staged in `staged` in a child process (`child`, default CHILD_COMMAND,
+    given STAGED RESULT FD [--stop S] [--ssp]); `work` (private) holds its temporary folder,
+    log and results. `on_progress(steps_done, n_steps)` after each report; killed after
+    `stall_s` without one."""
     result = work / "result"
     tmp = work / "tmp"
     result.mkdir(mode=0o700)
     tmp.mkdir(mode=0o700)
     read_fd, write_fd = os.pipe()
-    cmd = [sys.executable, "-P", "-m", "orchestrator.osp.child", str(staged), str(result)]
+    cmd = [*(CHILD_COMMAND if child is None else child), str(staged), str(result)]
     cmd += [str(write_fd)] + (["--stop", repr(stop)] if stop is not None else [])
     cmd += ["--ssp"] if ssp else []
     with open(work / _LOG, "wb") as log:
@@ -127,7 +139,7 @@ def _follow(
     while True:
         try:
             limit = _INTERRUPT_WAIT_S if interrupted_at is not None else stall_s
-            ready, _, _ = select.select([fd], [], [], 1.0)
+            ready, _, _ = select.select([fd], [], [], min(1.0, limit))
             now = time.monotonic()
             if not ready:
                 if now - (interrupted_at or last) > limit:
@@ -177,16 +189,16 @@ def _outcome(
     if proc.returncode == 0 and status_path.is_file():
         status = json.loads(status_path.read_text())
         if "load_error" in status:
-            return ChildOutcome(None, status["load_error"], "load", 0, None)
+            return ChildOutcome(None, status["load_error"], "load", 0, None, proc.returncode)
         frame = _frame(result, status["step_ns"])
         return ChildOutcome(
-            frame, status["error"], status["kind"], status["steps_done"], status["step_ns"]
+            frame, status["error"], status["kind"], status["steps_done"], status["step_ns"], 0
         )
     if stalled:
         why = f"no progress for {stall_s:g} s: libcosim or an FMU hangs (the process was killed)"
     else:
         why = f"its process ended with {_ended(proc.returncode)}: {_last_words(log)}"
-    return ChildOutcome(None, why, "crash", steps, None)
+    return ChildOutcome(None, why, "crash", steps, None, proc.returncode)
 
 
 def _frame(result: Path, step_ns: int) -> pd.DataFrame:

@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING
 
 from orchestrator.errors import EXIT_CHECK_FAILED, EXIT_INTERRUPTED, EXIT_OK, UsageError
 from orchestrator.fmu_archive import one_line
+from orchestrator.osp.child import MAX_STALL_S, STALL_S
 
 if TYPE_CHECKING:
     import numpy as np
@@ -76,6 +77,10 @@ def _cmd_run_osp(args: argparse.Namespace) -> int:
         raise UsageError("needs libcosim (libcosimpy): pip install 'mtaps[osp]'")
     from orchestrator.osp.vet import check_export, stage
 
+    if not (math.isfinite(args.stall_s) and 0 < args.stall_s <= MAX_STALL_S):
+        raise UsageError(
+            f"--stall-s must be a number in (0, {MAX_STALL_S:g}] s, got {args.stall_s}"
+        )
     folder = Path(args.dir)
     out = _out_folder(args, folder)
     with private_folder() as work:
@@ -90,7 +95,9 @@ def _cmd_run_osp(args: argparse.Namespace) -> int:
             raise UsageError(f"--stop {args.stop}: shorter than one step ({step_s} s)")
         bar = _progress(checked, n_steps, name, args.quiet)
         try:
-            outcome = run_isolated(staged, work, args.stop, args.ssp, bar.observe)
+            outcome = run_isolated(
+                staged, work, args.stop, args.ssp, bar.observe, stall_s=args.stall_s
+            )
         finally:
             bar.close()
         outcome = outcome.in_folder(staged, folder).complete(n_steps)
@@ -298,6 +305,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="run FMUs whose sha256 differs from the one mtaps-export.json recorded (you "
         "replaced them on purpose; manifest.json lists them under fmus_swapped)",
+    )
+    p.add_argument(
+        "--stall-s",
+        type=float,
+        default=STALL_S,
+        metavar="S",
+        help=f"stop the run (exit 2 before its first step, 1 after) when libcosim reports no "
+        f"progress for S seconds: it or an FMU hangs ({STALL_S:g}; a report comes every 100 "
+        "steps, our slowest scenario takes under 1 s for them)",
     )
     p.add_argument("--plot", action="store_true", help="also write PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -249,31 +249,18 @@ def _check_info_fmus(info: dict, path: Path) -> None:
 
 
 def _info_checks(items: Any, path: Path) -> list:
-    """The checks, by the rules of a scenario's [[checks]] (orchestrator/scenario/reader.py):
-    a metric of metrics.json, min and/or max, finite, min <= max, nothing else."""
-    from orchestrator.scenario.checks import METRICS, metric_hint
-    from orchestrator.system import Check
+    """The checks, by the rules of a scenario's [[checks]] (the one checker,
+    orchestrator.scenario.checks.parse_checks), at most 1000 of them; UsageError naming the
+    first problem."""
+    from orchestrator.scenario.checks import parse_checks
 
     if not isinstance(items, list) or len(items) > 1000:
         raise UsageError(f"{path}: checks missing or not a list (of at most 1000)")
-    out = []
-    for n, item in enumerate(items, start=1):
-        where = f"{path}: checks #{n}"
-        if not isinstance(item, dict) or set(item) - {"metric", "min", "max"}:
-            raise UsageError(f"{where}: must be an object of metric, min and/or max")
-        metric, lo, hi = item.get("metric"), item.get("min"), item.get("max")
-        if not isinstance(metric, str) or metric not in METRICS:
-            hint = metric_hint(metric) if isinstance(metric, str) else ""
-            raise UsageError(f"{where}: metric {one_line(metric, 60)!r} is not in metrics.json "
-                             f"({hint})")  # fmt: skip
-        for key, bound in (("min", lo), ("max", hi)):
-            number = isinstance(bound, int | float) and not isinstance(bound, bool)
-            if bound is not None and not (number and math.isfinite(bound)):
-                raise UsageError(f"{where}: {key} must be a finite number, got {bound!r}")
-        if (lo is None and hi is None) or (lo is not None and hi is not None and lo > hi):
-            raise UsageError(f"{where}: needs min and/or max, min <= max")
-        out.append(Check(metric, lo, hi))
-    return out
+    problems: list[str] = []
+    checks = parse_checks(items, problems)
+    if problems:
+        raise UsageError(f"{path}: checks: {problems[0]}")
+    return checks
 
 
 # ---- the FMUs ---------------------------------------------------------------------------------

@@ -8,7 +8,8 @@ receive them (the plant-derived defaults included) against the FMU's own modelDe
 ranges and the relations its `model_check_parameters` enforces (fmus/controller/model.c,
 fmus/positioner/model.c), the ship's motion against ShipMotion's ranges, scenario events
 against the components' real ports and tunable parameters, the metrics a check may name, and
-the run folder's name. orchestrator/scenario/reader.py reads the file and calls these.
+the run folder's name, the [[checks]] (parse_checks: `mtaps run-osp` checks an export's with
+it too). orchestrator/scenario/reader.py reads the file and calls these.
 """
 
 from __future__ import annotations
@@ -19,10 +20,10 @@ from pathlib import Path
 from typing import Any
 
 from exudyn_model.params import CraneParams, checked_override
-from orchestrator.problems import did_you_mean
+from orchestrator.problems import MAX_NAME_CHARS, did_you_mean, is_finite, shown_name
 from orchestrator.scenario.ports import ComponentPorts, KnownPorts
 from orchestrator.signals import ANGLES
-from orchestrator.system import CONTROLLED_MODES, CONTROLLER_MODES, controller_params
+from orchestrator.system import CONTROLLED_MODES, CONTROLLER_MODES, Check, controller_params
 
 DEG = math.pi / 180.0
 
@@ -371,5 +372,49 @@ METRICS = {
 def metric_hint(metric: str) -> str:
     import difflib
 
-    match = difflib.get_close_matches(metric, sorted(METRICS), n=1)
+    match = difflib.get_close_matches(metric[:MAX_NAME_CHARS], sorted(METRICS), n=1)
     return f"did you mean '{match[0]}'?" if match else "e.g. 'angles_deg.theta1.amplitude'"
+
+
+#: the keys of one check: [[checks]] in a scenario, "checks" in mtaps-export.json
+CHECK_KEYS = ("metric", "min", "max")
+
+
+def parse_checks(items: Any, problems: list[str]) -> list[Check]:
+    """The checks of a scenario's [[checks]] (or the same list as JSON, as `mtaps run-osp`
+    reads it from mtaps-export.json: the one checker of both): each a table of a `metric`
+    of metrics.json (METRICS) and a finite `min` and/or `max` (min <= max), nothing else.
+    Every problem is appended to `problems` ("[[checks]] #n: ..."), bounded whatever the
+    values hold; the checks are returned as read (use them only if no problem was added)."""
+    out: list[Check] = []
+    if not isinstance(items, list):
+        problems.append("checks: must be an array of tables ([[checks]])")
+        return out
+    for n, item in enumerate(items):
+        where = f"[[checks]] #{n + 1}: "
+        if not isinstance(item, dict) or not isinstance(item.get("metric"), str):
+            problems.append(f"{where}needs a 'metric' (a dotted path into metrics.json)")
+            continue
+        lo, hi = item.get("min"), item.get("max")
+        if lo is None and hi is None:
+            problems.append(f"{where}needs 'min' or 'max'")
+            continue
+        bad = [k for k in item if k not in CHECK_KEYS]
+        if bad:
+            problems.append(f"{where}{shown_name(bad[0])}: unknown key")
+        numeric = True
+        for key, bound in (("min", lo), ("max", hi)):
+            if bound is not None and not is_finite(bound):
+                got = shown_name(repr(bound))
+                problems.append(f"{where}{key}: must be a finite number, got {got}")
+                numeric = False
+        if numeric and lo is not None and hi is not None and not lo <= hi:
+            problems.append(f"{where}min: {lo} is above max {hi}: the check could never pass")
+        metric = item["metric"]
+        if metric not in METRICS:
+            problems.append(
+                f"{where}metric: {shown_name(repr(metric))} is not a number in metrics.json "
+                f"({metric_hint(metric)})"
+            )
+        out.append(Check(metric=metric, min=lo, max=hi))
+    return out

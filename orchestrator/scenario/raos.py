@@ -40,15 +40,12 @@ from __future__ import annotations
 import csv
 import hashlib
 import math
-import os
-import stat
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from orchestrator.files import FileRefusedError, decode_text, read_regular_file
 from orchestrator.problems import did_you_mean
 
 DEG = math.pi / 180.0
@@ -198,75 +195,10 @@ def read_raos(path: Path | str) -> RaoTable:
     path = Path(path)
     try:
         data = read_regular_file(path, MAX_FILE_BYTES)
+        text = decode_text(data, "utf-8-sig")
     except FileRefusedError as exc:
         raise RaoError(path, [f"{path}: {exc}"]) from None
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise RaoError(
-            path, [f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})"]
-        ) from None
     return parse_raos(text, path, hashlib.sha256(data).hexdigest())
-
-
-class FileRefusedError(ValueError):
-    """A file a scenario (or a spec) names that is not read: missing (`missing`), not a
-    regular file, too large or unreadable; the message says which, without the path."""
-
-    def __init__(self, why: str, missing: bool = False) -> None:
-        super().__init__(why)
-        self.missing = missing
-
-
-class NotTomlError(ValueError):
-    """A file that is not valid TOML (the message is the parser's, one line)."""
-
-
-def read_toml_file(path: Path, limit: int) -> dict[str, Any]:
-    """The TOML table in the regular file at `path` (at most `limit` bytes, UTF-8, newlines
-    read as Path.read_text reads them); FileRefusedError if it cannot be read, NotTomlError if it is
-    not TOML (a document nested too deeply for the parser included)."""
-    data = read_regular_file(path, limit)
-    try:
-        text = data.decode("utf-8")
-        return tomllib.loads(text.replace("\r\n", "\n").replace("\r", "\n"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise NotTomlError(" ".join(str(exc).split())) from None
-    except RecursionError:
-        raise NotTomlError("nested too deeply") from None
-
-
-def read_regular_file(path: Path, limit: int) -> bytes:
-    """The bytes of the regular file at `path`, at most `limit` of them, through one
-    descriptor opened without blocking (a FIFO or a device is refused, never waited on or
-    read without end); FileRefusedError saying why not."""
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
-    except FileNotFoundError:
-        raise FileRefusedError("file not found", missing=True) from None
-    except OSError as exc:
-        raise FileRefusedError(f"cannot be read: {exc.strerror or exc}") from None
-    try:
-        mode = os.fstat(fd).st_mode
-        if stat.S_ISDIR(mode):
-            raise FileRefusedError("is a folder, not a file")
-        if not stat.S_ISREG(mode):
-            raise FileRefusedError("not a regular file (a FIFO, socket or device is not read)")
-        chunks, n = [], 0
-        while n <= limit and (chunk := os.read(fd, min(1 << 20, limit + 1 - n))):
-            chunks.append(chunk)
-            n += len(chunk)
-    except OSError as exc:
-        raise FileRefusedError(f"cannot be read: {exc.strerror or exc}") from None
-    finally:
-        os.close(fd)
-    if n > limit:
-        raise FileRefusedError(f"larger than the {_size(limit)} allowed")
-    return b"".join(chunks)
-
-
-def _size(n: int) -> str:
-    return f"{n / 2**20:g} MiB" if n >= 2**20 else f"{n / 2**10:g} KiB"
 
 
 def parse_raos(text: str, path: Path | str, sha256: str = "") -> RaoTable:

@@ -12,7 +12,6 @@ import hashlib
 import json
 import math
 import os
-import tomllib
 from collections.abc import Collection
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,13 +19,13 @@ from typing import Any
 
 from exudyn_model.configs import CONFIGS
 from exudyn_model.params import PAYLOADS, SUSPENSIONS, CraneParams
+from orchestrator.files import FileRefusedError, NotTomlError, read_toml_file
 from orchestrator.master import ALGORITHMS, Connection, Event
 from orchestrator.metrics import DEFAULT_DWELL_S
 from orchestrator.problems import Fields, did_you_mean
 from orchestrator.scenario.checks import (
     GAMMA_RANGE,
     IRREGULAR_KEYS,
-    METRICS,
     MODE_IN_PARAMS,
     N_COMPONENTS_RANGE,
     RAO_BAND,
@@ -36,21 +35,15 @@ from orchestrator.scenario.checks import (
     dnv_gamma,
     effective_controller,
     event_problem,
-    metric_hint,
     name_problem,
+    parse_checks,
     plant_problems,
     range_problem,
     rao_band,
     relation_problems,
 )
 from orchestrator.scenario.ports import KnownPorts, read_ports
-from orchestrator.scenario.raos import (
-    FileRefusedError,
-    NotTomlError,
-    RaoError,
-    read_raos,
-    read_toml_file,
-)
+from orchestrator.scenario.raos import RaoError, read_raos
 from orchestrator.sensors import SensorSpec
 from orchestrator.signals import ANGLES, HEAVE, TENSION_CMDS
 from orchestrator.system import (
@@ -60,7 +53,6 @@ from orchestrator.system import (
     POSITIONING,
     SHIP_FMU,
     SHIP_PRESETS,
-    Check,
     Scenario,
 )
 
@@ -75,6 +67,10 @@ MAX_INITIAL_DEG = 90.0
 #: entries; a dense design of MtapsPositioner's 32 states is about 70 KB, 1822 entries (the
 #: FMU has 1827 parameters).
 MAX_PARAMS_FILE_BYTES = 2**20
+#: A scenario file's size: our largest (scenarios/irregular/rig_jonswap_default_rao.toml) is
+#: 682 bytes; 1 MiB leaves room for a whole positioner design inline in [controller.params]
+#: (about 70 KB at 32 states), bulk data otherwise lives in the files a scenario names.
+MAX_SCENARIO_BYTES = 2**20
 MAX_PARAMS_FILE_KEYS = 10_000
 #: The key of a params_file that says it is a partial positioner design on purpose.
 PARTIAL_KEY = "partial"
@@ -88,11 +84,20 @@ MAX_UNKNOWN_LISTED = 20
 MAX_HINT_NAMES = 40
 
 
+#: The most problems a ScenarioError lists; the rest are counted ("... and K more problems"),
+#: so a file of any size gives a bounded message (a real scenario has a handful).
+MAX_PROBLEMS = 50
+
+
 class ScenarioError(ValueError):
-    """A scenario that cannot run; `problems` lists every issue found, each self-contained."""
+    """A scenario that cannot run; `problems` lists every issue found, each self-contained
+    (at most MAX_PROBLEMS of them, then one line counting the rest)."""
 
     def __init__(self, path: Path, problems: list[str]) -> None:
         self.path = Path(path)
+        if len(problems) > MAX_PROBLEMS:
+            more = len(problems) - MAX_PROBLEMS
+            problems = [*problems[:MAX_PROBLEMS], f"... and {more} more problems"]
         self.problems = problems
         super().__init__("\n".join(f"{path}: {p}" for p in problems))
 
@@ -120,12 +125,12 @@ TOP_KEYS = {
 def load_scenario(path: Path | str, fmu_dir: Path | str = "build/fmus") -> Scenario:
     """Read, parse and validate a scenario file; raises ScenarioError listing every problem."""
     path = Path(path)
-    if not path.is_file():
-        raise ScenarioError(path, ["file not found"])
     try:
-        raw = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(path, [f"not valid TOML: {exc}"]) from exc
+        raw = read_toml_file(path, MAX_SCENARIO_BYTES)
+    except FileRefusedError as exc:
+        raise ScenarioError(path, [str(exc)]) from None
+    except NotTomlError as exc:
+        raise ScenarioError(path, [f"not valid TOML: {_shown(str(exc), 300)}"]) from None
     return parse_scenario(raw, path, fmu_dir)
 
 
@@ -175,7 +180,7 @@ def parse_scenario(raw: dict, path: Path | str, fmu_dir: Path | str = "build/fmu
     sensors_table = root.table("sensors").data
     sensors, seed = _sensors(sensors_table, problems, step or 0.01, stop, outputs)
     events = _events(raw.get("events", []), problems, stop, ports, effective)
-    checks = _checks(raw.get("checks", []), problems)
+    checks = parse_checks(raw.get("checks", []), problems)
     connections = _connections(raw.get("connections", []), problems, ports, plant.taglines)
 
     if problems:
@@ -906,39 +911,6 @@ def _event_relations(
         for why in relation_problems(values, origin, model):
             if name in why:
                 problems.append(f"[[events]] #{n + 1}: value: {why}")
-
-
-def _checks(items: Any, problems: list[str]) -> list[Check]:
-    out = []
-    if not isinstance(items, list):
-        problems.append("checks: must be an array of tables ([[checks]])")
-        return out
-    for n, item in enumerate(items):
-        where = f"[[checks]] #{n + 1}: "
-        if not isinstance(item, dict) or not isinstance(item.get("metric"), str):
-            problems.append(f"{where}needs a 'metric' (a dotted path into metrics.json)")
-            continue
-        lo, hi = item.get("min"), item.get("max")
-        if lo is None and hi is None:
-            problems.append(f"{where}needs 'min' or 'max'")
-            continue
-        bad = [k for k in item if k not in {"metric", "min", "max"}]
-        if bad:
-            problems.append(f"{where}{bad[0]}: unknown key")
-        numeric = True
-        for key, bound in (("min", lo), ("max", hi)):
-            if bound is not None and not _finite(bound):
-                problems.append(f"{where}{key}: must be a finite number, got {bound!r}")
-                numeric = False
-        if numeric and lo is not None and hi is not None and not lo <= hi:
-            problems.append(f"{where}min: {lo} is above max {hi}: the check could never pass")
-        metric = item["metric"]
-        if metric not in METRICS:
-            problems.append(
-                f"{where}metric: {metric!r} is not a number in metrics.json ({metric_hint(metric)})"
-            )
-        out.append(Check(metric=metric, min=lo, max=hi))
-    return out
 
 
 def _default_kept(source: str, target: str, ports: KnownPorts | None) -> bool:

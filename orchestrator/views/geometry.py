@@ -27,7 +27,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import stat
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -36,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from orchestrator.files import FileRefusedError, open_regular, read_regular_file
 from orchestrator.signals import ANGLES, TAGLINES, TENSIONS
 
 GEOMETRY_FILE = "geometry.csv"
@@ -179,27 +179,19 @@ def _exists(path: Path) -> bool:
     return os.path.lexists(path)
 
 
+def _refused(path: Path, exc: FileRefusedError) -> GeometryError:
+    """The reader's refusal as this module's one line."""
+    why = "not a regular file" if exc.reason == "not_regular" else str(exc)
+    return GeometryError(f"{_shown(path)}: {why}")
+
+
 def _open_regular(path: Path, limit: int) -> int:
     """A descriptor on the regular file `path` of at most `limit` bytes, opened without
-    blocking (a FIFO or a device is refused, never waited on); GeometryError if not."""
-    where = _shown(path)
+    blocking (orchestrator.files.open_regular); GeometryError if not."""
     try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
-    except OSError as exc:
-        raise GeometryError(f"{where}: cannot be read: {exc.strerror or exc}") from None
-    try:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode):
-            raise GeometryError(f"{where}: not a regular file")
-        if st.st_size > limit:
-            raise GeometryError(
-                f"{where}: {st.st_size / 2**20:.1f} MiB, more than the {limit / 2**20:g} MiB "
-                "allowed"
-            )
-    except BaseException:
-        os.close(fd)
-        raise
-    return fd
+        return open_regular(path, limit)
+    except FileRefusedError as exc:
+        raise _refused(path, exc) from None
 
 
 def _manifest(folder: Path) -> dict[str, Any]:
@@ -207,9 +199,10 @@ def _manifest(folder: Path) -> dict[str, Any]:
     path = folder / MANIFEST_FILE
     if not _exists(path):
         return {}
-    fd = _open_regular(path, MAX_MANIFEST_BYTES)
-    with os.fdopen(fd, "rb") as f:
-        data = f.read(MAX_MANIFEST_BYTES + 1)
+    try:
+        data = read_regular_file(path, MAX_MANIFEST_BYTES)
+    except FileRefusedError as exc:
+        raise _refused(path, exc) from None
     try:
         manifest = json.loads(data)
     except (ValueError, RecursionError) as exc:

@@ -659,3 +659,34 @@ def test_ctrl_c_stops_the_child_and_keeps_the_rows(folder, tmp_path):
     assert manifest["error_kind"] == "interrupted"
     assert len(rows) == manifest["steps_done"] + 1 > 1
     assert list(tmpdir.iterdir()) == []
+
+
+def test_a_child_that_reports_nothing_is_stopped_in_one_line(folder, tmp_path, monkeypatch, capsys):
+    """The watchdog through the whole command (in this process, so the child can be a real
+    one that never reports: it sleeps for ever, as a hung libcosim would): `--stall-s 0.2`
+    stops it, exit 2 with one line, no results, nothing left in the temp folder. Before, the
+    watchdog could not be tested without waiting 300 s (its test was flaky and removed).
+    Nothing is timed. And --stall-s itself: a finite number in (0, 86400]."""
+    import tempfile
+
+    from orchestrator.cli import main
+    from orchestrator.osp import isolated
+
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmpdir))
+    silent = (sys.executable, "-c", "import time\nwhile True:\n    time.sleep(60)")
+    monkeypatch.setattr(isolated, "CHILD_COMMAND", silent)
+    argv = ["run-osp", str(folder), "--out", str(tmp_path / "out"), "--quiet"]
+    for value, phrase in (
+        ("0.2", "libcosim could not set the system up: no progress for 0.2 s: libcosim or an "
+                "FMU hangs (the process was killed)"),
+        ("nan", "--stall-s must be a number in (0, 86400] s, got nan"),
+        ("0", "--stall-s must be a number in (0, 86400] s, got 0.0"),
+    ):  # fmt: skip
+        status = main([*argv, "--stall-s", value])
+        out, err = capsys.readouterr()
+        assert status == 2, out + err
+        assert err.count("\n") == 1 and err.startswith("mtaps run-osp: error: "), err
+        assert phrase in err and "Traceback" not in err, err
+        assert not (tmp_path / "out").exists() and list(tmpdir.iterdir()) == []

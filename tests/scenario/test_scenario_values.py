@@ -464,11 +464,14 @@ def test_the_positioner_sample_time_precedence_and_tolerance(tmp_path, fmu_dir):
 
 
 def test_a_missing_or_unreadable_file_is_one_problem_naming_it(tmp_path, fmu_dir):
-    for missing in (tmp_path / "missing.toml", tmp_path):  # nothing there; a directory
+    for missing, why in (
+        (tmp_path / "missing.toml", "file not found"),  # nothing there
+        (tmp_path, "is a folder, not a file"),  # a directory (read "file not found" before)
+    ):
         with pytest.raises(ScenarioError) as err:
             load_scenario(missing, fmu_dir)
-        assert (err.value.path, err.value.problems) == (missing, ["file not found"])
-        assert str(err.value) == f"{missing}: file not found"
+        assert (err.value.path, err.value.problems) == (missing, [why])
+        assert str(err.value) == f"{missing}: {why}"
     bad = tmp_path / "bad.toml"
     bad.write_text("[time\nstop = 1\n")
     with pytest.raises(ScenarioError) as err:
@@ -482,7 +485,7 @@ def test_a_missing_or_unreadable_file_is_one_problem_naming_it(tmp_path, fmu_dir
         load_scenario(bad, fmu_dir)
     [problem] = err.value.problems
     assert err.value.path == bad
-    assert problem.startswith("not valid TOML: ") and "can't decode byte 0xff" in problem
+    assert problem == "not valid TOML: not UTF-8 text (invalid start byte at byte 8)"
 
 
 def test_the_default_fmu_directory_is_build_fmus_under_the_working_directory(

@@ -20,7 +20,18 @@ PACKAGES = ("orchestrator", "gateway", "exudyn_model", "fmus")
 # to go, and the test fails on any circle or private import that is not listed here. Remove an
 # entry when it is fixed (the script reports an entry that no longer occurs).
 KNOWN_CIRCLES: set[tuple[str, ...]] = set()
-KNOWN_PRIVATE: set[str] = set()
+#: orchestrator/control/mpc_design.py (being written by another helper when the attribute
+#: check below was added) takes these from orchestrator.control.design as `pos._x`.
+KNOWN_PRIVATE: set[str] = {
+    f"orchestrator/control/mpc_design.py: orchestrator.control.design.{name}"
+    for name in (
+        "_check_inputs",
+        "_angle_rows",
+        "_Problem",
+        "_operating_point",
+        "_sampled_at",
+    )
+}
 
 
 def _unlined(entry: str) -> str:
@@ -92,6 +103,49 @@ def imports_of(module: str, path: Path, modules: dict[str, Path]) -> list[tuple[
     return out
 
 
+def private_attributes(
+    module: str, path: Path, modules: dict[str, Path]
+) -> list[tuple[str, str, int]]:
+    """(our module, private name, line) for every `m._name` where `m` is bound to another of
+    our modules (`import orchestrator.scenario.reader as m`, `from orchestrator.scenario
+    import reader`) or spelled out (`orchestrator.scenario.reader._name`): a private name
+    taken by attribute, which `from m import _name` would have shown."""
+    tree = ast.parse(path.read_text(), str(path))
+    bound: dict[str, str] = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.asname and alias.name in modules:
+                    bound[alias.asname] = alias.name
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            for alias in node.names:
+                sub = f"{node.module}.{alias.name}"
+                if sub in modules:
+                    bound[alias.asname or alias.name] = sub
+    out = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Attribute):
+            continue
+        if not node.attr.startswith("_") or node.attr.startswith("__"):
+            continue
+        target = _dotted(node.value)
+        target = bound.get(target, target) if target else None
+        if target in modules and target != module:
+            out.append((target, node.attr, node.lineno))
+    return out
+
+
+def _dotted(node: ast.AST) -> str | None:
+    """ "a.b.c" for the expression a.b.c, None for anything else."""
+    parts = []
+    while isinstance(node, ast.Attribute):
+        parts.append(node.attr)
+        node = node.value
+    if not isinstance(node, ast.Name):
+        return None
+    return ".".join([node.id, *reversed(parts)])
+
+
 def import_graph() -> tuple[dict[str, set[str]], list[str]]:
     """module -> the modules it imports (itself and its own packages left out), and every
     `from <our module> import _private` of another module as "file:line: ..."."""
@@ -106,6 +160,8 @@ def import_graph() -> tuple[dict[str, set[str]], list[str]]:
             if name.startswith("_") and not name.startswith("__"):
                 rel = path.relative_to(REPO)
                 private.append(f"{rel}:{line}: from {target} import {name}")
+        for target, name, line in private_attributes(module, path, modules):
+            private.append(f"{path.relative_to(REPO)}:{line}: {target}.{name}")
     return graph, private
 
 
@@ -169,6 +225,20 @@ def test_the_checker_sees_a_lazy_import_and_a_circle(tmp_path):
     assert imports_of("orchestrator.x", modules["orchestrator.x"], modules) == [
         ("orchestrator.y", "_g", 2)
     ]
+
+
+def test_the_checker_sees_a_private_name_taken_by_attribute(tmp_path):
+    """`m._name` of another of our modules counts as a private import, however `m` is bound;
+    a module's own `self._x` or an outside module's `argparse._X` does not."""
+    modules = {"orchestrator.x": tmp_path / "x.py", "orchestrator.y": tmp_path / "y.py"}
+    modules["orchestrator.y"].write_text("")
+    modules["orchestrator.x"].write_text(
+        "import argparse\nimport orchestrator.y as why\nfrom orchestrator import y\n"
+        "import orchestrator.y\n\n\ndef f(self):\n"
+        "    return why._a, y._b, orchestrator.y._c, self._d, argparse._SubParsersAction\n"
+    )
+    found = private_attributes("orchestrator.x", modules["orchestrator.x"], modules)
+    assert sorted(found) == [("orchestrator.y", n, 8) for n in ("_a", "_b", "_c")]
 
 
 if __name__ == "__main__":

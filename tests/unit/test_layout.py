@@ -2,7 +2,7 @@
 and every import runs down (to a lower floor) or stays inside its own unit; units that share a
 floor never import each other. The plant (exudyn_model) and the FMU sources (fmus) take from
 the orchestrator only its ground floor (signal names, the Component protocol, errors, the
-problem reader), which imports nothing of ours.
+problem reader, the bounded file reader), which imports nothing of ours.
 
 And every module imports first in a fresh interpreter: a circle that the static graph missed
 (an import built at run time) fails there with "partially initialized module".
@@ -29,6 +29,7 @@ FLOORS: tuple[tuple[str, dict[str, tuple[str, ...]]], ...] = (
                 "orchestrator.component",
                 "orchestrator.errors",
                 "orchestrator.problems",
+                "orchestrator.files",
             )
         },
     ),
