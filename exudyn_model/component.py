@@ -127,8 +127,14 @@ class ExudynCrane:
         self._ss.timeIntegration.startTime = t0
         self._ss.timeIntegration.endTime = t0 + self.params.solver.max_inner_step
         self._ss.timeIntegration.numberOfSteps = 1
-        self._solver.InitializeSolver(self.mbs, self._ss)
+        # InitializeSolver computes the initial accelerations from the model as it stands:
+        # the rope's damper must see the jib head's velocity (rotation and heave) by then, or
+        # it pulls with d v_D . e at t0 (design.md, "initial accelerations").
+        sd = self.mbs.systemData
+        q, qt = sd.GetODE2Coordinates().tolist(), sd.GetODE2Coordinates_t().tolist()
+        self._hoist_end = self._hoist_end_state(q, qt)[0]
         self._place_structure(0.0)
+        self._solver.InitializeSolver(self.mbs, self._ss)
         self._update_outputs()
 
     def set_inputs(self, values: Mapping[str, float]) -> None:
@@ -374,6 +380,18 @@ class ExudynCrane:
                 self.mbs.SetObjectParameter(o, "force", value)
                 self._applied[j] = value
 
+    def _hoist_end_state(self, q: list[float], qt: list[float]) -> tuple[list[float], list[float]]:
+        """World position and velocity of the hoist rope's lower end, from the ODE2
+        coordinates `q` and their rates `qt` (the hook's node; the ASPD's pin above its CoM)."""
+        i = self._ode2_hook
+        hp = add(self._hook_ref, q[i : i + 3])
+        hv = qt[i : i + 3]
+        if self.params.suspension == "aspd":
+            a_h, w_h = rxyz(q[i + 3 : i + 6], qt[i + 3 : i + 6])
+            arm = mat_vec(a_h, self._hoist_local)
+            hp, hv = add(hp, arm), add(hv, cross(w_h, arm))
+        return hp, hv
+
     def _update_outputs(self) -> None:
         # Plain-float arithmetic: numpy's per-call overhead on 3-vectors dominated the step.
         hd, mbs = self._handles, self.mbs
@@ -393,13 +411,7 @@ class ExudynCrane:
             v_rel = sub(lift(v, -zd), cross(omega, lift(x, -z)))
             return mat_t_vec(att, rel_w), mat_t_vec(att, v_rel)
 
-        i = self._ode2_hook
-        hp = add(self._hook_ref, q[i : i + 3])
-        hv = qt[i : i + 3]
-        if self.params.suspension == "aspd":
-            a_h, w_h = rxyz(q[i + 3 : i + 6], qt[i + 3 : i + 6])
-            arm = mat_vec(a_h, self._hoist_local)
-            hp, hv = add(hp, arm), add(hv, cross(w_h, arm))
+        hp, hv = self._hoist_end_state(q, qt)
         self._hoist_end = hp
         rel1, rel1_dot = crane_frame(hp, hv)
         out = self._out

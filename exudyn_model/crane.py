@@ -16,7 +16,8 @@ Bodies (inertial frame x0y0z0, z up):
 - slender beam: a uniform rigid rod of length 2 L2 hanging from its top end, on a spherical
   joint below the hook (MTAS) or in the ASPD gripper (a stiff rotational spring whose torque
   the component caps at the slip torque between steps, see component.py).
-- hoist rope D-P1: tension-only axial spring-damper (max(0, k dL + d dL')), symbolic force law.
+- hoist rope D-P1: tension-only axial spring-damper (max(0, k dL + d dL')), symbolic force law;
+  its damper's velocityOffset (D's velocity along the rope) is the component's to set.
 - taglines F, S, N, K -> P1: force elements whose tension the winch model sets each step;
   a winch tension is never negative, so a tagline never pushes.
 
@@ -339,13 +340,10 @@ def _add_hoist(
     o_hoist = add_rope(
         mbs, (m_d, m_hoist_end), p.hoist.length - static_stretch, k_rope, p.rope_damping, keep
     )
-    if st["heave_dot"] != 0.0:
-        # The ground marker at D carries no velocity: the damper needs D's along the rope
-        # at t0 already (the solver's initial accelerations), as the component gives it
-        # before every step. Only the heave part: the rotation's (omega x D along the
-        # rope) is left out here as before heave existed, to keep those runs' bits.
-        offset = float(st["rope_dir"][2]) * st["heave_dot"]
-        mbs.SetObjectParameter(o_hoist, "velocityOffset", offset)
+    # The ground marker at D carries no velocity: the damper needs D's along the rope as its
+    # velocityOffset. The component sets it (ExudynCrane._place_structure) before every
+    # solver step and before the solver is initialised, which computes the initial
+    # accelerations: the one place it is computed.
     return o_hoist
 
 

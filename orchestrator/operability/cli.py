@@ -35,6 +35,7 @@ def _cmd_operability(args: argparse.Namespace) -> int:
         show_progress=sys.stderr.isatty(),
         rerun=args.rerun,
         keep_timeseries=args.keep_timeseries,
+        log=lambda line: print(line, file=sys.stderr, flush=True),
     )
     result = run_study(spec, out, Path(args.fmus), options)
     for r in result.failed:
@@ -76,7 +77,11 @@ cell and controller: each criterion's value and verdict), cell_stats.csv (every 
 statistics per cell), criteria.json, operability_<controller>.png (Hs rows x Tp columns,
 green pass / red fail, criterion 1's value in each cell), and runs/<key>.json, one per run
 as it arrives: the same command again skips the finished runs (resume after an
-interruption, or new criteria on old runs); failed runs are run again.
+interruption, or new criteria on old runs); failed runs are run again. A record names the
+inputs its run was made with: the sha256 of each FMU it loaded, of the raos.csv its
+scenario names and of the simulation code (exudyn_model, orchestrator) with the Python,
+mtaps, Exudyn, NumPy, FMPy and pandas versions. A finished run whose inputs are not
+today's (rebuilt FMUs, changed code) is run again, and one line says how many and why.
 
 Exit 0 when every run completed (whatever the verdicts), 1 when a run failed (each is
 reported with its parameters; the others complete), 2 for a bad spec (every problem at once,

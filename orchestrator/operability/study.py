@@ -10,8 +10,12 @@ statistics (metrics.json's swing metrics, MPM of every angle, tension extremes, 
 band-edge and outside-band fractions: operability/stats.py) and deleted; the client writes each
 run's record as it arrives, DIR/runs/<key>.json, keyed by a hash of the run's scenario and
 statistics settings, so an interrupted study resumes where it stopped (a finished run is
-not run again; a failed one is). The cells' statistics across seeds (mean, P90, max, ...)
-meet the criteria; the tables and one operability diagram per controller are written to DIR.
+not run again; a failed one is). Each record also names the other inputs that decide its
+result (run_inputs: the sha256 of every FMU the run loads, the content of the files its
+scenario names, a digest of the simulation code and library versions): a finished record
+whose inputs are not today's (FMUs rebuilt, code changed) is run again, and the study says
+how many and why. The cells' statistics across seeds (mean, P90, max, ...) meet the
+criteria; the tables and one operability diagram per controller are written to DIR.
 
 Before anything runs, `check_runs` parses a run of every grid value, every controller and
 the largest seed as the worker will (scenario/reader.py), so a value the base scenario or an
@@ -32,11 +36,12 @@ import json
 import math
 import shutil
 import tempfile
-from collections.abc import Iterator, Sequence
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from orchestrator.files import FileRefusedError, read_regular_file
 from orchestrator.operability.plots import find_cell, heading_of
 from orchestrator.operability.spec import (
     PARAM_COLUMNS,
@@ -49,10 +54,10 @@ from orchestrator.operability.spec import (
     Spec,
     load_spec,
 )
-from orchestrator.scenario.raos import FileRefusedError, read_regular_file
 from orchestrator.scenario.reader import MAX_PARAMS_FILE_BYTES, ScenarioError, parse_scenario
 from orchestrator.signals import ANGLES
 from orchestrator.sweep import apply_point
+from orchestrator.system import CONTROLLER_FMUS, SHIP_FMU
 
 # ---- the runs --------------------------------------------------------------------------------
 
@@ -199,7 +204,9 @@ def _spec_problem(spec: Spec, run: Run, problem: str) -> str:
 
 def run_key(spec: Spec, run: Run, raw: dict | None = None) -> str:
     """A hash of what decides the run's record: its scenario (without the name), the content
-    of its params_file and the statistics' settings."""
+    of its params_file and the statistics' settings; its record's name. The other inputs (the
+    FMUs, the files the scenario names, the code) are run_inputs, kept in the record and
+    compared on resume."""
     raw = dict(scenario_for(spec, run) if raw is None else raw)
     raw.pop("name", None)
     content = {
@@ -221,6 +228,104 @@ def _params_text(path: str | None) -> str | None:
         return read_regular_file(Path(path), MAX_PARAMS_FILE_BYTES).decode("utf-8", "replace")
     except FileRefusedError:
         return None
+
+
+#: the packages whose code decides a run's result (the plant, the master, the scenario
+#: reader, the metrics and these statistics): any change to their sources reruns a study
+SIMULATION_PACKAGES = ("exudyn_model", "orchestrator")
+#: the distributions whose versions decide it (with the Python version)
+SIMULATION_LIBRARIES = ("mtaps", "exudyn", "numpy", "fmpy", "pandas")
+#: a file a scenario names is read for its digest up to this size (larger: refused by the
+#: reader, so the run fails and is rerun anyway); raos.csv's limit is 4 MiB
+MAX_NAMED_FILE_BYTES = 8 * 2**20
+
+
+@functools.lru_cache(maxsize=1)
+def code_digest() -> str:
+    """sha256 of the simulation packages' sources (every .py file, by its path in the
+    package) and of the Python and SIMULATION_LIBRARIES versions that run them."""
+    import importlib
+    import importlib.metadata
+    import platform
+
+    h = hashlib.sha256()
+    for name in SIMULATION_PACKAGES:
+        root = Path(importlib.import_module(name).__file__).parent
+        for f in sorted(root.rglob("*.py")):
+            h.update(f"{name}/{f.relative_to(root).as_posix()}\0".encode())
+            h.update(hashlib.sha256(f.read_bytes()).digest())
+    versions = {"python": platform.python_version()}
+    for lib in SIMULATION_LIBRARIES:
+        try:
+            versions[lib] = importlib.metadata.version(lib)
+        except importlib.metadata.PackageNotFoundError:
+            versions[lib] = None
+    h.update(json.dumps(versions, sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def run_inputs(spec: Spec, raw: dict, fmu_dir: Path | str, cache: dict | None = None) -> dict:
+    """What decides a run's result besides its key (run_key): the sha256 of each FMU it loads
+    (the scenario's own [ship].fmu / [controller].fmu, else the built one in fmu_dir), of the
+    files its scenario names (raos.csv; the params_file is in the key) and code_digest().
+    With the scenario table these determine the scenario the reader resolves (its defaults
+    are the FMUs' and the code's). An unreadable file gives None (the run says why).
+    `cache`: path -> sha256, shared by the runs of one study."""
+    cache = {} if cache is None else cache
+    anchor = Path(spec.base).parent
+    ship, ctrl = raw.get("ship", {}), raw.get("controller", {})
+    mode = ctrl.get("mode", "tension_law") if isinstance(ctrl, dict) else None
+    fmus = {
+        "ship": _named(ship, "fmu", anchor) or Path(fmu_dir) / SHIP_FMU,
+        "controller": _named(ctrl, "fmu", anchor)
+        or Path(fmu_dir) / CONTROLLER_FMUS.get(mode, CONTROLLER_FMUS["tension_law"]),
+    }
+    raos = _named(ship, "raos", anchor)
+    return {
+        "fmus": {role: _file_sha256(path, cache) for role, path in fmus.items()},
+        "files": {"raos": None if raos is None else _file_sha256(raos, cache)},
+        "code": code_digest(),
+    }
+
+
+def _named(table: Any, key: str, anchor: Path) -> Path | None:
+    """The file a scenario table names under `key`, relative to the scenario (None: none)."""
+    name = table.get(key) if isinstance(table, dict) else None
+    return anchor / name if isinstance(name, str) and name else None
+
+
+def _file_sha256(path: Path, cache: dict) -> str | None:
+    if path not in cache:
+        try:
+            cache[path] = hashlib.sha256(read_regular_file(path, MAX_NAMED_FILE_BYTES)).hexdigest()
+        except FileRefusedError:
+            cache[path] = None
+    return cache[path]
+
+
+def changed_inputs(recorded: Any, today: dict) -> list[str]:
+    """Which of a record's inputs are not today's, as the study names them ([] if none)."""
+    if not isinstance(recorded, dict):
+        return ["no inputs recorded"]
+    out = []
+    fmus = recorded.get("fmus") if isinstance(recorded.get("fmus"), dict) else {}
+    for role, sha in today["fmus"].items():
+        if fmus.get(role) != sha:
+            out.append(f"{role} FMU")
+    if recorded.get("files") != today["files"]:
+        out.append("scenario files")
+    if recorded.get("code") != today["code"]:
+        out.append("code")
+    return out
+
+
+def stale_line(stale: dict[str, int], rerun: int, finished: int) -> str:
+    """The one line a study prints when finished records were made with other inputs."""
+    why = ", ".join(f"{reason}: {n}" for reason, n in stale.items())
+    return (
+        f"operability: {rerun} of {finished} finished runs run again: their records were made"
+        f" with other inputs ({why})"
+    )
 
 
 def run_statistics(sc: Any, res: Any, settings: Settings, keep: bool = False) -> dict:
@@ -296,6 +401,10 @@ class StudyResult:
     executed: int
     skipped: int
     files: dict[str, Path]
+    #: finished records run again because their inputs were not today's: count per reason
+    #: (a record with several changed inputs counts under each); `rerun_stale` records in all
+    stale: dict[str, int] = field(default_factory=dict)
+    rerun_stale: int = 0
 
     @property
     def failed(self) -> list[dict[str, Any]]:
@@ -307,7 +416,8 @@ class StudyOptions:
     """How run_study runs: a LocalCluster of `workers` processes or an existing Dask
     `scheduler`, with a progress bar or not; `rerun` runs the finished runs again,
     `keep_timeseries` keeps each run's folder (OUT/work/); `runs` replaces plan(spec) (tests,
-    benchmarks)."""
+    benchmarks); `log` gets the line saying how many finished records are run again because
+    their inputs changed, before they run."""
 
     workers: int = 2
     scheduler: str | None = None
@@ -315,22 +425,30 @@ class StudyOptions:
     rerun: bool = False
     keep_timeseries: bool = False
     runs: Sequence[Run] | None = None
+    log: Callable[[str], None] | None = None
 
 
 def run_study(
     spec: Spec, out_dir: Path | str, fmu_dir: Path | str, options: StudyOptions = StudyOptions()
 ) -> StudyResult:
-    """Run every run of `spec` not yet finished in out_dir (all with `options.rerun`), then
-    write the tables and the diagrams."""
+    """Run every run of `spec` not yet finished in out_dir with today's inputs (all with
+    `options.rerun`), then write the tables and the diagrams."""
     out = Path(out_dir)
     records_dir = out / "runs"
     records_dir.mkdir(parents=True, exist_ok=True)
-    keyed = _keyed(spec, list(plan(spec) if options.runs is None else options.runs))
-    pending = [
-        (r, raw, k)
-        for r, raw, k in keyed
-        if options.rerun or not _finished(records_dir / f"{k}.json")
-    ]
+    keyed = _keyed(spec, list(plan(spec) if options.runs is None else options.runs), fmu_dir)
+    pending, stale, finished = [], {}, 0
+    for item in keyed:
+        record = None if options.rerun else _finished(records_dir / f"{item[2]}.json")
+        changed = [] if record is None else changed_inputs(record.get("inputs"), item[3])
+        finished += record is not None
+        for reason in changed:
+            stale[reason] = stale.get(reason, 0) + 1
+        if record is None or changed:
+            pending.append(item)
+    rerun_stale = len(pending) - (len(keyed) - finished)
+    if rerun_stale and options.log is not None:
+        options.log(stale_line(stale, rerun_stale, finished))
     _execute(spec, pending, len(keyed), out, fmu_dir, options)
     rows = _rows(keyed, records_dir)
     cells = summarise(spec, rows)
@@ -339,21 +457,23 @@ def run_study(
 
     for c in spec.controllers:
         files[f"diagram_{c.name}"] = plot_operability(spec, cells, c.name, out)
-    return StudyResult(rows, cells, len(pending), len(keyed) - len(pending), files)
+    skipped = len(keyed) - len(pending)
+    return StudyResult(rows, cells, len(pending), skipped, files, stale, rerun_stale)
 
 
-def _keyed(spec: Spec, todo: list[Run]) -> list[tuple[Run, dict, str]]:
-    """Each run with its scenario (TOML) and its record's key."""
+def _keyed(spec: Spec, todo: list[Run], fmu_dir: Path | str) -> list[tuple[Run, dict, str, dict]]:
+    """Each run with its scenario (TOML), its record's key and its other inputs."""
     keyed = []
+    cache: dict = {}
     for run in todo:
         raw = scenario_for(spec, run)
-        keyed.append((run, raw, run_key(spec, run, raw)))
+        keyed.append((run, raw, run_key(spec, run, raw), run_inputs(spec, raw, fmu_dir, cache)))
     return keyed
 
 
 def _execute(
     spec: Spec,
-    pending: list[tuple[Run, dict, str]],
+    pending: list[tuple[Run, dict, str, dict]],
     total: int,
     out: Path,
     fmu_dir: Path | str,
@@ -370,14 +490,14 @@ def _execute(
     post = functools.partial(run_statistics, settings=spec.settings, keep=options.keep_timeseries)
     args = [
         (i, raw, str(spec.base), str(Path(fmu_dir).resolve()), str((work / key).resolve()), post)
-        for i, (_, raw, key) in enumerate(pending)
+        for i, (_, raw, key, _) in enumerate(pending)
     ]
     bar = tqdm(total=total, initial=total - len(pending), desc=spec.name, unit="run",
                disable=not options.show_progress)  # fmt: skip
 
     def write(i: int, result: dict) -> None:
-        run, _, key = pending[i]
-        record = {"key": key, **run.params(), "error": result.get("error") or ""}
+        run, _, key, inputs = pending[i]
+        record = {"key": key, **run.params(), "error": result.get("error") or "", "inputs": inputs}
         record["metrics"] = result.get("extra") or {}
         _write_json(records_dir / f"{key}.json", record)
 
@@ -409,21 +529,23 @@ def _scratch_space() -> Iterator[Path]:
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def _rows(keyed: list[tuple[Run, dict, str]], records_dir: Path) -> list[dict[str, Any]]:
+def _rows(keyed: list[tuple[Run, dict, str, dict]], records_dir: Path) -> list[dict[str, Any]]:
     """Every run's row: its parameters, its error ("" if none) and its statistics, read back
     from its record."""
     rows = []
-    for run, _, key in keyed:
+    for run, _, key, _ in keyed:
         record = json.loads((records_dir / f"{key}.json").read_text())
         rows.append({"key": key, **run.params(), "error": record["error"], **record["metrics"]})
     return rows
 
 
-def _finished(path: Path) -> bool:
+def _finished(path: Path) -> dict | None:
+    """The record at `path` if it is a finished run's (None: missing, unreadable, failed)."""
     try:
-        return json.loads(path.read_text()).get("error") == ""
+        record = json.loads(path.read_text())
     except (OSError, ValueError):
-        return False
+        return None
+    return record if isinstance(record, dict) and record.get("error") == "" else None
 
 
 def _write_json(path: Path, content: dict) -> None:

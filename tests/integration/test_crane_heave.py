@@ -4,8 +4,10 @@
 - heave = 0 given explicitly gives the same bits as the default;
 - a sea-fastened hook heaves with the jib (crane-frame position and angles unchanged);
 - ShipMotion.fmu's heave reaches the crane through the default wiring;
-- a paper scenario's swing angles equal, bit for bit, a snapshot of the code before heave
-  existed (tests/data/golden/; the "tables unchanged" check made when heave was added).
+- a paper scenario's swing angles equal, bit for bit, a snapshot (tests/data/golden/; the
+  "tables unchanged" check made when heave was added, rewritten once since, when the rope's
+  damper got the jib head's roll/pitch velocity before the initial accelerations, issue 32:
+  Table 4 condition 1 moved by at most 4e-6 deg over those 30 s).
 
 Regenerate the snapshot (only when a change is meant to alter the paper's results) with
 `PYTHONPATH=. python tests/integration/test_crane_heave.py --write-golden FMU_DIR`.
@@ -261,7 +263,8 @@ def _bits(a: np.ndarray) -> np.ndarray:
 
 def test_paper_scenario_angles_are_bit_identical_to_the_snapshot(fmu_dir):
     """The paper's results do not move: the snapshot was written by the code before heave
-    was part of the ship motion (its header names the commit)."""
+    was part of the ship motion and rewritten with the t0 rope-damper fix (its header names
+    the commit)."""
     header, expected = read_golden()
     columns, rows = golden_rows(fmu_dir)
     assert header == columns
