@@ -91,7 +91,7 @@ def _compute(
 
 
 def _cmd_bound(args: argparse.Namespace) -> int:
-    from orchestrator.control import bound, clairvoyant
+    from orchestrator.control import bound, clairvoyant_report
 
     overrides = _parse_sets(args.set)
     _check_args(args)
@@ -106,7 +106,7 @@ def _cmd_bound(args: argparse.Namespace) -> int:
     text = (
         result.to_json()
         if args.format == "json"
-        else (clairvoyant if kind else bound).format_md(result)
+        else (clairvoyant_report if kind else bound).format_md(result)
     )
     print(text)
     if args.out is not None:

@@ -62,6 +62,8 @@ def test_coarse_bound_writes_json(tmp_path: Path, fmu_dir: Path) -> None:
         assert 0.0 <= e["reduction"] <= 1.0
         assert e["bound_deg"] <= e["pretension_deg"] + 1e-9
     assert data["lp"]["status"] == "optimal"
+    assert data["lp"]["form"] == "state-space"  # the real plant's LP: every grid point at once
+    assert data["lp"]["rounds"] in (1, 2)
     for t in data["taglines"]:
         assert t["F_s_N"] - t["delta_N"] - 0.01 <= t["tension_min_N"]
         assert t["tension_max_N"] <= t["F_s_N"] + t["delta_N"] + 0.01

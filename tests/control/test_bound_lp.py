@@ -1,4 +1,6 @@
-"""The periodic-bound LP (orchestrator/control/bound.py) on a plant whose optimum is known by hand.
+"""The periodic-bound LP (orchestrator/control/periodic_lp.py) on a plant whose optimum is known by
+hand, in both of its forms: the state-space one (periodic_sparse.py, what `mtaps bound` runs on
+the real plant) and the dense cutting planes.
 
 The plant: two decoupled pendulums (theta1 driven by taglines 1 - 4 and the roll, psi1 by
 taglines 2 - 3 and the pitch), each theta'' = -wn^2 (theta - beta (T_a - T_b) - kappa roll),
@@ -8,6 +10,7 @@ linear.py's interface) so the LP sees exactly what the real plant gives it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -21,6 +24,7 @@ from orchestrator.control.bound import (
     ship_harmonics,
     solve_periodic,
 )
+from orchestrator.control.periodic_sparse import StateSpace
 
 WN, ZETA, TAU, BETA, KAPPA = 3.0, 0.02, 0.05, 0.01, 1.0
 F_S = np.array([30.0, 25.0, 25.0, 30.0])
@@ -31,6 +35,7 @@ SHIP = {
     "pitch_period": 10.0,
 }
 FAST = LPSettings(control_dt=0.4, grid_dt=0.1)
+FORMS = ("auto", "dense")  # auto: the state-space form on this plant
 
 
 def _plant() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -58,16 +63,26 @@ def _response(omega: float) -> tuple[np.ndarray, np.ndarray]:
     return g[:, :4], g[:, 4:]
 
 
-def _solve(delta: float, settings: LPSettings = FAST, rate: float | None = 500.0):
+def _lp_plant(y0: np.ndarray, delta: float, rate: float | None) -> LPPlant:
+    return LPPlant(
+        _response, y0, F_S, F_S, [delta] * 4, rate_limit=rate, state_space=StateSpace(*_plant())
+    )
+
+
+def _solve(
+    delta: float, settings: LPSettings = FAST, rate: float | None = 500.0, form: str = "auto"
+):
     ship = ship_harmonics(SHIP)
     y0 = np.concatenate([np.zeros(8), F_S])
-    return solve_periodic(
-        LPPlant(_response, y0, F_S, F_S, [delta] * 4, rate_limit=rate),
+    opt = solve_periodic(
+        _lp_plant(y0, delta, rate),
         ship,
         ["theta1", "psi1"],
         {"theta1": 1.0, "psi1": 1.0},
-        settings=settings,
+        settings=dataclasses.replace(settings, form=form),
     )
+    assert opt.form == ("state-space" if form == "auto" else "dense")
+    return opt
 
 
 def _amp(x: np.ndarray) -> float:
@@ -89,8 +104,9 @@ def test_incommensurate_and_calm_seas_are_refused() -> None:
         ship_harmonics({**SHIP, "roll_amplitude": 0.0, "pitch_amplitude": 0.0})
 
 
-def test_zero_band_is_the_pretension_response() -> None:
-    opt = _solve(0.0)
+@pytest.mark.parametrize("form", FORMS)
+def test_zero_band_is_the_pretension_response(form: str) -> None:
+    opt = _solve(0.0, form=form)
     for a in ("theta1", "psi1"):
         assert _amp(opt.angles[a]) == pytest.approx(_amp(opt.pretension_angles[a]), rel=1e-9)
     # the pretension-only response is the plant's forced response: amplitude kappa A / (1 -
@@ -100,22 +116,24 @@ def test_zero_band_is_the_pretension_response() -> None:
     assert _amp(opt.pretension_angles["theta1"]) == pytest.approx(expected, rel=2e-3)
 
 
-def test_a_wide_band_cancels_the_swing() -> None:
+@pytest.mark.parametrize("form", FORMS)
+def test_a_wide_band_cancels_the_swing(form: str) -> None:
     """When the band holds the force that cancels the ship's forcing (kappa A / beta = 7 N
     between the pair, with the lag's phase), the optimum cancels the swing."""
-    opt = _solve(20.0)
+    opt = _solve(20.0, form=form)
     assert opt.status == "optimal"
     for a in ("theta1", "psi1"):
         assert _amp(opt.angles[a]) < 1e-3 * _amp(opt.pretension_angles[a])
 
 
-def test_narrow_band_matches_the_square_wave_estimate() -> None:
+@pytest.mark.parametrize("form", FORMS)
+def test_narrow_band_matches_the_square_wave_estimate(form: str) -> None:
     """With a narrow band the best the pair can do against a sine is about a full-band square
     wave in phase opposition: its fundamental, 4/pi * 2 beta delta, off the forced amplitude.
     That square wave is feasible, so the LP must reach at least its effect (it reaches more:
     it also flattens the peaks and uses the pendulum's resonance near the 3rd harmonic)."""
     delta = 0.5
-    opt = _solve(delta)
+    opt = _solve(delta, form=form)
     w = 2 * math.pi / SHIP["roll_period"]
     gain = 1.0 / (1 - (w / WN) ** 2)
     unc = _amp(opt.pretension_angles["theta1"])
@@ -125,11 +143,12 @@ def test_narrow_band_matches_the_square_wave_estimate() -> None:
     assert reached < unc
 
 
-def test_bound_grows_with_the_band_and_keeps_every_limit() -> None:
-    zero_band_objective = _solve(0.0).objective
+@pytest.mark.parametrize("form", FORMS)
+def test_bound_grows_with_the_band_and_keeps_every_limit(form: str) -> None:
+    zero_band_objective = _solve(0.0, form=form).objective
     previous = -1.0
     for delta in (0.25, 1.0, 2.0):
-        opt = _solve(delta)
+        opt = _solve(delta, form=form)
         assert opt.status == "optimal"
         assert opt.objective <= 1.0
         reduction = 1 - opt.objective / zero_band_objective
@@ -137,19 +156,27 @@ def test_bound_grows_with_the_band_and_keeps_every_limit() -> None:
         previous = reduction
         assert np.all(np.abs(opt.command - F_S[:, None]) <= delta + 1e-9)
         assert opt.check["band_violation_N"] < 0.01 * delta
-        assert opt.check["amplitude_rel_error"] < 0.01  # the grid's max vs a 4x finer one
+        # the grid's extremes vs a 4x finer grid's: in points of reduction (the reference is 1
+        # rad here) and relative; measured 0.02 points and 1.8 % at delta = 2 N on this 0.1 s
+        # grid (the state-space form; the dense form's cutting planes leave up to tol of slack)
+        assert opt.check["reduction_error"] < 1e-3
+        assert opt.check["amplitude_rel_error"] < 0.03
         assert opt.check["rate_max_N_s"] <= 500.0 * 1.01
 
 
-def test_rate_limit_binds_when_tight() -> None:
+@pytest.mark.parametrize("form", FORMS)
+def test_rate_limit_binds_when_tight(form: str) -> None:
     """The premise first: the free optimum's winch rate (measured 10.2 N/s) is well above
     5 N/s, so a 5 N/s limit must bind; then the limited optimum rides it (measured 4.92 N/s
-    on the 4x finer grid) and pays for it (objective 0.019720 vs 0.019716)."""
-    free = _solve(2.0, rate=None)
-    tight = _solve(2.0, rate=5.0)
+    on the 4x finer grid) and pays for it (objective 0.0197932 vs 0.0197928 in the state-space
+    form, which adds the rate rows and solves again; 0.019720 vs 0.019716 in the dense form)."""
+    free = _solve(2.0, rate=None, form=form)
+    tight = _solve(2.0, rate=5.0, form=form)
     assert free.check["rate_max_N_s"] > 1.5 * 5.0
     assert 0.9 * 5.0 <= tight.check["rate_max_N_s"] <= 5.0 * 1.05
-    assert tight.objective > free.objective + 1e-6
+    assert tight.objective > free.objective + 1e-7
+    if form == "auto":
+        assert (free.rounds, tight.rounds) == (1, 2)  # the rate rows only where they bind
 
 
 # ---- the positioning requirement (max_offset_deg) ------------------------------------------------
@@ -159,10 +186,10 @@ def test_rate_limit_binds_when_tight() -> None:
 Y0_OFF = np.concatenate([[0.03, -0.02], np.zeros(6), F_S])
 
 
-def _solve_offset(delta: float, max_offset_deg: float | None):
-    settings = LPSettings(control_dt=0.4, grid_dt=0.1, max_offset_deg=max_offset_deg)
+def _solve_offset(delta: float, max_offset_deg: float | None, form: str = "auto"):
+    settings = LPSettings(control_dt=0.4, grid_dt=0.1, max_offset_deg=max_offset_deg, form=form)
     return solve_periodic(
-        LPPlant(_response, Y0_OFF, F_S, F_S, [delta] * 4, rate_limit=500.0),
+        _lp_plant(Y0_OFF, delta, 500.0),
         ship_harmonics(SHIP),
         ["theta1", "psi1"],
         {"theta1": 1.0, "psi1": 1.0},
@@ -170,17 +197,19 @@ def _solve_offset(delta: float, max_offset_deg: float | None):
     )
 
 
-def test_a_loose_offset_limit_changes_nothing() -> None:
-    free = _solve_offset(2.0, None)
-    loose = _solve_offset(2.0, 100.0)
+@pytest.mark.parametrize("form", FORMS)
+def test_a_loose_offset_limit_changes_nothing(form: str) -> None:
+    free = _solve_offset(2.0, None, form=form)
+    loose = _solve_offset(2.0, 100.0, form=form)
     assert math.degrees(abs(np.mean(free.angles["theta1"]))) > 1.0  # the offset is really there
     assert loose.status == "optimal"
     assert loose.objective == pytest.approx(free.objective, rel=1e-6, abs=1e-9)
 
 
-def test_zero_offset_centres_the_means_at_a_cost() -> None:
-    free = _solve_offset(2.0, None)
-    centred = _solve_offset(2.0, 0.0)
+@pytest.mark.parametrize("form", FORMS)
+def test_zero_offset_centres_the_means_at_a_cost(form: str) -> None:
+    free = _solve_offset(2.0, None, form=form)
+    centred = _solve_offset(2.0, 0.0, form=form)
     assert centred.status == "optimal"
     for a in ("theta1", "psi1"):
         assert abs(math.degrees(np.mean(centred.angles[a]))) < 1e-6
@@ -192,9 +221,22 @@ def test_zero_offset_centres_the_means_at_a_cost() -> None:
     assert np.mean(centred.command[1] - centred.command[2]) == pytest.approx(2.0, abs=1e-3)
 
 
-def test_an_unreachable_offset_is_a_clear_error() -> None:
+@pytest.mark.parametrize("form", FORMS)
+def test_an_unreachable_offset_is_a_clear_error(form: str) -> None:
     # delta = 1 N gives T1 - T4 >= -2 N: theta1's mean cannot go below 0.03 - 0.02 rad
     with pytest.raises(BoundError, match=r"max_offset_deg=0\.1: infeasible.*theta1 \+0\.573"):
-        _solve_offset(1.0, 0.1)
+        _solve_offset(1.0, 0.1, form=form)
     with pytest.raises(BoundError, match="must be finite and >= 0"):
-        _solve_offset(1.0, -1.0)
+        _solve_offset(1.0, -1.0, form=form)
+
+
+def test_the_two_forms_agree() -> None:
+    """The state-space form's rows are exact where the dense form drops the harmonics above
+    the grid's Nyquist frequency: on the same grid their optima agree far inside 0.1 point (the
+    bound's stated accuracy), with and without a binding rate limit and an offset limit."""
+    for kwargs in ({"delta": 0.5}, {"delta": 2.0}, {"delta": 2.0, "rate": 5.0}):
+        new, old = _solve(**kwargs), _solve(**kwargs, form="dense")
+        assert new.objective == pytest.approx(old.objective, abs=1e-4)
+        assert new.check["rate_max_N_s"] <= (kwargs.get("rate") or 500.0) * 1.05
+    new, old = _solve_offset(2.0, 0.0), _solve_offset(2.0, 0.0, form="dense")
+    assert new.objective == pytest.approx(old.objective, abs=1e-4)

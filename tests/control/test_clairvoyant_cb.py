@@ -1,7 +1,7 @@
-"""The clairvoyant bound (orchestrator/control/clairvoyant.py): its exact discretisation, its LP
-on the hand-checkable plant of test_bound_lp.py (two decoupled pendulums behind winch lags),
-the ship record against what `mtaps run` feeds the crane, `mtaps bound` end to end on a short
-irregular sea, and the refusals (one line, exit 2)."""
+"""The clairvoyant bound (orchestrator/control/clairvoyant.py, horizon*.py): its exact
+discretisation, its LP on the hand-checkable plant of test_bound_lp.py (two decoupled pendulums
+behind winch lags), the ship record against what `mtaps run` feeds the crane, `mtaps bound` end
+to end on a short irregular sea, and the refusals (one line, exit 2)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,6 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from exudyn_model.linear import ship_inputs
-from orchestrator.control import clairvoyant as cv
 from orchestrator.control.bound import (
     BoundError,
     LPPlant,
@@ -24,6 +23,10 @@ from orchestrator.control.bound import (
     ship_harmonics,
     solve_periodic,
 )
+from orchestrator.control.horizon import Horizon, HorizonOptimum, HorizonPlant, HorizonSettings
+from orchestrator.control.horizon_lp import solve_horizon
+from orchestrator.control.horizon_maps import foh_maps, ship_response
+from orchestrator.control.horizon_record import SHIP_DRIVE, ShipRecord, ship_record
 from orchestrator.run import run_scenario
 from orchestrator.scenario.reader import load_scenario
 from tests.conftest import run_mtaps
@@ -50,7 +53,7 @@ def test_foh_maps_integrate_an_interpolated_command_exactly() -> None:
     x0, u0, u1 = rng.normal(size=8), rng.normal(size=4), rng.normal(size=4)
     dt = 0.4
     for s in (0.1, 0.25, 0.4):
-        phi, g0, g1 = cv.foh_maps(A, B, dt, s)
+        phi, g0, g1 = foh_maps(A, B, dt, s)
         expected = _ode(A, B, lambda t: u0 + (u1 - u0) * t / dt, s, x0)
         assert phi @ x0 + g0 @ u0 + g1 @ u1 == pytest.approx(expected, rel=1e-8, abs=1e-10)
 
@@ -62,7 +65,7 @@ def test_ship_response_integrates_the_cranes_extrapolation_exactly() -> None:
     t = np.arange(4) * 0.2  # long steps, so the extrapolation differs from the sines
     drive = ship_inputs(t, SHIP)
     x0 = np.zeros(8)
-    x = cv.ship_response(A, E, drive, 0.2, x0)
+    x = ship_response(A, E, drive, 0.2, x0)
     for k in range(3):
         r, p, rd, pd, rdd, pdd = drive[k]
 
@@ -89,24 +92,24 @@ def _clairvoyant(
     rate: float | None = 500.0,
     max_offset_deg: float | None = None,
     y0: np.ndarray = Y0,
-) -> cv.HorizonOptimum:
+) -> HorizonOptimum:
     """The clairvoyant optimum on the hand plant, commands 0.4 s apart, angles on a 0.1 s
     grid, the regular sea `ship` (None: calm) sampled at the run's step."""
     K = round((window + warmup) / H)
     t = np.arange(K + 1) * H
     drive = ship_inputs(t, ship) if ship else np.zeros((K + 1, 6))
-    record = cv.ShipRecord(t, drive, np.zeros(K + 1))
-    settings = cv.HorizonSettings(
+    record = ShipRecord(t, drive, np.zeros(K + 1))
+    settings = HorizonSettings(
         control_dt=0.4, grid_dt=0.1, start=start, max_offset_deg=max_offset_deg
     )
-    hz = cv.Horizon(H, 0, round(warmup / H), K, 40, 10)
+    hz = Horizon(H, 0, round(warmup / H), K, 40, 10)
     A, B, E, C = _plant()
-    plant = cv.HorizonPlant(A, B, E, C, y0, F_S, F_S, np.full(4, delta), TAU, rate)
+    plant = HorizonPlant(A, B, E, C, y0, F_S, F_S, np.full(4, delta), TAU, rate)
     x0 = np.zeros(8) if x_start is None else x_start
-    return cv.solve_horizon(plant, record, hz, ["theta1", "psi1"], UNIT_REF, x0, settings)
+    return solve_horizon(plant, record, hz, ["theta1", "psi1"], UNIT_REF, x0, settings)
 
 
-def _window_amp(opt: cv.HorizonOptimum, a: str) -> float:
+def _window_amp(opt: HorizonOptimum, a: str) -> float:
     x = opt.angles[a][opt.window]
     return 0.5 * float(np.ptp(x))
 
@@ -199,21 +202,21 @@ def test_the_ship_record_is_what_mtaps_run_feeds_the_crane(tmp_path: Path, fmu_d
     res = run_scenario(sc, tmp_path, progress=False)
     assert res.error is None
     ts = pd.read_csv(tmp_path / "timeseries.csv")
-    record = cv.ship_record(sc)
+    record = ship_record(sc)
     assert record.t == pytest.approx(ts["time"].to_numpy(), abs=1e-12)
-    for i, name in enumerate(cv.SHIP_DRIVE):
+    for i, name in enumerate(SHIP_DRIVE):
         assert np.array_equal(record.drive[:, i], ts[f"ship.{name}"].to_numpy()), name
     assert np.array_equal(record.heave, ts["ship.heave"].to_numpy())
     assert np.std(record.drive[:, 0]) > 1e-4  # the premise: the sea moves the ship
     other, _, _ = apply_overrides(sc, {"ship.seed": 7})
     assert other.ship["seed"] == 7 and other.sea["seed"] == 7
-    assert not np.allclose(cv.ship_record(other).drive[:, 0], record.drive[:, 0])
+    assert not np.allclose(ship_record(other).drive[:, 0], record.drive[:, 0])
 
 
 def test_gauss_seidel_feeds_the_crane_the_end_of_each_step(fmu_dir: Path) -> None:
     sc = dataclasses.replace(load_scenario(IRREGULAR, fmu_dir), stop=1.0)
-    jacobi = cv.ship_record(sc)
-    seidel = cv.ship_record(dataclasses.replace(sc, algorithm="gauss-seidel"))
+    jacobi = ship_record(sc)
+    seidel = ship_record(dataclasses.replace(sc, algorithm="gauss-seidel"))
     assert np.array_equal(seidel.drive[:-1], jacobi.drive[1:])
 
 
@@ -318,11 +321,11 @@ def test_the_record_follows_the_scenarios_wiring(fmu_dir: Path) -> None:
 
     sc = dataclasses.replace(load_scenario(IRREGULAR, fmu_dir), stop=1.0)
     no_pitch = [c for c in sc.connections if not c.target.startswith("crane.pitch")]
-    record = cv.ship_record(dataclasses.replace(sc, connections=no_pitch))
+    record = ship_record(dataclasses.replace(sc, connections=no_pitch))
     assert np.all(record.drive[:, [1, 3, 5]] == 0.0) and np.any(record.drive[:, 0] != 0.0)
     other = [*no_pitch, Connection("controller.fx", "crane.pitch")]
     with pytest.raises(BoundError, match=r"crane\.pitch is fed from controller\.fx"):
-        cv.ship_record(dataclasses.replace(sc, connections=other))
+        ship_record(dataclasses.replace(sc, connections=other))
 
 
 def test_the_uncontrolled_reference_follows_the_wiring(fmu_dir: Path) -> None:
