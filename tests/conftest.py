@@ -21,10 +21,18 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 from fmpy.logging import addLoggerProxy
+from hypothesis import settings
 
 from fmus.build import build_all
 
 REPO = Path(__file__).resolve().parents[1]
+
+# Property tests judge deterministically (docs/testing.md): the same examples on every run and
+# machine, none replayed from a local database, so CI and a developer see one verdict.
+# MTAPS_HYPOTHESIS=explore draws fresh random examples for a search by hand.
+settings.register_profile("mtaps", derandomize=True, database=None)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile("explore" if os.environ.get("MTAPS_HYPOTHESIS") == "explore" else "mtaps")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import itertools
 import json
 import math
 import os
@@ -45,13 +46,14 @@ from pathlib import Path
 import pytest
 
 from gateway.codec import Codec
+from gateway.gateway_cli import default_timeout
 from gateway.loop import FAULT_BITS, WARNINGS, Controller, Gateway, LoopConfig, bind_map
 from gateway.modbus import PlcClient
 from gateway.regmap import DEFAULT_MAP, RegisterMap, load_map
 
 RATE = 100.0
 PERIOD = 1.0 / RATE
-TIMEOUT = 0.5 * PERIOD  # what `mtaps gateway` uses by default at 100 Hz
+TIMEOUT = default_timeout(RATE)  # what `mtaps gateway` uses by default at 100 Hz
 SLOW_S = 1.5 * PERIOD  # a reply slower than the cycle (and than the timeout, 0.8 period)
 BAD_S = 1.0  # how long a mode misbehaves
 WAIT_S = 60.0  # the most any condition is waited for (a loaded machine), never asserted
@@ -550,10 +552,53 @@ def test_client_refuses_each_bad_reply_with_one_plc_error(raw_plc, mode, message
 # ---- the gateway stalls -----------------------------------------------------------------------
 
 
+def _cycle_rows(log: Path) -> list[dict]:
+    """The gateway log's rows: slot k, wall clock, jitter, late flag and the overrun bit."""
+    lines = log.read_text().splitlines()
+    col = {name: i for i, name in enumerate(lines[0].split(","))}
+    rows = []
+    for line in lines[1:]:
+        r = line.split(",")
+        rows.append(
+            {
+                "k": int(r[col["k"]]),
+                "wall": float(r[col["wall"]]),
+                "jitter": float(r[col["jitter_s"]]),
+                "late": int(r[col["late"]]),
+                "overrun": bool(int(r[col["fault"]]) & FAULT_BITS["overrun"]),
+            }
+        )
+    return rows
+
+
+def _skipped(rows: list[dict]) -> int:
+    return sum(b["k"] - a["k"] - 1 for a, b in itertools.pairwise(rows))
+
+
+def _overruns_by_rule(rows: list[dict]) -> int:
+    """The overruns the loop's rule gives, from the log alone, checking each row's bit: a
+    cycle that starts more than a period late counts (its own write carries the bit) unless
+    the previous cycle's end counted; one that ends more than a period after the next
+    deadline (the next slot it runs is >= k + 3) counts, and the next write carries the bit.
+    A jitter within 1 us of a period may be either (the log rounds it): its bit decides."""
+    count, prev_end = 0, False
+    for i, r in enumerate(rows[:-1]):
+        started = r["jitter"] > PERIOD
+        if abs(r["jitter"] - PERIOD) < 1e-6:
+            started = r["overrun"] and not prev_end
+        assert r["overrun"] == (started or prev_end), (i, r, rows[i - 1] if i else None)
+        ended = bool(r["late"]) and rows[i + 1]["k"] - r["k"] >= 3
+        count += (started and not prev_end) + (ended and not started)
+        prev_end = ended and not started  # a late start already said it: one stall, one count
+    return count
+
+
 def test_stalled_gateway_raises_overrun_once(regmap: RegisterMap, controller_fmu: Path, tmp_path):
     """`mtaps gateway` against the raw server, stopped with SIGSTOP for 0.15 s (15 periods):
-    one of the first two writes after SIGCONT carries `overrun`, exactly one logged cycle in
-    the stall carries it, the summary counts it and the slots it skipped apart."""
+    one of the first two writes after SIGCONT carries `overrun`, the stall is one cycle that
+    skips its slots and counts once, and every overrun bit and count in the log follows the
+    rule row by row (so the other late wake-ups a busy machine adds are judged, not
+    forbidden)."""
     state = PlcState(regmap)
     server = RawHostilePlc(state)
     server.start()
@@ -606,19 +651,19 @@ def test_stalled_gateway_raises_overrun_once(regmap: RegisterMap, controller_fmu
         writes = list(state.writes)
     after = [w for w in writes if w.wall > t_cont][:2]
     assert any(w.fault & FAULT_BITS["overrun"] for w in after), after
-    rows = [line.split(",") for line in log.read_text().splitlines()]
-    col = {name: i for i, name in enumerate(rows[0])}
-    flagged = [
-        r
-        for r in rows[1:]
-        if t_stop < float(r[col["wall"]]) < t_cont + 0.1
-        and int(r[col["fault"]]) & FAULT_BITS["overrun"]
-    ]
-    assert len(flagged) == 1, flagged
+    rows = _cycle_rows(log)
+    stall = [i for i, r in enumerate(rows[:-1]) if rows[i + 1]["k"] - r["k"] >= 10]
+    assert len(stall) == 1, [(rows[i], rows[i + 1]) for i in stall]  # one cycle skips them
+    i = stall[0]
+    assert t_stop - PERIOD < rows[i]["wall"] < t_cont + 0.1, rows[i]  # it woke up late or ran
+    assert rows[i]["overrun"] or rows[i + 1]["overrun"], rows[i : i + 2]  # late: it or the next
+    expected = _overruns_by_rule(rows)
     summary = json.loads(log.with_suffix(".summary.json").read_text())
-    assert summary["overruns"] >= 1 and summary["first_fault_s"].get("overrun") is not None
+    assert expected <= summary["overruns"] <= expected + 1, (expected, summary)  # +1: last row
+    assert summary["first_fault_s"].get("overrun") is not None
+    assert summary["skipped_slots"] == _skipped(rows) or rows[-1]["late"], summary
     assert summary["skipped_slots"] >= 10, summary  # the 15 periods the stall took
-    assert summary["deadline_misses"] < summary["skipped_slots"], summary  # counted once
+    assert summary["deadline_misses"] == sum(r["late"] for r in rows), summary  # once each
     for w in writes:  # the warning bit commands nothing; fault bits the safe pretensions
         if w.fault & ~WARNINGS:
             assert all(

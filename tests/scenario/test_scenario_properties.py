@@ -401,9 +401,11 @@ PLANT_KEYS = st.sampled_from(
 
 @WIDE
 @given(key=PLANT_KEYS, value=VALUES)
+@example(key="hook.mass", value=50954)  # heavier than the rope holds: a relation names it
 def test_plant_params_are_accepted_sane_or_named(tmp_path, fmu_dir, key, value):
-    """A [plant.params] entry: the problem names it, or the plant it gives is built and every
-    number in it is finite (the Exudyn model is not built here: that is the run's)."""
+    """A [plant.params] entry: the problem names it (itself, or a relation of the whole plant
+    that it breaks, e.g. a hook heavier than the rope can hold), or the plant it gives is built
+    and every number in it is finite (the Exudyn model is not built here: that is the run's)."""
     import dataclasses
 
     from orchestrator.system import plant_params
@@ -417,7 +419,8 @@ def test_plant_params_are_accepted_sane_or_named(tmp_path, fmu_dir, key, value):
     except ScenarioError as err:
         for problem in err.problems:
             named = f"[plant.params].{key}:" in problem or "not valid TOML" in problem
-            assert named or "derived from [plant]" in problem, problem
+            whole = problem.startswith("[plant]: ") and key in problem  # a relation naming it
+            assert named or whole or "derived from [plant]" in problem, problem
         return
     p = plant_params(sc)
 
@@ -438,7 +441,7 @@ def test_the_metrics_a_check_may_name_are_those_of_metrics_json():
     import numpy as np
 
     from orchestrator.metrics import compute_metrics
-    from orchestrator.scenario.reader import METRICS
+    from orchestrator.scenario.checks import METRICS
 
     t = np.linspace(0.0, 2.0, 201)
     series = {"time": t, "ship.roll": 0 * t, "ship.pitch": 0 * t}
