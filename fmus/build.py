@@ -23,6 +23,7 @@ from pathlib import Path
 from fmus.spec import (
     CORE_SOURCES,
     FMI_VERSIONS,
+    VENDOR_DIR,
     FmuSpec,
     build_description_xml,
     compute_guid,
@@ -85,13 +86,24 @@ def check_toolchain() -> tuple[str, str]:
 
 
 def _source_files(model_dir: Path, fmi_version: str = "2.0") -> list[Path]:
-    """The core, its header, the version's layer and headers, and the model's own files."""
+    """The core, its header, the version's layer and headers, the model's own files and the
+    C files of the vendored libraries its spec names ([model] vendor; their licences are
+    staged by _copy_sources)."""
     common = [COMMON_DIR / name for name in CORE_SOURCES[fmi_version]] + [
         COMMON_DIR / "model_core.h"
     ]
     headers = sorted((COMMON_DIR / f"fmi{fmi_version[0]}").glob("*.h"))
     own = sorted([*model_dir.glob("*.c"), *model_dir.glob("*.h")])
-    return common + headers + own
+    return common + headers + own + _vendor_files(load_spec(model_dir / "variables.toml"))
+
+
+def _vendor_files(spec: FmuSpec) -> list[Path]:
+    """The .c and .h files of each vendored library the spec names, in a stable order."""
+    out: list[Path] = []
+    for name in spec.vendor:
+        folder = VENDOR_DIR / name
+        out += sorted([*folder.glob("*.c"), *folder.glob("*.h")])
+    return out
 
 
 def expected_guid(model_dir: Path, fmi_version: str = "2.0") -> str:
@@ -101,6 +113,7 @@ def expected_guid(model_dir: Path, fmi_version: str = "2.0") -> str:
     spec_path = model_dir / "variables.toml"
     spec = load_spec(spec_path)
     extra = [spec.defaults_path] if spec.defaults_path is not None else []
+    extra += [VENDOR_DIR / name / "LICENSE" for name in spec.vendor]
     return compute_guid(spec_path, _source_files(model_dir, fmi_version) + extra)
 
 
@@ -134,8 +147,9 @@ def build_fmu(model_dir: Path, out_dir: Path, fmi_version: str = "2.0") -> Built
         raise BuildError(f"FMI version {fmi_version!r} not supported (one of {FMI_VERSIONS})")
     sources = _source_files(model_dir, fmi_version)
     # The deployed start values are part of the interface: they change the GUID and travel
-    # inside the FMU with the sources.
+    # inside the FMU with the sources; so do the vendored libraries' licences.
     extra = [spec.defaults_path] if spec.defaults_path is not None else []
+    extra += [VENDOR_DIR / name / "LICENSE" for name in spec.vendor]
     guid = expected_guid(model_dir, fmi_version)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -161,7 +175,9 @@ def _copy_sources(src_dir: Path, sources: list[Path], spec_path: Path, extra: li
         shutil.copy2(src, src_dir / src.name)
     shutil.copy2(spec_path, src_dir / "variables.toml")
     for path in extra:
-        shutil.copy2(path, src_dir / path.name)
+        # a vendored library's LICENSE is staged as LICENSE.<library>
+        name = f"LICENSE.{path.parent.name}" if path.name == "LICENSE" else path.name
+        shutil.copy2(path, src_dir / name)
 
 
 def _write_generated(unzip: Path, spec: FmuSpec, guid: str, fmi_version: str) -> None:
@@ -207,5 +223,6 @@ def build_all(out_dir: Path) -> list[BuiltFmu]:
     """Build every FMU under fmus/: FMI 2.0 into ``out_dir``, FMI 3.0 into
     ``out_dir/fmi3`` (same file names). The 2.0 builds come first in the list."""
     out_dir = Path(out_dir)
-    fmi2 = [build_fmu(d, out_dir) for d in model_dirs()]
-    return fmi2 + [build_fmu(d, out_dir / FMI3_SUBDIR, "3.0") for d in model_dirs()]
+    dirs = model_dirs()
+    fmi2 = [build_fmu(d, out_dir) for d in dirs]
+    return fmi2 + [build_fmu(d, out_dir / FMI3_SUBDIR, "3.0") for d in dirs]

@@ -137,6 +137,8 @@ class FmuSpec:
     private_reals: int = 0  # [model] private_reals: the model's derived, non-state memory
     vectors: tuple[VectorSpec, ...] = ()
     c_limits: tuple[str, ...] = ()  # [model] c_limits: variables whose min/max C uses
+    #: [model] vendor: folders of fmus/vendor/ whose C files travel in the FMU's sources/
+    vendor: tuple[str, ...] = ()
 
     @property
     def naming_convention(self) -> str:
@@ -391,6 +393,23 @@ def _check_c_limits(
     return tuple(raw)
 
 
+#: where vendored C libraries live (fmus/vendor/<name>/, each with its LICENSE)
+VENDOR_DIR = Path(__file__).resolve().parent / "vendor"
+
+
+def _check_vendor(raw: object, problems: list[str]) -> tuple[str, ...]:
+    """[model] vendor: folders of fmus/vendor/ (each with a LICENSE) the FMU's C includes."""
+    if raw is None:
+        return ()
+    if not (isinstance(raw, list) and all(isinstance(n, str) for n in raw)):
+        problems.append("[model].vendor: must be a list of folder names under fmus/vendor/")
+        return ()
+    for n in raw:
+        if not n.isidentifier() or not (VENDOR_DIR / n / "LICENSE").is_file():
+            problems.append(f"[model].vendor: no folder fmus/vendor/{n} with a LICENSE")
+    return tuple(raw)
+
+
 def _read_scalars(raw: dict, problems: list[str]) -> list[Variable]:
     """The [[variables]] entries, each checked (names unique, starts in range)."""
     variables: list[Variable] = []
@@ -445,6 +464,7 @@ def load_spec(path: Path) -> FmuSpec:
     scalars = {v.name: v for v in variables}
     vectors = _check_vectors(raw.get("vectors", []), scalars, problems)
     c_limits = _check_c_limits(model.get("c_limits"), scalars, problems)
+    vendor = _check_vendor(model.get("vendor"), problems)
     defaults_path = None
     if "defaults" in model:
         if not isinstance(model["defaults"], str) or not model["defaults"]:
@@ -467,6 +487,7 @@ def load_spec(path: Path) -> FmuSpec:
         private_reals=int(model.get("private_reals", 0)),
         vectors=vectors,
         c_limits=c_limits,
+        vendor=vendor,
     )
 
 

@@ -64,7 +64,7 @@ def run_mtaps(*args: object, timeout: float = 600) -> subprocess.CompletedProces
 
 
 #: what `mtaps build-fmus` writes: the C FMUs (FMI 2.0, and FMI 3.0 in fmi3/) and Crane.fmu
-C_FMUS = ("MtapsController", "MtapsPositioner", "ShipMotion")
+C_FMUS = ("MtapsController", "MtapsMpc", "MtapsPositioner", "ShipMotion")
 BUILT_FMUS = (
     *(f"{n}.fmu" for n in C_FMUS),
     *(f"fmi3/{n}.fmu" for n in C_FMUS),

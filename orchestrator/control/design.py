@@ -930,6 +930,47 @@ def design(
     return Design(params=_flat_params(pb, parts), info=_design_info(pb, parts))
 
 
+@dataclass(frozen=True)
+class OperatingPoint:
+    """What the MPC design (mpc_design.py) shares with this one: step 1's operating point, the
+    plant sampled there, the angles acted on, their uncontrolled forced amplitudes (rad) and
+    the periodic optimum's amplitudes there (rad, design.py step 3)."""
+
+    u_op: np.ndarray
+    sp: SampledPlant
+    rows: Sequence[int]
+    unc: np.ndarray
+    amplitudes: np.ndarray
+
+
+def operating_point(
+    params: CraneParams,
+    ship: Mapping[str, float],
+    h: float,
+    F_s: Sequence[float],
+    delta: Sequence[float],
+    settings: DesignSettings | None = None,
+) -> OperatingPoint:
+    """Step 1 (and step 3's optimum) of the positioner's design for another design to build
+    on; DesignError for a calm sea or a band reaching a slack line."""
+    settings = settings or DesignSettings()
+    F_s = np.asarray(F_s, dtype=float)
+    delta = np.asarray(delta, dtype=float)
+    _check_inputs(ship, F_s, delta)
+    rows = _angle_rows(params)
+    unc = forced_amplitudes(linearize(params, np.zeros(4), delta), ship)
+    pb = _Problem(params, ship, h, F_s, delta, settings, rows, unc)
+    u_op = _operating_point(pb)
+    sp = _sampled_at(pb, u_op)
+    opt = optimise_periodic(sp, ship, unc, rows, settings, fixed_dc=True)
+    return OperatingPoint(u_op, sp, rows, unc, opt.amplitudes)
+
+
+def ship_signal(ship: Mapping[str, float]) -> Callable[[float], np.ndarray]:
+    """d(t) of the regular sea `ship` (see _ship_signal), for other closed-loop checks."""
+    return _ship_signal(ship)
+
+
 def _bands(plant: LinearPlant, F_s: np.ndarray, delta: np.ndarray) -> LinearPlant:
     """The plant linearised at other tensions than F_s, with the scenario's bands restored."""
     import dataclasses

@@ -31,6 +31,15 @@ sets, with the bands F_s_j/delta_j it assumed; use it as [controller] params_fil
 DIR/design.json (weights, poles, the linear model's predicted reductions). A scenario's own
 [controller] params_file is ignored (it is usually this command's previous output).
 Exit 2 on a bad scenario or one the design cannot serve (calm sea, taglines detached).
+
+--mpc designs MtapsMpc.fmu instead (orchestrator/control/mpc_design.py): the same operating
+point; a Kalman predictor with the ship as harmonic oscillators at the design sea's roll and
+pitch frequencies (predicted from the IMU alone) and integral action on theta1/psi1; a
+condensed QP over a move-blocked horizon (horizon_periods periods of the slowest swing mode,
+`blocks` blocks) with the bands as hard bounds and the winch's rate limit times its time constant as
+the largest move, solved in the FMU by DAQP. --set then names an MpcSettings rule (e.g.
+rho=0.01, blocks=12). The closed-loop check runs the built MtapsMpc.fmu from --fmus on the
+linear model (skipped, with a note, when that FMU is not there). Writes the same two files.
 """
 
 
@@ -59,6 +68,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "offset_tolerance_deg=10 (no positioning), band_reserve=0.1, target_damping=0.2",
     )
     p.add_argument(
+        "--mpc",
+        action="store_true",
+        help="design MtapsMpc (model predictive control, DAQP) instead of MtapsPositioner",
+    )
+    p.add_argument(
         "--no-simulate",
         action="store_true",
         help="skip the closed-loop check on the linear model (design.json 'predicted')",
@@ -66,13 +80,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run, extra="sim")
 
 
-def parse_settings(items: list[str]):  # noqa: ANN201
-    """DesignSettings from NAME=VALUE strings; DesignError naming the bad one."""
+def parse_settings(items: list[str], mpc: bool = False):  # noqa: ANN201
+    """DesignSettings (MpcSettings with mpc) from NAME=VALUE strings; DesignError naming the
+    bad one."""
     import dataclasses
 
     from orchestrator.control.design import DesignError, DesignSettings
+    from orchestrator.control.mpc_design import MpcSettings
 
-    fields = {f.name: f for f in dataclasses.fields(DesignSettings)}
+    kind = MpcSettings if mpc else DesignSettings
+    fields = {f.name: f for f in dataclasses.fields(kind)}
     values = {}
     for item in items:
         name, sep, text = item.partition("=")
@@ -84,17 +101,23 @@ def parse_settings(items: list[str]):  # noqa: ANN201
             value = float(text)
         except ValueError:
             raise DesignError(f"--set {item!r}: {text!r} is not a number") from None
-        values[name] = int(value) if name in ("polygon", "passes", "robust_points") else value
-    return DesignSettings(**values)
+        whole = ("polygon", "passes", "robust_points", "blocks", "iter_limit")
+        if name in whole and value != int(value):
+            raise DesignError(f"--set {item!r}: {name} must be a whole number")
+        values[name] = int(value) if name in whole else value
+    return kind(**values)
 
 
 def design_for_scenario(  # noqa: ANN201
     path: Path | str,
     fmu_dir: Path | str = "build/fmus",
     settings=None,  # noqa: ANN001
+    mpc: bool = False,
 ):
-    """(Design, Scenario, CraneParams) for a scenario file; UsageError-ready ValueErrors."""
+    """(Design or MpcDesign, Scenario, CraneParams) for a scenario file; UsageError-ready
+    ValueErrors."""
     from orchestrator.control.design import DesignError, design
+    from orchestrator.control.mpc_design import mpc_design
     from orchestrator.scenario.reader import ScenarioError, parse_scenario
     from orchestrator.system import controller_params, plant_params
 
@@ -108,6 +131,8 @@ def design_for_scenario(  # noqa: ANN201
     ctrl = raw.get("controller")
     if isinstance(ctrl, dict):
         ctrl.pop("params_file", None)
+        if mpc:
+            ctrl.pop("fmu", None)  # the bands and step are checked against the positioner
     try:
         sc = parse_scenario(raw, path, fmu_dir)
     except ScenarioError as exc:
@@ -118,14 +143,16 @@ def design_for_scenario(  # noqa: ANN201
             "'off'): there is nothing to design"
         )
     if sc.sea is not None:
+        what = "MPC's ship oscillators are" if mpc else "positioner's feedforward is"
         raise DesignError(
-            f"{path}: [ship] spectrum: the positioner's feedforward is designed for a regular "
+            f"{path}: [ship] spectrum: the {what} designed for a regular "
             "sea; design it on a preset or the regular roll/pitch fields"
         )
     p = plant_params(sc)
     cp = controller_params(p, sc.controller_params)
+    make = mpc_design if mpc else design
     try:
-        d = design(
+        d = make(
             p,
             sc.ship,
             sc.step,
@@ -143,9 +170,14 @@ def run(args: argparse.Namespace) -> int:
     from orchestrator.control.design import DesignError, simulate, write_design
 
     try:
-        d, sc, p = design_for_scenario(args.scenario, args.fmus, parse_settings(args.set))
+        settings = parse_settings(args.set, args.mpc)
+        d, sc, p = design_for_scenario(args.scenario, args.fmus, settings, args.mpc)
     except DesignError as exc:
         raise UsageError(str(exc)) from exc
+    if args.mpc:
+        from orchestrator.control.mpc_cli import finish_mpc
+
+        return finish_mpc(d, sc, p, args)
     if not args.no_simulate:
         window = min(sc.window_s, sc.stop)
         unc = simulate(d, p, sc.ship, sc.step, sc.stop, window, taglines=False)

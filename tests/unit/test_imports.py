@@ -16,22 +16,11 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[2]
 PACKAGES = ("orchestrator", "gateway", "exudyn_model", "fmus")
 
-# Known when this test was written, in modules other helpers are changing: each is
-# to go, and the test fails on any circle or private import that is not listed here. Remove an
-# entry when it is fixed (the script reports an entry that no longer occurs).
+# Import circles and private names taken across modules that are known and accepted: none
+# today. The test fails on any that is not listed here; an entry that no longer occurs is
+# reported, to be removed.
 KNOWN_CIRCLES: set[tuple[str, ...]] = set()
-#: orchestrator/control/mpc_design.py (being written by another helper when the attribute
-#: check below was added) takes these from orchestrator.control.design as `pos._x`.
-KNOWN_PRIVATE: set[str] = {
-    f"orchestrator/control/mpc_design.py: orchestrator.control.design.{name}"
-    for name in (
-        "_check_inputs",
-        "_angle_rows",
-        "_Problem",
-        "_operating_point",
-        "_sampled_at",
-    )
-}
+KNOWN_PRIVATE: set[str] = set()
 
 
 def _unlined(entry: str) -> str:
