@@ -320,8 +320,9 @@ def changed_inputs(recorded: Any, today: dict) -> list[str]:
 
 
 def stale_line(stale: dict[str, int], rerun: int, finished: int) -> str:
-    """The one line a study prints when finished records were made with other inputs."""
-    why = ", ".join(f"{reason}: {n}" for reason, n in stale.items())
+    """The one line a study prints when finished records were made with other inputs (the
+    reasons in alphabetical order: the records' order is their keys', which vary by path)."""
+    why = ", ".join(f"{reason}: {stale[reason]}" for reason in sorted(stale))
     return (
         f"operability: {rerun} of {finished} finished runs run again: their records were made"
         f" with other inputs ({why})"
