@@ -90,11 +90,17 @@ CONTROLLER_MODES = {"off": 0, "tension_law": 1, "nftsmc": 2}
 CONTROLLED_MODES = tuple(m for m, value in CONTROLLER_MODES.items() if value != 0)
 #: The scenario mode that runs MtapsPositioner.fmu as the controller component.
 POSITIONING = "positioning"
-MODES = (*CONTROLLER_MODES, POSITIONING)
+#: The scenario mode that runs MtapsMpc.fmu (the model predictive positioner).
+MPC = "mpc"
+#: The modes whose controller is a designed state-space FMU (nx, sample_time, a design file):
+#: the positioner's interface, MtapsController's parameters only where they share a name.
+DESIGNED_MODES = (POSITIONING, MPC)
+MODES = (*CONTROLLER_MODES, *DESIGNED_MODES)
 #: The default controller FMU per mode (in the FMU directory).
 CONTROLLER_FMUS = {
     **{m: "MtapsController.fmu" for m in CONTROLLER_MODES},
     POSITIONING: "MtapsPositioner.fmu",
+    MPC: "MtapsMpc.fmu",
 }
 
 # ---- the default wiring --------------------------------------------------------------------
@@ -341,7 +347,7 @@ def build_system(sc: Scenario) -> System:
         for k, v in controller_params(p, sc.controller_params).items()
         if k in controller.parameters
     }
-    if sc.controller_mode != POSITIONING:
+    if sc.controller_mode not in DESIGNED_MODES:
         cparams["mode"] = CONTROLLER_MODES[sc.controller_mode]
     pretension = [cparams[f"F_s_{j}"] for j in TAGLINES]
     crane_setup = {"taglines": 1 if sc.taglines else 0, **sc.initial}

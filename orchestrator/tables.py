@@ -7,8 +7,9 @@ the evaluation window (the oscillation) and as the peak |angle| (max_abs: an off
 with our offset (mean) and the reductions of both; per case the pendulum reduction ratios on
 both statistics, their average and the projected-area reduction, the paper's beside ours
 (docs/design.md section 7). The projected area is the beam's for slender-beam cases and the
-hook's otherwise. Beside the paper's columns: our positioning controller ([paper] column =
-"positioning") and, when given, the bound any controller can reach inside the bands.
+hook's otherwise. Beside the paper's columns: our controllers ([paper] column =
+"positioning", MtapsPositioner; "mpc", MtapsMpc) and, when given, the bound any controller
+can reach inside the bands.
 """
 
 from __future__ import annotations
@@ -28,8 +29,13 @@ from orchestrator.system import Scenario
 
 PAPER_CSV = Path(__file__).resolve().parent / "data" / "paper-tables.csv"
 CONTROLLED = ("mtas", "mtaps", "nftsmc")
-#: our columns beside the paper's: the positioning controller and the bound
-EXTRA = ("positioning", "bound")
+#: our controllers' columns beside the paper's (runs, no paper value), with the note a cell says
+OURS = {
+    "positioning": "new controller, not in the paper",
+    "mpc": "model predictive controller (MtapsMpc), not in the paper",
+}
+#: our columns beside the paper's: our controllers and the bound
+EXTRA = (*OURS, "bound")
 #: order of the controlled columns in the paper's "78/85/95" reduction strings, per table
 REPORTED_ORDER = {
     2: ("mtas", "mtaps"),
@@ -218,7 +224,8 @@ def compare(
 
     Every cell carries our half p-p (`ours_amplitude_deg`), peak |angle| (`ours_max_abs_deg`)
     and offset (`ours_mean_deg`), and the reductions of the first two. Beside the paper's
-    columns: runs of scenarios with `[paper] column = "positioning"` (no paper value), and,
+    columns: runs of scenarios with `[paper] column = "positioning"` or `"mpc"` (no paper
+    value), and,
     if `bounds` is given ({case or (table, case): {angle: amplitude_deg, or {"amplitude",
     "mean", "max_abs"}}}, e.g. from orchestrator.control.bound), a "bound" column, its reductions
     against our uncontrolled run.
@@ -254,14 +261,14 @@ def _paper_cells(
 
 
 def _extra_cells(row: PaperRow, runs: _Runs, bounds: Mapping | None, base_m: object) -> list[dict]:
-    """Our cells beside the paper's of one row: the positioning run and the bound, where we
+    """Our cells beside the paper's of one row: our controllers' runs and the bound, where we
     have them."""
     cells = []
-    name = runs.by_cell.get((row.table, row.case, "positioning"))
-    if name:
-        ours = _Ours(name, runs.results.get(name), base_m)
-        note = "new controller, not in the paper"
-        cells.append(_cell(row, "positioning", math.nan, math.nan, ours, note))
+    for column, note in OURS.items():
+        name = runs.by_cell.get((row.table, row.case, column))
+        if name:
+            ours = _Ours(name, runs.results.get(name), base_m)
+            cells.append(_cell(row, column, math.nan, math.nan, ours, note))
     bound = _bound_for(bounds, row.table, row.case)
     if bound is not None and row.angle in bound["angles_deg"]:
         ours = _Ours(None, bound, base_m)
@@ -298,15 +305,15 @@ def _has_case_entry(
     reports its reductions; ours where we have it and the paper reports any."""
     if column in CONTROLLED:
         return any(column in r.pendulum for r in rows)
-    if column == "positioning":
-        # only where the paper reports reductions, so a case has one positioning entry
+    if column in OURS:
+        # only where the paper reports reductions, so a case has one entry per controller
         return bool(runs.by_cell.get((*key, column))) and any(r.pendulum for r in rows)
     return bound is not None and any(r.pendulum for r in rows)
 
 
 def _case_metrics(column: str, key: tuple[int, str], runs: _Runs, bound: dict | None) -> object:
     """The metrics of a case's column: our run's, or the bound's."""
-    if column == "positioning":
+    if column in OURS:
         return runs.results.get(runs.by_cell[(*key, column)])
     if column == "bound":
         return bound

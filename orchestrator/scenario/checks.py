@@ -187,7 +187,7 @@ def _value_problem(
 #: overwrite it silently with [controller].mode's value).
 MODE_IN_PARAMS = (
     "{where}: the mode is set by [controller].mode = 'off' | 'tension_law' | 'nftsmc' | "
-    "'positioning' (it also picks the controller FMU and the wiring); remove it here"
+    "'positioning' | 'mpc' (it also picks the controller FMU and the wiring); remove it here"
 )
 
 

@@ -49,7 +49,9 @@ from orchestrator.signals import ANGLES, HEAVE, TENSION_CMDS
 from orchestrator.system import (
     CONTROLLER_FMUS,
     DEFAULT_WIRING,
+    DESIGNED_MODES,
     MODES,
+    MPC,
     POSITIONING,
     SHIP_FMU,
     SHIP_PRESETS,
@@ -74,10 +76,18 @@ MAX_SCENARIO_BYTES = 2**20
 MAX_PARAMS_FILE_KEYS = 10_000
 #: The key of a params_file that says it is a partial positioner design on purpose.
 PARTIAL_KEY = "partial"
-#: What a positioner design file gives in full (`mtaps design-controller` writes all of them):
-#: left out, y0 and u0 would run as 0 (commands pinned at a band edge) and the rest as the
-#: deployed design's values.
-DESIGN_ENTRIES = ("sample_time", "nx", "F_s_", "delta_", "u0[", "y0[")
+#: What a design file gives in full (`mtaps design-controller [--mpc]` writes all of them; a
+#: name counts where the FMU has it: nb, block_len, du_max are MtapsMpc's): left out, y0 and u0
+#: would run as 0 (commands pinned at a band edge) and the rest as the deployed design's values.
+DESIGN_ENTRIES = ("sample_time", "nx", "F_s_", "delta_", "u0[", "y0[", "nb", "block_len[", "du_max")
+#: What a design file of each designed mode is called in a message.
+DESIGN_KIND = {POSITIONING: "a positioner design", MPC: "an MPC design (--mpc)"}
+#: The vector and matrix entries a design file leaves out that are 0, per designed mode
+#: (design-controller writes only the non-zero entries).
+DESIGN_ZEROS = {
+    POSITIONING: ("y0[", "u0[", "Ac[", "Bc[", "Cc["),
+    MPC: ("y0[", "u0[", "Ae[", "Be[", "H[", "F[", "G["),
+}
 #: Unknown parameter names listed per source (the rest are counted), and the most names a
 #: "known:" hint lists (MtapsController's 38 are listed; MtapsPositioner's 1827 are not).
 MAX_UNKNOWN_LISTED = 20
@@ -352,13 +362,13 @@ def _check_controller(
     _check_given(ctrl.params, "[controller.params].", (), ports, problems)
     _check_given(ctrl.file_params, file_where, ctrl.params, ports, problems)
     names, model = ports.controller.parameters, ports.controller.model
-    needs = "nx" if ctrl.mode == POSITIONING else "mode"
+    needs = "nx" if ctrl.mode in DESIGNED_MODES else "mode"
     if needs not in names:
         problems.append(
             f"[controller].mode: {ctrl.mode!r} needs a controller FMU with a '{needs}' "
             f"parameter ({CONTROLLER_FMUS[ctrl.mode]}); {fmu} ({model}) has none"
         )
-    elif ctrl.mode == POSITIONING and step is not None:
+    elif ctrl.mode in DESIGNED_MODES and step is not None:
         given = {**ports.controller.starts, **ctrl.file_params, **ctrl.params}
         ts = given.get("sample_time")
         if _finite(ts) and abs(float(ts) - step) > 1e-9 * step:
@@ -367,7 +377,7 @@ def _check_controller(
                 "(its design holds for one sample time; set [time].step or use a design "
                 "for this step)"
             )
-    if ctrl.mode == POSITIONING and ctrl.partial is False:
+    if ctrl.mode in DESIGNED_MODES and ctrl.partial is False:
         _check_whole_design(ctrl, ports, problems)
 
 
@@ -384,9 +394,9 @@ def _check_whole_design(ctrl: _ControllerTable, ports: KnownPorts, problems: lis
         return
     shown = ", ".join(missing[:6]) + (f" and {len(missing) - 6} more" if len(missing) > 6 else "")
     problems.append(
-        f"[controller].params_file: {_shown(ctrl.params_file)}: a positioner design without "
-        f"{shown} of the entries `mtaps design-controller` writes (left out, u0 and y0 run as "
-        f"0): give them, or write `{PARTIAL_KEY} = true` in the file"
+        f"[controller].params_file: {_shown(ctrl.params_file)}: {DESIGN_KIND[ctrl.mode]} "
+        f"without {shown} of the entries `mtaps design-controller` writes (left out, u0 and "
+        f"y0 run as 0): give them, or write `{PARTIAL_KEY} = true` in the file"
     )
 
 
@@ -439,14 +449,13 @@ def _merged_params(ctrl: _ControllerTable, ports: KnownPorts | None) -> dict[str
     file is a whole design: the vector and matrix entries it leaves out are 0, not the
     deployed design's (design-controller writes only the non-zero entries)."""
     merged = {**ctrl.file_params, **ctrl.params}  # explicit [controller.params] win
-    if ctrl.mode == POSITIONING and ctrl.params_file is not None and ports is not None:
-        design = ("y0[", "u0[", "Ac[", "Bc[", "Cc[")
-        zeros = {k: 0.0 for k in ports.controller.ranges if k.startswith(design)}
+    if ctrl.mode in DESIGNED_MODES and ctrl.params_file is not None and ports is not None:
+        zeros = {k: 0.0 for k in ports.controller.ranges if k.startswith(DESIGN_ZEROS[ctrl.mode])}
         merged = {**zeros, **merged}
     return merged
 
 
-PAPER_COLUMNS = ("without", "mtas", "mtaps", "nftsmc", "positioning")
+PAPER_COLUMNS = ("without", "mtas", "mtaps", "nftsmc", "positioning", "mpc")
 
 
 def _finite(v: Any) -> bool:
