@@ -24,39 +24,16 @@ import json
 import multiprocessing as mp
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
+
+from loopback import free_port, spin, wait_serving  # bench/loopback.py
 
 REPO = Path(__file__).resolve().parents[1]
 MTAPS = [sys.executable, "-c", "import sys; from orchestrator.cli import main; sys.exit(main())"]
 MISS_TARGET = 0.001
-
-
-def _spin() -> None:
-    while True:
-        pass
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _wait_port(port: int, proc: subprocess.Popen, timeout: float = 60.0) -> None:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if proc.poll() is not None:
-            raise RuntimeError("rig-sim exited before serving")
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
-        time.sleep(0.05)
-    raise RuntimeError(f"rig-sim not serving on {port}")
 
 
 def _cmd(*args: object) -> list[str]:
@@ -67,7 +44,7 @@ def run_one(
     fmu: Path, fmus: Path, rate: float, duration: float, busy: bool, tmp: Path, rt: list[str]
 ) -> dict:
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    port = _free_port()
+    port = free_port()
     address = f"127.0.0.1:{port}"
     rig_cmd = _cmd("rig-sim", "--listen", address, "--fmus", fmus, "--log", tmp / "rig.csv", *rt)
     rig = subprocess.Popen(
@@ -75,9 +52,9 @@ def run_one(
     )
     spinner = None
     try:
-        _wait_port(port, rig)
+        wait_serving(port, rig)
         if busy:
-            spinner = mp.get_context("spawn").Process(target=_spin, daemon=True)
+            spinner = mp.get_context("spawn").Process(target=spin, daemon=True)
             spinner.start()
         log = tmp / f"gw_{rate:g}_{int(busy)}.csv"
         gw_cmd = _cmd(

@@ -23,7 +23,6 @@ import json
 import multiprocessing as mp
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -32,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from loopback import free_port, spin, wait_serving  # bench/loopback.py
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -40,17 +40,6 @@ MAP = REPO / "gateway" / "data" / "paper_rig_map.toml"
 ANGLES = ("theta1", "psi1", "theta2", "psi2")
 SHIP_PERIODS = (6.0, 10.0)  # rig condition 1: roll, pitch (s)
 ENV = {**os.environ, "PYTHONPATH": str(REPO)}
-
-
-def _spin() -> None:
-    while True:
-        pass
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _uptime() -> str:
@@ -70,26 +59,14 @@ def _start(args: list[object], out: Path) -> subprocess.Popen:
     )
 
 
-def _serving(port: int, proc: subprocess.Popen, timeout: float = 120.0) -> None:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if proc.poll() is not None:
-            raise RuntimeError("rig-sim exited before serving")
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
-        time.sleep(0.05)
-    raise RuntimeError(f"rig-sim not serving on {port}")
-
-
 def _rig(tmp: Path, name: str, duration: float, *extra: object) -> tuple[subprocess.Popen, int]:
-    port = _free_port()
+    port = free_port()
     proc = _start(
         ["rig-sim", "--listen", f"127.0.0.1:{port}", "--log", tmp / f"{name}.csv",
          "--condition", 1, "--payload", "sbp", "--duration", duration, *extra],
         tmp / f"{name}.out",
     )  # fmt: skip
-    _serving(port, proc)
+    wait_serving(port, proc, 120.0)
     return proc, port
 
 
@@ -123,7 +100,7 @@ def run_realtime(tmp: Path, fmu: Path, duration: float, free_args: tuple) -> dic
     free, _ = _rig(tmp, "free", duration, *free_args)
     gw = None
     try:
-        port = _free_port()
+        port = free_port()
         gw = _gateway(tmp, fmu, port)
         time.sleep(1.0)  # the gateway holds the safe state until the rig serves
         ctrl = _start(
@@ -183,9 +160,7 @@ def main() -> None:
     fmu = args.fmus / f"{args.fmu}.fmu"
     free_args = ("--no-taglines",) if args.fmu == "MtapsPositioner" else ()
     window = (args.duration - 10.0, args.duration)
-    spinners = [
-        mp.get_context("spawn").Process(target=_spin, daemon=True) for _ in range(args.busy)
-    ]
+    spinners = [mp.get_context("spawn").Process(target=spin, daemon=True) for _ in range(args.busy)]
     for s in spinners:
         s.start()
     try:

@@ -17,40 +17,19 @@ from __future__ import annotations
 import argparse
 import multiprocessing as mp
 import os
-import socket
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+from loopback import free_port, spin, wait_serving  # bench/loopback.py
+
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 MTAPS = [sys.executable, "-c", "import sys; from orchestrator.cli import main; sys.exit(main())"]
 CANDIDATES_MS = (2.0, 5.0, 8.0, 10.0, 20.0, 50.0)
 PERIOD = 0.01
-
-
-def _spin() -> None:
-    while True:
-        pass
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _serving(port: int, rig: subprocess.Popen, timeout: float = 120.0) -> None:
-    end = time.monotonic() + timeout
-    while True:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
-        if time.monotonic() > end or rig.poll() is not None:
-            raise RuntimeError("rig-sim does not serve")
-        time.sleep(0.1)
 
 
 def _uptime() -> str:
@@ -114,16 +93,16 @@ def main() -> None:
         f"100 Hz per load, the paper rig's read block from `mtaps rig-sim`"
     )
     with tempfile.TemporaryDirectory() as d:
-        port = _free_port()
+        port = free_port()
         rig = subprocess.Popen(
             [*MTAPS, "rig-sim", "--listen", f"127.0.0.1:{port}", "--fmus", args.fmus,
              "--log", Path(d) / "rig.csv"],
             cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         )  # fmt: skip
         try:
-            _serving(port, rig)
+            wait_serving(port, rig, 120.0)
             for busy in args.busy:
-                spinners = [mp.get_context("spawn").Process(target=_spin) for _ in range(busy)]
+                spinners = [mp.get_context("spawn").Process(target=spin) for _ in range(busy)]
                 for s in spinners:
                     s.start()
                 try:
