@@ -50,10 +50,17 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     items.sort(key=lambda item: durations.get(item.nodeid, 0.0))
 
 
-def run_mtaps(*args: object, timeout: float = 600) -> subprocess.CompletedProcess:
-    """The `mtaps` CLI in a fresh interpreter, from the repository root."""
+def run_mtaps(
+    *args: object, timeout: float = 600, tmpdir: Path | None = None
+) -> subprocess.CompletedProcess:
+    """The `mtaps` CLI in a fresh interpreter, from the repository root (a hang fails at the
+    timeout). `tmpdir`: its TMPDIR, made if needed and asserted empty after the run (nothing
+    left behind)."""
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    return subprocess.run(
+    if tmpdir is not None:
+        tmpdir.mkdir(exist_ok=True)
+        env["TMPDIR"] = str(tmpdir)
+    proc = subprocess.run(
         [sys.executable, "-m", "orchestrator.cli", *map(str, args)],
         capture_output=True,
         text=True,
@@ -61,6 +68,9 @@ def run_mtaps(*args: object, timeout: float = 600) -> subprocess.CompletedProces
         env=env,
         timeout=timeout,
     )
+    if tmpdir is not None:
+        assert list(tmpdir.iterdir()) == [], "left in TMPDIR"
+    return proc
 
 
 #: what `mtaps build-fmus` writes: the C FMUs (FMI 2.0, and FMI 3.0 in fmi3/) and Crane.fmu

@@ -8,9 +8,7 @@ MAX_PROBLEMS problems. Each refusal: exit 2, no traceback, nothing left in the t
 
 from __future__ import annotations
 
-import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -24,7 +22,7 @@ from orchestrator.problems import (
     listing,
 )
 from orchestrator.scenario.reader import MAX_PROBLEMS
-from tests.conftest import REPO
+from tests.conftest import run_mtaps
 
 N = 20_000
 RIG = '[time]\nstop = 1.0\nstep = 0.01\n[plant]\nconfig = "rig"\n'
@@ -33,20 +31,8 @@ MAX_STDERR = 12_000
 
 
 def mtaps(tmp_path: Path, *args: object) -> subprocess.CompletedProcess:
-    """The CLI in a fresh interpreter with a private, checked-empty TMPDIR."""
-    tmp = tmp_path / "tmp"
-    tmp.mkdir(exist_ok=True)
-    env = {**os.environ, "PYTHONPATH": str(REPO), "TMPDIR": str(tmp)}
-    proc = subprocess.run(
-        [sys.executable, "-m", "orchestrator.cli", *map(str, args)],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        env=env,
-        timeout=300,
-    )
-    assert list(tmp.iterdir()) == []
-    return proc
+    """The CLI in a fresh interpreter with a private TMPDIR, checked empty after."""
+    return run_mtaps(*args, timeout=300, tmpdir=tmp_path / "tmp")
 
 
 def refused_briefly(proc: subprocess.CompletedProcess, tail: str) -> None:

@@ -9,33 +9,19 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-from tests.conftest import REPO
+from tests.conftest import run_mtaps
 
 RIG = '[time]\nstop = 1.0\nstep = 0.01\n[plant]\nconfig = "rig"\n'
 FIFO = "not a regular file (a FIFO, socket or device is not read)"
 
 
 def mtaps(tmp_path: Path, *args: object) -> subprocess.CompletedProcess:
-    """The CLI in a fresh interpreter with a private TMPDIR, checked empty after; a hang fails
-    at the timeout."""
-    tmp = tmp_path / "tmp"
-    tmp.mkdir(exist_ok=True)
-    env = {**os.environ, "PYTHONPATH": str(REPO), "TMPDIR": str(tmp)}
-    proc = subprocess.run(
-        [sys.executable, "-m", "orchestrator.cli", *map(str, args)],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        env=env,
-        timeout=120,
-    )
-    assert list(tmp.iterdir()) == []
-    return proc
+    """The CLI in a fresh interpreter with a private TMPDIR, checked empty after."""
+    return run_mtaps(*args, timeout=120, tmpdir=tmp_path / "tmp")
 
 
 def one_line(proc: subprocess.CompletedProcess, command: str) -> str:
